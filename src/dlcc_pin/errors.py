@@ -1,0 +1,61 @@
+"""Typed errors. Each message says what is wrong and how to fix it."""
+
+from __future__ import annotations
+
+
+class DlccError(Exception):
+    """Base class of every error this package raises on purpose."""
+
+
+class RobotFileError(DlccError):
+    """The robot description cannot be read (missing file, not XML, unknown name)."""
+
+
+class FrameNotFound(DlccError):
+    """A frame name that the model does not have."""
+
+    def __init__(self, name: str, frames: list[str]):
+        self.name, self.frames = name, frames
+        super().__init__(f"no frame '{name}' in the model; frames are: {', '.join(frames)}")
+
+
+class JointNotFound(DlccError):
+    def __init__(self, name: str, joints: list[str]):
+        self.name, self.joints = name, joints
+        super().__init__(f"no joint '{name}' in the model; joints are: {', '.join(joints)}")
+
+
+class InertiaError(DlccError):
+    """A link that moves without mass, or an inertia that no rigid body can have."""
+
+
+class JointLimitError(DlccError):
+    """Position limits that are crossed, missing or not finite."""
+
+
+class MotorDataError(DlccError):
+    """Missing, zero or negative motor data (stall torque, no-load speed)."""
+
+
+class UnsupportedJoint(DlccError):
+    """A joint kind this toolkit does not handle (mimic, planar, floating)."""
+
+
+class TaskError(DlccError):
+    """A task that cannot be followed: out of reach, through a singularity, past a joint limit."""
+
+
+class ControllerError(DlccError):
+    """Bad weights or shapes, or a pair (A, B) that cannot be stabilized."""
+
+
+class SimulationDiverged(DlccError):
+    """The closed loop blew up (NaN or runaway speed)."""
+
+    def __init__(self, time: float, reason: str):
+        self.time, self.reason = time, reason
+        super().__init__(f"simulation diverged at t = {time:.4f} s: {reason}")
+
+
+class SearchError(DlccError):
+    """Bad search settings (bracket, tolerance, delta)."""
