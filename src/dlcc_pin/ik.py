@@ -1,0 +1,256 @@
+"""Desired joint trajectory from a task: Newton pose solves and resolved rates (paper eq. 37).
+
+At every sample the pose is solved by Newton's method from the previous sample (so nothing drifts),
+then the joint rates follow from V = J qdot (eq. 37) and the accelerations from
+Vdot = J qddot + Jdot qdot, all exact: no finite differences. A prescribed base enters through its
+own columns of J: J_c qdot_c = V - J_b qdot_b.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .base import BaseMotion
+from .errors import TaskError
+from .robot import Robot
+from .trajectory import PiecewisePath
+
+WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True)
+class Task:
+    """What the payload frame must do.
+
+    Attributes:
+        path: Cartesian path of the frame origin (2-D: x, y; 3-D: x, y, z), or a joint path when
+            ``joint_space`` is set (one column per controlled joint).
+        hold_orientation: keep the frame's initial orientation (3-D paths); the initial orientation
+            comes from a position-only Newton solve from ``seed``.
+        orientation: (R_start, R_end) world rotations; the frame turns from one to the other about
+            a fixed axis with the path's timing law (overrides ``hold_orientation``).
+        seed: controlled-joint guess for the first pose (picks the elbow branch).
+        base: prescribed base motion (a wheeled base), or None.
+        joint_space: the path is in joint space.
+        min_singular_value: smallest allowed singular value of the task Jacobian.
+    """
+
+    path: PiecewisePath
+    hold_orientation: bool = True
+    orientation: tuple[np.ndarray, np.ndarray] | None = None
+    seed: np.ndarray | None = None
+    base: BaseMotion | None = None
+    joint_space: bool = False
+    min_singular_value: float = 1e-3
+
+    @property
+    def duration(self) -> float:
+        return self.path.duration
+
+
+@dataclass(frozen=True)
+class DesiredTrajectory:
+    """Desired motion sampled at ``t``: full-model q (N, nq), v and a (N, nv).
+
+    ``x_task`` is the desired position of the payload frame (N, 3); ``rotation`` its orientation
+    (N, 3, 3).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    x_task: np.ndarray
+    rotation: np.ndarray
+    min_singular_value: float
+    info: dict = field(default_factory=dict)
+
+
+def _rows(task: Task) -> np.ndarray:
+    dim = task.path.points.shape[1]
+    if dim == 2:
+        return np.array([0, 1])
+    if dim == 3:
+        return np.arange(6) if task.hold_orientation or task.orientation else np.arange(3)
+    raise TaskError(f"a Cartesian path has 2 or 3 coordinates, got {dim}")
+
+
+def orientation_profile(task: Task, t: np.ndarray, R_hold: np.ndarray):
+    """World rotation, angular velocity and angular acceleration of the frame at ``t``."""
+    if task.orientation is None:
+        return np.repeat(R_hold[None], len(t), 0), np.zeros((len(t), 3)), np.zeros((len(t), 3))
+    R0, Rf = (np.asarray(R, float) for R in task.orientation)
+    axis = pin.log3(R0.T @ Rf)  # body axis times angle (rad)
+    starts, T = task.path.starts[0], task.path.duration
+    s, ds, dds = task.path.law((t - starts) / T)
+    R = np.array([R0 @ pin.exp3(si * axis) for si in s])
+    return R, (ds / T)[:, None] * (R0 @ axis), (dds / T**2)[:, None] * (R0 @ axis)
+
+
+def _pad(p: np.ndarray) -> np.ndarray:
+    """2-D points get z = 0 (compared only in x, y)."""
+    return np.pad(p, ((0, 0), (0, 3 - p.shape[1])))
+
+
+class _Solver:
+    """Newton pose solver and rate resolver on the controlled joints of one robot."""
+
+    def __init__(self, robot: Robot, rows: np.ndarray, frame_id: int):
+        self.robot, self.model, self.data = robot, robot.model, robot.model.createData()
+        self.rows, self.fid = rows, frame_id
+        self.ic, self.ip = robot.ic, robot.ip
+
+    def error(self, q, p_des, R_des) -> np.ndarray:
+        pin.framesForwardKinematics(self.model, self.data, q)
+        pose = self.data.oMf[self.fid]
+        err = np.zeros(6)
+        err[:3] = _pad(p_des[None])[0] - pose.translation
+        if R_des is not None:
+            err[3:] = pin.log3(R_des @ pose.rotation.T)
+        return err[self.rows]
+
+    def jacobian(self, q) -> np.ndarray:
+        return pin.computeFrameJacobian(self.model, self.data, q, self.fid, WORLD)[self.rows]
+
+    def newton(self, q, p_des, R_des, rows_override=None, iters=200, tol=1e-12):
+        rows = self.rows if rows_override is None else rows_override
+        saved, self.rows = self.rows, rows
+        try:
+            for _ in range(iters):
+                err = self.error(q, p_des, R_des)
+                if np.linalg.norm(err) < tol:
+                    return q, True
+                J = self.jacobian(q)[:, self.ic]
+                damping = 1e-6 + 1e-2 * min(1.0, np.linalg.norm(err))
+                step = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(len(rows)), err)
+                step *= min(1.0, 0.3 / np.abs(step).max())  # at most 0.3 rad (or m) per step
+                dq = np.zeros(self.model.nv)
+                dq[self.ic] = step
+                q = pin.integrate(self.model, q, dq)
+            return q, np.linalg.norm(self.error(q, p_des, R_des)) < 1e-9
+        finally:
+            self.rows = saved
+
+    def rates(self, q, v_base, a_base, xd, xdd):
+        """Controlled-joint velocity and acceleration for task rates xd, xdd (rows of 6)."""
+        nv = self.model.nv
+        J = self.jacobian(q)
+        Jc = J[:, self.ic]
+        v = np.zeros(nv)
+        v[self.ip] = v_base
+        v[self.ic] = np.linalg.solve(Jc, xd - J[:, self.ip] @ v_base)
+        a0 = np.zeros(nv)
+        a0[self.ip] = a_base
+        pin.forwardKinematics(self.model, self.data, q, v, a0)
+        drift = pin.getFrameClassicalAcceleration(self.model, self.data, self.fid, WORLD).vector
+        a = a0.copy()
+        a[self.ic] = np.linalg.solve(Jc, xdd - drift[self.rows])
+        return v, a, np.linalg.svd(Jc, compute_uv=False).min()
+
+
+def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
+    """Sample the joint motion that makes the payload frame follow ``task`` at times ``t`` (s)."""
+    if task.joint_space:
+        return _joint_space(robot, task, t)
+    rows = _rows(task)
+    if len(rows) != len(robot.ic):
+        raise TaskError(
+            f"the task fixes {len(rows)} coordinates but {robot.name} has {len(robot.ic)} controlled "
+            "joints; make them equal (hold the orientation, lock joints, or give a joint-space path)"
+        )
+    solver = _Solver(robot, rows, robot.frame_id)
+    p, pd, pdd = task.path(t)
+    q = robot.neutral()
+    base_q = task.base.q if task.base is not None else np.zeros((len(t), 0))
+    q[robot.ip] = base_q[0] if len(robot.ip) else q[robot.ip]
+    if task.seed is not None:
+        q[_q_index(robot)] = task.seed
+    R_des, w_des, dw_des = None, np.zeros((len(t), 3)), np.zeros((len(t), 3))
+    if len(rows) == 6:  # the first pose from a position-only solve fixes a held orientation
+        q, ok = solver.newton(q, p[0], None, rows_override=np.arange(3))
+        _check_reached(ok, 0.0, p[0])
+        R_des, w_des, dw_des = orientation_profile(task, t, robot.frame_pose(q).rotation.copy())
+    N = len(t)
+    Q, V, A = np.zeros((N, robot.model.nq)), np.zeros((N, robot.model.nv)), np.zeros((N, robot.model.nv))
+    sigma = np.inf
+    for k in range(N):
+        if len(robot.ip):
+            q[robot.ip] = base_q[k]
+        q, ok = solver.newton(q, p[k], None if R_des is None else R_des[k])
+        _check_reached(ok, t[k], p[k])
+        xd, xdd = np.concatenate([_pad(pd[k:k + 1])[0], w_des[k]]), np.concatenate(
+            [_pad(pdd[k:k + 1])[0], dw_des[k]])
+        vb = task.base.v[k] if task.base is not None else np.zeros(0)
+        ab = task.base.a[k] if task.base is not None else np.zeros(0)
+        v, a, s = solver.rates(q, vb, ab, xd[rows], xdd[rows])
+        if s < task.min_singular_value:
+            raise TaskError(f"at t = {t[k]:.3f} s (point {np.round(p[k], 4).tolist()}) the task "
+                            f"Jacobian's smallest singular value is {s:.2e} < "
+                            f"{task.min_singular_value:.0e}: the path passes through a singularity")
+        sigma = min(sigma, s)
+        Q[k], V[k], A[k] = q, v, a
+    _check_limits(robot, t, Q)
+    R = R_des if R_des is not None else np.array([robot.frame_pose(q).rotation for q in Q])
+    return DesiredTrajectory(t, Q, V, A, _pad(p), R, sigma, {"task_rows": rows.tolist()})
+
+
+def solve_position(robot: Robot, point, seed: np.ndarray, free: list[str]) -> np.ndarray:
+    """Controlled joints that put the payload frame at ``point`` moving only the ``free`` joints.
+
+    The others keep their ``seed`` values; among the free ones the Newton steps are minimum-norm
+    from the seed. Raises TaskError when the point is out of reach.
+    """
+    q = robot.neutral()
+    q[_q_index(robot)] = seed
+    pinned = [n for n in robot.controlled if n not in free]
+    reduced = Robot(robot.model, robot.name, robot.urdf, robot.payload_frame, tuple(free),
+                    robot.prescribed + tuple(pinned), robot.motors, robot.source)
+    q, ok = _Solver(reduced, np.arange(3), robot.frame_id).newton(q, np.asarray(point, float), None)
+    _check_reached(ok, 0.0, point)
+    return q[_q_index(robot)]
+
+
+def _q_index(robot: Robot) -> np.ndarray:
+    m = robot.model
+    ids = [m.getJointId(n) for n in robot.controlled]
+    return np.concatenate([np.arange(m.idx_qs[j], m.idx_qs[j] + m.nqs[j]) for j in ids])
+
+
+def _check_reached(ok: bool, time: float, point) -> None:
+    if not ok:
+        raise TaskError(f"at t = {time:.3f} s the point {np.round(point, 4).tolist()} is out of "
+                        "reach (the pose solve did not converge); move the path closer to the robot")
+
+
+def _check_limits(robot: Robot, t: np.ndarray, Q: np.ndarray) -> None:
+    m = robot.model
+    for name in robot.controlled:
+        j = m.getJointId(name)
+        if m.nqs[j] != m.nvs[j]:
+            continue
+        i = m.idx_qs[j]
+        outside = (Q[:, i] < m.lowerPositionLimit[i]) | (Q[:, i] > m.upperPositionLimit[i])
+        if outside.any():
+            k = int(np.argmax(outside))
+            raise TaskError(f"joint '{name}' leaves its limits [{m.lowerPositionLimit[i]:.4f}, "
+                            f"{m.upperPositionLimit[i]:.4f}] rad at t = {t[k]:.3f} s "
+                            f"(q = {Q[k, i]:.4f}); change the path, the seed or the limits")
+
+
+def _joint_space(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
+    if task.path.points.shape[1] != len(robot.ic) or robot.model.nq != robot.model.nv:
+        raise TaskError(f"a joint path needs {len(robot.ic)} columns (controlled joints) on a robot "
+                        "without continuous joints")
+    qc, vc, ac = task.path(t)
+    N, nv = len(t), robot.model.nv
+    Q, V, A = np.zeros((N, nv)), np.zeros((N, nv)), np.zeros((N, nv))
+    Q[:, robot.ic], V[:, robot.ic], A[:, robot.ic] = qc, vc, ac
+    if task.base is not None:
+        Q[:, robot.ip], V[:, robot.ip], A[:, robot.ip] = task.base.q, task.base.v, task.base.a
+    _check_limits(robot, t, Q)
+    x = np.array([robot.frame_pose(q).translation for q in Q])
+    R = np.array([robot.frame_pose(q).rotation for q in Q])
+    return DesiredTrajectory(t, Q, V, A, x, R, np.nan, {})
