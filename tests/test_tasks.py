@@ -50,10 +50,11 @@ def test_polygon_visits_corners_at_times_proportional_to_length():
     assert np.allclose(p, [(0, 0), (2, 0), (2, 1)]) and np.allclose(v, 0)
 
 
-def check_fk(robot, traj, rows):
+def check_fk(robot, traj, path, rows):
+    p = path(traj.t)[0]
     for k in range(0, len(traj.t), 7):
         pose = robot.frame_pose(traj.q[k])
-        assert np.abs(pose.translation[rows] - traj.x_task[k, rows]).max() <= 1e-6
+        assert np.abs(pose.translation[rows] - p[k]).max() <= 1e-6
         if traj.rotation.ndim == 3:
             assert np.linalg.norm(pin.log3(pose.rotation.T @ traj.rotation[k])) <= 1e-6
 
@@ -70,7 +71,7 @@ def check_derivatives(traj):
 
 
 def test_sixr_line_tracks_fk_and_starts_and_ends_at_rest(sixr, sixr_traj):
-    check_fk(sixr, sixr_traj, slice(0, 3))
+    check_fk(sixr, sixr_traj, paper.sixr_task(sixr).path, slice(0, 3))
     check_derivatives(sixr_traj)
     assert np.abs(sixr_traj.v[[0, -1]]).max() < 1e-9 and np.abs(sixr_traj.a[[0, -1]]).max() < 1e-9
     assert np.allclose(sixr_traj.x_task[0], paper.SIXR_P0) and np.allclose(sixr_traj.x_task[-1],
@@ -88,7 +89,7 @@ def test_derivatives_converge_at_second_order(sixr):
 
 
 def test_mobile_square_eq31_and_base_path(mobile, mobile_traj):
-    check_fk(mobile, mobile_traj, slice(0, 2))
+    check_fk(mobile, mobile_traj, paper.mobile_task(mobile_traj.t).path, slice(0, 2))
     check_derivatives(mobile_traj)
     t = mobile_traj.t
     base = paper.mobile_task(t).base

@@ -55,8 +55,8 @@ class Task:
 class DesiredTrajectory:
     """Desired motion sampled at ``t``: full-model q (N, nq), v and a (N, nv).
 
-    ``x_task`` is the desired position of the payload frame (N, 3); ``rotation`` its orientation
-    (N, 3, 3).
+    ``x_task`` is the desired position of the payload frame (N, 3) (for a planar task, z is the
+    height the frame keeps); ``rotation`` its orientation (N, 3, 3).
     """
 
     t: np.ndarray
@@ -193,8 +193,10 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
         sigma = min(sigma, s)
         Q[k], V[k], A[k] = q, v, a
     _check_limits(robot, t, Q)
-    R = R_des if R_des is not None else np.array([robot.frame_pose(q).rotation for q in Q])
-    return DesiredTrajectory(t, Q, V, A, _pad(p), R, sigma, {"task_rows": rows.tolist()})
+    poses = [robot.frame_pose(q) for q in Q]
+    x = np.array([pose.translation for pose in poses])  # equals the path to the solve tolerance
+    R = R_des if R_des is not None else np.array([pose.rotation for pose in poses])
+    return DesiredTrajectory(t, Q, V, A, x, R, sigma, {"task_rows": rows.tolist()})
 
 
 def solve_position(robot: Robot, point, seed: np.ndarray, free: list[str]) -> np.ndarray:

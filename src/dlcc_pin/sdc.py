@@ -1,0 +1,98 @@
+"""State-dependent coefficient (SDC) form of the tracking-error dynamics, from Pinocchio.
+
+Controlled joints c, prescribed joints b (a wheeled base, following its motion exactly). The plant
+is  M(q) qdd + h(q, v) = tau  and the torque is  tau_c = tau_ff(t) + u. With the error
+e = [q_c - q_dc; v_c - v_dc] and ID(x, a) = rnea(q, v, a) on the controller's model,
+
+    M_cc(q) e_ddot = u + w(t) - [ID_c(x, a_d) - ID_c(x_d, a_d)],   w = tau_ff - ID_c(x_d, a_d).
+
+The bracket vanishes at e = 0; the mean-value theorem writes it exactly as K(x) e with
+K = int_0^1 d ID_c / d(q_c, v_c) (x_d + s e) ds  (Gauss-Legendre nodes, Pinocchio's RNEA
+derivatives), so that  xdot = A(x) e + B(x) (u + w)  with
+
+    A(x) = [[0, I], [-M_cc^-1 K_q, -M_cc^-1 K_v]],   B(x) = [[0], [M_cc^-1]].
+
+w is what the feedforward leaves out: zero for ``inverse_dynamics`` on a model that knows the
+payload; the acceleration terms for ``gravity``; everything for ``none``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ControllerError
+from .robot import Robot
+
+FEEDFORWARDS = ("inverse_dynamics", "gravity", "none")
+
+
+class SDCModel:
+    """SDC matrices A(x), B(x) and the feedforward of one controller model.
+
+    Args:
+        robot: the controller's model (with the payload when the load is known).
+        feedforward: ``inverse_dynamics``, ``gravity`` or ``none``, evaluated at the desired state.
+        nodes: Gauss-Legendre nodes of the mean-value integral (1 is the midpoint rule).
+    """
+
+    def __init__(self, robot: Robot, feedforward: str = "gravity", nodes: int = 2):
+        if feedforward not in FEEDFORWARDS:
+            raise ControllerError(f"unknown feedforward '{feedforward}'; choose one of "
+                                  f"{', '.join(FEEDFORWARDS)}")
+        if nodes < 1:
+            raise ControllerError(f"the mean-value integral needs >= 1 node, got {nodes}")
+        self.robot, self.feedforward_kind = robot, feedforward
+        self.model, self.data = robot.model, robot.model.createData()
+        self.ic = robot.ic
+        self.nc = len(self.ic)
+        self.n = 2 * self.nc
+        s, w = np.polynomial.legendre.leggauss(nodes)
+        self.nodes, self.weights = (s + 1) / 2, w / 2
+
+    def error(self, q, v, q_d, v_d) -> np.ndarray:
+        """Tracking error [dq_c; dv_c] in the tangent space (rad, rad/s or m, m/s)."""
+        dq = pin.difference(self.model, q_d, q)
+        return np.concatenate([dq[self.ic], (v - v_d)[self.ic]])
+
+    def feedforward(self, q_d, v_d, a_d) -> np.ndarray:
+        """tau_ff on the controlled joints (N m)."""
+        if self.feedforward_kind == "none":
+            return np.zeros(self.nc)
+        if self.feedforward_kind == "gravity":
+            return pin.computeGeneralizedGravity(self.model, self.data, q_d)[self.ic].copy()
+        return pin.rnea(self.model, self.data, q_d, v_d, a_d)[self.ic].copy()
+
+    def matrices(self, q, v, q_d, v_d, a_d) -> tuple[np.ndarray, np.ndarray]:
+        """A(x) (n x n) and B(x) (n x nc) at the actual state (q, v) on the desired (q_d, v_d, a_d)."""
+        ic, nc = self.ic, self.nc
+        dq = pin.difference(self.model, q_d, q)
+        dv = v - v_d
+        dq[np.setdiff1d(np.arange(self.model.nv), ic)] = 0.0  # the base follows its path exactly
+        Kq, Kv = np.zeros((nc, nc)), np.zeros((nc, nc))
+        for s, w in zip(self.nodes, self.weights):
+            q_s = pin.integrate(self.model, q_d, s * dq)
+            pin.computeRNEADerivatives(self.model, self.data, q_s, v_d + s * dv, a_d)
+            Kq += w * self.data.dtau_dq[np.ix_(ic, ic)]
+            Kv += w * self.data.dtau_dv[np.ix_(ic, ic)]
+        M = pin.crba(self.model, self.data, q)[np.ix_(ic, ic)]
+        Minv = np.linalg.inv(M)
+        A = np.zeros((self.n, self.n))
+        A[:nc, nc:] = np.eye(nc)
+        A[nc:, :nc] = -Minv @ Kq
+        A[nc:, nc:] = -Minv @ Kv
+        B = np.zeros((self.n, nc))
+        B[nc:] = Minv
+        return A, B
+
+
+def drift(model: SDCModel, q, v, q_d, v_d, a_d) -> np.ndarray:
+    """The true error dynamics with u = w = 0: [e_v; -M_cc^-1 (ID_c(x, a_d) - ID_c(x_d, a_d))].
+
+    A second implementation of A(x) e, for checks.
+    """
+    ic, data = model.ic, model.data
+    diff = (pin.rnea(model.model, data, q, v, a_d) - pin.rnea(model.model, data, q_d, v_d, a_d))[ic]
+    M = pin.crba(model.model, data, q)[np.ix_(ic, ic)]
+    e = model.error(q, v, q_d, v_d)
+    return np.concatenate([e[model.nc:], -np.linalg.solve(M, diff)])

@@ -1,0 +1,265 @@
+"""Closed-loop simulation: the full Pinocchio plant (payload attached) under a sampled controller.
+
+The controller runs every ``control_period`` with zero-order hold; the plant is integrated by
+fixed-step RK4 (step ``dt``). A prescribed base follows its motion exactly (sampled at dt/2 for
+the RK4 stages) while the controlled joints are integrated:
+M_cc qdd_c = tau_c - [M_cb a_b + h_c(q, v)].
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .base import BaseMotion
+from .errors import SimulationDiverged, TaskError
+from .ik import DesiredTrajectory
+from .robot import Robot
+from .sdc import SDCModel
+from .sdre import Controller
+from .zmp import contact_points, margin, support_polygon, zmp
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Integration step and control period (s); ``saturate`` clips torques to the envelope."""
+
+    dt: float = 1e-3
+    control_period: float = 1e-3
+    saturate: bool = False
+    max_joint_error: float = np.pi  # rad: larger is divergence
+
+    @property
+    def substeps(self) -> int:
+        n = int(round(self.control_period / self.dt))
+        if n < 1 or abs(n * self.dt - self.control_period) > 1e-12:
+            raise TaskError(f"control period {self.control_period} s must be a whole number of "
+                            f"integration steps {self.dt} s")
+        return n
+
+
+@dataclass
+class SimResult:
+    """Every signal at the control instants, and what produced them.
+
+    Arrays: t (K,), q (K, nq), v, a (K, nv), tau, tau_ff, lower, upper (K, nc), x, x_des (K, 3),
+    error (K,) (eq. 23, m), zmp (K, 2) and zmp_margin (K,) when contacts were given.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    tau: np.ndarray
+    tau_ff: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    x: np.ndarray
+    x_des: np.ndarray
+    error: np.ndarray
+    zmp: np.ndarray | None = None
+    zmp_margin: np.ndarray | None = None
+    support: np.ndarray | None = None
+    status: str = "completed"
+    info: dict = field(default_factory=dict)
+
+    ARRAYS = ("t", "q", "v", "a", "tau", "tau_ff", "lower", "upper", "x", "x_des", "error", "zmp",
+              "zmp_margin", "support")
+
+    def save(self, stem: str | Path) -> tuple[Path, Path]:
+        """Write ``stem.npz`` (signals) and ``stem.json`` (status and settings)."""
+        stem = Path(stem)
+        arrays = {k: getattr(self, k) for k in self.ARRAYS if getattr(self, k) is not None}
+        np.savez_compressed(stem.with_suffix(".npz"), **arrays)
+        stem.with_suffix(".json").write_text(json.dumps({"status": self.status, "info": self.info},
+                                                        indent=2, default=_jsonable))
+        return stem.with_suffix(".npz"), stem.with_suffix(".json")
+
+    @classmethod
+    def load(cls, stem: str | Path) -> SimResult:
+        stem = Path(stem)
+        with np.load(stem.with_suffix(".npz")) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(stem.with_suffix(".json").read_text())
+        return cls(**arrays, status=meta["status"], info=meta["info"])
+
+
+def _jsonable(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"cannot store {type(obj).__name__} in JSON")
+
+
+def provenance(robot: Robot) -> dict:
+    """What produced a result: robot file hash, payload, package versions."""
+    import scipy
+
+    from . import __version__
+
+    return {
+        "robot": robot.name,
+        "urdf_sha256": robot.source["sha256"],
+        "urdf_path": robot.source["path"],
+        "payload": asdict(robot.payload) if robot.payload else None,
+        "versions": {"dlcc_pin": __version__, "pinocchio": pin.__version__,
+                     "numpy": np.__version__, "scipy": scipy.__version__,
+                     "python": platform.python_version()},
+    }
+
+
+class Plant:
+    """Joint accelerations of the controlled joints of a robot, base prescribed."""
+
+    def __init__(self, robot: Robot):
+        self.model, self.data = robot.model, robot.model.createData()
+        self.ic, self.ip = robot.ic, robot.ip
+        self.fixed = len(self.ip) == 0
+        self.a0 = np.zeros(self.model.nv)
+
+    def acceleration(self, q, v, tau_c, a_base) -> np.ndarray:
+        """Full acceleration (nv,) with the base's given and the controlled joints' computed."""
+        if self.fixed:
+            return pin.aba(self.model, self.data, q, v, tau_c)
+        a = self.a0
+        a[:] = 0.0
+        a[self.ip] = a_base
+        bias = pin.rnea(self.model, self.data, q, v, a)[self.ic]
+        M = pin.crba(self.model, self.data, q)[np.ix_(self.ic, self.ic)]
+        out = a.copy()
+        out[self.ic] = np.linalg.solve(M, tau_c - bias)
+        return out
+
+
+def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
+             desired: DesiredTrajectory, settings: SimSettings = SimSettings(),
+             base: BaseMotion | None = None, contacts: list[str] | None = None,
+             monitor=None) -> SimResult:
+    """Run the closed loop along ``desired`` (sampled at the control period).
+
+    Args:
+        plant_robot: the robot as it is (with its payload).
+        controller, model: the controller and the SDC model it uses (its own robot model).
+        desired: desired motion at the control instants.
+        base: prescribed base motion at dt/2 (required when the robot has prescribed joints).
+        contacts: frame names of the floor contacts, for the ZMP and its margin.
+        monitor: optional ``monitor(k, tau, lower, upper, error) -> str | None``; a string stops
+            the run there (its text becomes the status).
+
+    Raises:
+        SimulationDiverged: NaN, or a joint error above ``settings.max_joint_error``.
+    """
+    nsub, h = settings.substeps, settings.dt
+    _check_grids(desired, settings, plant_robot, base, nsub)
+    plant = Plant(plant_robot)
+    motors, ic, ip = plant_robot.motors, plant.ic, plant.ip
+    K = len(desired.t)
+    rec = {k: [] for k in ("q", "v", "a", "tau", "tau_ff", "lower", "upper", "x")}
+    q, v = desired.q[0].copy(), desired.v[0].copy()
+    fid = plant_robot.frame_id
+    status = "completed"
+    base_at = _base_sampler(base, ip)
+    for k in range(K):
+        qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
+        e = model.error(q, v, qd, vd)
+        if not np.all(np.isfinite(e)) or np.abs(e[: model.nc]).max() > settings.max_joint_error:
+            raise SimulationDiverged(desired.t[k], f"joint error {np.abs(e[: model.nc]).max():.3g} "
+                                     "rad (NaN or beyond max_joint_error)")
+        A, B = model.matrices(q, v, qd, vd, ad)
+        tau_ff = model.feedforward(qd, vd, ad)
+        tau = tau_ff + controller.control(e, A, B)
+        lower, upper = motors.bounds(v[ic])
+        if settings.saturate:
+            tau = np.clip(tau, lower, upper)
+        step = 2 * k * nsub
+        acc = plant.acceleration(q, v, tau, base_at(step)[2])
+        pin.framesForwardKinematics(plant.model, plant.data, q)
+        for name, value in (("q", q), ("v", v), ("a", acc), ("tau", tau), ("tau_ff", tau_ff),
+                            ("lower", lower), ("upper", upper),
+                            ("x", plant.data.oMf[fid].translation)):
+            rec[name].append(np.array(value, copy=True))
+        if monitor is not None:
+            err = np.linalg.norm(rec["x"][-1] - desired.x_task[k])
+            reason = monitor(k, tau, lower, upper, err)
+            if reason:
+                status = f"stopped: {reason}"
+                break
+        if k == K - 1:
+            break
+        for sub in range(nsub):
+            q, v = _rk4(plant, q, v, tau, h, base_at, step + 2 * sub)
+    n = len(rec["q"])
+    arrays = {k: np.array(vals) for k, vals in rec.items()}
+    error = np.linalg.norm(arrays["x"] - desired.x_task[:n], axis=1)
+    result = SimResult(desired.t[:n], arrays["q"], arrays["v"], arrays["a"], arrays["tau"],
+                       arrays["tau_ff"], arrays["lower"], arrays["upper"], arrays["x"],
+                       desired.x_task[:n].copy(), error, status=status)
+    if contacts:
+        _add_zmp(result, plant_robot, contacts)
+    result.info = {"settings": asdict(settings), "controller": controller.settings(),
+                   "feedforward": model.feedforward_kind,
+                   "controller_knows_payload": model.robot.payload == plant_robot.payload,
+                   "fallbacks": controller.fallbacks, "provenance": provenance(plant_robot)}
+    return result
+
+
+def _check_grids(desired, settings, robot, base, nsub):
+    step = desired.t[1] - desired.t[0]
+    if abs(step - settings.control_period) > 1e-9:
+        raise TaskError(f"the desired trajectory is sampled every {step} s; the control period is "
+                        f"{settings.control_period} s: sample it at the control period")
+    if len(robot.ip):
+        need = 2 * (len(desired.t) - 1) * nsub + 1
+        if base is None or len(base.t) != need:
+            raise TaskError(f"a robot with a prescribed base needs its motion at dt/2 "
+                            f"({need} samples); got {0 if base is None else len(base.t)}")
+
+
+def _base_sampler(base: BaseMotion | None, ip):
+    empty = (np.zeros(0),) * 3
+    if base is None:
+        return lambda i: empty
+    return lambda i: (base.q[i], base.v[i], base.a[i])
+
+
+def _rk4(plant: Plant, q, v, tau, h, base_at, i):
+    """One RK4 step from the half-step sample index i of the base motion."""
+    model, ip = plant.model, plant.ip
+
+    def f(qs, vs, j):
+        qb, vb, ab = base_at(j)
+        if len(ip):
+            qs = qs.copy()
+            vs = vs.copy()
+            qs[ip], vs[ip] = qb, vb
+        return qs, vs, plant.acceleration(qs, vs, tau, ab)
+
+    q1, v1, a1 = f(q, v, i)
+    q2, v2, a2 = f(pin.integrate(model, q1, v1 * h / 2), v1 + a1 * h / 2, i + 1)
+    q3, v3, a3 = f(pin.integrate(model, q1, v2 * h / 2), v1 + a2 * h / 2, i + 1)
+    q4, v4, a4 = f(pin.integrate(model, q1, v3 * h), v1 + a3 * h, i + 2)
+    q_new = pin.integrate(model, q1, (v1 + 2 * v2 + 2 * v3 + v4) * h / 6)
+    v_new = v1 + (a1 + 2 * a2 + 2 * a3 + a4) * h / 6
+    if len(ip):
+        qb, vb, _ = base_at(i + 2)
+        q_new[ip], v_new[ip] = qb, vb
+    return q_new, v_new
+
+
+def _add_zmp(result: SimResult, robot: Robot, contacts: list[str]) -> None:
+    model, data = robot.model, robot.model.createData()
+    points, margins, polys = [], [], []
+    for q, v, a in zip(result.q, result.v, result.a):
+        p = zmp(model, data, q, v, a)
+        poly = support_polygon(contact_points(model, data, q, contacts))
+        points.append(p)
+        margins.append(margin(p, poly))
+        polys.append(poly)
+    result.zmp, result.zmp_margin = np.array(points), np.array(margins)
+    result.support = np.array(polys) if len({len(p) for p in polys}) == 1 else None

@@ -1,0 +1,69 @@
+"""Zero moment point (paper eqs. 25-27) and its margin inside the support polygon.
+
+The ZMP is computed from Pinocchio's centroidal dynamics: with total mass m, centre of mass c,
+its acceleration cdd and the rate Ldot of angular momentum about c (the sum over every body of
+eq. 27's I w_dot + w x I w plus the bodies' motion about c),
+
+    x_zmp = (m (zdd + g) x - m xdd z - Ldot_y) / (m (zdd + g)),
+    y_zmp = (m (zdd + g) y - m ydd z + Ldot_x) / (m (zdd + g)).
+
+This equals eqs. 25-26 summed body by body. Note the sign of the T_x term: the moment balance
+about the x axis gives + T_x (the paper's eq. 26 prints - T_x).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .robot import GRAVITY
+
+
+def zmp(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
+    """(x, y) of the ZMP on the floor z = 0 (m)."""
+    pin.computeCentroidalMomentumTimeVariation(model, data, q, v, a)
+    mass = pin.computeTotalMass(model)
+    x, y, z = data.com[0]
+    cdd = data.dhg.linear / mass
+    Ldot = data.dhg.angular
+    vertical = mass * (cdd[2] + GRAVITY)
+    return np.array([(vertical * x - mass * cdd[0] * z - Ldot[1]) / vertical,
+                     (vertical * y - mass * cdd[1] * z + Ldot[0]) / vertical])
+
+
+def support_polygon(points: np.ndarray) -> np.ndarray:
+    """Convex hull of the contact points (k, 2), counter-clockwise."""
+    pts = np.unique(np.asarray(points, float)[:, :2], axis=0)
+    if len(pts) < 3:
+        raise ValueError("a support polygon needs at least three contact points not on one line")
+    pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
+
+    def half(seq):
+        hull = []
+        for p in seq:
+            while len(hull) >= 2 and np.cross(hull[-1] - hull[-2], p - hull[-2]) <= 0:
+                hull.pop()
+            hull.append(p)
+        return hull
+
+    lower, upper = half(pts), half(pts[::-1])
+    hull = np.array(lower[:-1] + upper[:-1])
+    if len(hull) < 3:
+        raise ValueError("the contact points lie on one line: no support area")
+    return hull
+
+
+def margin(point: np.ndarray, polygon: np.ndarray) -> float:
+    """Signed distance (m) from ``point`` to the edges of a counter-clockwise convex polygon.
+
+    Positive inside: how far the point may move before it leaves the polygon.
+    """
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    normals = np.column_stack([-edges[:, 1], edges[:, 0]]) / np.linalg.norm(edges, axis=1)[:, None]
+    return float(np.min(np.einsum("ij,ij->i", np.asarray(point)[None] - polygon, normals)))
+
+
+def contact_points(model: pin.Model, data: pin.Data, q, frames: list[str]) -> np.ndarray:
+    """World (x, y) of the contact frames at q."""
+    pin.framesForwardKinematics(model, data, q)
+    return np.array([data.oMf[model.getFrameId(f)].translation[:2] for f in frames])

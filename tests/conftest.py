@@ -1,0 +1,62 @@
+"""Shared fixtures: the paper robots and their desired motions at test-sized steps."""
+
+import matplotlib
+import numpy as np
+import pytest
+
+from dlcc_pin import paper
+from dlcc_pin.trajectory import time_grid
+
+matplotlib.use("Agg")
+
+ONE_LINK = """<?xml version="1.0"?>
+<robot name="one_link">
+  <link name="base"/>
+  <link name="arm">
+    <inertial><origin xyz="{lc} 0 0"/><mass value="{m}"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/></inertial>
+  </link>
+  <joint name="shoulder" type="revolute">
+    <parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="{stall}" velocity="{speed}"/>
+  </joint>
+  <link name="tip"/>
+  <joint name="tip_fixed" type="fixed"><parent link="arm"/><child link="tip"/>
+    <origin xyz="{L} 0 0"/></joint>
+</robot>
+"""
+
+
+def one_link_urdf(m=2.0, L=0.5, stall=20.0, speed=1e6):
+    lc = L / 2
+    return ONE_LINK.format(m=m, L=L, lc=lc, i=m * L**2 / 12 + 1e-4, stall=stall, speed=speed)
+
+
+@pytest.fixture(scope="session")
+def sixr():
+    return paper.sixr_robot()
+
+
+@pytest.fixture(scope="session")
+def mobile():
+    return paper.mobile_robot()
+
+
+@pytest.fixture(scope="session")
+def sixr_desired_2ms(sixr):
+    return paper.sixr_desired(sixr, 2e-3)
+
+
+@pytest.fixture(scope="session")
+def mobile_desired_2ms(mobile):
+    return paper.mobile_desired(mobile, 2e-3)
+
+
+@pytest.fixture(scope="session")
+def mobile_base_1ms():
+    return paper.mobile_task(time_grid(paper.MOBILE_DURATION, 1e-3)).base
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(11)

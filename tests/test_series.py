@@ -1,0 +1,95 @@
+"""Power-series SDRE: convergence order, first-order term, state-dependent B, splits."""
+
+import numpy as np
+import pytest
+
+from dlcc_pin.errors import ControllerError
+from dlcc_pin.riccati import care_g
+from dlcc_pin.series import SeriesSolution
+from dlcc_pin.split import _assemble, compact_split, exact_split
+
+
+def one_direction(rng, n=4, with_dG=True):
+    A0 = rng.normal(size=(n, n))
+    B = rng.normal(size=(n, 2))
+    dA = rng.normal(size=(n, n))
+    Bd = rng.normal(size=(n, 2)) if with_dG else np.zeros((n, 2))
+    G0, dG = B @ B.T, Bd @ Bd.T  # G0 + eps dG stays positive semi-definite
+    V = np.concatenate([dA.ravel(), dG.ravel()])[:, None]
+    norm = np.linalg.norm(V)
+    return _assemble(A0, G0, V / norm, (1.0, 1.0), "test"), A0, G0, dA, dG, norm
+
+
+@pytest.mark.parametrize("with_dG", [False, True])
+def test_error_shrinks_like_eps_to_order_plus_one(rng, with_dG):
+    split, A0, G0, dA, dG, norm = one_direction(rng, with_dG=with_dG)
+    Q = np.eye(4)
+    eps = np.array([4e-2, 2e-2, 1e-2, 5e-3])
+    exact = [care_g(A0 + e * dA, G0 + e * dG, Q) for e in eps]
+    for order in (1, 2, 3):
+        sol = SeriesSolution(split, Q, order)
+        errors = [np.linalg.norm(sol.evaluate(np.array([e * norm]))[0] - X)
+                  for e, X in zip(eps, exact)]
+        slope = np.polyfit(np.log(eps), np.log(errors), 1)[0]
+        assert abs(slope - (order + 1)) < 0.3, (order, slope)
+
+
+def test_first_and_second_terms_are_derivatives_of_X(rng):
+    split, A0, G0, dA, dG, norm = one_direction(rng)
+    Q = np.eye(4)
+    sol = SeriesSolution(split, Q, 2)
+    h = 1e-3
+
+    def X(e):  # only e >= 0 keeps G0 + e dG positive semi-definite
+        return care_g(A0 + e * dA, G0 + e * dG, Q)
+
+    X0, X1, X2, X3 = X(0), X(h), X(2 * h), X(3 * h)
+    d1 = (-11 * X0 + 18 * X1 - 9 * X2 + 2 * X3) / (6 * h)  # one-sided, O(h^3)
+    d2 = (2 * X0 - 5 * X1 + 4 * X2 - X3) / h**2  # one-sided, O(h^2)
+    L1 = sol.stacks[0][0].reshape(4, 4) * norm
+    L2 = sol.stacks[1][0].reshape(4, 4) * norm**2
+    assert np.allclose(L1, d1, rtol=1e-5, atol=1e-5)
+    assert np.allclose(2 * L2, d2, rtol=1e-3, atol=1e-3)
+
+
+def test_multivariate_series_matches_exact_for_small_variations(rng):
+    n = 4
+    A0, B = rng.normal(size=(n, n)), rng.normal(size=(n, 2))
+    samples_A = np.array([A0 + 0.002 * rng.normal(size=(n, n)) for _ in range(30)])
+    samples_B = [B + 0.002 * rng.normal(size=B.shape) for _ in range(30)]
+    samples_G = np.array([b @ b.T for b in samples_B])
+    split = exact_split(samples_A, samples_G, np.arange(n))
+    Q = np.eye(n)
+    errors = []
+    for order in (0, 1, 2):
+        sol = SeriesSolution(split, Q, order)
+        err = 0.0
+        for A, G in zip(samples_A[:5], samples_G[:5]):
+            err = max(err, np.linalg.norm(sol.evaluate(split.coefficients(A, G))[0] - care_g(A, G, Q)))
+        errors.append(err)
+    assert errors[0] > 10 * errors[1] > 100 * errors[2]
+
+
+def test_exact_split_reproduces_any_state_and_compact_reports_its_error(rng):
+    n = 6
+    As = rng.normal(size=(20, n, n))
+    As[:, :3] = 0.0
+    Gs = np.zeros((20, n, n))
+    Gs[:, 3:, 3:] = [g @ g.T for g in rng.normal(size=(20, 3, 2))]  # G = B R^-1 B^T, B = [0; *]
+    split = exact_split(As, Gs, np.arange(3, n))
+    A, G = As[3], Gs[3]
+    f = split.coefficients(A, G)
+    assert np.allclose(split.A0 + np.tensordot(f, split.dA, 1), A, atol=1e-12)
+    assert np.allclose(split.G0 + np.tensordot(f, split.dG, 1), G, atol=1e-12)
+    assert split.error(A, G) < 1e-12
+    compact = compact_split(As, Gs, tol=0.5)
+    assert compact.terms < split.terms
+    assert 0 < compact.error(A, G) < 1
+
+
+def test_too_many_terms_is_refused(rng):
+    As = rng.normal(size=(5, 12, 12))
+    Gs = np.array([np.eye(12)] * 5)
+    split = exact_split(As, Gs, np.arange(12))
+    with pytest.raises(ControllerError, match="compact split"):
+        SeriesSolution(split, np.eye(12), 3)
