@@ -48,13 +48,19 @@ def sixr_desired_2ms(sixr):
 
 
 @pytest.fixture(scope="session")
+def sixr_desired_1ms(sixr):
+    return paper.sixr_desired(sixr, 1e-3)
+
+
+@pytest.fixture(scope="session")
 def mobile_desired_2ms(mobile):
     return paper.mobile_desired(mobile, 2e-3)
 
 
 @pytest.fixture(scope="session")
-def mobile_base_1ms():
-    return paper.mobile_task(time_grid(paper.MOBILE_DURATION, 1e-3)).base
+def mobile_base_half_ms():
+    """Base motion at dt/2 for dt = 1 ms."""
+    return paper.mobile_task(time_grid(paper.MOBILE_DURATION, 5e-4)).base
 
 
 @pytest.fixture

@@ -165,7 +165,7 @@ def payload_torque(robot: Robot, payload: Payload, q, v, a) -> tuple[np.ndarray,
                    np.asarray(payload.inertia) / max(payload.mass, 1e-300))
     pi = frame.placement.act(unit.spatial_inertia()).toDynamicParameters()
     tau0 = pin.rnea(model, data, q, v, a)[robot.ic].copy()
-    Y = pin.computeJointTorqueRegressor(model, data, q, v, a)
+    Y = np.reshape(pin.computeJointTorqueRegressor(model, data, q, v, a), (model.nv, -1))
     tau1 = (Y[:, 10 * (j - 1): 10 * j] @ pi)[robot.ic]
     return tau0, tau1
 

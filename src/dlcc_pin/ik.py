@@ -113,7 +113,8 @@ class _Solver:
         return err[self.rows]
 
     def jacobian(self, q) -> np.ndarray:
-        return pin.computeFrameJacobian(self.model, self.data, q, self.fid, WORLD)[self.rows]
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, WORLD)
+        return np.reshape(J, (6, self.model.nv))[self.rows]
 
     def newton(self, q, p_des, R_des, rows_override=None, iters=200, tol=1e-12):
         rows = self.rows if rows_override is None else rows_override

@@ -146,9 +146,9 @@ class Robot:
     def frame_jacobian(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
         """6 x nv Jacobian [linear; angular] at the frame origin, in world-aligned axes."""
         fid = self._frame(frame)
-        return pin.computeFrameJacobian(
-            self.model, self.data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        ).copy()
+        J = pin.computeFrameJacobian(self.model, self.data, q, fid,
+                                     pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return np.reshape(J, (6, self.model.nv)).copy()  # a 1-dof model comes back flat
 
     def body_placements(self, q: np.ndarray) -> list[pin.SE3]:
         """World placement of every joint body (index 0 is the universe)."""

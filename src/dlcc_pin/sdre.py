@@ -68,16 +68,32 @@ class Controller:
         return {"kind": self.name, "Q_diag": np.diag(self.Q).tolist(),
                 "R_diag": np.diag(self.R).tolist()}
 
+    def fastest_mode(self, A: np.ndarray, B: np.ndarray) -> float:
+        """|lambda| (rad/s) of the fastest closed-loop mode at (A, B)."""
+        K = self.Rinv @ B.T @ self.riccati(A, B, B @ self.Rinv @ B.T)
+        return float(np.abs(np.linalg.eigvals(A - B @ K)).max())
+
 
 class FrozenLQR(Controller):
+    """u = -K0 e with K0 = R^-1 B0^T X0 designed once at (A0, B0)."""
+
     name = "lqr"
 
     def __init__(self, A0, B0, Q, R, diagnose=False):
         super().__init__(Q, R, diagnose)
         self.X0 = care(A0, B0, self.Q, self.R)
+        self.K0 = self.Rinv @ B0.T @ self.X0
 
     def riccati(self, A, B, G):
         return self.X0
+
+    def fastest_mode(self, A, B):
+        return float(np.abs(np.linalg.eigvals(A - B @ self.K0)).max())
+
+    def control(self, e, A, B):
+        if self.diagnose:
+            self.diagnostics.max_real_eig.append(float(np.linalg.eigvals(A - B @ self.K0).real.max()))
+        return -self.K0 @ e
 
 
 class ExactSDRE(Controller):

@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .base import BaseMotion
-from .errors import SimulationDiverged, TaskError
+from .errors import ControllerError, SimulationDiverged, TaskError
 from .ik import DesiredTrajectory
 from .robot import Robot
 from .sdc import SDCModel
@@ -33,6 +33,7 @@ class SimSettings:
     control_period: float = 1e-3
     saturate: bool = False
     max_joint_error: float = np.pi  # rad: larger is divergence
+    max_mode_period: float = 1.0  # refuse |lambda|_max * control_period above this
 
     @property
     def substeps(self) -> int:
@@ -165,6 +166,7 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     fid = plant_robot.frame_id
     status = "completed"
     base_at = _base_sampler(base, ip)
+    _check_rate(controller, model, desired, settings)
     for k in range(K):
         qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
         e = model.error(q, v, qd, vd)
@@ -219,6 +221,18 @@ def _check_grids(desired, settings, robot, base, nsub):
         if base is None or len(base.t) != need:
             raise TaskError(f"a robot with a prescribed base needs its motion at dt/2 "
                             f"({need} samples); got {0 if base is None else len(base.t)}")
+
+
+def _check_rate(controller: Controller, model: SDCModel, desired, settings: SimSettings) -> None:
+    """A zero-order hold cannot follow modes much faster than 1 / control_period: say so."""
+    A, B = model.matrices(desired.q[0], desired.v[0], desired.q[0], desired.v[0], desired.a[0])
+    fastest = controller.fastest_mode(A, B)
+    if fastest * settings.control_period > settings.max_mode_period:
+        limit = settings.max_mode_period / fastest
+        raise ControllerError(
+            f"the closed loop's fastest mode, |lambda| = {fastest:.0f} rad/s, is too fast for a "
+            f"control period of {settings.control_period * 1e3:g} ms; use a period <= "
+            f"{limit * 1e3:.2g} ms or soften the gains (larger R / r_scale)")
 
 
 def _base_sampler(base: BaseMotion | None, ip):

@@ -41,7 +41,7 @@ def support_polygon(points: np.ndarray) -> np.ndarray:
     def half(seq):
         hull = []
         for p in seq:
-            while len(hull) >= 2 and np.cross(hull[-1] - hull[-2], p - hull[-2]) <= 0:
+            while len(hull) >= 2 and _cross(hull[-1] - hull[-2], p - hull[-2]) <= 0:
                 hull.pop()
             hull.append(p)
         return hull
@@ -51,6 +51,10 @@ def support_polygon(points: np.ndarray) -> np.ndarray:
     if len(hull) < 3:
         raise ValueError("the contact points lie on one line: no support area")
     return hull
+
+
+def _cross(u, w) -> float:
+    return float(u[0] * w[1] - u[1] * w[0])
 
 
 def margin(point: np.ndarray, polygon: np.ndarray) -> float:

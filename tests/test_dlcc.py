@@ -1,0 +1,101 @@
+"""DLCC: analytic boundary, bounds, search result at the boundary, bad input."""
+
+import numpy as np
+import pytest
+from conftest import one_link_urdf
+
+from dlcc_pin import load_robot, paper
+from dlcc_pin.dlcc import Case, ControllerSpec, affine_bound, open_loop_bound, run, search, static_bound
+from dlcc_pin.errors import SearchError
+from dlcc_pin.ik import Task, desired_trajectory
+from dlcc_pin.robot import GRAVITY
+from dlcc_pin.simulate import SimSettings
+from dlcc_pin.trajectory import time_grid, waypoints
+
+M_LINK, L, STALL = 2.0, 0.5, 20.0
+
+
+def one_link_case(stall=STALL, delta=0.02, kind="exact"):
+    robot = load_robot(one_link_urdf(M_LINK, L, stall), payload_frame="tip")
+    t = time_grid(2.0, 2e-3)
+    # from horizontal (q = 0, largest gravity torque) a slow 0.01 rad lift
+    task = Task(waypoints([[0.0], [-0.01]], [2.0]), joint_space=True)
+    desired = desired_trajectory(robot, task, t)
+    return Case(robot, desired, delta, ControllerSpec(kind=kind), SimSettings(1e-3, 2e-3),
+                name="one_link")
+
+
+def test_one_link_dlcc_meets_the_analytic_boundary():
+    case = one_link_case()
+    analytic = (STALL - M_LINK * GRAVITY * L / 2) / (GRAVITY * L)  # gravity at q = 0 vs stall
+    ol = open_loop_bound(case)
+    assert ol.mass == pytest.approx(analytic, rel=2e-3)  # dynamics add a little to gravity
+    assert ol.mass <= analytic
+    assert static_bound(case).mass == pytest.approx(analytic, rel=1e-12)
+    result = search(case, tol=0.01)
+    assert abs(result.dlcc - analytic) <= 0.02
+    assert result.binding["constraint"] == "torque" and result.binding["joint"] == "shoulder"
+    assert result.simulations <= 6
+    # at the DLCC every constraint holds, one tolerance above one fails
+    assert run(case, result.dlcc).feasible
+    above = run(case, result.dlcc + result.tol)
+    assert not above.feasible and above.check.violations[0].constraint == "torque"
+
+
+def test_open_loop_bound_equals_brute_force_bisection(sixr):
+    desired = paper.sixr_desired(sixr, 0.05)
+    case = Case(sixr, desired, paper.SIXR_DELTA)
+    bound = open_loop_bound(case)
+
+    def inside(m):
+        loaded = sixr.with_payload(m)
+        for q, v, a in zip(desired.q, desired.v, desired.a):
+            tau = loaded.inverse_dynamics(q, v, a)
+            lower, upper = loaded.motors.bounds(v)
+            if np.any(tau > upper + 1e-12) or np.any(tau < lower - 1e-12):
+                return False
+        return True
+
+    lo, hi = 0.0, 50.0
+    for _ in range(30):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if inside(mid) else (lo, mid)
+    assert bound.mass == pytest.approx(lo, abs=1e-6)
+
+
+def test_affine_bound_cases():
+    tau0 = np.array([[1.0, -1.0]])
+    tau1 = np.array([[2.0, -1.0]])
+    m, k, j = affine_bound(tau0, tau1, np.array([[-5.0, -5.0]]), np.array([[5.0, 5.0]]))
+    assert m == pytest.approx(2.0) and j == 0
+    m, *_ = affine_bound(np.array([[6.0]]), np.array([[1.0]]), np.array([[-5.0]]), np.array([[5.0]]))
+    assert m == 0.0
+
+
+def test_too_weak_motor_gives_zero_with_reason():
+    case = one_link_case(stall=3.0)  # cannot even hold the link (4.9 N m)
+    result = search(case)
+    assert result.dlcc == 0.0
+    assert "torque" in result.binding["reason"] and "shoulder" in result.binding["reason"]
+
+
+def test_bad_search_settings():
+    with pytest.raises(SearchError, match="delta"):
+        one_link_case(delta=0.0)
+    case = one_link_case()
+    with pytest.raises(SearchError, match="tol"):
+        search(case, tol=-1)
+    with pytest.raises(SearchError, match="max_mass"):
+        search(case, max_mass=0.001)
+
+
+def test_result_json_records_provenance(tmp_path):
+    case = one_link_case()
+    result = search(case, tol=0.05)
+    path = result.save(tmp_path / "dlcc.json")
+    import json
+
+    data = json.loads(path.read_text())
+    assert data["dlcc_kg"] == result.dlcc
+    assert data["provenance"]["urdf_sha256"] == case.robot.source["sha256"]
+    assert data["controller"]["kind"] == "exact" and data["open_loop_bound"]["joint"] == "shoulder"

@@ -1,0 +1,129 @@
+"""Closed-loop simulation: integrator order, tracking of the paper tasks, divergence, records."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from dlcc_pin import load_robot, paper
+from dlcc_pin.errors import ControllerError, SimulationDiverged, TaskError
+from dlcc_pin.sdc import SDCModel
+from dlcc_pin.sdre import build_controller
+from dlcc_pin.simulate import Plant, SimResult, SimSettings, _rk4, simulate
+from dlcc_pin.weights import bryson
+
+CONTACTS = ["wheel_left_contact", "wheel_right_contact", "castor_contact"]
+
+
+def energy(robot, q, v):
+    model, data = robot.model, robot.data
+    return (pin.computeKineticEnergy(model, data, q, v)
+            + pin.computePotentialEnergy(model, data, q))
+
+
+def test_rk4_conserves_energy_to_fourth_order(sixr):
+    plant = Plant(sixr)
+    q0 = np.array([0.3, -0.8, 1.0, 0.2, -1.2, 0.4])
+    v0 = np.array([0.5, -0.3, 0.4, 1.0, -0.8, 0.6])
+    drifts = []
+    for h in (4e-3, 2e-3):
+        q, v = q0.copy(), v0.copy()
+        e0 = energy(sixr, q, v)
+        for _ in range(int(round(0.4 / h))):
+            q, v = _rk4(plant, q, v, np.zeros(6), h, lambda i: (np.zeros(0),) * 3, 0)
+        drifts.append(abs(energy(sixr, q, v) - e0))
+    assert 10 < drifts[0] / drifts[1] < 24  # 2^4 = 16
+    assert drifts[1] < 1e-5
+
+
+@pytest.mark.parametrize("name,delta", [("sixr", paper.SIXR_DELTA), ("mobile", paper.MOBILE_DELTA)])
+def test_paper_tasks_tracked_within_delta_without_payload(name, delta, request, mobile_base_half_ms):
+    robot = request.getfixturevalue(name)
+    period = 1e-3 if name == "sixr" else 2e-3
+    desired = request.getfixturevalue(f"{name}_desired_{period * 1e3:.0f}ms")
+    model = SDCModel(robot)
+    Q, R = bryson(robot, desired, delta)
+    controller = build_controller("exact", model, desired, Q, R)
+    base = mobile_base_half_ms if name == "mobile" else None
+    contacts = CONTACTS if name == "mobile" else None
+    result = simulate(robot, controller, model, desired, SimSettings(1e-3, period), base, contacts)
+    assert result.status == "completed" and len(result.t) == len(desired.t)
+    assert result.error.max() < delta
+    assert np.all(result.tau <= result.upper) and np.all(result.tau >= result.lower)
+    if name == "mobile":
+        assert np.abs(result.q[:, :3] - desired.q[:, :3]).max() < 1e-12  # base prescribed
+        assert result.zmp_margin.min() > 0
+
+
+def test_result_saves_and_loads(tmp_path, mobile, mobile_desired_2ms, mobile_base_half_ms):
+    model = SDCModel(mobile)
+    Q, R = bryson(mobile, mobile_desired_2ms, 0.02)
+    ctrl = build_controller("lqr", model, mobile_desired_2ms, Q, R)
+    result = simulate(mobile, ctrl, model, mobile_desired_2ms, SimSettings(1e-3, 2e-3),
+                      mobile_base_half_ms, CONTACTS)
+    result.save(tmp_path / "run")
+    back = SimResult.load(tmp_path / "run")
+    for name in SimResult.ARRAYS:
+        assert np.array_equal(getattr(result, name), getattr(back, name))
+    assert back.info["provenance"]["urdf_sha256"] == mobile.source["sha256"]
+    assert back.info["controller"]["kind"] == "lqr"
+
+
+def test_divergence_is_reported_with_its_time(sixr, sixr_desired_2ms):
+    model = SDCModel(sixr, feedforward="none")
+    Q, R = bryson(sixr, sixr_desired_2ms, 0.022, r_scale=1e8)  # far too weak to hold the arm
+    ctrl = build_controller("exact", model, sixr_desired_2ms, Q, R)
+    with pytest.raises(SimulationDiverged, match=r"diverged at t = \d"):
+        simulate(sixr, ctrl, model, sixr_desired_2ms, SimSettings(2e-3, 2e-3, max_joint_error=0.2))
+
+
+def test_saturation_keeps_torque_in_the_envelope(sixr, sixr_desired_1ms):
+    heavy = sixr.with_payload(7.5)  # just above what joint 4 can hold
+    model = SDCModel(heavy)
+    Q, R = bryson(heavy, sixr_desired_1ms, 0.022)
+    ctrl = build_controller("exact", model, sixr_desired_1ms, Q, R)
+    settings = SimSettings(1e-3, 1e-3, saturate=True)
+    result = simulate(heavy, ctrl, model, sixr_desired_1ms, settings)
+    assert np.any(result.tau == result.upper) or np.any(result.tau == result.lower)
+    assert np.all(result.tau <= result.upper + 1e-12) and np.all(result.tau >= result.lower - 1e-12)
+
+
+def test_too_slow_control_rate_is_refused(sixr, sixr_desired_2ms):
+    model = SDCModel(sixr)
+    Q, R = bryson(sixr, sixr_desired_2ms, 0.022)
+    ctrl = build_controller("exact", model, sixr_desired_2ms, Q, R)
+    with pytest.raises(ControllerError, match="fastest mode.*period <="):
+        simulate(sixr, ctrl, model, sixr_desired_2ms, SimSettings(2e-3, 2e-3))
+
+
+def test_mismatched_grids_are_refused(sixr, sixr_desired_2ms, mobile, mobile_desired_2ms):
+    model = SDCModel(sixr)
+    Q, R = bryson(sixr, sixr_desired_2ms, 0.022)
+    ctrl = build_controller("lqr", model, sixr_desired_2ms, Q, R)
+    with pytest.raises(TaskError, match="control period"):
+        simulate(sixr, ctrl, model, sixr_desired_2ms, SimSettings(1e-3, 1e-3))
+    with pytest.raises(TaskError, match="whole number"):
+        SimSettings(3e-3, 2e-3).substeps
+    m2 = SDCModel(mobile)
+    Q, R = bryson(mobile, mobile_desired_2ms, 0.02)
+    ctrl = build_controller("lqr", m2, mobile_desired_2ms, Q, R)
+    with pytest.raises(TaskError, match="prescribed base"):
+        simulate(mobile, ctrl, m2, mobile_desired_2ms, SimSettings(1e-3, 2e-3))
+
+
+def test_unknown_payload_controller_still_runs(mobile, mobile_desired_2ms, mobile_base_half_ms):
+    heavy = mobile.with_payload(5.0)
+    model = SDCModel(mobile)  # the controller's model does not know the load
+    d = mobile_desired_2ms
+    Q, R = bryson(mobile, d, 0.02)
+    ctrl = build_controller("exact", model, d, Q, R)
+    settings = SimSettings(1e-3, 2e-3)
+    result = simulate(heavy, ctrl, model, d, settings, mobile_base_half_ms)
+    assert result.info["controller_knows_payload"] is False
+    known = SDCModel(heavy, feedforward="inverse_dynamics")
+    ctrl2 = build_controller("exact", known, d, Q, R)
+    result2 = simulate(heavy, ctrl2, known, d, settings, mobile_base_half_ms)
+    assert result.error.max() > 2 * result2.error.max()
+
+
+def test_load_robot_is_not_changed_by_simulation(sixr):
+    assert load_robot("sixr").total_mass == pytest.approx(sixr.total_mass)
