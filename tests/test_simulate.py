@@ -102,7 +102,7 @@ def test_mismatched_grids_are_refused(sixr, sixr_desired_2ms, mobile, mobile_des
     with pytest.raises(TaskError, match="control period"):
         simulate(sixr, ctrl, model, sixr_desired_2ms, SimSettings(1e-3, 1e-3))
     with pytest.raises(TaskError, match="whole number"):
-        SimSettings(3e-3, 2e-3).substeps
+        SimSettings(3e-3, 2e-3)
     m2 = SDCModel(mobile)
     Q, R = bryson(mobile, mobile_desired_2ms, 0.02)
     ctrl = build_controller("lqr", m2, mobile_desired_2ms, Q, R)

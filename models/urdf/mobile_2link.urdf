@@ -92,7 +92,7 @@
     <child link="link1"/>
     <origin xyz="0 0 0.5" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-3.141592654" upper="3.141592654" effort="60" velocity="3"/>
+    <limit lower="-3.141592654" upper="3.141592654" effort="20" velocity="3"/>
   </joint>
   <link name="link2">
     <inertial>
@@ -106,7 +106,7 @@
     <child link="link2"/>
     <origin xyz="0.5 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-3.141592654" upper="3.141592654" effort="30" velocity="3"/>
+    <limit lower="-3.141592654" upper="3.141592654" effort="10" velocity="3"/>
   </joint>
   <link name="ee"/>
   <joint name="ee_fixed" type="fixed">

@@ -276,16 +276,27 @@ def search(case: Case, tol: float = 0.01, max_mass: float = 1000.0, max_simulati
         raise SearchError(f"still feasible at max_mass = {max_mass} kg; raise max_mass")
     while hi.mass - lo.mass > tol:
         root = _secant(lo.mass, hi.mass, lo.check.margin, hi.check.margin)
-        # aim just past the root, towards the far end, so that an accurate estimate closes the
-        # bracket in two runs; never closer than 0.45 tol to an end, so each run shrinks it
-        offset = 0.45 * tol if hi.mass - root > root - lo.mass else -0.45 * tol
-        x = min(max(root + offset, lo.mass + 0.45 * tol), hi.mass - 0.45 * tol)
+        x = _aim(root, lo.mass, hi.mass, tol)
         trial = evaluate(x)
         if trial.feasible:
             lo = trial
         else:
             hi = trial
     return _result(case, tol, lo, hi, trials, ol, st)
+
+
+def _aim(root: float, lo: float, hi: float, tol: float) -> float:
+    """Where to run next: just past the estimated root, towards the farther end of the bracket,
+    and where a run that lands on the expected side closes the bracket to within ``tol``."""
+    if hi - root > root - lo:  # expect infeasible just above the root
+        x = root + 0.45 * tol
+        if root - lo <= 0.95 * tol:
+            x = min(x, lo + 0.95 * tol)
+    else:  # expect feasible just below it
+        x = root - 0.45 * tol
+        if hi - root <= 0.95 * tol:
+            x = max(x, hi - 0.95 * tol)
+    return min(max(x, lo + 0.05 * tol), hi - 0.05 * tol)
 
 
 def _secant(a, b, ga, gb) -> float:

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 
 from .base import base_motion
+from .dlcc import Case, ControllerSpec, search
 from .ik import DesiredTrajectory, Task, desired_trajectory, solve_position
+from .plots import paper_figures as plot_paper
 from .robot import Robot, load_robot
+from .simulate import SimSettings
 from .trajectory import line, square, time_grid, waypoints
 
 SIXR_P0, SIXR_PF, SIXR_DURATION, SIXR_DELTA = (0.55, -0.1, 0.5), (0.1, -0.3, 0.22), 10.0, 0.022
@@ -55,3 +61,85 @@ def sixr_desired(robot: Robot, dt: float) -> DesiredTrajectory:
 def mobile_desired(robot: Robot, dt: float) -> DesiredTrajectory:
     t = time_grid(MOBILE_DURATION, dt)
     return desired_trajectory(robot, mobile_task(t), t)
+
+
+# ===================================================================================== reproduce
+
+CONTACTS = ("wheel_left_contact", "wheel_right_contact", "castor_contact")
+CASES = ("sixr", "mobile")
+
+
+def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
+         controller: ControllerSpec | None = None, robot: Robot | None = None) -> Case:
+    """The paper's case ``name`` (``sixr`` or ``mobile``) ready for :func:`dlcc.search`."""
+    controller = controller or ControllerSpec()
+    if name not in CASES:
+        raise ValueError(f"unknown paper case '{name}'; choose one of {', '.join(CASES)}")
+    settings = SimSettings(dt, control_period)
+    if name == "sixr":
+        robot = robot or sixr_robot()
+        desired = desired_trajectory(robot, sixr_task(robot), time_grid(SIXR_DURATION,
+                                                                        control_period))
+        return Case(robot, desired, SIXR_DELTA, controller, settings, name="sixr")
+    robot = robot or mobile_robot()
+    t = time_grid(MOBILE_DURATION, control_period)
+    desired = desired_trajectory(robot, mobile_task(t), t)
+    base = mobile_task(time_grid(MOBILE_DURATION, dt / 2)).base
+    return Case(robot, desired, MOBILE_DELTA, controller, settings, base, CONTACTS, name="mobile")
+
+
+def reproduce(name: str, out: Path, controllers=("exact", "series"), dt: float = 1e-3,
+              control_period: float = 1e-3, tol: float = 0.01, progress=None) -> dict:
+    """DLCC of a paper case with each controller; figures and records of the run at the DLCC.
+
+    Writes into ``out/name``: ``summary.json``, ``dlcc_<controller>.json``, the run at the DLCC
+    (``run_<controller>.npz/.json``) and the paper's figures (from the first controller).
+    """
+    folder = Path(out) / name
+    folder.mkdir(parents=True, exist_ok=True)
+    summary = {"case": name, "paper": PAPER_RESULTS[name], "results": {}}
+    first = None
+    for kind in controllers:
+        c = case(name, dt, control_period, ControllerSpec(kind=kind))
+        result = search(c, tol=tol, progress=progress)
+        result.save(folder / f"dlcc_{kind}.json")
+        trial = result.at_dlcc
+        trial.result.save(folder / f"run_{kind}")
+        summary["results"][kind] = _summary(result, trial.result)
+        first = first or (c, trial.result)
+    c, run_at_dlcc = first
+    figures = plot_paper(name, run_at_dlcc, c.robot, c.delta, folder / "figures", c.desired)
+    summary["figures"] = [str(f.relative_to(folder)) for f in figures]
+    summary["assumptions"] = "models/urdf/README.md"
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    return summary
+
+
+PAPER_RESULTS = {
+    "sixr": {"dlcc_kg": 1.0, "notes": "motors at their largest torque at the start of the motion"},
+    "mobile": {"dlcc_kg": 6.1, "notes": "largest tracking error near t = 4 s on the upper side; "
+                                        "ZMP inside the wheel/castor triangle"},
+}
+
+
+def _summary(result, run) -> dict:
+    k = int(np.argmax(run.error))
+    out = {
+        "dlcc_kg": result.dlcc, "tol_kg": result.tol, "binding": result.binding,
+        "margins_at_dlcc": result.margins, "open_loop_bound_kg": result.open_loop.as_dict(),
+        "static_bound_kg": result.static.as_dict(), "simulations": result.simulations,
+        "largest_error_m": float(run.error[k]), "largest_error_time_s": float(run.t[k]),
+        "largest_torque_fraction": _torque_use(run),
+    }
+    if run.zmp_margin is not None:
+        j = int(np.argmin(run.zmp_margin))
+        out |= {"smallest_zmp_margin_m": float(run.zmp_margin[j]),
+                "smallest_zmp_margin_time_s": float(run.t[j])}
+    return out
+
+
+def _torque_use(run) -> dict:
+    """Where each motor comes closest to its envelope: fraction used and time."""
+    use = np.where(run.tau >= 0, run.tau / run.upper, run.tau / run.lower)
+    k = np.argmax(use, axis=0)
+    return {"fraction": use[k, range(use.shape[1])].tolist(), "time_s": run.t[k].tolist()}

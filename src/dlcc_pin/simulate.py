@@ -35,6 +35,11 @@ class SimSettings:
     max_joint_error: float = np.pi  # rad: larger is divergence
     max_mode_period: float = 1.0  # refuse |lambda|_max * control_period above this
 
+    def __post_init__(self):
+        if not (self.dt > 0 and self.control_period > 0):
+            raise TaskError(f"dt {self.dt} s and control period {self.control_period} s must be > 0")
+        _ = self.substeps
+
     @property
     def substeps(self) -> int:
         n = int(round(self.control_period / self.dt))

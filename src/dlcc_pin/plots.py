@@ -1,0 +1,159 @@
+"""Matplotlib figures of a simulated run. Each function takes ``ax=`` and returns the axes.
+
+Never calls ``plt.show()``: figures are saved by :func:`save_figures` or by the caller.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pinocchio as pin
+
+from .robot import Robot
+from .simulate import SimResult
+
+
+def _axes(ax, projection=None):
+    if ax is not None:
+        return ax
+    fig = plt.figure(figsize=(6.4, 4.2))
+    return fig.add_subplot(projection=projection)
+
+
+def joint_signal(result: SimResult, robot: Robot, kind: str, joints, desired=None, ax=None):
+    """Angles (``kind="q"``, rad) or rates (``"v"``, rad/s) of the named controlled joints."""
+    ax = _axes(ax)
+    unit = {"q": "angle (rad)", "v": "angular velocity (rad/s)"}[kind]
+    for name in joints:
+        i = robot.v_index([name])[0]
+        (line,) = ax.plot(result.t, getattr(result, kind)[:, i], label=f"{name} actual")
+        if desired is not None:
+            ax.plot(desired.t, getattr(desired, kind)[:, i], "--", color=line.get_color(),
+                    label=f"{name} desired")
+    ax.set(xlabel="time (s)", ylabel=unit)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def torques(result: SimResult, robot: Robot, joints, ax=None):
+    """Motor torques with their speed-dependent bounds (eqs. 21-22), N m."""
+    ax = _axes(ax)
+    for name in joints:
+        j = list(robot.controlled).index(name)
+        (line,) = ax.plot(result.t, result.tau[:, j], label=f"{name} torque")
+        ax.plot(result.t, result.upper[:, j], ":", color=line.get_color(), label=f"{name} bounds")
+        ax.plot(result.t, result.lower[:, j], ":", color=line.get_color())
+    ax.set(xlabel="time (s)", ylabel="torque (N m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def tracking_error(result: SimResult, delta: float, ax=None):
+    """Eq. 23 against the allowed error delta (mm)."""
+    ax = _axes(ax)
+    ax.plot(result.t, 1e3 * result.error, label="tracking error E")
+    ax.axhline(1e3 * delta, color="r", ls="--", label=f"delta = {delta * 1e3:g} mm")
+    k = int(np.argmax(result.error))
+    ax.plot(result.t[k], 1e3 * result.error[k], "o", color="k",
+            label=f"max {1e3 * result.error[k]:.3g} mm at {result.t[k]:.2f} s")
+    ax.set(xlabel="time (s)", ylabel="error (mm)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def path_xy(result: SimResult, ax=None, base_xy=None):
+    """End-effector path in the floor plane, desired and actual (m)."""
+    ax = _axes(ax)
+    ax.plot(result.x_des[:, 0], result.x_des[:, 1], "--", label="desired")
+    ax.plot(result.x[:, 0], result.x[:, 1], label="actual")
+    if base_xy is not None:
+        ax.plot(base_xy[:, 0], base_xy[:, 1], color="0.5", label="base point F")
+    ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def path_3d(result: SimResult, ax=None):
+    """End-effector path in space, desired and actual (m)."""
+    ax = _axes(ax, "3d")
+    ax.plot(*result.x_des.T, "--", label="desired")
+    ax.plot(*result.x.T, label="actual")
+    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def configurations_3d(result: SimResult, robot: Robot, count: int = 8, ax=None):
+    """The arm drawn as lines between joint origins at ``count`` instants, with the paths."""
+    ax = path_3d(result, ax)
+    data = robot.model.createData()
+    for k in np.linspace(0, len(result.t) - 1, count).astype(int):
+        pin.framesForwardKinematics(robot.model, data, result.q[k])
+        points = np.array([m.translation for m in data.oMi[1:]] + [data.oMf[robot.frame_id].translation])
+        ax.plot(*points.T, "o-", color="0.3", ms=3, lw=1)
+    return ax
+
+
+def zmp_path(result: SimResult, ax=None):
+    """ZMP and the support polygon, in the base frame (m), where the polygon stands still."""
+    ax = _axes(ax)
+    theta = result.q[:, 2]
+    rel = result.zmp - result.q[:, :2]
+    c, s = np.cos(theta), np.sin(theta)
+    local = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
+    if result.support is not None:
+        poly = result.support[0] - result.q[0, :2]
+        closed = np.vstack([poly, poly[:1]])
+        ax.plot(closed[:, 0], closed[:, 1], "k-", label="support polygon (wheels, castor)")
+    ax.plot(local[:, 0], local[:, 1], label="ZMP")
+    k = int(np.argmin(result.zmp_margin))
+    ax.plot(local[k, 0], local[k, 1], "o", color="r",
+            label=f"smallest margin {1e3 * result.zmp_margin[k]:.3g} mm at {result.t[k]:.2f} s")
+    ax.set(xlabel="x in the base frame (m)", ylabel="y in the base frame (m)", aspect="equal")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def save(ax, path: Path) -> Path:
+    fig = ax.get_figure()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def paper_figures(case: str, result: SimResult, robot: Robot, delta: float, out: Path,
+                  desired=None) -> list[Path]:
+    """Every figure the paper shows for ``case`` (``sixr`` or ``mobile``), as PNG files in ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    joints = list(robot.controlled)
+    if case == "mobile":
+        files.append(save(path_xy(result, base_xy=result.q[:, :2]), out / "fig04_ee_path.png"))
+        files.append(save(tracking_error(result, delta), out / "fig05_tracking_error.png"))
+        files.append(save(joint_signal(result, robot, "q", joints, desired), out / "fig06_angles.png"))
+        files.append(save(joint_signal(result, robot, "v", joints, desired),
+                          out / "fig07_velocities.png"))
+        files.append(save(zmp_path(result), out / "fig08_zmp.png"))
+        files.append(save(torques(result, robot, joints), out / "fig09_torques.png"))
+        return files
+    pairs = [joints[i:i + 2] for i in range(0, 6, 2)]
+    for n, pair in enumerate(pairs):
+        tag = f"joints_{pair[0][-1]}_{pair[1][-1]}"
+        files.append(save(joint_signal(result, robot, "v", pair, desired),
+                          out / f"fig{10 + n}_velocities_{tag}.png"))
+        files.append(save(joint_signal(result, robot, "q", pair, desired),
+                          out / f"fig{13 + n}_angles_{tag}.png"))
+        files.append(save(torques(result, robot, pair), out / f"fig{16 + n}_torques_{tag}.png"))
+    files.append(save(configurations_3d(result, robot), out / "fig19_configuration.png"))
+    files.append(save(path_3d(result), out / "fig20_path.png"))
+    files.append(save(tracking_error(result, delta), out / "fig21_tracking_error.png"))
+    return sorted(files)
