@@ -1,0 +1,82 @@
+"""The studies the paper's conclusion talks about: DLCC and tracking error against the scale of R,
+the scale of Q and delta, and with the controller knowing or not knowing the load.
+
+Usage: python examples/paper_studies.py [OUT_DIR] [--quick]
+--quick: the mobile case only, 2 ms steps, 0.05 kg tolerance (a few minutes on 2 cores).
+Writes OUT_DIR/studies/<case>_studies.csv and one PNG per study.
+"""
+
+import csv
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from dlcc_pin import paper  # noqa: E402
+from dlcc_pin.dlcc import ControllerSpec, search  # noqa: E402
+
+STUDIES = {
+    "r_scale": [0.1, 1.0, 10.0, 100.0, 1000.0],
+    "q_scale": [0.01, 0.1, 1.0, 10.0],
+    "delta": [0.5, 1.0, 2.0],  # multiples of the paper's delta
+    "knows_payload": [True, False],
+}
+
+
+def one(args):
+    name, study, value, dt, tol = args
+    spec = ControllerSpec()
+    if study in ("r_scale", "q_scale", "knows_payload"):
+        spec = replace(spec, **{study: value})
+    case = paper.case(name, dt, dt, spec)
+    if study == "delta":
+        case = replace(case, delta=case.delta * value)
+    result = search(case, tol=tol)
+    run = result.at_dlcc.result
+    return {"case": name, "study": study, "value": value, "dlcc_kg": result.dlcc,
+            "binding": result.binding["constraint"], "joint": result.binding["joint"],
+            "time_s": result.binding["time"], "max_error_mm": 1e3 * float(run.error.max()),
+            "simulations": result.simulations}
+
+
+def main():
+    quick = "--quick" in sys.argv
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    out = Path(args[0] if args else "out") / "studies"
+    out.mkdir(parents=True, exist_ok=True)
+    cases = ("mobile",) if quick else paper.CASES
+    dt, tol = (2e-3, 0.05) if quick else (1e-3, 0.01)
+    jobs = [(name, study, v, dt, tol) for name in cases for study, values in STUDIES.items()
+            for v in values]
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        rows = list(pool.map(one, jobs))
+    for name in cases:
+        mine = [r for r in rows if r["case"] == name]
+        with open(out / f"{name}_studies.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(mine[0]))
+            writer.writeheader()
+            writer.writerows(mine)
+        for study in STUDIES:
+            pts = [r for r in mine if r["study"] == study]
+            fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
+            xs = [str(p["value"]) for p in pts]
+            a1.plot(xs, [p["dlcc_kg"] for p in pts], "o-")
+            a1.set(xlabel=study, ylabel="DLCC (kg)", title=f"{name}: DLCC")
+            for p, x in zip(pts, xs):
+                a1.annotate(p["binding"], (x, p["dlcc_kg"]), fontsize=7)
+            a2.plot(xs, [p["max_error_mm"] for p in pts], "o-")
+            a2.set(xlabel=study, ylabel="largest error at the DLCC (mm)", title=f"{name}: error")
+            fig.tight_layout()
+            fig.savefig(out / f"{name}_{study}.png", dpi=110)
+            plt.close(fig)
+    for r in rows:
+        print(r)
+
+
+if __name__ == "__main__":
+    main()
