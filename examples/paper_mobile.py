@@ -1,16 +1,12 @@
-"""DLCC of the paper's two-link arm on a wheeled base along the 1 m square, with the ZMP constraint.
+"""DLCC of the paper's two-link arm on a wheeled base along the 1 m square (with the ZMP constraint), with the exact and the power-series SDRE.
 
-Usage: python examples/paper_mobile.py [OUT_DIR]   (default out/)
-Writes out/mobile/summary.json, the DLCC records, the run at full load and figures 4-9.
+Usage: python examples/paper_mobile.py [OUT_DIR]   (default out/; replaces out/mobile)
+Writes OUT_DIR/mobile/summary.json, the DLCC records, the run at full load and figures 4-9.
+Same as: dlcc paper mobile --out OUT_DIR --force
 """
 
-import json
 import sys
 
-from dlcc_pin import paper
+from dlcc_pin.cli import main
 
-out = sys.argv[1] if len(sys.argv) > 1 else "out"
-summary = paper.reproduce("mobile", out, controllers=("exact", "series"))
-for kind, result in summary["results"].items():
-    print(f"{kind}: DLCC = {result['dlcc_kg']:.3f} kg, bound by "
-          f"{json.dumps(result['binding'])} (paper: {summary['paper']['dlcc_kg']} kg)")
+sys.exit(main(["paper", "mobile", "--out", sys.argv[1] if len(sys.argv) > 1 else "out", "--force"]))

@@ -65,16 +65,6 @@ def sixr_J(t):
     ])
 
 
-@pytest.fixture(scope="module")
-def sixr():
-    return load_robot("sixr")
-
-
-@pytest.fixture(scope="module")
-def mobile():
-    return load_robot("mobile_2link", prescribed=("x_f", "y_f", "theta_0"))
-
-
 def random_q(robot, n):
     return [pin.randomConfiguration(robot.model) for _ in range(n)]
 

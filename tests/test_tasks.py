@@ -12,16 +12,6 @@ from dlcc_pin.trajectory import Quintic, Trapezoid, line, polygon, time_grid, wa
 
 
 @pytest.fixture(scope="module")
-def sixr():
-    return paper.sixr_robot()
-
-
-@pytest.fixture(scope="module")
-def mobile():
-    return paper.mobile_robot()
-
-
-@pytest.fixture(scope="module")
 def sixr_traj(sixr):
     return paper.sixr_desired(sixr, 0.02)
 
