@@ -1,4 +1,5 @@
-"""DLCC of the paper's two-link arm on a wheeled base along the 1 m square (with the ZMP constraint), with the exact and the power-series SDRE.
+"""DLCC of the paper's two-link arm on a wheeled base along the 1 m square (ZMP included),
+with the exact and the power-series SDRE.
 
 Usage: python examples/paper_mobile.py [OUT_DIR]   (default out/; replaces out/mobile)
 Writes OUT_DIR/mobile/summary.json, the DLCC records, the run at full load and figures 4-9.
