@@ -41,7 +41,7 @@ def test_warm_start_matches_robust_solve_along_a_drift(rng):
     A, B, Q, R = random_system(rng, 12, 6)
     dA = 0.02 * rng.normal(size=A.shape)
     G = B @ np.linalg.solve(R, B.T)
-    warm = WarmCare(Q)
+    warm = WarmCare(Q, tol=1e-12)
     for k in range(40):
         Ak = A + k * dA
         X = warm(Ak, G)

@@ -51,7 +51,7 @@ def unstabilizable_states(A, B, tol: float = 1e-9) -> list[tuple[complex, int]]:
     return bad
 
 
-def care(A, B, Q, R, tol: float = 1e-9) -> np.ndarray:
+def care(A, B, Q, R, tol: float = 1e-8) -> np.ndarray:
     """Stabilizing solution of the CARE, checked. Raises ControllerError if there is none."""
     try:
         X = sla.solve_continuous_are(A, B, Q, R)
@@ -69,7 +69,7 @@ def care(A, B, Q, R, tol: float = 1e-9) -> np.ndarray:
     return (X + X.T) / 2
 
 
-def care_g(A, G, Q, tol: float = 1e-9) -> np.ndarray:
+def care_g(A, G, Q, tol: float = 1e-8) -> np.ndarray:
     """CARE given G = B R^-1 B^T directly."""
     F = factor(G)
     return care(A, F, Q, np.eye(F.shape[1]), tol)
@@ -114,40 +114,47 @@ def lyapunov(Acl: np.ndarray, C: np.ndarray) -> np.ndarray:
 class WarmCare:
     """Fast CARE solves for a sequence of slowly varying (A, G): warm-started Newton-Kleinman.
 
-    Each call starts from the previous solution; each Newton step is one Lyapunov solve
-    (dgees + dtrsyl). When the residual stays above ``tol`` after ``max_steps`` or the closed loop is
-    not Hurwitz, the robust solve takes over and ``fallbacks`` counts it.
+    Each call starts from the linear extrapolation of the last two solutions; each Newton step is
+    one Lyapunov solve (dgees + dtrsyl). After a step from X to X+ the residual is exactly
+    -(X+ - X) G (X+ - X), so the check costs two products. When it stays above ``tol`` (relative
+    to ||Q|| + ||X G X||, which is stricter than :func:`residual`) after ``max_steps``, or the
+    closed loop is not Hurwitz, the robust solve takes over and ``fallbacks`` counts it.
     """
 
-    def __init__(self, Q: np.ndarray, tol: float = 1e-11, max_steps: int = 4):
+    def __init__(self, Q: np.ndarray, tol: float = 1e-9, max_steps: int = 4):
         self.Q, self.tol, self.max_steps = Q, tol, max_steps
+        self.Q_norm = float(np.linalg.norm(Q))
         self.X: np.ndarray | None = None
+        self.X_before: np.ndarray | None = None
         self.fallbacks = 0
         self.steps = 0
         self.last_residual = np.nan
 
     def __call__(self, A: np.ndarray, G: np.ndarray) -> np.ndarray:
-        X = self.X
-        if X is not None:
+        if self.X is not None:
+            X = self.X if self.X_before is None else 2 * self.X - self.X_before
             for _ in range(self.max_steps):
-                Acl = A - G @ X
-                T, _, wr, _, Z, _, info = lapack.dgees(_no_sort, Acl)
+                T, _, wr, _, Z, _, info = lapack.dgees(_no_sort, A - G @ X)
                 if info != 0 or wr.max() >= 0:
                     break
-                C = self.Q + X @ G @ X
-                Y, scale, _ = lapack.dtrsyl(T, T, -(Z.T @ C @ Z), trana="T")
-                X = Z @ (Y / scale) @ Z.T
-                X = (X + X.T) / 2
+                XGX = X @ G @ X
+                Y, scale, _ = lapack.dtrsyl(T, T, -(Z.T @ (self.Q + XGX) @ Z), trana="T")
+                X_new = Z @ (Y / scale) @ Z.T
+                X_new = (X_new + X_new.T) / 2
+                D = X_new - X
                 self.steps += 1
-                res = residual(X, A, G, self.Q)
+                res = np.linalg.norm(D @ G @ D) / (self.Q_norm + np.linalg.norm(XGX))
+                X = X_new
                 if res <= self.tol:
-                    self.X, self.last_residual = X, res
-                    return X
+                    return self._accept(X, res)
         if self.X is not None:
             self.fallbacks += 1
-        self.X = care_g(A, G, self.Q, max(self.tol, 1e-9))
-        self.last_residual = residual(self.X, A, G, self.Q)
-        return self.X
+        X = care_g(A, G, self.Q, max(self.tol, 1e-8))
+        return self._accept(X, residual(X, A, G, self.Q))
+
+    def _accept(self, X: np.ndarray, res: float) -> np.ndarray:
+        self.X_before, self.X, self.last_residual = self.X, X, res
+        return X
 
     def reset(self) -> None:
-        self.X = None
+        self.X = self.X_before = None

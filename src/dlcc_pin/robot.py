@@ -77,7 +77,7 @@ class Robot:
     # ---------------------------------------------------------------------------- indices
     @property
     def frame_id(self) -> int:
-        return self.model.getFrameId(self.payload_frame)
+        return frame_index(self.model, self.payload_frame)
 
     def v_index(self, joints: Sequence[str]) -> np.ndarray:
         """Velocity-vector indices of the named joints."""
@@ -156,10 +156,7 @@ class Robot:
         return [pin.SE3(m) for m in self.data.oMi]
 
     def _frame(self, frame: str | None) -> int:
-        name = frame or self.payload_frame
-        if not self.model.existFrame(name):
-            raise FrameNotFound(name, [f.name for f in self.model.frames])
-        return self.model.getFrameId(name)
+        return frame_index(self.model, frame or self.payload_frame)
 
     def neutral(self) -> np.ndarray:
         return pin.neutral(self.model)
@@ -176,6 +173,15 @@ class Robot:
             lines.append(f"  controlled {name:<12} stall {u_s:8.2f} N m  no-load {w_s:8.2f} rad/s")
         lines += [f"  prescribed {name}" for name in self.prescribed]
         return "\n".join(lines)
+
+
+def frame_index(model: pin.Model, name: str) -> int:
+    """Index of the frame called ``name``; a body frame wins when a joint frame shares the name."""
+    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not matches:
+        raise FrameNotFound(name, [f.name for f in model.frames])
+    bodies = [i for i in matches if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or matches)[0]
 
 
 # ================================================================================== loading
@@ -217,8 +223,7 @@ def load_robot(
         if name not in joint_names:
             raise JointNotFound(name, joint_names)
     controlled = tuple(n for n in joint_names if n not in prescribed)
-    if not model.existFrame(payload_frame):
-        raise FrameNotFound(payload_frame, [f.name for f in model.frames])
+    frame_index(model, payload_frame)
     _check_moving_mass(model, root)
     _check_position_limits(model, controlled)
     motor_table = _motors(model, controlled, motors or {})

@@ -118,6 +118,12 @@ class ExactSDRE(Controller):
 
 
 class SeriesSDRE(Controller):
+    """Power series about the nearest of several anchors; all anchors share one basis V.
+
+    Online: one scaled coordinate z(A, G) about the first anchor, the nearest anchor by
+    ||z - c_a||, f = V^T z - V^T c_a, then one contraction per degree.
+    """
+
     name = "series"
 
     def __init__(self, splits: list[Split], Q, R, order: int = 1, max_residual: float = 0.25,
@@ -125,23 +131,22 @@ class SeriesSDRE(Controller):
         super().__init__(Q, R, diagnose)
         self.splits, self.order, self.max_residual = splits, order, max_residual
         self.solutions = [SeriesSolution(s, self.Q, order) for s in splits]
+        first = splits[0]
+        self.centres = np.array([first.z(s.A0, s.G0) for s in splits])  # (anchors, 2 n^2)
+        self.centre_sq = np.einsum("ij,ij->i", self.centres, self.centres)
+        self.Vt = np.ascontiguousarray(first.V.T)
+        self.Vt_centres = self.centres @ first.V  # (anchors, terms)
         self.exact = WarmCare(self.Q)
 
-    def nearest(self, A, G) -> int:
-        """Index of the anchor whose centre is closest to (A, G) in the split's scaled norm."""
-        if len(self.splits) == 1:
-            return 0
-        return int(np.argmin([np.linalg.norm(s.z(A, G)) for s in self.splits]))
-
     def riccati(self, A, B, G):
-        i = self.nearest(A, G)
-        split = self.splits[i]
-        X, ratio = self.solutions[i].evaluate(split.coefficients(A, G))
-        res = residual(X, A, G, self.Q)
+        z = self.splits[0].z(A, G)
+        i = int(np.argmin(self.centre_sq - 2 * (self.centres @ z))) if len(self.splits) > 1 else 0
+        f = self.Vt @ z - self.Vt_centres[i]
+        X, ratio = self.solutions[i].evaluate(f)
         if self.diagnose:
             self.diagnostics.ratio.append(ratio)
-            self.diagnostics.split_error.append(split.error(A, G))
-        if not res <= self.max_residual:
+            self.diagnostics.split_error.append(self.splits[i].error(A, G))
+        if self.max_residual is not None and not residual(X, A, G, self.Q) <= self.max_residual:
             self.fallbacks += 1
             return self.exact(A, G)
         return X

@@ -69,10 +69,12 @@ class SeriesSolution:
     def evaluate(self, f: np.ndarray) -> tuple[np.ndarray, float]:
         """X(f) and the ratio ||X_order|| / ||X_(order-1)|| (a convergence estimate; 0 at order 0)."""
         terms = self.degree_terms(f)
-        X = self.L0 + sum(terms) if terms else self.L0.copy()
-        norms = [np.linalg.norm(self.L0)] + [np.linalg.norm(t) for t in terms]
-        ratio = norms[-1] / norms[-2] if len(norms) > 1 and norms[-2] > 0 else 0.0
-        return X, float(ratio)
+        if not terms:
+            return self.L0.copy(), 0.0
+        X = self.L0 + sum(terms)
+        previous = terms[-2] if len(terms) > 1 else self.L0
+        norm = np.linalg.norm(previous)
+        return X, float(np.linalg.norm(terms[-1]) / norm) if norm > 0 else 0.0
 
 
 def _n_monomials(j: int, k: int) -> int:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .robot import GRAVITY
+from .robot import GRAVITY, frame_index
 
 
 def zmp(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
@@ -70,4 +70,4 @@ def margin(point: np.ndarray, polygon: np.ndarray) -> float:
 def contact_points(model: pin.Model, data: pin.Data, q, frames: list[str]) -> np.ndarray:
     """World (x, y) of the contact frames at q."""
     pin.framesForwardKinematics(model, data, q)
-    return np.array([data.oMf[model.getFrameId(f)].translation[:2] for f in frames])
+    return np.array([data.oMf[frame_index(model, f)].translation[:2] for f in frames])

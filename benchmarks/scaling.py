@@ -1,0 +1,78 @@
+"""Per-step cost of the exact SDRE (warm Newton-Kleinman), scipy's CARE and the order-1 power
+series against the number of joints: planar chains of 2 to 12 links built in code, plus
+example-robot-data arms.
+
+Usage: python benchmarks/scaling.py   (writes benchmarks/results/scaling.json)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+from common import median_time, table, write
+
+from dlcc_pin import load_robot
+from dlcc_pin.ik import Task, desired_trajectory
+from dlcc_pin.sdc import SDCModel
+from dlcc_pin.sdre import build_controller
+from dlcc_pin.trajectory import time_grid, waypoints
+from dlcc_pin.weights import bryson
+
+
+def planar_chain(links: int, length: float = 0.3, mass: float = 1.0) -> str:
+    """A chain of ``links`` uniform rods in a vertical plane, revolute about y."""
+    parts = ['<robot name="chain"><link name="base"/>']
+    parent = "base"
+    for i in range(links):
+        inertia = mass * length**2 / 12
+        parts.append(f'<link name="l{i}"><inertial><origin xyz="{length / 2} 0 0"/>'
+                     f'<mass value="{mass}"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="{inertia}" '
+                     f'iyz="0" izz="{inertia}"/></inertial></link>')
+        xyz = "0 0 0" if i == 0 else f"{length} 0 0"
+        parts.append(f'<joint name="j{i}" type="revolute"><parent link="{parent}"/>'
+                     f'<child link="l{i}"/><origin xyz="{xyz}"/><axis xyz="0 1 0"/>'
+                     f'<limit lower="-3" upper="3" effort="{40.0 * (links - i)}" '
+                     'velocity="5"/></joint>')
+        parent = f"l{i}"
+    parts.append(f'<link name="tip"/><joint name="tip_fixed" type="fixed"><parent link="{parent}"/>'
+                 f'<child link="tip"/><origin xyz="{length} 0 0"/></joint></robot>')
+    return "".join(parts)
+
+
+def measure(label: str, robot, count: int = 200) -> dict:
+    n = len(robot.ic)
+    lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    q0 = np.clip((lower + upper) / 2, -1.0, 1.0) + 0.3 * np.sign(upper - lower)  # mid-range
+    task = Task(waypoints([q0, q0 + 0.2], [2.0]), joint_space=True)
+    desired = desired_trajectory(robot, task, time_grid(2.0, 1e-3))
+    model = SDCModel(robot)
+    Q, R = bryson(robot, desired, 0.01)
+    ks = range(500, 500 + count)
+    mats = [model.matrices(desired.q[k], desired.v[k], desired.q[k], desired.v[k], desired.a[k])
+            for k in ks]
+    e = np.full(model.n, 1e-3)
+    exact = build_controller("exact", model, desired, Q, R)
+    series = build_controller("series", model, desired, Q, R, order=1, split="compact",
+                              max_residual=None)
+    scipy_us = 1e6 * median_time(lambda AB: sla.solve_continuous_are(AB[0], AB[1], Q, R), mats)
+    exact_us = 1e6 * median_time(lambda AB: exact.control(e, *AB), mats)
+    series_us = 1e6 * median_time(lambda AB: series.control(e, *AB), mats)
+    return {"robot": label, "joints": n, "states": model.n, "scipy_care_us": scipy_us,
+            "exact_us": exact_us, "series_us": series_us, "exact_speedup": scipy_us / exact_us,
+            "series_speedup": scipy_us / series_us}
+
+
+def main():
+    rows = [measure(f"planar chain {k}", load_robot(planar_chain(k), payload_frame="tip"))
+            for k in (2, 4, 6, 8, 10, 12)]
+    for name, frame in (("ur5", "tool0"), ("z1", "gripperStator")):
+        try:
+            rows.append(measure(name, load_robot(name, payload_frame=frame)))
+        except Exception as exc:  # e.g. scipy's CARE failing on the pair: reported, not hidden
+            print(f"skipped {name}: {exc}")
+    print(table(rows, list(rows[0])))
+    print(f"wrote {write('scaling', {'rows': rows})}")
+
+
+if __name__ == "__main__":
+    main()
