@@ -41,52 +41,61 @@ def controllers(model, desired, Q, R):
     return out
 
 
+def per_step(fn, mats, e) -> float:
+    """Median time (us) of fn(A, B, e) over the states."""
+    return 1e6 * median_time(lambda AB: fn(AB[0], AB[1], e), mats)
+
+
+def baselines(Q, R):
+    """Per-step solves from scratch: scipy, and python-control when it is installed."""
+    Rinv = np.linalg.inv(R)
+    out = {"scipy CARE per step": lambda A, B, e: -Rinv @ B.T @ sla.solve_continuous_are(
+        A, B, Q, R) @ e}
+    try:
+        import control
+
+        out["python-control lqr per step"] = lambda A, B, e: -control.lqr(A, B, Q, R)[0] @ e
+    except ImportError:
+        pass
+    return out
+
+
+def accuracy(ctrl, mats, exact_X, Q, R):
+    """Largest relative gain error against the exact X, and largest relative CARE residual."""
+    Rinv = np.linalg.inv(R)
+    errors, res = [], []
+    for X, (A, B) in zip(exact_X, mats):
+        G = B @ Rinv @ B.T
+        Xc = ctrl.riccati(A, B, G)
+        K, Kc = Rinv @ B.T @ X, Rinv @ B.T @ Xc
+        errors.append(np.linalg.norm(Kc - K) / np.linalg.norm(K))
+        res.append(residual(Xc, A, G, Q))
+    return float(max(errors)), float(max(res))
+
+
+def case_rows(name: str) -> dict:
+    model, desired, Q, R, mats, e = states(name)
+    exact_X = [sla.solve_continuous_are(A, B, Q, R) for A, B in mats]
+    rows = [{"controller": label, "step_us": per_step(fn, mats, e), "gain_error": 0.0,
+             "max_residual": float("nan")} for label, fn in baselines(Q, R).items()]
+    for label, ctrl in controllers(model, desired, Q, R).items():
+        error, res = accuracy(ctrl, mats, exact_X, Q, R)
+        step = per_step(lambda A, B, e, c=ctrl: c.control(e, A, B), mats, e)
+        rows.append({"controller": label, "step_us": step, "gain_error": error,
+                     "max_residual": res})
+    base = rows[0]["step_us"]
+    lqr = next(r["step_us"] for r in rows if r["controller"] == "frozen LQR")
+    for r in rows:
+        r["vs_scipy"] = base / r["step_us"]
+        r["vs_lqr"] = r["step_us"] / lqr
+    print(f"\n{name}: n = {model.n} states, {len(mats)} consecutive 1 ms steps")
+    print(table(rows, ["controller", "step_us", "vs_scipy", "vs_lqr", "gain_error",
+                       "max_residual"]))
+    return {"n": model.n, "steps": len(mats), "rows": rows}
+
+
 def main():
-    report = {}
-    for name in paper.CASES:
-        model, desired, Q, R, mats, e = states(name)
-        Rinv = np.linalg.inv(R)
-        exact_X = [sla.solve_continuous_are(A, B, Q, R) for A, B in mats]
-
-        def scipy_step(AB):
-            A, B = AB
-            return -Rinv @ B.T @ sla.solve_continuous_are(A, B, Q, R) @ e
-
-        rows = [{"controller": "scipy CARE per step", "step_us": 1e6 * median_time(scipy_step, mats),
-                 "gain_error": 0.0, "max_residual": max(residual(X, A, B @ Rinv @ B.T, Q)
-                                                        for X, (A, B) in zip(exact_X, mats))}]
-        try:
-            import control
-
-            def control_step(AB):
-                A, B = AB
-                return -control.lqr(A, B, Q, R)[0] @ e
-
-            rows.append({"controller": "python-control lqr per step",
-                         "step_us": 1e6 * median_time(control_step, mats), "gain_error": 0.0,
-                         "max_residual": float("nan")})
-        except ImportError:
-            pass
-        for label, ctrl in controllers(model, desired, Q, R).items():
-            step = 1e6 * median_time(lambda AB, c=ctrl: c.control(e, *AB), mats)
-            errors, res = [], []
-            for X, (A, B) in zip(exact_X, mats):
-                G = B @ Rinv @ B.T
-                Xc = ctrl.riccati(A, B, G)
-                K, Kc = Rinv @ B.T @ X, Rinv @ B.T @ Xc
-                errors.append(np.linalg.norm(Kc - K) / np.linalg.norm(K))
-                res.append(residual(Xc, A, G, Q))
-            rows.append({"controller": label, "step_us": step, "gain_error": float(max(errors)),
-                         "max_residual": float(max(res))})
-        base = rows[0]["step_us"]
-        lqr = next(r["step_us"] for r in rows if r["controller"] == "frozen LQR")
-        for r in rows:
-            r["vs_scipy"] = base / r["step_us"]
-            r["vs_lqr"] = r["step_us"] / lqr
-        print(f"\n{name}: n = {model.n} states, {len(mats)} steps")
-        print(table(rows, ["controller", "step_us", "vs_scipy", "vs_lqr", "gain_error",
-                           "max_residual"]))
-        report[name] = {"n": model.n, "steps": len(mats), "rows": rows}
+    report = {name: case_rows(name) for name in paper.CASES}
     print(f"\nwrote {write('controllers', report)}")
 
 

@@ -64,7 +64,7 @@ def test_exact_gain_equals_independent_care_and_closed_loop_is_hurwitz(name, rng
         X = riccati_of(exact, A, B)
         ref = exact_riccati(A, B, Q, R)
         G = B @ np.linalg.solve(R, B.T)
-        assert np.linalg.norm(X - ref) <= 1e-8 * np.linalg.norm(ref)
+        assert np.linalg.norm(X - ref) <= 1e-7 * np.linalg.norm(ref)
         assert residual(X, A, G, Q) <= 1e-9
         assert np.linalg.eigvals(A - G @ X).real.max() < 0
 

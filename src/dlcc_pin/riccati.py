@@ -121,7 +121,7 @@ class WarmCare:
     closed loop is not Hurwitz, the robust solve takes over and ``fallbacks`` counts it.
     """
 
-    def __init__(self, Q: np.ndarray, tol: float = 1e-9, max_steps: int = 4):
+    def __init__(self, Q: np.ndarray, tol: float = 1e-10, max_steps: int = 4):
         self.Q, self.tol, self.max_steps = Q, tol, max_steps
         self.Q_norm = float(np.linalg.norm(Q))
         self.X: np.ndarray | None = None
