@@ -43,6 +43,29 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--json", action="store_true", help="print the summaries as JSON")
     paper.set_defaults(func=_paper)
 
+    run = sub.add_parser("run", help="DLCC of any robot and task described by a case file")
+    run.add_argument("case", type=Path, help="a TOML case file (see examples/cases/)")
+    run.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
+    run.add_argument("--controller", choices=["exact", "series", "lqr"], help="override")
+    run.add_argument("--order", type=int, help="series order (override)")
+    run.add_argument("--tol", type=float, help="search tolerance, kg (override)")
+    run.add_argument("--payload-max", type=float, help="largest payload tried, kg (override)")
+    run.add_argument("--force", action="store_true", help="replace an existing result folder")
+    run.add_argument("--json", action="store_true", help="print the result as JSON")
+    run.set_defaults(func=_run)
+
+    robots = sub.add_parser("robots", help="list the example-robot-data robots usable by name")
+    robots.set_defaults(func=_robots)
+
+    plot = sub.add_parser("plot", help="redraw the figures of a saved result folder")
+    plot.add_argument("result", type=Path, help="a folder written by `dlcc run`")
+    plot.set_defaults(func=_plot)
+
+    play = sub.add_parser("play", help="write a self-contained HTML playback of a saved result")
+    play.add_argument("result", type=Path, help="a folder written by `dlcc run`")
+    play.add_argument("--fps", type=int, default=25, help="frames per second (default 25)")
+    play.set_defaults(func=_play)
+
     info = sub.add_parser("info", help="load a robot and print what the toolkit reads from it")
     info.add_argument("robot", help="URDF path, models/urdf name or example-robot-data name")
     info.add_argument("--frame", default="ee", help="payload frame (default ee)")
@@ -102,6 +125,123 @@ def _print_summary(summary: dict) -> None:
               f"open-loop bound {r['open_loop_bound_kg']['mass']:.3f} kg, largest error "
               f"{r['largest_error_m'] * 1e3:.2f} mm at {r['largest_error_time_s']:.2f} s")
     print(f"  figures: {len(summary['figures'])} files")
+
+
+def _run(args) -> int:
+    from . import config
+    from .dlcc import search
+
+    overrides = {}
+    if args.controller:
+        overrides.setdefault("controller", {})["kind"] = args.controller
+    if args.order is not None:
+        overrides.setdefault("controller", {})["order"] = args.order
+    if args.tol is not None:
+        overrides.setdefault("search", {})["tol"] = args.tol
+    if args.payload_max is not None:
+        overrides.setdefault("search", {})["max_mass"] = args.payload_max
+    case_file = config.read(args.case, overrides)
+    folder = args.out / case_file.case.name
+    if folder.exists() and not args.force:
+        print(f"dlcc: {folder} exists; use --force to replace it or --out elsewhere",
+              file=sys.stderr)
+        return EXIT_EXISTS
+    with _progress_bar() as progress:
+        result = search(case_file.case, tol=case_file.tol, max_mass=case_file.max_mass,
+                        progress=progress)
+    if folder.exists():
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True)
+    shutil.copyfile(args.case, folder / "case.toml")
+    (folder / "overrides.json").write_text(json.dumps(overrides, indent=2))
+    result.save(folder / "dlcc.json")
+    if result.at_dlcc is not None and result.at_dlcc.result is not None:
+        result.at_dlcc.result.save(folder / "run")
+        _figures(folder, case_file.case.robot.with_payload(case_file.case.payload(result.dlcc)),
+                 case_file.case.delta)
+    if args.json:
+        print(json.dumps(result.as_dict(), indent=2, default=float))
+    else:
+        b = result.binding
+        where = f" on {b['joint']}" if b["joint"] else ""
+        print(f"{case_file.case.name}: DLCC = {result.dlcc:.3f} kg (+- {result.tol} kg), bound by "
+              f"{b['constraint']}{where} at t = {b['time']:.3f} s; open-loop bound "
+              f"{result.open_loop.mass:.3f} kg, static {result.static.mass:.3f} kg; "
+              f"{result.simulations} simulations -> {folder}")
+        if b["reason"]:
+            print(f"  infeasible even without payload: {b['reason']}")
+    return EXIT_OK
+
+
+class _progress_bar:
+    """A tqdm counter of simulations on a terminal; nothing otherwise."""
+
+    def __enter__(self):
+        from tqdm import tqdm
+
+        self.bar = tqdm(desc="simulations", unit="run", disable=not sys.stderr.isatty(),
+                        leave=False)
+        return self.update
+
+    def update(self, trial):
+        self.bar.set_postfix_str(f"{trial.mass:.3f} kg {'ok' if trial.feasible else 'fails'}")
+        self.bar.update()
+
+    def __exit__(self, *exc):
+        self.bar.close()
+
+
+def _saved(folder: Path):
+    """Robot (with the payload at its DLCC), delta and the run saved in a result folder."""
+    from . import config
+    from .simulate import SimResult
+
+    if not (folder / "case.toml").exists() or not (folder / "run.npz").exists():
+        raise FileNotFoundError(f"{folder} is not a result folder written by `dlcc run` "
+                                "(no case.toml or run.npz)")
+    data = config.load_toml(folder / "case.toml")
+    robot = config.robot_from(data, folder)
+    record = json.loads((folder / "dlcc.json").read_text())
+    payload = config.payload_of(data, record["dlcc_kg"])
+    return robot.with_payload(payload), data["constraints"]["delta"], SimResult.load(folder / "run")
+
+
+def _figures(folder: Path, robot, delta: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .plots import run_figures
+    from .simulate import SimResult
+
+    run_figures(SimResult.load(folder / "run"), robot, delta, folder / "figures")
+
+
+def _plot(args) -> int:
+    robot, delta, _ = _saved(args.result)
+    _figures(args.result, robot, delta)
+    print(f"figures in {args.result / 'figures'}")
+    return EXIT_OK
+
+
+def _play(args) -> int:
+    from .viz import playback_html
+
+    robot, _, run = _saved(args.result)
+    path = playback_html(robot, run, args.result / "playback.html", fps=args.fps)
+    print(f"wrote {path} (open it in a browser)")
+    return EXIT_OK
+
+
+def _robots(args) -> int:
+    import example_robot_data as erd
+
+    for name in sorted(erd.ROBOTS):
+        loader = erd.ROBOTS[name]
+        kind = "URDF" if str(getattr(loader, "urdf_filename", "")).endswith(".urdf") else "other"
+        flyer = " (free flyer in example-robot-data; loaded here with a fixed base)" if getattr(
+            loader, "free_flyer", False) else ""
+        print(f"{name:<28} {kind}{flyer}")
+    return EXIT_OK
 
 
 def _info(args) -> int:

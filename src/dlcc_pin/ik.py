@@ -32,7 +32,7 @@ class Task:
             comes from a position-only Newton solve from ``seed``.
         orientation: (R_start, R_end) world rotations; the frame turns from one to the other about
             a fixed axis with the path's timing law (overrides ``hold_orientation``).
-        seed: controlled-joint guess for the first pose (picks the elbow branch).
+        seed: controlled-joint angles (one per joint) guessing the first pose (picks the branch).
         base: prescribed base motion (a wheeled base), or None.
         joint_space: the path is in joint space.
         min_singular_value: smallest allowed singular value of the task Jacobian.
@@ -168,7 +168,7 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
     base_q = task.base.q if task.base is not None else np.zeros((len(t), 0))
     q[robot.ip] = base_q[0] if len(robot.ip) else q[robot.ip]
     if task.seed is not None:
-        q[_q_index(robot)] = task.seed
+        q = robot.configuration(task.seed, q)
     R_des, w_des, dw_des = None, np.zeros((len(t), 3)), np.zeros((len(t), 3))
     if len(rows) == 6:  # the first pose from a position-only solve fixes a held orientation
         q, ok = solver.newton(q, p[0], None, rows_override=np.arange(3))
@@ -206,20 +206,18 @@ def solve_position(robot: Robot, point, seed: np.ndarray, free: list[str]) -> np
     The others keep their ``seed`` values; among the free ones the Newton steps are minimum-norm
     from the seed. Raises TaskError when the point is out of reach.
     """
-    q = robot.neutral()
-    q[_q_index(robot)] = seed
+    q = robot.configuration(seed)
     pinned = [n for n in robot.controlled if n not in free]
     reduced = Robot(robot.model, robot.name, robot.urdf, robot.payload_frame, tuple(free),
                     robot.prescribed + tuple(pinned), robot.motors, robot.source)
     q, ok = _Solver(reduced, np.arange(3), robot.frame_id).newton(q, np.asarray(point, float), None)
     _check_reached(ok, 0.0, point)
-    return q[_q_index(robot)]
+    return _angles(robot, q)
 
 
-def _q_index(robot: Robot) -> np.ndarray:
-    m = robot.model
-    ids = [m.getJointId(n) for n in robot.controlled]
-    return np.concatenate([np.arange(m.idx_qs[j], m.idx_qs[j] + m.nqs[j]) for j in ids])
+def _angles(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """One value per controlled joint (the inverse of Robot.configuration)."""
+    return pin.difference(robot.model, robot.neutral(), q)[robot.ic]
 
 
 def _check_reached(ok: bool, time: float, point) -> None:

@@ -100,22 +100,30 @@ def configurations_3d(result: SimResult, robot: Robot, count: int = 8, ax=None):
     return ax
 
 
-def zmp_path(result: SimResult, ax=None):
-    """ZMP and the support polygon, in the base frame (m), where the polygon stands still."""
+def zmp_path(result: SimResult, base_pose: np.ndarray | None = None, ax=None):
+    """ZMP and the support polygon (m): in the base frame when ``base_pose`` (N, 3: x, y, heading)
+    is given (the polygon then stands still), else in the world at the smallest margin."""
     ax = _axes(ax)
-    theta = result.q[:, 2]
-    rel = result.zmp - result.q[:, :2]
-    c, s = np.cos(theta), np.sin(theta)
-    local = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
-    if result.support is not None:
-        poly = result.support[0] - result.q[0, :2]
-        closed = np.vstack([poly, poly[:1]])
-        ax.plot(closed[:, 0], closed[:, 1], "k-", label="support polygon (wheels, castor)")
-    ax.plot(local[:, 0], local[:, 1], label="ZMP")
     k = int(np.argmin(result.zmp_margin))
-    ax.plot(local[k, 0], local[k, 1], "o", color="r",
+    points, poly = result.zmp, None if result.support is None else result.support[k]
+    frame = "world"
+    if base_pose is not None:
+        theta, origin = base_pose[:, 2], base_pose[:, :2]
+        rel = points - origin
+        c, s = np.cos(theta), np.sin(theta)
+        points = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
+        if poly is not None:
+            rel_poly = poly - origin[k]
+            rot = np.array([[c[k], s[k]], [-s[k], c[k]]])
+            poly = rel_poly @ rot.T
+        frame = "base frame"
+    if poly is not None:
+        closed = np.vstack([poly, poly[:1]])
+        ax.plot(closed[:, 0], closed[:, 1], "k-", label=f"support polygon at {result.t[k]:.2f} s")
+    ax.plot(points[:, 0], points[:, 1], label="ZMP")
+    ax.plot(points[k, 0], points[k, 1], "o", color="r",
             label=f"smallest margin {1e3 * result.zmp_margin[k]:.3g} mm at {result.t[k]:.2f} s")
-    ax.set(xlabel="x in the base frame (m)", ylabel="y in the base frame (m)", aspect="equal")
+    ax.set(xlabel=f"x in the {frame} (m)", ylabel=f"y in the {frame} (m)", aspect="equal")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return ax
@@ -142,7 +150,7 @@ def paper_figures(case: str, result: SimResult, robot: Robot, delta: float, out:
         files.append(save(joint_signal(result, robot, "q", joints, desired), out / "fig06_angles.png"))
         files.append(save(joint_signal(result, robot, "v", joints, desired),
                           out / "fig07_velocities.png"))
-        files.append(save(zmp_path(result), out / "fig08_zmp.png"))
+        files.append(save(zmp_path(result, result.q[:, :3]), out / "fig08_zmp.png"))
         files.append(save(torques(result, robot, joints), out / "fig09_torques.png"))
         return files
     pairs = [joints[i:i + 2] for i in range(0, 6, 2)]
@@ -157,3 +165,20 @@ def paper_figures(case: str, result: SimResult, robot: Robot, delta: float, out:
     files.append(save(path_3d(result), out / "fig20_path.png"))
     files.append(save(tracking_error(result, delta), out / "fig21_tracking_error.png"))
     return sorted(files)
+
+
+def run_figures(result: SimResult, robot: Robot, delta: float, out: Path) -> list[Path]:
+    """The figures of any run: path, tracking error, joint angles and rates, torques, ZMP."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    joints = list(robot.controlled)
+    planar = np.ptp(result.x_des[:, 2]) < 1e-9
+    files = [save(path_xy(result) if planar else path_3d(result), out / "path.png"),
+             save(tracking_error(result, delta), out / "tracking_error.png"),
+             save(joint_signal(result, robot, "q", joints), out / "angles.png"),
+             save(joint_signal(result, robot, "v", joints), out / "velocities.png"),
+             save(torques(result, robot, joints), out / "torques.png")]
+    if result.zmp is not None:
+        base = result.q[:, robot.ip] if len(robot.ip) == 3 else None  # a planar base x, y, heading
+        files.append(save(zmp_path(result, base), out / "zmp.png"))
+    return files

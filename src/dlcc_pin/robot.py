@@ -161,6 +161,21 @@ class Robot:
     def neutral(self) -> np.ndarray:
         return pin.neutral(self.model)
 
+    def configuration(self, angles, q: np.ndarray | None = None) -> np.ndarray:
+        """q with the controlled joints at ``angles`` (one value per controlled joint: rad or m).
+
+        Continuous joints (two q entries each) are filled from their angle.
+        """
+        angles = np.asarray(angles, float)
+        if angles.shape != (len(self.ic),):
+            raise ValueError(f"{len(self.ic)} controlled-joint values expected, got {angles.shape}")
+        base = self.neutral() if q is None else q.copy()
+        for name, angle in zip(self.controlled, angles):
+            j = self.model.getJointId(name)
+            iq, nq = self.model.idx_qs[j], self.model.nqs[j]
+            base[iq:iq + nq] = [np.cos(angle), np.sin(angle)] if nq == 2 else angle
+        return base
+
     def summary(self) -> str:
         """A few lines that describe the robot."""
         lines = [
@@ -195,6 +210,7 @@ def load_robot(
     motors: Mapping[str, tuple[float, float]] | None = None,
     prescribed: Sequence[str] = (),
     locked_joints: Mapping[str, float] | None = None,
+    joint_limits: Mapping[str, tuple[float, float]] | None = None,
 ) -> Robot:
     """Load and validate a robot.
 
@@ -205,19 +221,24 @@ def load_robot(
         package_dirs: folders that ``package://`` mesh paths resolve against.
         motors: ``{joint: (stall_torque N m, no_load_speed rad/s)}``; overrides URDF limits.
         prescribed: joints that follow a prescribed motion (a wheeled base) rather than motors.
-        locked_joints: ``{joint: position}`` removed from the model (fingers of a hand).
+        locked_joints: ``{joint: position}`` made fixed at that position (fingers of a hand).
+        joint_limits: ``{joint: (lower, upper)}`` position limits that replace the URDF's.
 
     Raises:
         RobotFileError, UnsupportedJoint, InertiaError, JointLimitError, MotorDataError,
         FrameNotFound, JointNotFound.
     """
-    urdf, path, dirs = _read_source(source, package_dirs)
-    root = _parse(urdf, path)
-    _check_joint_kinds(root, locked_joints or {})
+    original, path, dirs = _read_source(source, package_dirs)
+    root = _parse(original, path)
+    urdf = original
+    if locked_joints:
+        _lock(root, locked_joints)
+        urdf = ET.tostring(root, encoding="unicode")
+    _check_joint_kinds(root)
     _check_link_inertias(root)
     model = pin.buildModelFromXML(urdf)
-    if locked_joints:
-        model = _lock(model, locked_joints)
+    for name, (lower, upper) in (joint_limits or {}).items():
+        _set_limits(model, name, lower, upper)
     joint_names = list(model.names)[1:]
     for name in prescribed:
         if name not in joint_names:
@@ -229,9 +250,10 @@ def load_robot(
     motor_table = _motors(model, controlled, motors or {})
     source_info = {
         "path": str(path) if path else "<string>",
-        "sha256": hashlib.sha256(urdf.encode()).hexdigest(),
+        "sha256": hashlib.sha256(original.encode()).hexdigest(),
         "package_dirs": [str(d) for d in dirs],
         "locked_joints": dict(locked_joints or {}),
+        "joint_limits": {k: list(v) for k, v in (joint_limits or {}).items()},
     }
     return Robot(model, root.get("name", "robot"), urdf, payload_frame, controlled,
                  tuple(prescribed), motor_table, source_info)
@@ -277,11 +299,9 @@ def _parse(urdf: str, path: Path | None) -> ET.Element:
     return root
 
 
-def _check_joint_kinds(root: ET.Element, locked: Mapping[str, float]) -> None:
+def _check_joint_kinds(root: ET.Element) -> None:
     for joint in root.findall("joint"):
         name, kind = joint.get("name"), joint.get("type")
-        if name in locked:
-            continue
         if joint.find("mimic") is not None:
             raise UnsupportedJoint(f"joint '{name}' is a mimic joint; lock it (locked_joints=) or "
                                    "remove the <mimic> tag")
@@ -337,6 +357,10 @@ def _check_position_limits(model: pin.Model, controlled: Sequence[str]) -> None:
         if not (np.isfinite(lower) and np.isfinite(upper)):
             raise JointLimitError(f"joint '{name}': position limits [{lower}, {upper}] are not "
                                   "finite; give <limit lower= upper=> or make it continuous")
+        if lower == upper == 0:
+            raise JointLimitError(f"joint '{name}': the URDF gives no position range (limits 0 "
+                                  "and 0); give joint_limits={'" + name + "': (lower, upper)} "
+                                  "(case file: [robot.joint_limits])")
         if lower >= upper:
             raise JointLimitError(f"joint '{name}': lower limit {lower} >= upper limit {upper}; "
                                   "swap or fix <limit lower= upper=>")
@@ -357,14 +381,53 @@ def _motors(model: pin.Model, controlled, table: Mapping[str, tuple[float, float
     return Motors(tuple(controlled), np.array(stall), np.array(speed))
 
 
-def _lock(model: pin.Model, locked: Mapping[str, float]) -> pin.Model:
+def _set_limits(model: pin.Model, name: str, lower: float, upper: float) -> None:
     names = list(model.names)[1:]
-    q = pin.neutral(model)
-    ids = []
-    for name, value in locked.items():
-        if name not in names:
-            raise JointNotFound(name, names)
-        j = model.getJointId(name)
-        q[model.idx_qs[j]] = value
-        ids.append(j)
-    return pin.buildReducedModel(model, ids, q)
+    if name not in names:
+        raise JointNotFound(name, names)
+    j = model.getJointId(name)
+    iq = model.idx_qs[j]
+    model.lowerPositionLimit[iq], model.upperPositionLimit[iq] = lower, upper
+
+
+def _lock(root: ET.Element, locked: Mapping[str, float]) -> None:
+    """Turn each locked joint into a fixed joint at its position, in the URDF itself.
+
+    Done in the XML rather than with Pinocchio's reduced models, which refuse models where a joint
+    and a link share a name.
+    """
+    joints = {j.get("name"): j for j in root.findall("joint")}
+    for name, position in locked.items():
+        if name not in joints:
+            raise JointNotFound(name, list(joints))
+        joint = joints[name]
+        kind = joint.get("type")
+        origin = joint.find("origin")
+        xyz = np.array([float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None
+                                           else "0 0 0").split()])
+        rpy = np.array([float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None
+                                           else "0 0 0").split()])
+        axis_tag = joint.find("axis")
+        axis = np.array([float(v) for v in (axis_tag.get("xyz") if axis_tag is not None
+                                            else "1 0 0").split()])
+        placement = pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
+        if kind in ("revolute", "continuous"):
+            motion = pin.SE3(pin.exp3(axis / np.linalg.norm(axis) * position), np.zeros(3))
+        elif kind == "prismatic":
+            motion = pin.SE3(np.eye(3), axis / np.linalg.norm(axis) * position)
+        else:
+            raise UnsupportedJoint(f"joint '{name}' of type '{kind}' cannot be locked")
+        fixed = placement * motion
+        for tag in ("axis", "limit", "dynamics", "mimic", "safety_controller", "calibration"):
+            for child in joint.findall(tag):
+                joint.remove(child)
+        if origin is None:
+            origin = ET.SubElement(joint, "origin")
+        origin.set("xyz", " ".join(f"{v:.17g}" for v in fixed.translation))
+        origin.set("rpy", " ".join(f"{v:.17g}" for v in pin.rpy.matrixToRpy(fixed.rotation)))
+        joint.set("type", "fixed")
+    for joint in root.findall("joint"):  # joints that mimicked a locked one are locked too
+        mimic = joint.find("mimic")
+        if mimic is not None and mimic.get("joint") in locked:
+            raise UnsupportedJoint(f"joint '{joint.get('name')}' mimics the locked joint "
+                                   f"'{mimic.get('joint')}'; lock it as well")

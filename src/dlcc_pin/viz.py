@@ -1,0 +1,146 @@
+"""Meshcat playback of a run: the robot moving with its payload, desired and actual paths.
+
+:func:`playback_html` records the motion as a meshcat animation and writes one self-contained
+HTML page (no display, no browser needed to make it). Robots whose URDF has visual meshes are
+drawn with them; others (like the paper's robots) as a skeleton of cylinders between joints.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .robot import Robot
+from .simulate import SimResult
+
+STEEL = 7850.0  # kg/m^3: the payload is drawn as a steel sphere of its mass
+
+
+def _meshcat():
+    with warnings.catch_warnings():  # meshcat's server module warns about zmq's ioloop
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.animation
+        import meshcat.geometry as g
+    return meshcat, g
+
+
+def _align_y(vector: np.ndarray) -> np.ndarray:
+    """Rotation taking meshcat's cylinder axis (y) onto ``vector``."""
+    y = np.array([0.0, 1.0, 0.0])
+    u = vector / np.linalg.norm(vector)
+    axis = np.cross(y, u)
+    s, c = np.linalg.norm(axis), float(y @ u)
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    return pin.exp3(axis / s * np.arctan2(s, c))
+
+
+def _skeleton(vis, g, robot: Robot) -> list[tuple[str, int]]:
+    """Cylinders from each joint to its children and to the payload frame; (node, joint) pairs."""
+    model = robot.model
+    ends: dict[int, list[np.ndarray]] = {j: [] for j in range(1, model.njoints)}
+    for child in range(1, model.njoints):
+        parent = model.parents[child]
+        if parent > 0:
+            ends[parent].append(model.jointPlacements[child].translation)
+    frame = model.frames[robot.frame_id]
+    ends[frame.parentJoint].append(frame.placement.translation)
+    nodes = []
+    material = g.MeshLambertMaterial(color=0x4a7fb0)
+    for j, points in ends.items():
+        node = f"robot/{model.names[j]}"
+        vis[f"{node}/joint"].set_object(g.Sphere(0.03), g.MeshLambertMaterial(color=0x333333))
+        for i, p in enumerate(points):
+            length = float(np.linalg.norm(p))
+            if length < 1e-6:
+                continue
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = _align_y(p), p / 2
+            vis[f"{node}/link{i}"].set_object(g.Cylinder(length, 0.02), material)
+            vis[f"{node}/link{i}"].set_transform(T)
+        nodes.append((node, j))
+    return nodes
+
+
+def _meshes(vis, robot: Robot):
+    """Load the URDF's visual meshes with Pinocchio's MeshcatVisualizer; None if there are none."""
+    dirs = [str(d) for d in robot.source.get("package_dirs", [])]
+    try:
+        visual = pin.buildGeomFromUrdfString(robot.model, robot.urdf, pin.GeometryType.VISUAL,
+                                             package_dirs=dirs)
+    except (ValueError, RuntimeError):
+        return None
+    if visual.ngeoms == 0:
+        return None
+    from pinocchio.visualize import MeshcatVisualizer
+
+    viz = MeshcatVisualizer(robot.model, pin.GeometryModel(), visual)
+    viz.initViewer(viewer=vis)
+    viz.loadViewerModel(rootNodeName="robot")
+    return viz
+
+
+def playback_html(robot: Robot, result: SimResult, path: str | Path, fps: int = 25) -> Path:
+    """Write a self-contained HTML page that plays ``result`` (the robot carrying its payload)."""
+    meshcat, g = _meshcat()
+    path = Path(path)
+    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its server's address
+        vis = meshcat.Visualizer()
+    try:
+        viz = _meshes(vis, robot)
+        nodes = None if viz is not None else _skeleton(vis, g, robot)
+        mass = robot.payload.mass if robot.payload else 0.0
+        radius = max((3 * mass / (4 * np.pi * STEEL)) ** (1 / 3), 0.01)
+        vis["payload"].set_object(g.Sphere(radius), g.MeshLambertMaterial(color=0xd04020))
+        for name, points, color in (("desired", result.x_des, 0x2060d0),
+                                    ("actual", result.x, 0xd08020)):
+            vis[f"paths/{name}"].set_object(g.Line(g.PointsGeometry(points.T.astype(np.float32)),
+                                                   g.LineBasicMaterial(color=color)))
+        anim = meshcat.animation.Animation(default_framerate=fps)
+        data = robot.model.createData()
+        step = max(int(round(1.0 / fps / (result.t[1] - result.t[0]))), 1)
+        for i, k in enumerate(range(0, len(result.t), step)):
+            q = result.q[k]
+            pin.framesForwardKinematics(robot.model, data, q)
+            with anim.at_frame(vis, i) as frame:
+                _pose_frame(frame, robot, data, q, viz, nodes)
+                load = data.oMf[robot.frame_id].act(np.asarray(
+                    robot.payload.com if robot.payload else (0, 0, 0), float))
+                T = np.eye(4)
+                T[:3, 3] = load
+                frame["payload"].set_transform(T)
+        vis.set_animation(anim, play=True, repetitions=0)
+        path.write_text(vis.static_html())
+    finally:
+        _stop(vis)
+    return path
+
+
+def _stop(vis) -> None:
+    """End the meshcat server subprocess this module started."""
+    window = vis.window
+    window.zmq_socket.close(linger=0)
+    proc = getattr(window, "server_proc", None)
+    if proc is not None:
+        proc.kill()
+        proc.wait()
+
+
+def _pose_frame(frame, robot, data, q, viz, nodes) -> None:
+    if viz is not None:
+        from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
+
+        pin.updateGeometryPlacements(robot.model, data, viz.visual_model, viz.visual_data)
+        for obj in viz.visual_model.geometryObjects:
+            M = viz.visual_data.oMg[viz.visual_model.getGeometryId(obj.name)]
+            T = applyScalingOnHomegeneousTransform(M.homogeneous, obj.meshScale)
+            frame[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)].set_transform(T)
+        return
+    for node, j in nodes:
+        frame[node].set_transform(data.oMi[j].homogeneous)

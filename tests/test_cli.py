@@ -1,0 +1,133 @@
+"""The dlcc command: case files for many robots, bad input, result folders, HTML playback."""
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dlcc_pin import load_robot
+from dlcc_pin.cli import main
+
+CASES = Path(__file__).resolve().parents[1] / "examples" / "cases"
+
+
+@pytest.mark.parametrize("case", sorted(p.name for p in CASES.glob("*.toml")))
+def test_every_example_case_runs_and_writes_its_result(case, tmp_path, capsys):
+    assert main(["run", str(CASES / case), "--out", str(tmp_path), "--tol", "0.25"]) == 0
+    out = capsys.readouterr().out
+    assert "DLCC =" in out
+    folder = next(tmp_path.iterdir())
+    record = json.loads((folder / "dlcc.json").read_text())
+    assert record["dlcc_kg"] > 0 and record["simulations"] <= 8
+    assert (folder / "case.toml").read_text() == (CASES / case).read_text()
+    assert (folder / "run.npz").exists() and len(list((folder / "figures").glob("*.png"))) >= 5
+
+
+def write_case(tmp_path, text):
+    path = tmp_path / "case.toml"
+    path.write_text(text)
+    return str(path)
+
+
+GOOD = """
+name = "z1"
+[robot]
+urdf = "z1"
+payload_frame = "gripperStator"
+locked_joints = { jointGripper = 0.0 }
+[task]
+kind = "line"
+points = [[0.2675, 0.0, 0.4593], [0.3675, 0.1, 0.3593]]
+duration = 1.0
+seed = [0.0, 1.2, -1.0, -0.3, 0.0, 0.0]
+[constraints]
+delta = 0.01
+"""
+
+
+@pytest.mark.parametrize("change,message", [
+    (("delta = 0.01", "delat = 0.01"), "unknown key 'constraints.delat'; valid keys here: delta"),
+    (('urdf = "z1"', 'urdf = "missing.urdf"'), "not found"),
+    (('payload_frame = "gripperStator"', 'payload_frame = "hand"'), "no frame 'hand'"),
+    (("[0.3675, 0.1, 0.3593]", "[1.3675, 0.1, 0.3593]"), "out of reach"),
+    (('kind = "line"', 'kind = "spiral"'), "unknown task kind"),
+])
+def test_bad_case_files_give_one_line_and_exit_code_2(tmp_path, capsys, change, message):
+    path = write_case(tmp_path, GOOD.replace(*change))
+    assert main(["run", path, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_missing_limits_and_motor_data_are_asked_for(tmp_path, capsys):
+    text = (CASES / "double_pendulum.toml").read_text()
+    no_limits = text.replace("joint_limits = { joint1 = [-3.14, 3.14], joint2 = [-3.14, 3.14] }", "")
+    assert main(["run", write_case(tmp_path, no_limits), "--out", str(tmp_path)]) == 2
+    assert "joint_limits" in capsys.readouterr().err
+    no_motors = text.replace("[robot.motors]\njoint1 = [20.0, 10.0]\njoint2 = [10.0, 10.0]\n", "")
+    assert no_motors != text
+    assert main(["run", write_case(tmp_path, no_motors), "--out", str(tmp_path)]) == 2
+    assert "motors=" in capsys.readouterr().err
+
+
+def test_result_folder_is_not_overwritten_without_force(tmp_path, capsys):
+    path = write_case(tmp_path, GOOD)
+    out = tmp_path / "out"
+    assert main(["run", path, "--out", str(out), "--tol", "0.5"]) == 0
+    stamp = (out / "z1" / "dlcc.json").read_text()
+    assert main(["run", path, "--out", str(out)]) == 3
+    assert "--force" in capsys.readouterr().err
+    assert (out / "z1" / "dlcc.json").read_text() == stamp
+    assert main(["run", path, "--out", str(out), "--tol", "0.5", "--force"]) == 0
+
+
+def test_plot_and_robots(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", write_case(tmp_path, GOOD), "--out", str(out), "--tol", "0.5"]) == 0
+    shutil.rmtree(out / "z1" / "figures")
+    assert main(["plot", str(out / "z1")]) == 0
+    assert len(list((out / "z1" / "figures").glob("*.png"))) == 5
+    assert main(["robots"]) == 0
+    assert "ur5" in capsys.readouterr().out
+    assert main(["plot", str(tmp_path)]) == 2
+
+
+def chromium():
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def test_playback_renders_in_headless_chromium(tmp_path):
+    browser = chromium()
+    if browser is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI must install Chromium (see .ci/run)")
+        pytest.skip("no Chromium on this machine")
+    out = tmp_path / "out"
+    assert main(["run", str(CASES / "double_pendulum.toml"), "--out", str(out), "--tol", "0.5"]) == 0
+    assert main(["play", str(out / "double_pendulum")]) == 0
+    page = out / "double_pendulum" / "playback.html"
+    shot = tmp_path / "shot.png"
+    subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                    "--no-first-run", "--disable-background-networking", "--disable-sync",
+                    "--disable-component-update", f"--user-data-dir={tmp_path / 'profile'}",
+                    "--window-size=800,600", "--virtual-time-budget=5000",
+                    f"--screenshot={shot}", page.as_uri()], check=True, capture_output=True,
+                   timeout=120)
+    import matplotlib.image as mpimg
+
+    image = mpimg.imread(shot)[..., :3]
+    payload = (image[..., 0] > 0.6) & (image[..., 1] < 0.45) & (image[..., 2] < 0.35)
+    assert payload.sum() > 20  # the red payload sphere is drawn: the scene rendered
+
+
+def test_locking_a_joint_equals_the_full_model_at_that_position():
+    full = load_robot("ur5", payload_frame="tool0")
+    locked = load_robot("ur5", payload_frame="tool0", locked_joints={"wrist_3_joint": 0.7})
+    q = np.array([0.1, -0.5, 0.9, -0.3, 0.4, 0.7])
+    assert np.allclose(full.frame_pose(q).homogeneous, locked.frame_pose(q[:5]).homogeneous,
+                       atol=1e-12)
+    assert locked.total_mass == pytest.approx(full.total_mass)
