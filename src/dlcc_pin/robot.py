@@ -9,6 +9,7 @@ import hashlib
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -75,7 +76,7 @@ class Robot:
             object.__setattr__(self, "data", self.model.createData())
 
     # ---------------------------------------------------------------------------- indices
-    @property
+    @cached_property
     def frame_id(self) -> int:
         return frame_index(self.model, self.payload_frame)
 
@@ -86,12 +87,12 @@ class Robot:
             [np.arange(self.model.idx_vs[i], self.model.idx_vs[i] + self.model.nvs[i]) for i in ids]
         ).astype(int) if ids else np.zeros(0, int)
 
-    @property
+    @cached_property
     def ic(self) -> np.ndarray:
         """Velocity indices of the controlled joints."""
         return self.v_index(self.controlled)
 
-    @property
+    @cached_property
     def ip(self) -> np.ndarray:
         """Velocity indices of the prescribed joints (a wheeled base)."""
         return self.v_index(self.prescribed)

@@ -46,6 +46,8 @@ class SDCModel:
         self.model, self.data = robot.model, robot.model.createData()
         self.ic = robot.ic
         self.nc = len(self.ic)
+        self.block = np.ix_(self.ic, self.ic)
+        self.others = np.setdiff1d(np.arange(self.model.nv), self.ic)
         self.n = 2 * self.nc
         s, w = np.polynomial.legendre.leggauss(nodes)
         self.nodes, self.weights = (s + 1) / 2, w / 2
@@ -68,14 +70,14 @@ class SDCModel:
         ic, nc = self.ic, self.nc
         dq = pin.difference(self.model, q_d, q)
         dv = v - v_d
-        dq[np.setdiff1d(np.arange(self.model.nv), ic)] = 0.0  # the base follows its path exactly
+        dq[self.others] = 0.0  # the base follows its path exactly
         Kq, Kv = np.zeros((nc, nc)), np.zeros((nc, nc))
         for s, w in zip(self.nodes, self.weights):
             q_s = pin.integrate(self.model, q_d, s * dq)
             pin.computeRNEADerivatives(self.model, self.data, q_s, v_d + s * dv, a_d)
-            Kq += w * self.data.dtau_dq[np.ix_(ic, ic)]
-            Kv += w * self.data.dtau_dv[np.ix_(ic, ic)]
-        M = pin.crba(self.model, self.data, q)[np.ix_(ic, ic)]
+            Kq += w * self.data.dtau_dq[self.block]
+            Kv += w * self.data.dtau_dv[self.block]
+        M = pin.crba(self.model, self.data, q)[self.block]
         Minv = np.linalg.inv(M)
         A = np.zeros((self.n, self.n))
         A[:nc, nc:] = np.eye(nc)
@@ -93,6 +95,6 @@ def drift(model: SDCModel, q, v, q_d, v_d, a_d) -> np.ndarray:
     """
     ic, data = model.ic, model.data
     diff = (pin.rnea(model.model, data, q, v, a_d) - pin.rnea(model.model, data, q_d, v_d, a_d))[ic]
-    M = pin.crba(model.model, data, q)[np.ix_(ic, ic)]
+    M = pin.crba(model.model, data, q)[model.block]
     e = model.error(q, v, q_d, v_d)
     return np.concatenate([e[model.nc:], -np.linalg.solve(M, diff)])

@@ -19,7 +19,7 @@ import pinocchio as pin
 from .base import BaseMotion
 from .errors import ControllerError, SimulationDiverged, TaskError
 from .ik import DesiredTrajectory
-from .robot import Robot
+from .robot import Robot, frame_index
 from .sdc import SDCModel
 from .sdre import Controller
 from .zmp import contact_points, margin, support_polygon, zmp
@@ -128,6 +128,7 @@ class Plant:
         self.ic, self.ip = robot.ic, robot.ip
         self.fixed = len(self.ip) == 0
         self.a0 = np.zeros(self.model.nv)
+        self.block = np.ix_(self.ic, self.ic)
 
     def acceleration(self, q, v, tau_c, a_base) -> np.ndarray:
         """Full acceleration (nv,) with the base's given and the controlled joints' computed."""
@@ -137,7 +138,7 @@ class Plant:
         a[:] = 0.0
         a[self.ip] = a_base
         bias = pin.rnea(self.model, self.data, q, v, a)[self.ic]
-        M = pin.crba(self.model, self.data, q)[np.ix_(self.ic, self.ic)]
+        M = pin.crba(self.model, self.data, q)[self.block]
         out = a.copy()
         out[self.ic] = np.linalg.solve(M, tau_c - bias)
         return out
@@ -273,10 +274,11 @@ def _rk4(plant: Plant, q, v, tau, h, base_at, i):
 
 def _add_zmp(result: SimResult, robot: Robot, contacts: list[str]) -> None:
     model, data = robot.model, robot.model.createData()
+    ids = [frame_index(model, name) for name in contacts]
     points, margins, polys = [], [], []
     for q, v, a in zip(result.q, result.v, result.a):
         p = zmp(model, data, q, v, a)
-        poly = support_polygon(contact_points(model, data, q, contacts))
+        poly = support_polygon(contact_points(model, data, q, ids))
         points.append(p)
         margins.append(margin(p, poly))
         polys.append(poly)

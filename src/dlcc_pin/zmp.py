@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .robot import GRAVITY, frame_index
+from .robot import GRAVITY
 
 
 def zmp(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
@@ -33,7 +33,7 @@ def zmp(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
 
 def support_polygon(points: np.ndarray) -> np.ndarray:
     """Convex hull of the contact points (k, 2), counter-clockwise."""
-    pts = np.unique(np.asarray(points, float)[:, :2], axis=0)
+    pts = np.asarray(points, float)[:, :2]
     if len(pts) < 3:
         raise ValueError("a support polygon needs at least three contact points not on one line")
     pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
@@ -67,7 +67,7 @@ def margin(point: np.ndarray, polygon: np.ndarray) -> float:
     return float(np.min(np.einsum("ij,ij->i", np.asarray(point)[None] - polygon, normals)))
 
 
-def contact_points(model: pin.Model, data: pin.Data, q, frames: list[str]) -> np.ndarray:
-    """World (x, y) of the contact frames at q."""
+def contact_points(model: pin.Model, data: pin.Data, q, frame_ids: list[int]) -> np.ndarray:
+    """World (x, y) of the contact frames (by index) at q."""
     pin.framesForwardKinematics(model, data, q)
-    return np.array([data.oMf[frame_index(model, f)].translation[:2] for f in frames])
+    return np.array([data.oMf[i].translation[:2] for i in frame_ids])
