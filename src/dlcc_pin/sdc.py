@@ -67,7 +67,7 @@ class SDCModel:
 
     def matrices(self, q, v, q_d, v_d, a_d) -> tuple[np.ndarray, np.ndarray]:
         """A(x) (n x n) and B(x) (n x nc) at the actual state (q, v) on the desired (q_d, v_d, a_d)."""
-        ic, nc = self.ic, self.nc
+        nc = self.nc
         dq = pin.difference(self.model, q_d, q)
         dv = v - v_d
         dq[self.others] = 0.0  # the base follows its path exactly
