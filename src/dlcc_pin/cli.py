@@ -54,6 +54,19 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="print the result as JSON")
     run.set_defaults(func=_run)
 
+    study = sub.add_parser("study", help="many DLCCs over a grid of case variations (resumable)")
+    study.add_argument("study", type=Path, help="a TOML study file (see examples/studies/)")
+    study.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
+    study.add_argument("--workers", type=int, help="local processes (default: all cores; 1: serial)")
+    study.add_argument("--scheduler", help="a Dask scheduler address, e.g. tcp://host:8786")
+    study.set_defaults(func=_study)
+
+    size = sub.add_parser("size", help="smallest stall-torque scale that carries a payload")
+    size.add_argument("case", type=Path, help="a TOML case file")
+    size.add_argument("--payload", type=float, required=True, help="target payload, kg")
+    size.add_argument("--joints", help="comma-separated joints to scale (default: all)")
+    size.set_defaults(func=_size)
+
     robots = sub.add_parser("robots", help="list the example-robot-data robots usable by name")
     robots.set_defaults(func=_robots)
 
@@ -229,6 +242,43 @@ def _play(args) -> int:
     robot, _, run = _saved(args.result)
     path = playback_html(robot, run, args.result / "playback.html", fps=args.fps)
     print(f"wrote {path} (open it in a browser)")
+    return EXIT_OK
+
+
+def _study(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .plots import study_figures
+    from .study import close, executor, read_study, run_study
+
+    study = read_study(args.study)
+    folder = args.out / study.name
+    folder.mkdir(parents=True, exist_ok=True)
+    table = folder / "results.csv"
+    pool = executor(args.workers, args.scheduler)
+    try:
+        rows = run_study(study, table, pool, progress=sys.stderr.isatty())
+    finally:
+        close(pool)
+    study_figures(rows, study.axes, folder / "figures")
+    failed = [r for r in rows if r["status"] != "ok"]
+    print(f"{study.name}: {len(rows)} cases in {table}" + (f", {len(failed)} failed (see the "
+                                                          "status column)" if failed else ""))
+    return EXIT_OK
+
+
+def _size(args) -> int:
+    from . import config
+    from .study import size_motors
+
+    data = config.load_toml(args.case)
+    joints = args.joints.split(",") if args.joints else None
+    result = size_motors(data, args.case.parent, args.payload, joints)
+    print(f"stall torques x {result['scale']:.4f} carry {args.payload} kg "
+          f"({result['simulations']} simulations):")
+    for name, (u_s, w_s) in result["motors"].items():
+        print(f"  {name:<24} {u_s:9.3f} N m  (no-load {w_s:g} rad/s)")
     return EXIT_OK
 
 

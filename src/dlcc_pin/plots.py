@@ -182,3 +182,69 @@ def run_figures(result: SimResult, robot: Robot, delta: float, out: Path) -> lis
         base = result.q[:, robot.ip] if len(robot.ip) == 3 else None  # a planar base x, y, heading
         files.append(save(zmp_path(result, base), out / "zmp.png"))
     return files
+
+
+def study_figures(rows: list[dict], axes: dict, out: Path) -> list[Path]:
+    """A DLCC heat map over two offset axes (the robot's base at the origin), and DLCC against each
+    swept axis (one line per value of the others)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    offsets = [a for a in axes if a.startswith("task.offset_")]
+    if len(offsets) == 2:
+        files.append(save(_heat_map(rows, axes, *offsets), out / "dlcc_map.png"))
+    for axis in axes:
+        files.append(save(_against(rows, axes, axis), out / f"dlcc_vs_{axis.replace('.', '_')}.png"))
+    return files
+
+
+def _value(row, key):
+    try:
+        return float(row[key])
+    except (TypeError, ValueError):
+        return np.nan
+
+
+def _heat_map(rows, axes, ax_x, ax_y):
+    ax = _axes(None)
+    xs, ys = axes[ax_x], axes[ax_y]
+    grid = np.full((len(ys), len(xs)), np.nan)
+    for row in rows:
+        i, j = ys.index(_value(row, ax_y)), xs.index(_value(row, ax_x))
+        grid[i, j] = _value(row, "dlcc_kg")
+    mesh = ax.pcolormesh(xs, ys, grid, shading="nearest", cmap="viridis")
+    ax.get_figure().colorbar(mesh, ax=ax, label="DLCC (kg)")
+    ax.plot([0], [0], "k^", ms=10, label="task as given (offset 0)")
+    ax.set(xlabel=f"{ax_x} (m)", ylabel=f"{ax_y} (m)", title="DLCC over the workspace")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def _against(rows, axes, axis):
+    ax = _axes(None)
+    others = [a for a in axes if a != axis]
+    groups: dict[tuple, list] = {}
+    for row in rows:
+        groups.setdefault(tuple(row[a] for a in others), []).append(row)
+    for label, members in groups.items():
+        order = [axes[axis].index(_parse(m[axis])) for m in members]
+        members = [m for _, m in sorted(zip(order, members), key=lambda p: p[0])]
+        xs = [str(m[axis]) for m in members]
+        name = ", ".join(f"{a}={v}" for a, v in zip(others, label)) or "DLCC"
+        ax.plot(xs, [_value(m, "dlcc_kg") for m in members], "o-", label=name)
+    ax.set(xlabel=axis, ylabel="DLCC (kg)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    return ax
+
+
+def _parse(cell):
+    """A CSV cell back to the axis value it was written from."""
+    import json
+
+    for convert in (json.loads, float):
+        try:
+            return convert(cell)
+        except (TypeError, ValueError):
+            continue
+    return cell

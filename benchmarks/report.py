@@ -1,0 +1,95 @@
+"""Write the README's performance section from the benchmark JSON files (nothing typed by hand).
+
+Usage: python benchmarks/report.py   (after the other benchmark scripts; rewrites the part of
+README.md between the performance markers)
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results"
+README = Path(__file__).resolve().parents[1] / "README.md"
+START, END = "<!-- performance:start -->", "<!-- performance:end -->"
+
+
+def load(name):
+    path = RESULTS / f"{name}.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def controllers(data) -> list[str]:
+    lines = ["Time per control step on the same states (400 consecutive 1 ms steps, 2 kg payload), "
+             "ratio to scipy's `solve_continuous_are` per step, and the largest gain error against "
+             "the exact solution (`benchmarks/controllers.py`):", ""]
+    for case, block in data.items():
+        if case == "machine":
+            continue
+        lines += [f"*{case}* (n = {block['n']} states)", "",
+                  "| controller | step (us) | speed-up vs scipy | gain error |", "|---|---|---|---|"]
+        for r in block["rows"]:
+            lines.append(f"| {r['controller']} | {r['step_us']:.1f} | {r['vs_scipy']:.1f}x | "
+                         f"{r['gain_error']:.2g} |")
+        lines.append("")
+    return lines
+
+
+def simulation(data) -> list[str]:
+    lines = ["Closed-loop steps per second and where a step's time goes "
+             "(`benchmarks/simulation.py`):", "",
+             "| case | controller | steps/s | Pinocchio | controller | other | step / Pinocchio |",
+             "|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['case']} | {r['controller']} | {r['steps_per_s']:.0f} | "
+                     f"{r['pinocchio_frac']:.0%} | {r['controller_frac']:.0%} | "
+                     f"{r['other_frac']:.0%} | {r['step_vs_pinocchio']:.2f}x |")
+    return lines + [""]
+
+
+def dlcc(data) -> list[str]:
+    lines = ["A whole DLCC search to 0.01 kg against the straightforward one (scipy's CARE every "
+             "step, plain bisection over 0-20 kg), measured in the same run (`benchmarks/dlcc.py`):",
+             "", "| case | search | DLCC (kg) | simulations | wall (s) | speed-up |",
+             "|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['case']} | {r['search']} | {r['dlcc_kg']:.3f} | {r['simulations']} | "
+                     f"{r['wall_s']:.1f} | {r['speedup_vs_straightforward']:.1f}x |")
+    return lines + [""]
+
+
+def scaling(data) -> list[str]:
+    lines = ["Per-step cost against the number of joints (`benchmarks/scaling.py`):", "",
+             "| robot | states | scipy CARE (us) | exact SDRE (us) | series (us) | exact speed-up |",
+             "|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['robot']} | {r['states']} | {r['scipy_care_us']:.0f} | "
+                     f"{r['exact_us']:.0f} | {r['series_us']:.0f} | {r['exact_speedup']:.1f}x |")
+    return lines + [""]
+
+
+def main():
+    parts, machine = [], None
+    for name, render in (("controllers", controllers), ("simulation", simulation),
+                         ("dlcc", dlcc), ("scaling", scaling)):
+        data = load(name)
+        if data:
+            machine = machine or data["machine"]
+            parts += render(data)
+    if not parts:
+        raise SystemExit("no benchmark results yet: run the benchmark scripts first")
+    m = machine
+    head = [f"Measured on {m['processor']}, {m['cores']} cores, Python {m['python']}, "
+            f"numpy {m['numpy']}, scipy {m['scipy']}, Pinocchio {m['pinocchio']} "
+            "(a shared machine: compare the ratios, not the absolute times).", ""]
+    text = README.read_text()
+    if START not in text or END not in text:
+        raise SystemExit(f"README.md has no {START} ... {END} markers")
+    before, rest = text.split(START)
+    _, after = rest.split(END)
+    README.write_text(before + START + "\n" + "\n".join(head + parts) + END + after)
+    print(f"rewrote the performance section of {README}")
+
+
+if __name__ == "__main__":
+    main()
