@@ -4,7 +4,9 @@
   payload mass, tau = tau_0(t) + m tau_1(t) (tau_1 from Pinocchio's joint-torque regressor), so the
   largest mass keeping it inside the envelope is a closed-form minimum over samples and joints;
 * static capacity: the same with zero speed and acceleration (gravity against the stall torque);
-* closed-loop DLCC: bracketed from the open-loop bound, then a safeguarded regula falsi on the
+* open-loop ZMP bound (wheeled bases): the ZMP is a ratio of two sums affine in the payload mass,
+  so keeping it inside each edge of the support polygon is again a closed-form minimum;
+* closed-loop DLCC: bracketed from the smallest open-loop bound, then a safeguarded regula falsi on the
   smallest normalized constraint margin, ending when the feasible and infeasible payloads are
   within ``tol``.
 """
@@ -22,11 +24,13 @@ from .base import BaseMotion
 from .constraints import Check, Violation, check
 from .errors import SearchError, SimulationDiverged
 from .ik import DesiredTrajectory
-from .robot import Payload, Robot
+from .robot import Payload, Robot, frame_index
 from .sdc import SDCModel
 from .sdre import build_controller
 from .simulate import SimResult, SimSettings, provenance, simulate
 from .weights import bryson
+from .zmp import contact_points, inward_edges, support_polygon
+from .zmp import moments as zmp_moments
 
 
 @dataclass(frozen=True)
@@ -193,6 +197,29 @@ def open_loop_bound(case: Case) -> Bound:
     return Bound(m, robot.controlled[j], float(d.t[k]), "open_loop")
 
 
+def zmp_bound(case: Case) -> Bound | None:
+    """Largest payload whose ZMP stays in the support polygon with perfect tracking, or None
+    without contacts. The ZMP is N(m) / D(m) with N and D affine in the payload mass, so each
+    polygon edge gives  n . N(m) - offset D(m) >= 0, affine in m: a closed-form minimum."""
+    if not case.contacts:
+        return None
+    d, robot = case.desired, case.robot
+    unit = robot.with_payload(case.payload(1.0))
+    m0, m1 = robot.model, unit.model
+    data0, data1 = m0.createData(), m1.createData()
+    ids = [frame_index(m0, name) for name in case.contacts]
+    g0, g1 = [], []
+    for q, v, a in zip(d.q, d.v, d.a):
+        N0, D0 = zmp_moments(m0, data0, q, v, a)
+        N1, D1 = zmp_moments(m1, data1, q, v, a)
+        normals, offsets = inward_edges(support_polygon(contact_points(m0, data0, q, ids)))
+        g0.append(normals @ N0 - offsets * D0)
+        g1.append(normals @ (N1 - N0) - offsets * (D1 - D0))
+    g0, g1 = np.array(g0), np.array(g1)
+    m, k, _ = affine_bound(g0, g1, np.zeros_like(g0), np.full_like(g0, np.inf))
+    return Bound(m, "", float(d.t[k]), "open_loop_zmp")
+
+
 def static_bound(case: Case) -> Bound:
     """Largest payload held at rest at every pose of the path (gravity against stall torque)."""
     d, robot = case.desired, case.robot
@@ -218,6 +245,7 @@ class DLCCResult:
     next_failure: list
     open_loop: Bound
     static: Bound
+    zmp_open_loop: Bound | None
     simulations: int
     history: list
     at_dlcc: Trial | None = field(repr=False, default=None)
@@ -227,6 +255,7 @@ class DLCCResult:
         return {"dlcc_kg": self.dlcc, "tol_kg": self.tol, "binding": self.binding,
                 "margins_at_dlcc": self.margins, "fails_above_with": self.next_failure,
                 "open_loop_bound": self.open_loop.as_dict(), "static_bound": self.static.as_dict(),
+                "open_loop_zmp_bound": self.zmp_open_loop.as_dict() if self.zmp_open_loop else None,
                 "simulations": self.simulations, "history": self.history, **self.info}
 
     def save(self, path: str | Path) -> Path:
@@ -268,10 +297,11 @@ def search(case: Case, tol: float = 0.01, max_mass: float = 1000.0, max_simulati
             progress(trial)
         return trial
 
-    ol, st = open_loop_bound(case), static_bound(case)
-    lo, hi = _bracket(evaluate, ol.mass, tol, max_mass)
+    ol, st, zb = open_loop_bound(case), static_bound(case), zmp_bound(case)
+    guess = min(ol.mass, zb.mass) if zb else ol.mass
+    lo, hi = _bracket(evaluate, guess, tol, max_mass)
     if lo is None:  # infeasible without payload
-        return _result(case, tol, hi, hi, trials, ol, st)
+        return _result(case, tol, hi, hi, trials, ol, st, zb)
     if hi is None:
         raise SearchError(f"still feasible at max_mass = {max_mass} kg; raise max_mass")
     while hi.mass - lo.mass > tol:
@@ -282,7 +312,7 @@ def search(case: Case, tol: float = 0.01, max_mass: float = 1000.0, max_simulati
             lo = trial
         else:
             hi = trial
-    return _result(case, tol, lo, hi, trials, ol, st)
+    return _result(case, tol, lo, hi, trials, ol, st, zb)
 
 
 def _aim(root: float, lo: float, hi: float, tol: float) -> float:
@@ -306,12 +336,20 @@ def _secant(a, b, ga, gb) -> float:
 
 
 def _bracket(evaluate, guess, tol, max_mass):
-    """(feasible trial, infeasible trial); (None, trial at 0) when even no payload fails."""
+    """(feasible trial, infeasible trial) around the root, stepping from the open-loop guess by 2 %
+    (then doubling) down or up; (None, trial at 0) when even no payload fails."""
     first = evaluate(min(max(guess, tol), max_mass))
+    step = max(0.02 * first.mass, 2 * tol)
     if not first.feasible:
+        hi = first
+        while hi.mass - step > tol:
+            trial = evaluate(hi.mass - step)
+            if trial.feasible:
+                return trial, hi
+            hi, step = trial, 2 * step
         zero = evaluate(0.0)
-        return (zero, first) if zero.feasible else (None, zero)
-    lo, step = first, max(0.05 * first.mass, 2 * tol)
+        return (zero, hi) if zero.feasible else (None, zero)
+    lo = first
     while lo.mass < max_mass:
         trial = evaluate(min(lo.mass + step, max_mass))
         if not trial.feasible:
@@ -320,7 +358,7 @@ def _bracket(evaluate, guess, tol, max_mass):
     return lo, None
 
 
-def _result(case, tol, lo, hi, trials, ol, st) -> DLCCResult:
+def _result(case, tol, lo, hi, trials, ol, st, zb) -> DLCCResult:
     feasible = lo.feasible
     dlcc = lo.mass if feasible else 0.0
     binding_check = lo.check
@@ -331,7 +369,7 @@ def _result(case, tol, lo, hi, trials, ol, st) -> DLCCResult:
     return DLCCResult(
         dlcc=dlcc, tol=tol, binding=binding, margins=binding_check.margins,
         next_failure=[v.as_dict() for v in hi.check.violations] if hi is not lo else [],
-        open_loop=ol, static=st, simulations=len(trials),
+        open_loop=ol, static=st, zmp_open_loop=zb, simulations=len(trials),
         history=[{"mass": t.mass, "feasible": t.feasible, "margin": t.check.margin,
                   "binding": t.check.binding,
                   "status": t.result.status if t.result else "diverged"} for t in trials],

@@ -19,16 +19,25 @@ import pinocchio as pin
 from .robot import GRAVITY
 
 
-def zmp(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
-    """(x, y) of the ZMP on the floor z = 0 (m)."""
+def moments(model: pin.Model, data: pin.Data, q, v, a) -> tuple[np.ndarray, float]:
+    """Numerator (2,) and denominator of the ZMP, which is their ratio (N m, N).
+
+    Both are sums over the bodies, so a payload adds to them in proportion to its mass.
+    """
     pin.computeCentroidalMomentumTimeVariation(model, data, q, v, a)
     mass = pin.computeTotalMass(model)
     x, y, z = data.com[0]
     cdd = data.dhg.linear / mass
     Ldot = data.dhg.angular
     vertical = mass * (cdd[2] + GRAVITY)
-    return np.array([(vertical * x - mass * cdd[0] * z - Ldot[1]) / vertical,
-                     (vertical * y - mass * cdd[1] * z + Ldot[0]) / vertical])
+    return np.array([vertical * x - mass * cdd[0] * z - Ldot[1],
+                     vertical * y - mass * cdd[1] * z + Ldot[0]]), float(vertical)
+
+
+def zmp(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
+    """(x, y) of the ZMP on the floor z = 0 (m)."""
+    numerator, vertical = moments(model, data, q, v, a)
+    return numerator / vertical
 
 
 def support_polygon(points: np.ndarray) -> np.ndarray:
@@ -57,14 +66,21 @@ def _cross(u, w) -> float:
     return float(u[0] * w[1] - u[1] * w[0])
 
 
+def inward_edges(polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit inward normals (k, 2) of a counter-clockwise polygon's edges, and their offsets
+    n . vertex (k,): a point p is inside when n . p - offset >= 0 for every edge."""
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    normals = np.column_stack([-edges[:, 1], edges[:, 0]]) / np.linalg.norm(edges, axis=1)[:, None]
+    return normals, np.einsum("ij,ij->i", normals, polygon)
+
+
 def margin(point: np.ndarray, polygon: np.ndarray) -> float:
     """Signed distance (m) from ``point`` to the edges of a counter-clockwise convex polygon.
 
     Positive inside: how far the point may move before it leaves the polygon.
     """
-    edges = np.roll(polygon, -1, axis=0) - polygon
-    normals = np.column_stack([-edges[:, 1], edges[:, 0]]) / np.linalg.norm(edges, axis=1)[:, None]
-    return float(np.min(np.einsum("ij,ij->i", np.asarray(point)[None] - polygon, normals)))
+    normals, offsets = inward_edges(polygon)
+    return float(np.min(normals @ np.asarray(point) - offsets))
 
 
 def contact_points(model: pin.Model, data: pin.Data, q, frame_ids: list[int]) -> np.ndarray:
