@@ -99,3 +99,27 @@ def test_result_json_records_provenance(tmp_path):
     assert data["dlcc_kg"] == result.dlcc
     assert data["provenance"]["urdf_sha256"] == case.robot.source["sha256"]
     assert data["controller"]["kind"] == "exact" and data["open_loop_bound"]["joint"] == "shoulder"
+
+
+def test_open_loop_zmp_bound_equals_brute_force_bisection(mobile):
+    from dlcc_pin.dlcc import zmp_bound
+    from dlcc_pin.zmp import contact_points, margin, support_polygon, zmp
+
+    case = paper.case("mobile", dt=0.02, control_period=0.02)
+    bound = zmp_bound(case)
+    ids = [case.robot.model.getFrameId(name) for name in case.contacts]
+
+    def inside(m):
+        model = case.robot.with_payload(m).model
+        data = model.createData()
+        for q, v, a in zip(case.desired.q, case.desired.v, case.desired.a):
+            poly = support_polygon(contact_points(model, data, q, ids))
+            if margin(zmp(model, data, q, v, a), poly) < 0:
+                return False
+        return True
+
+    lo, hi = 0.0, 50.0
+    for _ in range(30):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if inside(mid) else (lo, mid)
+    assert bound.mass == pytest.approx(lo, abs=1e-6)
