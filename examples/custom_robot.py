@@ -13,7 +13,7 @@ from dlcc_pin.trajectory import line, time_grid
 
 robot = load_robot("ur5", payload_frame="tool0")
 seed = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
-start = robot.frame_pose(np.concatenate([seed])).translation
+start = robot.frame_pose(robot.configuration(seed)).translation
 task = Task(line(start, start + [0.0, 0.25, -0.15], 4.0), seed=seed)
 desired = desired_trajectory(robot, task, time_grid(4.0, 1e-3))
 case = Case(robot, desired, delta=0.01, controller=ControllerSpec(kind="exact"),

@@ -34,8 +34,10 @@ def one(args):
     if study in ("r_scale", "q_scale", "knows_payload"):
         spec = replace(spec, **{study: value})
     case = paper.case(name, dt, dt, spec)
-    if study == "delta":
-        case = replace(case, delta=case.delta * value)
+    if study == "delta":  # hold Q and R at the paper's delta: only the constraint moves
+        Q, R = case.weights(case.robot)
+        case = replace(case, delta=case.delta * value,
+                       controller=replace(spec, Q=Q, R=R))
     result = search(case, tol=tol)
     run = result.at_dlcc.result
     return {"case": name, "study": study, "value": value, "dlcc_kg": result.dlcc,

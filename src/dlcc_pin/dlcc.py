@@ -336,26 +336,27 @@ def _secant(a, b, ga, gb) -> float:
 
 
 def _bracket(evaluate, guess, tol, max_mass):
-    """(feasible trial, infeasible trial) around the root, stepping from the open-loop guess by 2 %
-    (then doubling) down or up; (None, trial at 0) when even no payload fails."""
+    """(feasible trial, infeasible trial) around the root. From the open-loop guess, step 2 %
+    towards the boundary; once two runs sit on the same side, extrapolate their margins (secant)
+    and step just past the predicted root. (None, trial at 0) when even no payload fails."""
     first = evaluate(min(max(guess, tol), max_mass))
     step = max(0.02 * first.mass, 2 * tol)
-    if not first.feasible:
-        hi = first
-        while hi.mass - step > tol:
-            trial = evaluate(hi.mass - step)
-            if trial.feasible:
-                return trial, hi
-            hi, step = trial, 2 * step
-        zero = evaluate(0.0)
-        return (zero, hi) if zero.feasible else (None, zero)
-    lo = first
-    while lo.mass < max_mass:
-        trial = evaluate(min(lo.mass + step, max_mass))
-        if not trial.feasible:
-            return lo, trial
-        lo, step = trial, 2 * step
-    return lo, None
+    sign = 1.0 if first.feasible else -1.0  # search up from a feasible run, down from a failing one
+    last, previous = first, None
+    while True:
+        x = last.mass + sign * step
+        if previous is not None and last.check.margin != previous.check.margin:
+            root = _secant(previous.mass, last.mass, previous.check.margin, last.check.margin)
+            x = root + sign * step if (root - last.mass) * sign > 0 else x
+        if sign < 0 and x <= tol:
+            zero = evaluate(0.0)
+            return (zero, last) if zero.feasible else (None, zero)
+        if sign > 0 and last.mass >= max_mass:
+            return last, None
+        trial = evaluate(min(x, max_mass))
+        if trial.feasible != last.feasible:
+            return (trial, last) if trial.feasible else (last, trial)
+        previous, last, step = last, trial, 2 * step
 
 
 def _result(case, tol, lo, hi, trials, ol, st, zb) -> DLCCResult:
