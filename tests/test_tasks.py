@@ -127,3 +127,22 @@ def test_bad_durations():
         line([0, 0, 0], [1, 0, 0], 0.0)
     with pytest.raises(TaskError, match="positive"):
         waypoints([(0, 0), (1, 0), (2, 0)], [1.0, -1.0])
+
+
+@pytest.mark.parametrize("hold", [True, False])
+def test_redundant_arm_follows_the_path_with_a_null_space_posture(hold):
+    from dlcc_pin import load_robot
+
+    panda = load_robot("panda", payload_frame="panda_hand_tcp",
+                       locked_joints={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
+    seed = [0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8]
+    start = panda.frame_pose(panda.configuration(seed)).translation
+    path = line(start, start + [0.1, 0.2, -0.1], 1.0)
+    traj = desired_trajectory(panda, Task(path, hold_orientation=hold, seed=seed),
+                              time_grid(1.0, 2e-3))
+    check_fk(panda, traj, path, slice(0, 3))
+    check_derivatives(traj)
+    if hold:
+        for k in range(0, len(traj.t), 25):
+            R = panda.frame_pose(traj.q[k]).rotation
+            assert np.linalg.norm(pin.log3(R.T @ traj.rotation[k])) <= 1e-6

@@ -157,11 +157,13 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
     if task.joint_space:
         return _joint_space(robot, task, t)
     rows = _rows(task)
-    if len(rows) != len(robot.ic):
+    redundant = len(rows) < len(robot.ic)
+    if len(rows) > len(robot.ic) or (redundant and len(robot.ip)):
         raise TaskError(
             f"the task fixes {len(rows)} coordinates but {robot.name} has {len(robot.ic)} controlled "
-            "joints; make them equal (hold the orientation, lock joints, or give a joint-space path)"
-        )
+            "joints; make them equal (free or hold the orientation, lock joints, or give a "
+            "joint-space path)" + (" — a redundant arm on a prescribed base is not supported"
+                                   if redundant else ""))
     solver = _Solver(robot, rows, robot.frame_id)
     p, pd, pdd = task.path(t)
     q = robot.neutral()
@@ -174,6 +176,12 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
         q, ok = solver.newton(q, p[0], None, rows_override=np.arange(3))
         _check_reached(ok, 0.0, p[0])
         R_des, w_des, dw_des = orientation_profile(task, t, robot.frame_pose(q).rotation.copy())
+    if redundant:
+        q, ok = solver.newton(q, p[0], None if R_des is None else R_des[0])
+        _check_reached(ok, 0.0, p[0])
+        Q, V, A, sigma = _resolved_redundancy(solver, task, t, q,
+                                              None if R_des is None else R_des[0])
+        return _finish(robot, t, Q, V, A, R_des, sigma, rows, task)
     N = len(t)
     Q, V, A = np.zeros((N, robot.model.nq)), np.zeros((N, robot.model.nv)), np.zeros((N, robot.model.nv))
     sigma = np.inf
@@ -187,17 +195,87 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
         vb = task.base.v[k] if task.base is not None else np.zeros(0)
         ab = task.base.a[k] if task.base is not None else np.zeros(0)
         v, a, s = solver.rates(q, vb, ab, xd[rows], xdd[rows])
-        if s < task.min_singular_value:
-            raise TaskError(f"at t = {t[k]:.3f} s (point {np.round(p[k], 4).tolist()}) the task "
-                            f"Jacobian's smallest singular value is {s:.2e} < "
-                            f"{task.min_singular_value:.0e}: the path passes through a singularity")
+        _check_singular(s, task, t[k], p[k])
         sigma = min(sigma, s)
         Q[k], V[k], A[k] = q, v, a
+    return _finish(robot, t, Q, V, A, R_des, sigma, rows, task)
+
+
+def _check_singular(s: float, task: Task, time: float, point) -> None:
+    if s < task.min_singular_value:
+        raise TaskError(f"at t = {time:.3f} s (point {np.round(point, 4).tolist()}) the task "
+                        f"Jacobian's smallest singular value is {s:.2e} < "
+                        f"{task.min_singular_value:.0e}: the path passes through a singularity")
+
+
+def _finish(robot, t, Q, V, A, R_des, sigma, rows, task) -> DesiredTrajectory:
     _check_limits(robot, t, Q)
     poses = [robot.frame_pose(q) for q in Q]
     x = np.array([pose.translation for pose in poses])  # equals the path to the solve tolerance
     R = R_des if R_des is not None else np.array([pose.rotation for pose in poses])
     return DesiredTrajectory(t, Q, V, A, x, R, sigma, {"task_rows": rows.tolist()})
+
+
+TASK_GAINS = (100.0, 20.0)  # 1/s^2, 1/s: task-error feedback of the redundant resolution
+POSTURE_GAINS = (10.0, 6.3)  # 1/s^2, 1/s: null-space pull back to the first pose
+
+
+def _resolved_redundancy(solver: _Solver, task: Task, t: np.ndarray, q0: np.ndarray, R_hold):
+    """A redundant arm: second-order resolved acceleration, minimum norm, integrated by RK4.
+
+    qdd_c = J+ (xdd_d - Jdot qd + kd (xd_d - J qd) + kp e) + (I - J+ J)(-kd' qd_c - kp' (q_c - q0))
+    The null-space term holds the arm near its first pose; q, qd, qdd come from one integration,
+    so they are consistent by construction.
+    """
+    model, ic, rows = solver.model, solver.ic, solver.rows
+    kp, kd = TASK_GAINS
+    kp0, kd0 = POSTURE_GAINS
+    rest = q0.copy()
+
+    def targets(time):
+        p, pd, pdd = task.path(np.array([time]))
+        R, w, dw = orientation_profile(task, np.array([time]), R_hold if R_hold is not None
+                                       else np.eye(3))
+        xd = np.concatenate([_pad(pd)[0], w[0]])[rows]
+        xdd = np.concatenate([_pad(pdd)[0], dw[0]])[rows]
+        return p[0], (R[0] if R_hold is not None else None), xd, xdd
+
+    def accel(q, v, time):
+        p, R, xd, xdd = targets(time)
+        e = solver.error(q, p, R)
+        J = solver.jacobian(q)
+        pin.forwardKinematics(model, solver.data, q, v, np.zeros(model.nv))
+        drift = pin.getFrameClassicalAcceleration(model, solver.data, solver.fid, WORLD).vector
+        Jc = J[:, ic]
+        pinv = np.linalg.pinv(Jc)
+        posture = -kd0 * v[ic] - kp0 * pin.difference(model, rest, q)[ic]
+        a = np.zeros(model.nv)
+        a[ic] = pinv @ (xdd - drift[rows] + kd * (xd - J @ v) + kp * e) + (
+            np.eye(len(ic)) - pinv @ Jc) @ posture
+        return a, np.linalg.svd(Jc, compute_uv=False).min(), p
+
+    N = len(t)
+    Q, V, A = np.zeros((N, model.nq)), np.zeros((N, model.nv)), np.zeros((N, model.nv))
+    q, v, sigma = q0.copy(), np.zeros(model.nv), np.inf
+    v[ic] = np.linalg.pinv(solver.jacobian(q)[:, ic]) @ targets(t[0])[2]
+    for k in range(N):
+        a, s, p = accel(q, v, t[k])
+        _check_singular(s, task, t[k], p)
+        sigma = min(sigma, s)
+        Q[k], V[k], A[k] = q, v, a
+        if k == N - 1:
+            break
+        h = t[k + 1] - t[k]
+        k1v, k1a = v, a
+        q2, v2 = pin.integrate(model, q, k1v * h / 2), v + k1a * h / 2
+        k2a = accel(q2, v2, t[k] + h / 2)[0]
+        q3, v3 = pin.integrate(model, q, v2 * h / 2), v + k2a * h / 2
+        k3a = accel(q3, v3, t[k] + h / 2)[0]
+        q4, v4 = pin.integrate(model, q, v3 * h), v + k3a * h
+        k4a = accel(q4, v4, t[k] + h)[0]
+        q = pin.integrate(model, q, (k1v + 2 * v2 + 2 * v3 + v4) * h / 6)
+        v = v + (k1a + 2 * k2a + 2 * k3a + k4a) * h / 6
+    return Q, V, A, sigma
 
 
 def solve_position(robot: Robot, point, seed: np.ndarray, free: list[str]) -> np.ndarray:
