@@ -56,11 +56,15 @@ def test_open_loop_bound_equals_brute_force_bisection(sixr):
                 return False
         return True
 
-    lo, hi = 0.0, 50.0
+    assert bound.mass == pytest.approx(bisect(inside), abs=1e-6)
+
+
+def bisect(inside, lo=0.0, hi=50.0):
+    """Largest mass for which ``inside`` holds, by 30 halvings."""
     for _ in range(30):
         mid = (lo + hi) / 2
         lo, hi = (mid, hi) if inside(mid) else (lo, mid)
-    assert bound.mass == pytest.approx(lo, abs=1e-6)
+    return lo
 
 
 def test_affine_bound_cases():
@@ -118,8 +122,4 @@ def test_open_loop_zmp_bound_equals_brute_force_bisection(mobile):
                 return False
         return True
 
-    lo, hi = 0.0, 50.0
-    for _ in range(30):
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if inside(mid) else (lo, mid)
-    assert bound.mass == pytest.approx(lo, abs=1e-6)
+    assert bound.mass == pytest.approx(bisect(inside), abs=1e-6)

@@ -240,3 +240,12 @@ def test_mimic_and_planar_joints():
         load_robot(edited('<axis xyz="0 0 1"/>', '<axis xyz="0 0 1"/><mimic joint="joint1"/>'))
     with pytest.raises(UnsupportedJoint, match="planar"):
         load_robot(edited('type="revolute"', 'type="planar"'))
+
+
+def test_body_placements_carry_the_payload_frame(sixr):
+    frame = sixr.model.frames[sixr.frame_id]
+    for q in random_q(sixr, 5):
+        bodies = sixr.body_placements(q)
+        assert len(bodies) == sixr.model.njoints
+        expected = bodies[frame.parentJoint] * frame.placement
+        assert np.allclose(expected.homogeneous, sixr.frame_pose(q).homogeneous, atol=1e-12)

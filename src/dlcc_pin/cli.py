@@ -33,25 +33,21 @@ def _parser() -> argparse.ArgumentParser:
 
     paper = sub.add_parser("paper", help="reproduce the paper's cases (DLCC, figures, summaries)")
     paper.add_argument("case", choices=["sixr", "mobile", "all"])
-    paper.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
+    _output_options(paper)
     paper.add_argument("--controller", default="exact,series",
                        help="comma-separated: exact, series, lqr (default exact,series)")
     paper.add_argument("--dt", type=float, default=1e-3, help="integration step and control "
                        "period, s (default 1e-3)")
     paper.add_argument("--tol", type=float, default=0.01, help="search tolerance, kg")
-    paper.add_argument("--force", action="store_true", help="replace an existing output folder")
-    paper.add_argument("--json", action="store_true", help="print the summaries as JSON")
     paper.set_defaults(func=_paper)
 
     run = sub.add_parser("run", help="DLCC of any robot and task described by a case file")
     run.add_argument("case", type=Path, help="a TOML case file (see examples/cases/)")
-    run.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
+    _output_options(run)
     run.add_argument("--controller", choices=["exact", "series", "lqr"], help="override")
     run.add_argument("--order", type=int, help="series order (override)")
     run.add_argument("--tol", type=float, help="search tolerance, kg (override)")
     run.add_argument("--payload-max", type=float, help="largest payload tried, kg (override)")
-    run.add_argument("--force", action="store_true", help="replace an existing result folder")
-    run.add_argument("--json", action="store_true", help="print the result as JSON")
     run.set_defaults(func=_run)
 
     study = sub.add_parser("study", help="many DLCCs over a grid of case variations (resumable)")
@@ -84,6 +80,12 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("--frame", default="ee", help="payload frame (default ee)")
     info.set_defaults(func=_info)
     return parser
+
+
+def _output_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
+    parser.add_argument("--force", action="store_true", help="replace an existing result folder")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
 def _paper(args) -> int:

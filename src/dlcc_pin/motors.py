@@ -41,10 +41,6 @@ class Motors:
         drop = slope * np.asarray(speed)
         return -self.stall_torque - drop, self.stall_torque - drop
 
-    def scaled(self, factor) -> Motors:
-        """Motors whose stall torques are multiplied by ``factor`` (scalar or per joint)."""
-        return Motors(self.names, self.stall_torque * np.asarray(factor, float), self.no_load_speed)
-
     def as_dict(self) -> dict:
         return {
             n: {"stall_torque": float(u), "no_load_speed": float(w)}

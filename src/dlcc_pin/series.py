@@ -104,8 +104,3 @@ def _degree_rhs(terms: list[dict], split: Split, k: int) -> dict:
                     rhs[tuple(sorted(beta + (i,) + gamma))] -= LbdG @ Lg
     return dict(rhs)
 
-
-def monomial_count(j: int, order: int) -> int:
-    """How many L_alpha an order-``order`` series with ``j`` terms has (degree >= 1)."""
-    return sum(_n_monomials(j, k) for k in range(1, order + 1))
-
