@@ -131,3 +131,18 @@ def test_locking_a_joint_equals_the_full_model_at_that_position():
     assert np.allclose(full.frame_pose(q).homogeneous, locked.frame_pose(q[:5]).homogeneous,
                        atol=1e-12)
     assert locked.total_mass == pytest.approx(full.total_mass)
+
+
+def test_live_playback_serves_and_stops(tmp_path):
+    import urllib.request
+
+    from dlcc_pin.cli import _saved
+    from dlcc_pin.viz import serve
+
+    out = tmp_path / "out"
+    assert main(["run", str(CASES / "double_pendulum.toml"), "--out", str(out), "--tol", "0.5"]) == 0
+    robot, _, run = _saved(out / "double_pendulum")
+    pages = []  # instead of waiting for Ctrl-C, load the page once from the live server
+    url = serve(robot, run, wait=lambda url: pages.append(urllib.request.urlopen(url, timeout=10)
+                                                          .read()))
+    assert url.startswith("http://127.0.0.1") and b"meshcat" in pages[0].lower()

@@ -73,6 +73,8 @@ def _parser() -> argparse.ArgumentParser:
     play = sub.add_parser("play", help="write a self-contained HTML playback of a saved result")
     play.add_argument("result", type=Path, help="a folder written by `dlcc run`")
     play.add_argument("--fps", type=int, default=25, help="frames per second (default 25)")
+    play.add_argument("--live", action="store_true",
+                      help="also serve it on a live meshcat server until Ctrl-C")
     play.set_defaults(func=_play)
 
     info = sub.add_parser("info", help="load a robot and print what the toolkit reads from it")
@@ -239,11 +241,13 @@ def _plot(args) -> int:
 
 
 def _play(args) -> int:
-    from .viz import playback_html
+    from .viz import playback_html, serve
 
     robot, _, run = _saved(args.result)
     path = playback_html(robot, run, args.result / "playback.html", fps=args.fps)
     print(f"wrote {path} (open it in a browser)")
+    if args.live:
+        serve(robot, run, fps=args.fps)
     return EXIT_OK
 
 

@@ -33,6 +33,7 @@ class SimSettings:
     control_period: float = 1e-3
     saturate: bool = False
     max_joint_error: float = np.pi  # rad: larger is divergence
+    max_speed_factor: float = 10.0  # a joint faster than this times its no-load speed is runaway
     max_mode_period: float = 1.0  # refuse |lambda|_max * control_period above this
 
     def __post_init__(self):
@@ -179,6 +180,12 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
         if not np.all(np.isfinite(e)) or np.abs(e[: model.nc]).max() > settings.max_joint_error:
             raise SimulationDiverged(desired.t[k], f"joint error {np.abs(e[: model.nc]).max():.3g} "
                                      "rad (NaN or beyond max_joint_error)")
+        runaway = np.abs(v[ic]) > settings.max_speed_factor * motors.no_load_speed
+        if runaway.any():
+            j = int(np.argmax(runaway))
+            raise SimulationDiverged(desired.t[k], f"joint '{motors.names[j]}' runs away at "
+                                     f"{v[ic][j]:.3g} rad/s ({settings.max_speed_factor:g} x its "
+                                     "no-load speed)")
         A, B = model.matrices(q, v, qd, vd, ad)
         tau_ff = model.feedforward(qd, vd, ad)
         tau = tau_ff + controller.control(e, A, B)

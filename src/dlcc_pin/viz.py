@@ -86,40 +86,71 @@ def _meshes(vis, robot: Robot):
     return viz
 
 
+def _record(vis, robot: Robot, result: SimResult, fps: int) -> None:
+    """Put the robot, its payload and the paths in the scene, and the motion as an animation."""
+    meshcat, g = _meshcat()
+    viz = _meshes(vis, robot)
+    nodes = None if viz is not None else _skeleton(vis, g, robot)
+    mass = robot.payload.mass if robot.payload else 0.0
+    com = np.asarray(robot.payload.com if robot.payload else (0, 0, 0), float)
+    radius = max((3 * mass / (4 * np.pi * STEEL)) ** (1 / 3), 0.01)
+    vis["payload"].set_object(g.Sphere(radius), g.MeshLambertMaterial(color=0xd04020))
+    for name, points, color in (("desired", result.x_des, 0x2060d0),
+                                ("actual", result.x, 0xd08020)):
+        vis[f"paths/{name}"].set_object(g.Line(g.PointsGeometry(points.T.astype(np.float32)),
+                                               g.LineBasicMaterial(color=color)))
+    anim = meshcat.animation.Animation(default_framerate=fps)
+    data = robot.model.createData()
+    step = max(int(round(1.0 / fps / (result.t[1] - result.t[0]))), 1)
+    for i, k in enumerate(range(0, len(result.t), step)):
+        q = result.q[k]
+        pin.framesForwardKinematics(robot.model, data, q)
+        with anim.at_frame(vis, i) as frame:
+            _pose_frame(frame, robot, data, q, viz, nodes)
+            T = np.eye(4)
+            T[:3, 3] = data.oMf[robot.frame_id].act(com)
+            frame["payload"].set_transform(T)
+    vis.set_animation(anim, play=True, repetitions=0)
+
+
+def _visualizer():
+    meshcat, _ = _meshcat()
+    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its server's address
+        return meshcat.Visualizer()
+
+
 def playback_html(robot: Robot, result: SimResult, path: str | Path, fps: int = 25) -> Path:
     """Write a self-contained HTML page that plays ``result`` (the robot carrying its payload)."""
-    meshcat, g = _meshcat()
     path = Path(path)
-    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its server's address
-        vis = meshcat.Visualizer()
+    vis = _visualizer()
     try:
-        viz = _meshes(vis, robot)
-        nodes = None if viz is not None else _skeleton(vis, g, robot)
-        mass = robot.payload.mass if robot.payload else 0.0
-        radius = max((3 * mass / (4 * np.pi * STEEL)) ** (1 / 3), 0.01)
-        vis["payload"].set_object(g.Sphere(radius), g.MeshLambertMaterial(color=0xd04020))
-        for name, points, color in (("desired", result.x_des, 0x2060d0),
-                                    ("actual", result.x, 0xd08020)):
-            vis[f"paths/{name}"].set_object(g.Line(g.PointsGeometry(points.T.astype(np.float32)),
-                                                   g.LineBasicMaterial(color=color)))
-        anim = meshcat.animation.Animation(default_framerate=fps)
-        data = robot.model.createData()
-        step = max(int(round(1.0 / fps / (result.t[1] - result.t[0]))), 1)
-        for i, k in enumerate(range(0, len(result.t), step)):
-            q = result.q[k]
-            pin.framesForwardKinematics(robot.model, data, q)
-            with anim.at_frame(vis, i) as frame:
-                _pose_frame(frame, robot, data, q, viz, nodes)
-                load = data.oMf[robot.frame_id].act(np.asarray(
-                    robot.payload.com if robot.payload else (0, 0, 0), float))
-                T = np.eye(4)
-                T[:3, 3] = load
-                frame["payload"].set_transform(T)
-        vis.set_animation(anim, play=True, repetitions=0)
+        _record(vis, robot, result, fps)
         path.write_text(vis.static_html())
     finally:
         _stop(vis)
     return path
+
+
+def serve(robot: Robot, result: SimResult, fps: int = 25, wait=None) -> str:
+    """Play ``result`` on a live meshcat server; returns its address after ``wait(url)`` returns
+    (default: until Ctrl-C). The server stops when this returns."""
+    vis = _visualizer()
+    try:
+        _record(vis, robot, result, fps)
+        url = vis.url()
+        print(f"meshcat playback at {url} (Ctrl-C to stop)", flush=True)
+        with contextlib.suppress(KeyboardInterrupt):
+            (wait or _forever)(url)
+        return url
+    finally:
+        _stop(vis)
+
+
+def _forever(url: str) -> None:
+    import time
+
+    while True:
+        time.sleep(1)
 
 
 def _stop(vis) -> None:
