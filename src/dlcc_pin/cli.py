@@ -137,10 +137,13 @@ def _print_summary(summary: dict) -> None:
     for kind, r in summary["results"].items():
         b = r["binding"]
         where = f" on {b['joint']}" if b["joint"] else ""
+        zmp = r["open_loop_zmp_bound_kg"]
+        bounds = f"open-loop bounds: torque {r['open_loop_bound_kg']['mass']:.3f} kg" + (
+            f", ZMP {zmp['mass']:.3f} kg" if zmp else "")
         print(f"  {kind:<7} DLCC = {r['dlcc_kg']:.3f} kg (+- {r['tol_kg']} kg), bound by "
               f"{b['constraint']}{where} at t = {b['time']:.2f} s, {r['simulations']} simulations; "
-              f"open-loop bound {r['open_loop_bound_kg']['mass']:.3f} kg, largest error "
-              f"{r['largest_error_m'] * 1e3:.2f} mm at {r['largest_error_time_s']:.2f} s")
+              f"{bounds}; largest error {r['largest_error_m'] * 1e3:.2f} mm at "
+              f"{r['largest_error_time_s']:.2f} s")
     print(f"  figures: {len(summary['figures'])} files")
 
 

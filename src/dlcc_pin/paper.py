@@ -127,7 +127,9 @@ def _summary(result, run) -> dict:
     out = {
         "dlcc_kg": result.dlcc, "tol_kg": result.tol, "binding": result.binding,
         "margins_at_dlcc": result.margins, "open_loop_bound_kg": result.open_loop.as_dict(),
-        "static_bound_kg": result.static.as_dict(), "simulations": result.simulations,
+        "static_bound_kg": result.static.as_dict(),
+        "open_loop_zmp_bound_kg": result.zmp_open_loop.as_dict() if result.zmp_open_loop else None,
+        "simulations": result.simulations,
         "largest_error_m": float(run.error[k]), "largest_error_time_s": float(run.t[k]),
         "largest_torque_fraction": _torque_use(run),
     }
