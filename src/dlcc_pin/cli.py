@@ -270,7 +270,9 @@ def _study(args) -> int:
         rows = run_study(study, table, pool, progress=sys.stderr.isatty())
     finally:
         close(pool)
-    study_figures(rows, study.axes, folder / "figures")
+    points = study.base["task"].get("points") or [study.base["task"].get("upper_left")]
+    start = points[0] if study.base["task"].get("kind") != "joint" else None
+    study_figures(rows, study.axes, folder / "figures", start)
     failed = [r for r in rows if r["status"] != "ok"]
     print(f"{study.name}: {len(rows)} cases in {table}" + (f", {len(failed)} failed (see the "
                                                           "status column)" if failed else ""))

@@ -184,15 +184,16 @@ def run_figures(result: SimResult, robot: Robot, delta: float, out: Path) -> lis
     return files
 
 
-def study_figures(rows: list[dict], axes: dict, out: Path) -> list[Path]:
-    """A DLCC heat map over two offset axes (the robot's base at the origin), and DLCC against each
-    swept axis (one line per value of the others)."""
+def study_figures(rows: list[dict], axes: dict, out: Path, start=None) -> list[Path]:
+    """A DLCC heat map over two offset axes, and DLCC against each swept axis (one line per value
+    of the others). With ``start`` (the task's first point, m) the map is drawn where the task
+    starts, in the world, with the robot's base at the origin."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = []
     offsets = [a for a in axes if a.startswith("task.offset_")]
     if len(offsets) == 2:
-        files.append(save(_heat_map(rows, axes, *offsets), out / "dlcc_map.png"))
+        files.append(save(_heat_map(rows, axes, *offsets, start), out / "dlcc_map.png"))
     for axis in axes:
         files.append(save(_against(rows, axes, axis), out / f"dlcc_vs_{axis.replace('.', '_')}.png"))
     return files
@@ -205,17 +206,23 @@ def _value(row, key):
         return np.nan
 
 
-def _heat_map(rows, axes, ax_x, ax_y):
+def _heat_map(rows, axes, ax_x, ax_y, start=None):
     ax = _axes(None)
     xs, ys = axes[ax_x], axes[ax_y]
     grid = np.full((len(ys), len(xs)), np.nan)
     for row in rows:
         i, j = ys.index(_value(row, ax_y)), xs.index(_value(row, ax_x))
         grid[i, j] = _value(row, "dlcc_kg")
-    mesh = ax.pcolormesh(xs, ys, grid, shading="nearest", cmap="viridis")
+    ix, iy = "xyz".index(ax_x[-1]), "xyz".index(ax_y[-1])
+    x0, y0 = (start[ix], start[iy]) if start is not None else (0.0, 0.0)
+    mesh = ax.pcolormesh(np.add(xs, x0), np.add(ys, y0), grid, shading="nearest", cmap="viridis")
     ax.get_figure().colorbar(mesh, ax=ax, label="DLCC (kg)")
-    ax.plot([0], [0], "k^", ms=10, label="task as given (offset 0)")
-    ax.set(xlabel=f"{ax_x} (m)", ylabel=f"{ax_y} (m)", title="DLCC over the workspace")
+    if start is not None:
+        ax.plot([0], [0], "ks", ms=12, label="robot base")
+        ax.set(xlabel=f"task start {ax_x[-1]} (m)", ylabel=f"task start {ax_y[-1]} (m)")
+    else:
+        ax.set(xlabel=f"{ax_x} (m)", ylabel=f"{ax_y} (m)")
+    ax.set(title="DLCC over the workspace", aspect="equal")
     ax.legend(fontsize=8)
     return ax
 
