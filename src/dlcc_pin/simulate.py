@@ -207,8 +207,8 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
                 break
         if k == K - 1:
             break
-        for sub in range(nsub):
-            q, v = _rk4(plant, q, v, tau, h, base_at, step + 2 * sub)
+        for sub in range(nsub):  # the first stage of the first step is the recorded acc
+            q, v = _rk4(plant, q, v, tau, h, base_at, step + 2 * sub, acc if sub == 0 else None)
     n = len(rec["q"])
     arrays = {k: np.array(vals) for k, vals in rec.items()}
     error = np.linalg.norm(arrays["x"] - desired.x_task[:n], axis=1)
@@ -255,8 +255,9 @@ def _base_sampler(base: BaseMotion | None, ip):
     return lambda i: (base.q[i], base.v[i], base.a[i])
 
 
-def _rk4(plant: Plant, q, v, tau, h, base_at, i):
-    """One RK4 step from the half-step sample index i of the base motion."""
+def _rk4(plant: Plant, q, v, tau, h, base_at, i, a_start=None):
+    """One RK4 step from the half-step sample index i of the base motion; ``a_start`` is the
+    acceleration at (q, v) when already known."""
     model, ip = plant.model, plant.ip
 
     def f(qs, vs, j):
@@ -267,7 +268,7 @@ def _rk4(plant: Plant, q, v, tau, h, base_at, i):
             qs[ip], vs[ip] = qb, vb
         return qs, vs, plant.acceleration(qs, vs, tau, ab)
 
-    q1, v1, a1 = f(q, v, i)
+    q1, v1, a1 = f(q, v, i) if a_start is None else (q, v, a_start)
     q2, v2, a2 = f(pin.integrate(model, q1, v1 * h / 2), v1 + a1 * h / 2, i + 1)
     q3, v3, a3 = f(pin.integrate(model, q1, v2 * h / 2), v1 + a2 * h / 2, i + 1)
     q4, v4, a4 = f(pin.integrate(model, q1, v3 * h), v1 + a3 * h, i + 2)
