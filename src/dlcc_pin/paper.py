@@ -9,6 +9,7 @@ import numpy as np
 
 from .base import base_motion
 from .dlcc import Case, ControllerSpec, search
+from .errors import DlccError
 from .ik import DesiredTrajectory, Task, desired_trajectory, solve_position
 from .plots import paper_figures as plot_paper
 from .robot import Robot, load_robot
@@ -104,6 +105,10 @@ def reproduce(name: str, out: Path, controllers=("exact", "series"), dt: float =
         result = search(c, tol=tol, progress=progress)
         result.save(folder / f"dlcc_{kind}.json")
         trial = result.at_dlcc
+        if trial.result is None:
+            raise DlccError(f"{name} with the {kind} controller: the closed loop diverges even "
+                            f"without payload ({result.binding['reason']}); choose another "
+                            "controller or softer weights")
         trial.result.save(folder / f"run_{kind}")
         summary["results"][kind] = _summary(result, trial.result)
         first = first or (c, trial.result)
