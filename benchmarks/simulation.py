@@ -67,11 +67,10 @@ def measure(name: str, kind: str) -> dict:
 
 
 def main():
-    rows = [measure(name, kind) for name in paper.CASES for kind in ("exact", "series", "lqr")
-            if not (name == "sixr" and kind == "lqr")]
+    rows = [measure(name, kind) for name in paper.CASES for kind in ("exact", "series", "lqr")]
     print(table(rows, ["case", "controller", "steps", "wall_s", "steps_per_s", "pinocchio_frac",
                        "controller_frac", "other_frac", "step_vs_pinocchio"]))
-    print("(other: RK4 bookkeeping, recording, ZMP; the 6R's frozen LQR diverges and is left out)")
+    print("(other: RK4 bookkeeping, recording, ZMP)")
     print(f"wrote {write('simulation', {'rows': rows})}")
 
 
