@@ -13,6 +13,7 @@ from common import median_time, table, write
 
 from dlcc_pin import load_robot
 from dlcc_pin.ik import Task, desired_trajectory
+from dlcc_pin.riccati import factor
 from dlcc_pin.sdc import SDCModel
 from dlcc_pin.sdre import build_controller
 from dlcc_pin.trajectory import time_grid, waypoints
@@ -54,7 +55,11 @@ def measure(label: str, robot, count: int = 200) -> dict:
     exact = build_controller("exact", model, desired, Q, R)
     series = build_controller("series", model, desired, Q, R, order=1, split="compact",
                               max_residual=None)
-    scipy_us = 1e6 * median_time(lambda AB: sla.solve_continuous_are(AB[0], AB[1], Q, R), mats)
+    # scipy from scratch on (A, F, Q, I) with F F^T = B R^-1 B^T: the form the toolkit's robust
+    # solve uses, which scipy handles on the UR5 where the raw (A, B, Q, R) is too ill-conditioned
+    factored = [(A, factor(B @ np.linalg.solve(R, B.T))) for A, B in mats]
+    scipy_us = 1e6 * median_time(
+        lambda AF: sla.solve_continuous_are(AF[0], AF[1], Q, np.eye(AF[1].shape[1])), factored)
     exact_us = 1e6 * median_time(lambda AB: exact.control(e, *AB), mats)
     series_us = 1e6 * median_time(lambda AB: series.control(e, *AB), mats)
     return {"robot": label, "joints": n, "states": model.n, "scipy_care_us": scipy_us,
