@@ -60,7 +60,7 @@ def mobile_desired_2ms(mobile):
 @pytest.fixture(scope="session")
 def mobile_base_half_ms():
     """Base motion at dt/2 for dt = 1 ms."""
-    return paper.mobile_task(time_grid(paper.MOBILE_DURATION, 5e-4)).base
+    return paper.mobile_base(time_grid(paper.MOBILE_DURATION, 5e-4))
 
 
 @pytest.fixture

@@ -9,6 +9,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .simulate import SimResult
+from .zmp import margin
 
 
 @dataclass(frozen=True)
@@ -95,8 +96,6 @@ def _violations(t, over, constraint, joint) -> list[Violation]:
 
 def _inradius(result: SimResult) -> float:
     """Distance from the first support polygon's centroid to its nearest edge (m)."""
-    from .zmp import margin
-
     poly = result.support[0] if result.support is not None else None
     if poly is None:
         return 1.0

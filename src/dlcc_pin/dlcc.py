@@ -27,7 +27,7 @@ from .ik import DesiredTrajectory
 from .robot import Payload, Robot, frame_index
 from .sdc import SDCModel
 from .sdre import build_controller
-from .simulate import SimResult, SimSettings, provenance, simulate
+from .simulate import SimResult, SimSettings, jsonable, provenance, simulate
 from .weights import bryson
 from .zmp import contact_points, inward_edges, support_polygon
 from .zmp import moments as zmp_moments
@@ -260,14 +260,8 @@ class DLCCResult:
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
-        path.write_text(json.dumps(self.as_dict(), indent=2, default=_plain))
+        path.write_text(json.dumps(self.as_dict(), indent=2, default=jsonable))
         return path
-
-
-def _plain(obj):
-    if isinstance(obj, np.ndarray | np.generic):
-        return obj.tolist()
-    raise TypeError(f"cannot store {type(obj).__name__} in JSON")
 
 
 def search(case: Case, tol: float = 0.01, max_mass: float = 1000.0, max_simulations: int = 30,

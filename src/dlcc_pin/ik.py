@@ -103,37 +103,34 @@ class _Solver:
         self.rows, self.fid = rows, frame_id
         self.ic, self.ip = robot.ic, robot.ip
 
-    def error(self, q, p_des, R_des) -> np.ndarray:
+    def error(self, q, p_des, R_des, rows=None) -> np.ndarray:
         pin.framesForwardKinematics(self.model, self.data, q)
         pose = self.data.oMf[self.fid]
         err = np.zeros(6)
         err[:3] = _pad(p_des[None])[0] - pose.translation
         if R_des is not None:
             err[3:] = pin.log3(R_des @ pose.rotation.T)
-        return err[self.rows]
+        return err[self.rows if rows is None else rows]
 
-    def jacobian(self, q) -> np.ndarray:
+    def jacobian(self, q, rows=None) -> np.ndarray:
         J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, WORLD)
-        return np.reshape(J, (6, self.model.nv))[self.rows]
+        return np.reshape(J, (6, self.model.nv))[self.rows if rows is None else rows]
 
-    def newton(self, q, p_des, R_des, rows_override=None, iters=200, tol=1e-12):
-        rows = self.rows if rows_override is None else rows_override
-        saved, self.rows = self.rows, rows
-        try:
-            for _ in range(iters):
-                err = self.error(q, p_des, R_des)
-                if np.linalg.norm(err) < tol:
-                    return q, True
-                J = self.jacobian(q)[:, self.ic]
-                damping = 1e-6 + 1e-2 * min(1.0, np.linalg.norm(err))
-                step = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(len(rows)), err)
-                step *= min(1.0, 0.3 / np.abs(step).max())  # at most 0.3 rad (or m) per step
-                dq = np.zeros(self.model.nv)
-                dq[self.ic] = step
-                q = pin.integrate(self.model, q, dq)
-            return q, np.linalg.norm(self.error(q, p_des, R_des)) < 1e-9
-        finally:
-            self.rows = saved
+    def newton(self, q, p_des, R_des, rows=None, iters=200, tol=1e-12):
+        """Damped Newton on the controlled joints; (q, converged). ``rows``: task rows to solve."""
+        rows = self.rows if rows is None else rows
+        for _ in range(iters):
+            err = self.error(q, p_des, R_des, rows)
+            if np.linalg.norm(err) < tol:
+                return q, True
+            J = self.jacobian(q, rows)[:, self.ic]
+            damping = 1e-6 + 1e-2 * min(1.0, np.linalg.norm(err))
+            step = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(len(rows)), err)
+            step *= min(1.0, 0.3 / np.abs(step).max())  # at most 0.3 rad (or m) per step
+            dq = np.zeros(self.model.nv)
+            dq[self.ic] = step
+            q = pin.integrate(self.model, q, dq)
+        return q, np.linalg.norm(self.error(q, p_des, R_des, rows)) < 1e-9
 
     def rates(self, q, v_base, a_base, xd, xdd):
         """Controlled-joint velocity and acceleration for task rates xd, xdd (rows of 6)."""
@@ -173,7 +170,7 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
         q = robot.configuration(task.seed, q)
     R_des, w_des, dw_des = None, np.zeros((len(t), 3)), np.zeros((len(t), 3))
     if len(rows) == 6:  # the first pose from a position-only solve fixes a held orientation
-        q, ok = solver.newton(q, p[0], None, rows_override=np.arange(3))
+        q, ok = solver.newton(q, p[0], None, rows=np.arange(3))
         _check_reached(ok, 0.0, p[0])
         R_des, w_des, dw_des = orientation_profile(task, t, robot.frame_pose(q).rotation.copy())
     if redundant:

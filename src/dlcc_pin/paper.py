@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -48,11 +49,16 @@ def sixr_task(robot: Robot) -> Task:
     return Task(line(SIXR_P0, SIXR_PF, SIXR_DURATION), orientation=(R0, Rf), seed=q0)
 
 
+def mobile_base(t: np.ndarray):
+    """F from the origin to (2, 0) and back, stopping when the arm reaches each corner."""
+    base_path = waypoints(MOBILE_BASE_POINTS, [MOBILE_DURATION / 4] * 4)
+    return base_motion(base_path, t, MOBILE_L0)
+
+
 def mobile_task(t: np.ndarray) -> Task:
     """The 1 m square in 12 s, clockwise from its upper-left corner; F to (2, 0) and back."""
-    base_path = waypoints(MOBILE_BASE_POINTS, [MOBILE_DURATION / 4] * 4)
-    return Task(square(MOBILE_UPPER_LEFT, MOBILE_SIDE, MOBILE_DURATION),
-                base=base_motion(base_path, t, MOBILE_L0), seed=MOBILE_SEED)
+    return Task(square(MOBILE_UPPER_LEFT, MOBILE_SIDE, MOBILE_DURATION), base=mobile_base(t),
+                seed=MOBILE_SEED)
 
 
 def sixr_desired(robot: Robot, dt: float) -> DesiredTrajectory:
@@ -79,14 +85,12 @@ def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
     settings = SimSettings(dt, control_period)
     if name == "sixr":
         robot = robot or sixr_robot()
-        desired = desired_trajectory(robot, sixr_task(robot), time_grid(SIXR_DURATION,
-                                                                        control_period))
-        return Case(robot, desired, SIXR_DELTA, controller, settings, name="sixr")
+        return Case(robot, sixr_desired(robot, control_period), SIXR_DELTA, controller, settings,
+                    name="sixr")
     robot = robot or mobile_robot()
-    t = time_grid(MOBILE_DURATION, control_period)
-    desired = desired_trajectory(robot, mobile_task(t), t)
-    base = mobile_task(time_grid(MOBILE_DURATION, dt / 2)).base
-    return Case(robot, desired, MOBILE_DELTA, controller, settings, base, CONTACTS, name="mobile")
+    base = mobile_base(time_grid(MOBILE_DURATION, dt / 2))
+    return Case(robot, mobile_desired(robot, control_period), MOBILE_DELTA, controller, settings,
+                base, CONTACTS, name="mobile")
 
 
 def reproduce(name: str, out: Path, controllers=("exact", "series"), dt: float = 1e-3,
@@ -100,8 +104,9 @@ def reproduce(name: str, out: Path, controllers=("exact", "series"), dt: float =
     folder.mkdir(parents=True, exist_ok=True)
     summary = {"case": name, "paper": PAPER_RESULTS[name], "results": {}}
     first = None
+    base_case = case(name, dt, control_period)  # the desired motion is solved once
     for kind in controllers:
-        c = case(name, dt, control_period, ControllerSpec(kind=kind))
+        c = replace(base_case, controller=ControllerSpec(kind=kind))
         result = search(c, tol=tol, progress=progress)
         result.save(folder / f"dlcc_{kind}.json")
         trial = result.at_dlcc

@@ -5,6 +5,7 @@ Never calls ``plt.show()``: figures are saved by :func:`save_figures` or by the 
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -247,8 +248,6 @@ def _against(rows, axes, axis):
 
 def _parse(cell):
     """A CSV cell back to the axis value it was written from."""
-    import json
-
     for convert in (json.loads, float):
         try:
             return convert(cell)

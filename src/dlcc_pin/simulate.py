@@ -84,7 +84,7 @@ class SimResult:
         arrays = {k: getattr(self, k) for k in self.ARRAYS if getattr(self, k) is not None}
         np.savez_compressed(stem.with_suffix(".npz"), **arrays)
         stem.with_suffix(".json").write_text(json.dumps({"status": self.status, "info": self.info},
-                                                        indent=2, default=_jsonable))
+                                                        indent=2, default=jsonable))
         return stem.with_suffix(".npz"), stem.with_suffix(".json")
 
     @classmethod
@@ -96,7 +96,8 @@ class SimResult:
         return cls(**arrays, status=meta["status"], info=meta["info"])
 
 
-def _jsonable(obj):
+def jsonable(obj):
+    """json.dumps default for numpy arrays and scalars."""
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):

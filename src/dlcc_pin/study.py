@@ -181,12 +181,9 @@ def run_study(study: Study, table: str | Path, pool: Executor | None = None,
     table = Path(table)
     done = {row["key"]: row for row in read_table(table)}
     points = study.points()
-    todo = []
-    for point in points:
-        data = study.case_data(point)
-        key = case_key(data, study.folder)
-        if key not in done:
-            todo.append((key, point, data))
+    cases = [(point, study.case_data(point)) for point in points]
+    keys = [case_key(data, study.folder) for _, data in cases]
+    todo = [(key, point, data) for key, (point, data) in zip(keys, cases) if key not in done]
     columns = ["key", *study.axes, *OUTPUTS]
     pool = pool or executor()
     window = 1 if isinstance(pool, SerialExecutor) else 2 * (
@@ -211,7 +208,6 @@ def run_study(study: Study, table: str | Path, pool: Executor | None = None,
                 _append(table, columns, row)
                 done[key] = row
                 bar.update()
-    keys = [case_key(study.case_data(p), study.folder) for p in points]
     return [done[k] for k in keys]
 
 
