@@ -73,3 +73,25 @@ def test_support_polygon_margin():
     assert margin(np.array([-0.1, 0.5]), poly) == pytest.approx(-0.1)
     with pytest.raises(ValueError, match="line"):
         support_polygon(np.array([[0, 0], [1, 1], [2, 2]]))
+
+
+def test_support_polygons_over_time_match_hull_per_sample():
+    """The fixed-order shortcut equals a hull per sample, and a crossing falls back to hulls."""
+    from dlcc_pin.zmp import margins, support_polygons
+
+    rng = np.random.default_rng(3)
+    body = np.array([[0.0, 0.0], [1.0, -0.4], [1.0, 0.4], [0.3, 0.1]])  # last one inside
+    angles, shifts = rng.uniform(-3, 3, 50), rng.normal(size=(50, 2))
+    rot = np.stack([np.stack([np.cos(angles), -np.sin(angles)], -1),
+                    np.stack([np.sin(angles), np.cos(angles)], -1)], 1)
+    points = np.einsum("kij,cj->kci", rot, body) + shifts[:, None]
+    polys = support_polygons(points)
+    assert isinstance(polys, np.ndarray) and polys.shape == (50, 3, 2)
+    probe = rng.normal(size=(50, 2))
+    expected = [margin(p, support_polygon(pts)) for p, pts in zip(probe, points)]
+    assert np.allclose(margins(probe, polys), expected, atol=1e-12)
+    moving = points.copy()
+    moving[25:, 3] = [5.0, 5.0]  # the inner contact leaves the hull halfway
+    polys = support_polygons(moving)
+    assert isinstance(polys, list) and len(polys) == 50
+    assert np.array_equal(polys[-1], support_polygon(moving[-1]))

@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ControllerError
+from .linalg import joint_block, spd_solve
 from .robot import Robot
 
 FEEDFORWARDS = ("inverse_dynamics", "gravity", "none")
@@ -46,9 +47,13 @@ class SDCModel:
         self.model, self.data = robot.model, robot.model.createData()
         self.ic = robot.ic
         self.nc = len(self.ic)
-        self.block = np.ix_(self.ic, self.ic)
+        self.block = joint_block(self.ic)
         self.others = np.setdiff1d(np.arange(self.model.nv), self.ic)
         self.n = 2 * self.nc
+        self.identity = np.eye(self.nc)
+        self.A_kinematic = np.zeros((self.n, self.n))
+        self.A_kinematic[: self.nc, self.nc:] = self.identity
+        self.B_zero = np.zeros((self.n, self.nc))
         s, w = np.polynomial.legendre.leggauss(nodes)
         self.nodes, self.weights = (s + 1) / 2, w / 2
 
@@ -77,13 +82,11 @@ class SDCModel:
             pin.computeRNEADerivatives(self.model, self.data, q_s, v_d + s * dv, a_d)
             Kq += w * self.data.dtau_dq[self.block]
             Kv += w * self.data.dtau_dv[self.block]
-        M = pin.crba(self.model, self.data, q)[self.block]
-        Minv = np.linalg.inv(M)
-        A = np.zeros((self.n, self.n))
-        A[:nc, nc:] = np.eye(nc)
+        Minv = spd_solve(pin.crba(self.model, self.data, q)[self.block], self.identity)
+        A = self.A_kinematic.copy()
         A[nc:, :nc] = -Minv @ Kq
         A[nc:, nc:] = -Minv @ Kv
-        B = np.zeros((self.n, nc))
+        B = self.B_zero.copy()
         B[nc:] = Minv
         return A, B
 
@@ -97,4 +100,4 @@ def drift(model: SDCModel, q, v, q_d, v_d, a_d) -> np.ndarray:
     diff = (pin.rnea(model.model, data, q, v, a_d) - pin.rnea(model.model, data, q_d, v_d, a_d))[ic]
     M = pin.crba(model.model, data, q)[model.block]
     e = model.error(q, v, q_d, v_d)
-    return np.concatenate([e[model.nc:], -np.linalg.solve(M, diff)])
+    return np.concatenate([e[model.nc:], -spd_solve(M, diff)])

@@ -19,10 +19,11 @@ import pinocchio as pin
 from .base import BaseMotion
 from .errors import ControllerError, SimulationDiverged, TaskError
 from .ik import DesiredTrajectory
+from .linalg import joint_block, spd_solve
 from .robot import Robot, frame_index
 from .sdc import SDCModel
 from .sdre import Controller
-from .zmp import contact_points, margin, support_polygon, zmp
+from .zmp import contact_points, margin, margins, moments, support_polygons
 
 
 @dataclass(frozen=True)
@@ -130,7 +131,7 @@ class Plant:
         self.ic, self.ip = robot.ic, robot.ip
         self.fixed = len(self.ip) == 0
         self.a0 = np.zeros(self.model.nv)
-        self.block = np.ix_(self.ic, self.ic)
+        self.block = joint_block(self.ic)
 
     def acceleration(self, q, v, tau_c, a_base) -> np.ndarray:
         """Full acceleration (nv,) with the base's given and the controlled joints' computed."""
@@ -142,7 +143,7 @@ class Plant:
         bias = pin.rnea(self.model, self.data, q, v, a)[self.ic]
         M = pin.crba(self.model, self.data, q)[self.block]
         out = a.copy()
-        out[self.ic] = np.linalg.solve(M, tau_c - bias)
+        out[self.ic] = spd_solve(M, tau_c - bias)
         return out
 
 
@@ -169,60 +170,64 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     plant = Plant(plant_robot)
     motors, ic, ip = plant_robot.motors, plant.ic, plant.ip
     K = len(desired.t)
-    rec = {k: [] for k in ("q", "v", "a", "tau", "tau_ff", "lower", "upper", "x")}
+    nq, nv, nc = plant.model.nq, plant.model.nv, len(ic)
+    rec = {"q": np.empty((K, nq)), "v": np.empty((K, nv)), "a": np.empty((K, nv)),
+           "x": np.empty((K, 3))} | {name: np.empty((K, nc)) for name in
+                                      ("tau", "tau_ff", "lower", "upper")}
     q, v = desired.q[0].copy(), desired.v[0].copy()
     fid = plant_robot.frame_id
-    status = "completed"
+    status, n = "completed", K
     base_at = _base_sampler(base, ip)
     _check_rate(controller, model, desired, settings)
     for k in range(K):
         qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
         e = model.error(q, v, qd, vd)
-        if not np.all(np.isfinite(e)) or np.abs(e[: model.nc]).max() > settings.max_joint_error:
-            raise SimulationDiverged(desired.t[k], f"joint error {np.abs(e[: model.nc]).max():.3g} "
-                                     "rad (NaN or beyond max_joint_error)")
-        runaway = np.abs(v[ic]) > settings.max_speed_factor * motors.no_load_speed
-        if runaway.any():
-            j = int(np.argmax(runaway))
-            raise SimulationDiverged(desired.t[k], f"joint '{motors.names[j]}' runs away at "
-                                     f"{v[ic][j]:.3g} rad/s ({settings.max_speed_factor:g} x its "
-                                     "no-load speed)")
-        A, B = model.matrices(q, v, qd, vd, ad)
+        _check_divergence(e, v[ic], model.nc, motors, settings, desired.t[k])
         tau_ff = model.feedforward(qd, vd, ad)
-        tau = tau_ff + controller.control(e, A, B)
+        tau = tau_ff + controller.control(e, *model.matrices(q, v, qd, vd, ad))
         lower, upper = motors.bounds(v[ic])
         if settings.saturate:
             tau = np.clip(tau, lower, upper)
         step = 2 * k * nsub
         acc = plant.acceleration(q, v, tau, base_at(step)[2])
-        pin.framesForwardKinematics(plant.model, plant.data, q)
+        pin.forwardKinematics(plant.model, plant.data, q)
+        x = pin.updateFramePlacement(plant.model, plant.data, fid).translation
         for name, value in (("q", q), ("v", v), ("a", acc), ("tau", tau), ("tau_ff", tau_ff),
-                            ("lower", lower), ("upper", upper),
-                            ("x", plant.data.oMf[fid].translation)):
-            rec[name].append(np.array(value, copy=True))
+                            ("lower", lower), ("upper", upper), ("x", x)):
+            rec[name][k] = value
         if monitor is not None:
-            err = np.linalg.norm(rec["x"][-1] - desired.x_task[k])
-            reason = monitor(k, tau, lower, upper, err)
+            reason = monitor(k, tau, lower, upper, np.linalg.norm(x - desired.x_task[k]))
             if reason:
-                status = f"stopped: {reason}"
+                status, n = f"stopped: {reason}", k + 1
                 break
         if k == K - 1:
             break
         for sub in range(nsub):  # the first stage of the first step is the recorded acc
             q, v = _rk4(plant, q, v, tau, h, base_at, step + 2 * sub, acc if sub == 0 else None)
-    n = len(rec["q"])
-    arrays = {k: np.array(vals) for k, vals in rec.items()}
+    arrays = {k: vals[:n] for k, vals in rec.items()}
     error = np.linalg.norm(arrays["x"] - desired.x_task[:n], axis=1)
     result = SimResult(desired.t[:n], arrays["q"], arrays["v"], arrays["a"], arrays["tau"],
                        arrays["tau_ff"], arrays["lower"], arrays["upper"], arrays["x"],
                        desired.x_task[:n].copy(), error, status=status)
     if contacts:
-        _add_zmp(result, plant_robot, contacts)
+        add_zmp(result, plant_robot, contacts)
     result.info = {"settings": asdict(settings), "controller": controller.settings(),
                    "feedforward": model.feedforward_kind,
                    "controller_knows_payload": model.robot.payload == plant_robot.payload,
                    "fallbacks": controller.fallbacks, "provenance": provenance(plant_robot)}
     return result
+
+
+def _check_divergence(e, speed, nc, motors, settings: SimSettings, t: float) -> None:
+    """Raise SimulationDiverged on a NaN or too large joint error, or a runaway joint speed."""
+    worst = np.abs(e[:nc]).max()
+    if not (np.isfinite(e).all() and worst <= settings.max_joint_error):
+        raise SimulationDiverged(t, f"joint error {worst:.3g} rad (NaN or beyond max_joint_error)")
+    runaway = np.abs(speed) > settings.max_speed_factor * motors.no_load_speed
+    if runaway.any():
+        j = int(np.argmax(runaway))
+        raise SimulationDiverged(t, f"joint '{motors.names[j]}' runs away at {speed[j]:.3g} rad/s "
+                                 f"({settings.max_speed_factor:g} x its no-load speed)")
 
 
 def _check_grids(desired, settings, robot, base, nsub):
@@ -281,15 +286,20 @@ def _rk4(plant: Plant, q, v, tau, h, base_at, i, a_start=None):
     return q_new, v_new
 
 
-def _add_zmp(result: SimResult, robot: Robot, contacts: list[str]) -> None:
+def add_zmp(result: SimResult, robot: Robot, contacts: list[str]) -> None:
+    """Fill result.zmp, zmp_margin and support from its q, v, a on ``robot`` (contact frames)."""
     model, data = robot.model, robot.model.createData()
     ids = [frame_index(model, name) for name in contacts]
-    points, margins, polys = [], [], []
+    numerators, verticals, points = [], [], []
     for q, v, a in zip(result.q, result.v, result.a):
-        p = zmp(model, data, q, v, a)
-        poly = support_polygon(contact_points(model, data, q, ids))
-        points.append(p)
-        margins.append(margin(p, poly))
-        polys.append(poly)
-    result.zmp, result.zmp_margin = np.array(points), np.array(margins)
-    result.support = np.array(polys) if len({len(p) for p in polys}) == 1 else None
+        numerator, vertical = moments(model, data, q, v, a)
+        numerators.append(numerator)
+        verticals.append(vertical)
+        points.append(contact_points(model, data, q, ids))
+    result.zmp = np.array(numerators) / np.array(verticals)[:, None]
+    polys = support_polygons(np.array(points))
+    if isinstance(polys, np.ndarray):
+        result.zmp_margin, result.support = margins(result.zmp, polys), polys
+    else:
+        result.zmp_margin = np.array([margin(p, poly) for p, poly in zip(result.zmp, polys)])
+        result.support = np.array(polys) if len({len(p) for p in polys}) == 1 else None

@@ -83,6 +83,37 @@ def margin(point: np.ndarray, polygon: np.ndarray) -> float:
     return float(np.min(normals @ np.asarray(point) - offsets))
 
 
+def support_polygons(points: np.ndarray) -> list[np.ndarray] | np.ndarray:
+    """Support polygons of contact points sampled over time (K, c, 2).
+
+    When the hull's vertex order found at the first sample stays a convex hull at every sample
+    (contacts on one rigid base), one array (K, k, 2) built without a hull per sample; otherwise
+    a list of per-sample hulls.
+    """
+    points = np.asarray(points, float)
+    first = support_polygon(points[0])
+    order = [int(np.flatnonzero(np.all(points[0] == v, axis=1))[0]) for v in first]
+    polys = points[:, order]
+    edges = np.roll(polys, -1, axis=1) - polys
+    turns = edges[:, :, 0] * np.roll(edges, -1, axis=1)[:, :, 1] - edges[:, :, 1] * np.roll(
+        edges, -1, axis=1)[:, :, 0]
+    others = np.setdiff1d(np.arange(points.shape[1]), order)
+    inside = all(np.all(margins(points[:, i], polys) >= 0) for i in others)
+    if np.all(turns > 0) and inside:
+        return polys
+    return [support_polygon(p) for p in points]
+
+
+def margins(points: np.ndarray, polygons: np.ndarray) -> np.ndarray:
+    """:func:`margin` of K points (K, 2) in K polygons (K, k, 2) at once (m)."""
+    edges = np.roll(polygons, -1, axis=1) - polygons
+    normals = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
+    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    distances = np.einsum("kej,kj->ke", normals, points) - np.einsum("kej,kej->ke", normals,
+                                                                     polygons)
+    return distances.min(axis=1)
+
+
 def contact_points(model: pin.Model, data: pin.Data, q, frame_ids: list[int]) -> np.ndarray:
     """World (x, y) of the contact frames (by index) at q."""
     pin.framesForwardKinematics(model, data, q)
