@@ -5,7 +5,8 @@ import pytest
 from conftest import one_link_urdf
 
 from dlcc_pin import load_robot, paper
-from dlcc_pin.dlcc import Case, ControllerSpec, affine_bound, open_loop_bound, run, search, static_bound
+from dlcc_pin.bounds import OpenLoop, affine_bound, static_bound
+from dlcc_pin.dlcc import Case, ControllerSpec, run, search
 from dlcc_pin.errors import SearchError
 from dlcc_pin.ik import Task, desired_trajectory
 from dlcc_pin.robot import GRAVITY
@@ -28,14 +29,14 @@ def one_link_case(stall=STALL, delta=0.02, kind="exact"):
 def test_one_link_dlcc_meets_the_analytic_boundary():
     case = one_link_case()
     analytic = (STALL - M_LINK * GRAVITY * L / 2) / (GRAVITY * L)  # gravity at q = 0 vs stall
-    ol = open_loop_bound(case)
+    ol = OpenLoop(case).torque_bound()
     assert ol.mass == pytest.approx(analytic, rel=2e-3)  # dynamics add a little to gravity
     assert ol.mass <= analytic
     assert static_bound(case).mass == pytest.approx(analytic, rel=1e-12)
     result = search(case, tol=0.01)
     assert abs(result.dlcc - analytic) <= 0.02
     assert result.binding["constraint"] == "torque" and result.binding["joint"] == "shoulder"
-    assert result.simulations <= 6
+    assert result.simulations <= 3  # open-loop bound, then the aimed run
     # at the DLCC every constraint holds, one tolerance above one fails
     assert run(case, result.dlcc).feasible
     above = run(case, result.dlcc + result.tol)
@@ -45,7 +46,7 @@ def test_one_link_dlcc_meets_the_analytic_boundary():
 def test_open_loop_bound_equals_brute_force_bisection(sixr):
     desired = paper.sixr_desired(sixr, 0.05)
     case = Case(sixr, desired, paper.SIXR_DELTA)
-    bound = open_loop_bound(case)
+    bound = OpenLoop(case).torque_bound()
 
     def inside(m):
         loaded = sixr.with_payload(m)
@@ -106,11 +107,10 @@ def test_result_json_records_provenance(tmp_path):
 
 
 def test_open_loop_zmp_bound_equals_brute_force_bisection(mobile):
-    from dlcc_pin.dlcc import zmp_bound
     from dlcc_pin.zmp import contact_points, margin, support_polygon, zmp
 
     case = paper.case("mobile", dt=0.02, control_period=0.02)
-    bound = zmp_bound(case)
+    bound = OpenLoop(case).zmp_bound()
     ids = [case.robot.model.getFrameId(name) for name in case.contacts]
 
     def inside(m):
@@ -123,3 +123,24 @@ def test_open_loop_zmp_bound_equals_brute_force_bisection(mobile):
         return True
 
     assert bound.mass == pytest.approx(bisect(inside), abs=1e-6)
+
+
+@pytest.mark.parametrize("mass", [0.0, 6.0, 14.0])
+def test_open_loop_margins_equal_the_check_of_a_perfectly_tracked_run(mass):
+    """OpenLoop.margin (affine forms) against constraints.check on the inverse-dynamics run."""
+    from dlcc_pin.constraints import check
+    from dlcc_pin.simulate import SimResult, add_zmp
+
+    case = paper.case("mobile", dt=0.02, control_period=0.02)
+    d, loaded = case.desired, case.robot.with_payload(case.payload(mass))
+    ic = loaded.ic
+    tau = np.array([loaded.inverse_dynamics(q, v, a)[ic] for q, v, a in zip(d.q, d.v, d.a)])
+    lower, upper = loaded.motors.bounds(d.v[:, ic])
+    result = SimResult(d.t, d.q, d.v, d.a, tau, tau, lower, upper, d.x_task, d.x_task,
+                       np.zeros(len(d.t)))
+    add_zmp(result, loaded, list(case.contacts))
+    margins = check(result, loaded.motors.names, loaded.motors.stall_torque, case.delta).margins
+    open_loop = OpenLoop(case)
+    assert open_loop.margin("torque", mass) == pytest.approx(margins["torque"], abs=1e-9)
+    assert open_loop.margin("zmp", mass) == pytest.approx(margins["zmp"], abs=1e-9)
+    assert open_loop.margin("tracking", mass) is None

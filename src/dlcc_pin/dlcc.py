@@ -1,36 +1,29 @@
-"""Dynamic Load Carrying Capacity: feasibility of one payload, the search, and the bounds.
+"""Dynamic Load Carrying Capacity: feasibility of one payload and the search for the largest.
 
-* open-loop bound: with perfect tracking, the torque along the desired motion is affine in the
-  payload mass, tau = tau_0(t) + m tau_1(t) (tau_1 from Pinocchio's joint-torque regressor), so the
-  largest mass keeping it inside the envelope is a closed-form minimum over samples and joints;
-* static capacity: the same with zero speed and acceleration (gravity against the stall torque);
-* open-loop ZMP bound (wheeled bases): the ZMP is a ratio of two sums affine in the payload mass,
-  so keeping it inside each edge of the support polygon is again a closed-form minimum;
-* closed-loop DLCC: bracketed from the smallest open-loop bound, then a safeguarded regula falsi on the
-  smallest normalized constraint margin, ending when the feasible and infeasible payloads are
-  within ``tol``.
+The search starts at the smallest open-loop bound (:mod:`bounds`, perfect tracking), aims its
+second run where the open-loop margin of the binding constraint, shifted to match the first
+run's closed-loop margin, reaches zero, then steps on a safeguarded regula falsi of the smallest
+normalized constraint margin until the feasible and infeasible payloads are within ``tol``.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from .base import BaseMotion
+from .bounds import Bound, OpenLoop, static_bound
 from .constraints import Check, Violation, check
 from .errors import SearchError, SimulationDiverged
 from .ik import DesiredTrajectory
-from .robot import Payload, Robot, frame_index
+from .robot import Payload, Robot
 from .sdc import SDCModel
 from .sdre import build_controller
 from .simulate import SimResult, SimSettings, jsonable, provenance, simulate
 from .weights import bryson
-from .zmp import contact_points, inward_edges, support_polygon
-from .zmp import moments as zmp_moments
 
 
 @dataclass(frozen=True)
@@ -139,98 +132,6 @@ def _gross_violation(stall, delta):
     return monitor
 
 
-# ======================================================================================= bounds
-
-
-@dataclass(frozen=True)
-class Bound:
-    """A closed-form payload bound and where it binds."""
-
-    mass: float
-    joint: str
-    time: float
-    kind: str
-
-    def as_dict(self):
-        return {"mass": self.mass, "joint": self.joint, "time": self.time, "kind": self.kind}
-
-
-def payload_torque(robot: Robot, payload: Payload, q, v, a) -> tuple[np.ndarray, np.ndarray]:
-    """tau_0 (no payload) and tau_1 (per kg of payload) on the controlled joints, affine in mass.
-
-    tau_1 = Y(q, v, a) pi_1, with Y Pinocchio's joint-torque regressor and pi_1 the dynamic
-    parameters of 1 kg of the payload, expressed in its parent joint's frame.
-    """
-    model, data = robot.model, robot.model.createData()
-    frame = model.frames[robot.frame_id]
-    j = frame.parentJoint
-    unit = replace(payload, mass=1.0,
-                   inertia=None if payload.inertia is None else
-                   np.asarray(payload.inertia) / max(payload.mass, 1e-300))
-    pi = frame.placement.act(unit.spatial_inertia()).toDynamicParameters()
-    tau0 = pin.rnea(model, data, q, v, a)[robot.ic].copy()
-    Y = np.reshape(pin.computeJointTorqueRegressor(model, data, q, v, a), (model.nv, -1))
-    tau1 = (Y[:, 10 * (j - 1): 10 * j] @ pi)[robot.ic]
-    return tau0, tau1
-
-
-def affine_bound(tau0: np.ndarray, tau1: np.ndarray, lower: np.ndarray, upper: np.ndarray):
-    """Largest m >= 0 with lower <= tau0 + m tau1 <= upper at every (sample, joint), and where.
-
-    Returns (mass, sample, joint); mass 0 if the bound fails already without payload.
-    """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        limit = np.where(tau1 > 0, (upper - tau0) / tau1,
-                         np.where(tau1 < 0, (lower - tau0) / tau1, np.inf))
-    limit = np.where((tau0 > upper) | (tau0 < lower), 0.0, limit)
-    k, j = np.unravel_index(np.argmin(limit), limit.shape)
-    return max(float(limit[k, j]), 0.0), int(k), int(j)
-
-
-def open_loop_bound(case: Case) -> Bound:
-    """Largest payload whose inverse-dynamics torque stays inside the envelope (perfect tracking)."""
-    d, robot = case.desired, case.robot
-    pairs = [payload_torque(robot, case.payload(1.0), q, v, a) for q, v, a in zip(d.q, d.v, d.a)]
-    tau0, tau1 = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
-    lower, upper = robot.motors.bounds(d.v[:, robot.ic])
-    m, k, j = affine_bound(tau0, tau1, lower, upper)
-    return Bound(m, robot.controlled[j], float(d.t[k]), "open_loop")
-
-
-def zmp_bound(case: Case) -> Bound | None:
-    """Largest payload whose ZMP stays in the support polygon with perfect tracking, or None
-    without contacts. The ZMP is N(m) / D(m) with N and D affine in the payload mass, so each
-    polygon edge gives  n . N(m) - offset D(m) >= 0, affine in m: a closed-form minimum."""
-    if not case.contacts:
-        return None
-    d, robot = case.desired, case.robot
-    unit = robot.with_payload(case.payload(1.0))
-    m0, m1 = robot.model, unit.model
-    data0, data1 = m0.createData(), m1.createData()
-    ids = [frame_index(m0, name) for name in case.contacts]
-    g0, g1 = [], []
-    for q, v, a in zip(d.q, d.v, d.a):
-        N0, D0 = zmp_moments(m0, data0, q, v, a)
-        N1, D1 = zmp_moments(m1, data1, q, v, a)
-        normals, offsets = inward_edges(support_polygon(contact_points(m0, data0, q, ids)))
-        g0.append(normals @ N0 - offsets * D0)
-        g1.append(normals @ (N1 - N0) - offsets * (D1 - D0))
-    g0, g1 = np.array(g0), np.array(g1)
-    m, k, _ = affine_bound(g0, g1, np.zeros_like(g0), np.full_like(g0, np.inf))
-    return Bound(m, "", float(d.t[k]), "open_loop_zmp")
-
-
-def static_bound(case: Case) -> Bound:
-    """Largest payload held at rest at every pose of the path (gravity against stall torque)."""
-    d, robot = case.desired, case.robot
-    zero = np.zeros(robot.model.nv)
-    pairs = [payload_torque(robot, case.payload(1.0), q, zero, zero) for q in d.q]
-    tau0, tau1 = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
-    stall = robot.motors.stall_torque
-    m, k, j = affine_bound(tau0, tau1, -stall + 0 * tau0, stall + 0 * tau0)
-    return Bound(m, robot.controlled[j], float(d.t[k]), "static")
-
-
 # ======================================================================================= search
 
 
@@ -291,9 +192,14 @@ def search(case: Case, tol: float = 0.01, max_mass: float = 1000.0, max_simulati
             progress(trial)
         return trial
 
-    ol, st, zb = open_loop_bound(case), static_bound(case), zmp_bound(case)
+    open_loop = OpenLoop(case)
+    ol, st, zb = open_loop.torque_bound(), static_bound(case), open_loop.zmp_bound()
     guess = min(ol.mass, zb.mass) if zb else ol.mass
-    lo, hi = _bracket(evaluate, guess, tol, max_mass)
+
+    def aim(trial):
+        return open_loop.root(trial.check.binding, trial.mass, trial.check.margin, max_mass)
+
+    lo, hi = _bracket(evaluate, guess, tol, max_mass, aim)
     if lo is None:  # infeasible without payload
         return _result(case, tol, hi, hi, trials, ol, st, zb)
     if hi is None:
@@ -329,17 +235,22 @@ def _secant(a, b, ga, gb) -> float:
     return a - ga * (b - a) / (gb - ga)
 
 
-def _bracket(evaluate, guess, tol, max_mass):
-    """(feasible trial, infeasible trial) around the root. From the open-loop guess, step 2 %
-    towards the boundary; once two runs sit on the same side, extrapolate their margins (secant)
-    and step just past the predicted root. (None, trial at 0) when even no payload fails."""
+def _bracket(evaluate, guess, tol, max_mass, aim):
+    """(feasible trial, infeasible trial) around the root. From the open-loop guess, run next
+    just past ``aim(first)`` (the predicted root), else 2 % towards the boundary; once two runs
+    sit on the same side, extrapolate their margins (secant) and step just past the predicted
+    root. (None, trial at 0) when even no payload fails."""
     first = evaluate(min(max(guess, tol), max_mass))
     step = max(0.02 * first.mass, 2 * tol)
     sign = 1.0 if first.feasible else -1.0  # search up from a feasible run, down from a failing one
     last, previous = first, None
+    predicted = aim(first)
     while True:
         x = last.mass + sign * step
-        if previous is not None and last.check.margin != previous.check.margin:
+        ahead = predicted is not None and (predicted - first.mass) * sign > -0.05 * tol
+        if previous is None and ahead:
+            x = predicted + sign * 0.45 * tol
+        elif previous is not None and last.check.margin != previous.check.margin:
             root = _secant(previous.mass, last.mass, previous.check.margin, last.check.margin)
             x = root + sign * step if (root - last.mass) * sign > 0 else x
         if sign < 0 and x <= tol:

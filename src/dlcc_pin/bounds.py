@@ -1,0 +1,165 @@
+"""Payload bounds with perfect tracking, where every constraint is affine in the payload mass.
+
+* torque: along the desired motion tau = tau_0(t) + m tau_1(t) (tau_1 from Pinocchio's
+  joint-torque regressor), so the largest mass inside the speed-torque envelope is a closed-form
+  minimum over samples and joints;
+* static capacity: the same with zero speed and acceleration (gravity against the stall torque);
+* ZMP (wheeled bases): the ZMP is N(m) / D(m) with N and D affine in m, so each support-polygon
+  edge gives  n . N(m) - offset D(m) >= 0, again affine in m.
+
+:class:`OpenLoop` also gives the normalized margins as functions of m (the units of
+:mod:`constraints`), which the DLCC search uses to aim its second run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pinocchio as pin
+from scipy.optimize import brentq
+
+from .robot import Payload, Robot, frame_index
+from .zmp import contact_points, inward_edges, margin, support_polygon
+from .zmp import moments as zmp_moments
+
+
+@dataclass(frozen=True)
+class Bound:
+    """A closed-form payload bound and where it binds."""
+
+    mass: float
+    joint: str
+    time: float
+    kind: str
+
+    def as_dict(self):
+        return {"mass": self.mass, "joint": self.joint, "time": self.time, "kind": self.kind}
+
+
+def payload_torque(robot: Robot, payload: Payload, q, v, a) -> tuple[np.ndarray, np.ndarray]:
+    """tau_0 (no payload) and tau_1 (per kg of payload) on the controlled joints, affine in mass.
+
+    tau_1 = Y(q, v, a) pi_1, with Y Pinocchio's joint-torque regressor and pi_1 the dynamic
+    parameters of 1 kg of the payload, expressed in its parent joint's frame.
+    """
+    model, data = robot.model, robot.model.createData()
+    frame = model.frames[robot.frame_id]
+    j = frame.parentJoint
+    unit = replace(payload, mass=1.0,
+                   inertia=None if payload.inertia is None else
+                   np.asarray(payload.inertia) / max(payload.mass, 1e-300))
+    pi = frame.placement.act(unit.spatial_inertia()).toDynamicParameters()
+    tau0 = pin.rnea(model, data, q, v, a)[robot.ic].copy()
+    Y = np.reshape(pin.computeJointTorqueRegressor(model, data, q, v, a), (model.nv, -1))
+    tau1 = (Y[:, 10 * (j - 1): 10 * j] @ pi)[robot.ic]
+    return tau0, tau1
+
+
+def affine_bound(tau0: np.ndarray, tau1: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    """Largest m >= 0 with lower <= tau0 + m tau1 <= upper at every (sample, joint), and where.
+
+    Returns (mass, sample, joint); mass 0 if the bound fails already without payload.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        limit = np.where(tau1 > 0, (upper - tau0) / tau1,
+                         np.where(tau1 < 0, (lower - tau0) / tau1, np.inf))
+    limit = np.where((tau0 > upper) | (tau0 < lower), 0.0, limit)
+    k, j = np.unravel_index(np.argmin(limit), limit.shape)
+    return max(float(limit[k, j]), 0.0), int(k), int(j)
+
+
+class OpenLoop:
+    """The torque and ZMP constraints of a case with perfect tracking, as functions of the mass."""
+
+    def __init__(self, case):
+        d, robot = case.desired, case.robot
+        self.t, self.robot = d.t, robot
+        pairs = [payload_torque(robot, case.payload(1.0), q, v, a) for q, v, a in zip(d.q, d.v, d.a)]
+        self.tau0, self.tau1 = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+        self.lower, self.upper = robot.motors.bounds(d.v[:, robot.ic])
+        self.zmp = _ZmpTerms(case) if case.contacts else None
+
+    def torque_bound(self) -> Bound:
+        """Largest payload whose inverse-dynamics torque stays inside the envelope."""
+        m, k, j = affine_bound(self.tau0, self.tau1, self.lower, self.upper)
+        return Bound(m, self.robot.controlled[j], float(self.t[k]), "open_loop")
+
+    def zmp_bound(self) -> Bound | None:
+        """Largest payload whose ZMP stays in the support polygon; None without contacts."""
+        if self.zmp is None:
+            return None
+        z = self.zmp
+        m, k, _ = affine_bound(z.g0, z.g1, np.zeros_like(z.g0), np.full_like(z.g0, np.inf))
+        return Bound(m, "", float(self.t[k]), "open_loop_zmp")
+
+    def margin(self, constraint: str, mass: float) -> float | None:
+        """Normalized margin of ``constraint`` at ``mass`` (as :func:`constraints.check` gives it
+        for a run), or None for a constraint without an open-loop model (tracking)."""
+        if constraint == "torque":
+            tau = self.tau0 + mass * self.tau1
+            return float((np.minimum(self.upper - tau, tau - self.lower)
+                          / self.robot.motors.stall_torque).min())
+        if constraint == "zmp" and self.zmp is not None:
+            return self.zmp.margin(mass)
+        return None
+
+    def root(self, constraint: str, mass: float, closed_loop_margin: float,
+             max_mass: float) -> float | None:
+        """Where the closed-loop margin of ``constraint``, measured at ``mass``, reaches zero if it
+        differs from the open-loop one by a constant; None when that cannot be estimated."""
+        at = self.margin(constraint, mass)
+        if at is None or not np.isfinite(closed_loop_margin):
+            return None
+        offset = closed_loop_margin - at
+
+        def shifted(m):
+            return self.margin(constraint, m) + offset
+
+        if closed_loop_margin < 0:
+            return brentq(shifted, 0.0, mass, xtol=1e-9) if shifted(0.0) > 0 else None
+        top = mass
+        while shifted(top) >= 0:
+            if top >= max_mass:
+                return None
+            top = min(2 * top + 1.0, max_mass)
+        return brentq(shifted, mass, top, xtol=1e-9)
+
+
+class _ZmpTerms:
+    """Per sample and polygon edge: n . N(m) - offset D(m) = g0 + m g1, and D(m) = D0 + m D1."""
+
+    def __init__(self, case):
+        d, robot = case.desired, case.robot
+        m0, m1 = robot.model, robot.with_payload(case.payload(1.0)).model
+        data0, data1 = m0.createData(), m1.createData()
+        ids = [frame_index(m0, name) for name in case.contacts]
+        g0, g1, D0, D1 = [], [], [], []
+        for i, (q, v, a) in enumerate(zip(d.q, d.v, d.a)):
+            N_0, D_0 = zmp_moments(m0, data0, q, v, a)
+            N_1, D_1 = zmp_moments(m1, data1, q, v, a)
+            poly = support_polygon(contact_points(m0, data0, q, ids))
+            if i == 0:
+                self.inradius = max(margin(poly.mean(axis=0), poly), 1e-6)
+            normals, offsets = inward_edges(poly)
+            g0.append(normals @ N_0 - offsets * D_0)
+            g1.append(normals @ (N_1 - N_0) - offsets * (D_1 - D_0))
+            D0.append(D_0)
+            D1.append(D_1 - D_0)
+        self.g0, self.g1 = np.array(g0), np.array(g1)
+        self.D0, self.D1 = np.array(D0)[:, None], np.array(D1)[:, None]
+
+    def margin(self, mass: float) -> float:
+        """Smallest distance of the ZMP inside its polygon over the motion, / inradius."""
+        return float(((self.g0 + mass * self.g1) / (self.D0 + mass * self.D1)).min() / self.inradius)
+
+
+def static_bound(case) -> Bound:
+    """Largest payload held at rest at every pose of the path (gravity against stall torque)."""
+    d, robot = case.desired, case.robot
+    zero = np.zeros(robot.model.nv)
+    pairs = [payload_torque(robot, case.payload(1.0), q, zero, zero) for q in d.q]
+    tau0, tau1 = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+    stall = robot.motors.stall_torque
+    m, k, j = affine_bound(tau0, tau1, -stall + 0 * tau0, stall + 0 * tau0)
+    return Bound(m, robot.controlled[j], float(d.t[k]), "static")
