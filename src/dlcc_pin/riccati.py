@@ -134,19 +134,21 @@ class WarmCare:
         if self.X is not None:
             X = self.X if self.X_before is None else 2 * self.X - self.X_before
             for _ in range(self.max_steps):
-                T, _, wr, _, Z, _, info = lapack.dgees(_no_sort, A - G @ X)
+                GX = G @ X
+                T, _, wr, _, Z, _, info = lapack.dgees(_no_sort, A - GX)
                 if info != 0 or wr.max() >= 0:
                     break
-                XGX = X @ G @ X
+                XGX = X @ GX
                 Y, scale, _ = lapack.dtrsyl(T, T, -(Z.T @ (self.Q + XGX) @ Z), trana="T")
-                X_new = Z @ (Y / scale) @ Z.T
-                X_new = (X_new + X_new.T) / 2
+                X_new = (Z @ Y) @ Z.T
+                if scale != 1.0:
+                    X_new /= scale
                 D = X_new - X
                 self.steps += 1
                 res = np.linalg.norm(D @ G @ D) / (self.Q_norm + np.linalg.norm(XGX))
                 X = X_new
                 if res <= self.tol:
-                    return self._accept(X, res)
+                    return self._accept((X + X.T) / 2, res)
         if self.X is not None:
             self.fallbacks += 1
         X = care_g(A, G, self.Q, max(self.tol, 1e-8))
