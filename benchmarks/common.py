@@ -13,15 +13,20 @@ import numpy as np
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def median_time(fn, items, repeat: int = 3) -> float:
-    """Median over ``repeat`` passes of the mean time (s) of fn(item) over ``items``."""
-    passes = []
+def interleaved_times(fns: dict, items, repeat: int = 7) -> dict:
+    """Per name, the best over ``repeat`` passes of the mean time (s) of fn(item) over ``items``.
+
+    The passes take turns between the functions, so that a burst of load on this shared machine
+    hits all of them alike, and the best pass is the one least disturbed.
+    """
+    best = dict.fromkeys(fns, np.inf)
     for _ in range(repeat):
-        start = time.perf_counter()
-        for item in items:
-            fn(item)
-        passes.append((time.perf_counter() - start) / len(items))
-    return float(np.median(passes))
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            for item in items:
+                fn(item)
+            best[name] = min(best[name], (time.perf_counter() - start) / len(items))
+    return best
 
 
 def machine() -> dict:

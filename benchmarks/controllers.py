@@ -1,102 +1,158 @@
 """Time per control step of each controller on the same states, in one run, against scipy's
-solve_continuous_are per step; and each one's gain error against the exact X.
+solve_continuous_are per step; and each one's gain error against the exact SDRE gain.
 
 Usage: python benchmarks/controllers.py   (writes benchmarks/results/controllers.json)
-States: 400 consecutive control steps (1 kHz) of each paper task with a 2 kg payload.
+States: 400 consecutive control steps (1 kHz) of each paper task with a 2 kg payload, off the
+desired state by a smooth tracking error (2 Hz sines, 1 mrad and 10 mrad/s amplitudes).
+
+Two times per controller:
+* feedback: the feedback law alone, given what it reads (the SDC matrices A, B for the exact
+  SDRE and the split series, which are evaluated beforehand; nothing for the frozen LQR and the
+  series along the trajectory). The exact SDRE against scipy is compared on this one.
+* control step: everything from the measured state to the torque: the error, the feedforward,
+  the SDC matrices when the controller reads them, and the feedback.
 """
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
-import scipy.linalg as sla
-from common import median_time, table, write
+from common import interleaved_times, table, write
 
 from dlcc_pin import paper
 from dlcc_pin.riccati import residual
 from dlcc_pin.sdc import SDCModel
-from dlcc_pin.sdre import build_controller
+from dlcc_pin.sdre import Controller, ExactSDRE, TrajectorySeries, build_controller
 from dlcc_pin.weights import bryson
 
+SCIPY = "scipy CARE per step"
 
-def states(name: str, count: int = 400):
+
+def states(name: str, count: int = 400, seed: int = 0):
     robot = getattr(paper, f"{name}_robot")().with_payload(2.0)
     desired = getattr(paper, f"{name}_desired")(robot, 1e-3)
     model = SDCModel(robot)
     Q, R = bryson(robot, desired, paper.SIXR_DELTA if name == "sixr" else paper.MOBILE_DELTA)
-    start = len(desired.t) // 4
-    mats = [model.matrices(desired.q[k], desired.v[k], desired.q[k], desired.v[k], desired.a[k])
-            for k in range(start, start + count)]
-    e = np.full(model.n, 1e-3)
-    return model, desired, Q, R, mats, e
+    rng = np.random.default_rng(seed)
+    scale = np.r_[np.full(model.nc, 1e-3), np.full(model.nc, 1e-2)]
+    samples = []
+    phase = rng.uniform(0, 2 * np.pi, model.n)
+    for k in range(len(desired.t) // 4, len(desired.t) // 4 + count):
+        e = scale * np.sin(4 * np.pi * desired.t[k] + phase)
+        q, v = model.perturbed(desired.q[k], desired.v[k], e)
+        A, B = model.matrices(q, v, desired.q[k], desired.v[k], desired.a[k])
+        samples.append({"k": k, "q": q, "v": v, "e": e, "A": A, "B": B})
+    return model, desired, Q, R, samples
 
 
-def controllers(model, desired, Q, R):
-    out = {"frozen LQR": build_controller("lqr", model, desired, Q, R),
-           "exact SDRE (warm Newton-Kleinman)": build_controller("exact", model, desired, Q, R)}
-    for order in (1, 2):
-        out[f"series order {order}"] = build_controller("series", model, desired, Q, R,
-                                                        order=order, max_residual=np.inf)
-    out["series order 3 (compact)"] = build_controller("series", model, desired, Q, R, order=3,
-                                                       split="compact", max_residual=np.inf)
-    return out
+class ControlLqr(Controller):
+    """python-control's lqr from scratch every step (a baseline, when installed)."""
 
+    name = "python-control"
 
-def per_step(fn, mats, e) -> float:
-    """Median time (us) of fn(A, B, e) over the states."""
-    return 1e6 * median_time(lambda AB: fn(AB[0], AB[1], e), mats)
-
-
-def baselines(Q, R):
-    """Per-step solves from scratch: scipy, and python-control when it is installed."""
-    Rinv = np.linalg.inv(R)
-    out = {"scipy CARE per step": lambda A, B, e: -Rinv @ B.T @ sla.solve_continuous_are(
-        A, B, Q, R) @ e}
-    try:
+    def riccati(self, A, B, G):
         import control
 
-        out["python-control lqr per step"] = lambda A, B, e: -control.lqr(A, B, Q, R)[0] @ e
+        return control.care(A, B, self.Q, self.R)[0]
+
+
+def controllers(model, desired, Q, R) -> dict[str, Controller]:
+    out = {SCIPY: ExactSDRE(Q, R, solver="scipy")}
+    try:
+        import control  # noqa: F401
+
+        out["python-control care per step"] = ControlLqr(Q, R)
     except ImportError:
         pass
+    out |= {"frozen LQR": build_controller("lqr", model, desired, Q, R),
+            "exact SDRE (warm Newton-Kleinman)": build_controller("exact", model, desired, Q, R),
+            "series along the trajectory, order 1": build_controller("series", model, desired, Q, R),
+            "series along the trajectory, order 0": build_controller("series", model, desired, Q, R,
+                                                                     order=0)}
+    for order in (1, 2):
+        out[f"split series order {order}"] = build_controller(
+            "series", model, desired, Q, R, expansion="split", order=order, max_residual=np.inf)
+    out["split series order 3 (compact)"] = build_controller(
+        "series", model, desired, Q, R, expansion="split", order=3, split="compact",
+        max_residual=np.inf)
     return out
 
 
-def accuracy(ctrl, mats, exact_X, Q, R):
-    """Largest relative gain error against the exact X, and largest relative CARE residual."""
-    Rinv = np.linalg.inv(R)
+def gain(ctrl: Controller, s: dict) -> tuple[np.ndarray, np.ndarray | None]:
+    """The gain a controller uses at sample s, and its X when it has one."""
+    if isinstance(ctrl, TrajectorySeries):
+        return ctrl.gain(s["k"], s["e"]), None
+    X = ctrl.riccati(s["A"], s["B"], s["B"] @ ctrl.Rinv @ s["B"].T)
+    return ctrl.Rinv @ s["B"].T @ X, X
+
+
+def accuracy(ctrl, samples, exact_K, Q):
+    """Largest relative gain error against the exact gain, and largest relative CARE residual."""
     errors, res = [], []
-    for X, (A, B) in zip(exact_X, mats):
-        G = B @ Rinv @ B.T
-        Xc = ctrl.riccati(A, B, G)
-        K, Kc = Rinv @ B.T @ X, Rinv @ B.T @ Xc
+    for s, K in zip(samples, exact_K):
+        Kc, X = gain(ctrl, s)
         errors.append(np.linalg.norm(Kc - K) / np.linalg.norm(K))
-        res.append(residual(Xc, A, G, Q))
-    return float(max(errors)), float(max(res))
+        if X is not None:
+            res.append(residual(X, s["A"], s["B"] @ ctrl.Rinv @ s["B"].T, Q))
+    return float(max(errors)), float(max(res)) if res else float("nan")
+
+
+def control_step(model, desired, ctrl, s):
+    """Measured state -> torque, as the simulation runs it."""
+    k, q, v = s["k"], s["q"], s["v"]
+    qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
+    e = model.error(q, v, qd, vd)
+    return model.feedforward(qd, vd, ad) + ctrl.feedback(k, e, partial(model.matrices, q, v, qd,
+                                                                         vd, ad))
 
 
 def case_rows(name: str) -> dict:
-    model, desired, Q, R, mats, e = states(name)
-    exact_X = [sla.solve_continuous_are(A, B, Q, R) for A, B in mats]
-    rows = [{"controller": label, "step_us": per_step(fn, mats, e), "gain_error": 0.0,
-             "max_residual": float("nan")} for label, fn in baselines(Q, R).items()]
-    for label, ctrl in controllers(model, desired, Q, R).items():
-        error, res = accuracy(ctrl, mats, exact_X, Q, R)
-        step = per_step(lambda A, B, e, c=ctrl: c.control(e, A, B), mats, e)
-        rows.append({"controller": label, "step_us": step, "gain_error": error,
-                     "max_residual": res})
-    base = rows[0]["step_us"]
-    lqr = next(r["step_us"] for r in rows if r["controller"] == "frozen LQR")
+    model, desired, Q, R, samples = states(name)
+    scipy_ctrl = ExactSDRE(Q, R, solver="scipy")
+    exact_K = [gain(scipy_ctrl, s)[0] for s in samples]
+    ctrls = controllers(model, desired, Q, R)
+    feedback = interleaved_times({label: lambda s, c=c: c.feedback(s["k"], s["e"],
+                                                                  lambda: (s["A"], s["B"]))
+                                  for label, c in ctrls.items()}, samples)
+    step = interleaved_times({label: lambda s, c=c: control_step(model, desired, c, s)
+                              for label, c in ctrls.items()}, samples)
+    rows = []
+    for label, ctrl in ctrls.items():
+        error, res = accuracy(ctrl, samples, exact_K, Q)
+        rows.append({"controller": label, "feedback_us": 1e6 * feedback[label],
+                     "step_us": 1e6 * step[label],
+                     "gain_error": 0.0 if label == SCIPY else error, "max_residual": res})
+    base = next(r for r in rows if r["controller"] == SCIPY)
+    lqr = next(r for r in rows if r["controller"] == "frozen LQR")
     for r in rows:
-        r["vs_scipy"] = base / r["step_us"]
-        r["vs_lqr"] = r["step_us"] / lqr
-    print(f"\n{name}: n = {model.n} states, {len(mats)} consecutive 1 ms steps")
-    print(table(rows, ["controller", "step_us", "vs_scipy", "vs_lqr", "gain_error",
-                       "max_residual"]))
-    return {"n": model.n, "steps": len(mats), "rows": rows}
+        r["feedback_vs_scipy"] = base["feedback_us"] / r["feedback_us"]
+        r["step_vs_lqr"] = r["step_us"] / lqr["step_us"]
+        r["feedback_vs_lqr"] = r["feedback_us"] / lqr["feedback_us"]
+    print(f"\n{name}: n = {model.n} states, {len(samples)} consecutive 1 ms steps")
+    print(table(rows, ["controller", "feedback_us", "step_us", "feedback_vs_scipy", "step_vs_lqr",
+                       "feedback_vs_lqr", "gain_error", "max_residual"]))
+    return {"n": model.n, "steps": len(samples), "rows": rows}
+
+
+def targets(report: dict) -> list[str]:
+    six = {r["controller"]: r for r in report["sixr"]["rows"]}
+    exact = six["exact SDRE (warm Newton-Kleinman)"]
+    lines = [f"exact SDRE at n = 12: {exact['feedback_vs_scipy']:.1f}x scipy's per-step CARE "
+             f"(target >= 15x), relative residual {exact['max_residual']:.1e} (target <= 1e-8)"]
+    for name, block in report.items():
+        rows = {r["controller"]: r for r in block["rows"]}
+        series = rows["series along the trajectory, order 1"]
+        lines.append(f"{name}: series control step {series['step_vs_lqr']:.2f}x the frozen-LQR step "
+                     f"(target <= 1.5x); feedback law alone {series['feedback_vs_lqr']:.2f}x")
+    return lines
 
 
 def main():
     report = {name: case_rows(name) for name in paper.CASES}
-    print(f"\nwrote {write('controllers', report)}")
+    lines = targets(report)
+    print("\n" + "\n".join(lines))
+    print(f"\nwrote {write('controllers', report | {'targets': lines})}")
 
 
 if __name__ == "__main__":

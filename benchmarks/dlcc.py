@@ -53,7 +53,14 @@ def main():
             r["speedup_vs_straightforward"] = base / r["wall_s"] if base else float("nan")
     print(table(rows, ["case", "search", "dlcc_kg", "simulations", "wall_s",
                        "speedup_vs_straightforward"]))
-    print(f"wrote {write('dlcc', {'rows': rows})}")
+    targets = []
+    for r in rows:
+        if r["search"].startswith("project"):
+            targets.append(f"{r['case']} {r['search']}: {r['simulations']} simulations (target <= 6)"
+                           + (f", {r['speedup_vs_straightforward']:.1f}x the straightforward "
+                              "search (target >= 20x)" if "exact" in r["search"] else ""))
+    print("\n".join(targets))
+    print(f"wrote {write('dlcc', {'rows': rows, 'targets': targets})}")
 
 
 if __name__ == "__main__":

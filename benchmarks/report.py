@@ -20,19 +20,24 @@ def load(name):
 
 
 def controllers(data) -> list[str]:
-    lines = ["Time per control step on the same states (400 consecutive 1 ms steps, 2 kg payload), "
-             "ratio to scipy's `solve_continuous_are` per step, and the largest gain error against "
-             "the exact solution (`benchmarks/controllers.py`):", ""]
+    lines = ["Time per control step on the same states (400 consecutive 1 ms steps, 2 kg payload, "
+             "a ~1 mrad tracking error): the feedback law alone (given the SDC matrices for the "
+             "controllers that read them) and the whole control step from the measured state "
+             "(error, feedforward, SDC matrices when read, feedback); ratios to scipy's "
+             "`solve_continuous_are` per step and to the frozen LQR; the largest gain error "
+             "against the exact SDRE gain (`benchmarks/controllers.py`):", ""]
     for case, block in data.items():
-        if case == "machine":
+        if case in ("machine", "targets"):
             continue
         lines += [f"*{case}* (n = {block['n']} states)", "",
-                  "| controller | step (us) | speed-up vs scipy | gain error |", "|---|---|---|---|"]
+                  "| controller | feedback (us) | vs scipy | control step (us) | vs frozen LQR | "
+                  "gain error |", "|---|---|---|---|---|---|"]
         for r in block["rows"]:
-            lines.append(f"| {r['controller']} | {r['step_us']:.1f} | {r['vs_scipy']:.1f}x | "
-                         f"{r['gain_error']:.2g} |")
+            lines.append(f"| {r['controller']} | {r['feedback_us']:.1f} | "
+                         f"{r['feedback_vs_scipy']:.1f}x | {r['step_us']:.1f} | "
+                         f"{r['step_vs_lqr']:.2f}x | {r['gain_error']:.2g} |")
         lines.append("")
-    return lines
+    return lines + [f"- {t}" for t in data.get("targets", [])] + [""]
 
 
 def simulation(data) -> list[str]:
@@ -44,7 +49,7 @@ def simulation(data) -> list[str]:
         lines.append(f"| {r['case']} | {r['controller']} | {r['steps_per_s']:.0f} | "
                      f"{r['pinocchio_frac']:.0%} | {r['controller_frac']:.0%} | "
                      f"{r['other_frac']:.0%} | {r['step_vs_pinocchio']:.2f}x |")
-    return lines + [""]
+    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
 
 
 def dlcc(data) -> list[str]:
@@ -55,16 +60,17 @@ def dlcc(data) -> list[str]:
     for r in data["rows"]:
         lines.append(f"| {r['case']} | {r['search']} | {r['dlcc_kg']:.3f} | {r['simulations']} | "
                      f"{r['wall_s']:.1f} | {r['speedup_vs_straightforward']:.1f}x |")
-    return lines + [""]
+    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
 
 
 def scaling(data) -> list[str]:
     lines = ["Per-step cost against the number of joints (`benchmarks/scaling.py`):", "",
-             "| robot | states | scipy CARE (us) | exact SDRE (us) | series (us) | exact speed-up |",
-             "|---|---|---|---|---|---|"]
+             "| robot | states | scipy CARE (us) | exact SDRE (us) | exact speed-up | series (us) | "
+             "split series (us) | series build per anchor (ms) |", "|---|---|---|---|---|---|---|---|"]
     for r in data["rows"]:
         lines.append(f"| {r['robot']} | {r['states']} | {r['scipy_care_us']:.0f} | "
-                     f"{r['exact_us']:.0f} | {r['series_us']:.0f} | {r['exact_speedup']:.1f}x |")
+                     f"{r['exact_us']:.0f} | {r['exact_speedup']:.1f}x | {r['series_us']:.1f} | "
+                     f"{r['split_series_us']:.0f} | {r['series_build_ms_per_anchor']:.2f} |")
     return lines + [""]
 
 

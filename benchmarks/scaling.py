@@ -1,15 +1,18 @@
 """Per-step cost of the exact SDRE (warm Newton-Kleinman), scipy's CARE and the order-1 power
-series against the number of joints: planar chains of 2 to 12 links built in code, plus
-example-robot-data arms.
+series (along the trajectory, and the compact split) against the number of joints: planar chains
+of 2 to 12 links built in code, plus example-robot-data arms. Also what the trajectory series
+costs to build, per anchor (one CARE, 2n + 1 SDC evaluations, n Lyapunov solves).
 
 Usage: python benchmarks/scaling.py   (writes benchmarks/results/scaling.json)
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import scipy.linalg as sla
-from common import median_time, table, write
+from common import interleaved_times, table, write
 
 from dlcc_pin import load_robot
 from dlcc_pin.ik import Task, desired_trajectory
@@ -53,18 +56,25 @@ def measure(label: str, robot, count: int = 200) -> dict:
             for k in ks]
     e = np.full(model.n, 1e-3)
     exact = build_controller("exact", model, desired, Q, R)
-    series = build_controller("series", model, desired, Q, R, order=1, split="compact",
-                              max_residual=None)
+    start = time.perf_counter()
+    series = build_controller("series", model, desired, Q, R)
+    build_ms = 1e3 * (time.perf_counter() - start) / len(series.K1)
+    split = build_controller("series", model, desired, Q, R, expansion="split", split="compact",
+                             max_residual=None)
     # scipy from scratch on (A, F, Q, I) with F F^T = B R^-1 B^T: the form the toolkit's robust
     # solve uses, which scipy handles on the UR5 where the raw (A, B, Q, R) is too ill-conditioned
     factored = [(A, factor(B @ np.linalg.solve(R, B.T))) for A, B in mats]
-    scipy_us = 1e6 * median_time(
-        lambda AF: sla.solve_continuous_are(AF[0], AF[1], Q, np.eye(AF[1].shape[1])), factored)
-    exact_us = 1e6 * median_time(lambda AB: exact.control(e, *AB), mats)
-    series_us = 1e6 * median_time(lambda AB: series.control(e, *AB), mats)
+    times = interleaved_times({
+        "scipy": lambda i: sla.solve_continuous_are(factored[i][0], factored[i][1], Q,
+                                                    np.eye(factored[i][1].shape[1])),
+        "exact": lambda i: exact.control(e, *mats[i]),
+        "series": lambda i: series.feedback(ks[i], e, None),
+        "split": lambda i: split.control(e, *mats[i])}, range(count))
+    scipy_us, exact_us, series_us, split_us = (1e6 * times[k] for k in ("scipy", "exact", "series",
+                                                                          "split"))
     return {"robot": label, "joints": n, "states": model.n, "scipy_care_us": scipy_us,
-            "exact_us": exact_us, "series_us": series_us, "exact_speedup": scipy_us / exact_us,
-            "series_speedup": scipy_us / series_us}
+            "exact_us": exact_us, "series_us": series_us, "split_series_us": split_us,
+            "exact_speedup": scipy_us / exact_us, "series_build_ms_per_anchor": build_ms}
 
 
 def main():

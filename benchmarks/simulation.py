@@ -1,5 +1,6 @@
 """Closed-loop steps per second for both paper robots (exact SDRE, 2 kg payload), and where a
-step's time goes: Pinocchio (SDC matrices, plant accelerations), the controller, the rest.
+step's time goes: Pinocchio (SDC matrices, plant accelerations), the controller's own work, the
+rest (RK4 bookkeeping, recording, ZMP).
 
 Usage: python benchmarks/simulation.py   (writes benchmarks/results/simulation.json)
 """
@@ -39,7 +40,7 @@ def measure(name: str, kind: str) -> dict:
     Q, R = case.weights(plant)
     controller = build_controller(kind, model, case.desired, Q, R)
     sdc = Timer(model, "matrices")
-    ctrl = Timer(controller, "control")
+    ctrl = Timer(controller, "feedback")  # includes the SDC matrices the controller reads
     original = Plant.acceleration
     totals = {"plant": 0.0}
 
@@ -59,10 +60,11 @@ def measure(name: str, kind: str) -> dict:
         Plant.acceleration = original
     steps = len(result.t) - 1
     pinocchio = sdc.total + totals["plant"]
+    feedback = ctrl.total - sdc.total  # every SDC evaluation but the rate check's is inside
     return {"case": name, "controller": kind, "steps": steps, "wall_s": wall,
             "steps_per_s": steps / wall, "pinocchio_frac": pinocchio / wall,
-            "controller_frac": ctrl.total / wall,
-            "other_frac": 1 - (pinocchio + ctrl.total) / wall,
+            "controller_frac": feedback / wall,
+            "other_frac": 1 - (pinocchio + feedback) / wall,
             "step_vs_pinocchio": wall / pinocchio}
 
 
@@ -71,7 +73,11 @@ def main():
     print(table(rows, ["case", "controller", "steps", "wall_s", "steps_per_s", "pinocchio_frac",
                        "controller_frac", "other_frac", "step_vs_pinocchio"]))
     print("(other: RK4 bookkeeping, recording, ZMP)")
-    print(f"wrote {write('simulation', {'rows': rows})}")
+    worst = max(rows, key=lambda r: r["step_vs_pinocchio"])
+    targets = [f"largest step / Pinocchio: {worst['step_vs_pinocchio']:.2f}x ({worst['case']}, "
+               f"{worst['controller']}; target <= 3x)"]
+    print("\n".join(targets))
+    print(f"wrote {write('simulation', {'rows': rows, 'targets': targets})}")
 
 
 if __name__ == "__main__":

@@ -69,16 +69,21 @@ def test_exact_gain_equals_independent_care_and_closed_loop_is_hurwitz(name, rng
         assert np.linalg.eigvals(A - G @ X).real.max() < 0
 
 
-def test_series_controller_stabilizes_along_the_mobile_task(mobile, mobile_desired_2ms):
+@pytest.mark.parametrize("expansion,order", [("split", 2), ("trajectory", 1)])
+def test_series_controller_stabilizes_along_the_mobile_task(mobile, mobile_desired_2ms,
+                                                            expansion, order):
     d = mobile_desired_2ms
     model = SDCModel(mobile)
     Q, R = bryson(mobile, d, 0.02)
-    ctrl = build_controller("series", model, d, Q, R, order=2, diagnose=True)
+    ctrl = build_controller("series", model, d, Q, R, order=order, expansion=expansion,
+                            diagnose=True)
     for k in range(0, len(d.t), 100):
-        A, B = model.matrices(d.q[k], d.v[k], d.q[k], d.v[k], d.a[k])
-        ctrl.control(np.zeros(4), A, B)
+        ctrl.feedback(k, np.zeros(4), lambda k=k: model.matrices(d.q[k], d.v[k], d.q[k], d.v[k],
+                                                                 d.a[k]))
+    assert len(ctrl.diagnostics.max_real_eig) == len(range(0, len(d.t), 100))
     assert max(ctrl.diagnostics.max_real_eig) < 0
-    assert max(ctrl.diagnostics.residual) <= ctrl.max_residual or ctrl.fallbacks > 0
+    if expansion == "split":
+        assert max(ctrl.diagnostics.residual) <= ctrl.max_residual or ctrl.fallbacks > 0
 
 
 def test_bad_controller_requests(sixr, sixr_desired_2ms):

@@ -93,3 +93,89 @@ def test_too_many_terms_is_refused(rng):
     split = exact_split(As, Gs, np.arange(12))
     with pytest.raises(ControllerError, match="compact split"):
         SeriesSolution(split, np.eye(12), 3)
+
+
+# ------------------------------------------------------------ series along the desired trajectory
+
+
+def test_first_order_gain_is_the_derivative_of_the_exact_gain(rng):
+    """K1_i = dK/df_i at f = 0, against central differences of scipy's CARE (B varies too)."""
+    from dlcc_pin.sdre import exact_riccati
+    from dlcc_pin.series import first_order_gain
+
+    n, m = 4, 2
+    A0, B0 = rng.normal(size=(n, n)), rng.normal(size=(n, m))
+    dA, dB = rng.normal(size=(3, n, n)), rng.normal(size=(3, n, m))
+    Q, R = np.eye(n), np.diag([0.5, 2.0])
+    Rinv = np.linalg.inv(R)
+
+    def gain(f):
+        A, B = A0 + np.tensordot(f, dA, 1), B0 + np.tensordot(f, dB, 1)
+        return Rinv @ B.T @ exact_riccati(A, B, Q, R)
+
+    K0, K1 = first_order_gain(exact_riccati(A0, B0, Q, R), A0, B0, dA, dB, Rinv)
+    assert np.allclose(K0, gain(np.zeros(3)), atol=1e-10)
+    h = 1e-5
+    for i in range(3):
+        step = h * np.eye(3)[i]
+        assert np.allclose(K1[..., i], (gain(step) - gain(-step)) / (2 * h), rtol=1e-5, atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def sixr_series(sixr, sixr_desired_2ms):
+    from dlcc_pin.sdc import SDCModel
+    from dlcc_pin.sdre import build_controller
+    from dlcc_pin.weights import bryson
+
+    robot = sixr.with_payload(2.0)
+    model = SDCModel(robot)
+    Q, R = bryson(robot, sixr_desired_2ms, 0.01)
+    return model, sixr_desired_2ms, Q, R, build_controller("series", model, sixr_desired_2ms, Q, R)
+
+
+def exact_gain(model, desired, Q, R, k, e):
+    from dlcc_pin.sdre import exact_riccati
+
+    q, v = model.perturbed(desired.q[k], desired.v[k], e)
+    A, B = model.matrices(q, v, desired.q[k], desired.v[k], desired.a[k])
+    return np.linalg.solve(R, B.T) @ exact_riccati(A, B, Q, R)
+
+
+def test_trajectory_series_is_the_sdre_gain_at_the_desired_state(sixr_series):
+    model, desired, Q, R, series = sixr_series
+    zero = np.zeros(model.n)
+    for k in (0, 3 * series.stride, len(desired.t) - 1):  # anchors: exact
+        K = exact_gain(model, desired, Q, R, k, zero)
+        assert np.linalg.norm(series.gain(k, zero) - K) <= 1e-8 * np.linalg.norm(K)
+    k = 3 * series.stride + series.stride // 2  # between anchors: interpolated in time
+    K = exact_gain(model, desired, Q, R, k, zero)
+    assert np.linalg.norm(series.gain(k, zero) - K) <= 1e-3 * np.linalg.norm(K)
+
+
+def test_trajectory_series_error_shrinks_like_the_error_squared(sixr_series, rng):
+    """At an anchor the gain error against the exact SDRE at x_d + s e is O(s^2) at order 1
+    (O(s) at order 0): the series converges as the perturbation shrinks."""
+    model, desired, Q, R, series = sixr_series
+    k = 5 * series.stride
+    direction = rng.normal(size=model.n) * np.r_[np.ones(model.nc), 10 * np.ones(model.nc)]
+    sizes = np.array([4e-2, 2e-2, 1e-2, 5e-3])
+    first, zeroth = [], []
+    for s in sizes:
+        e = s * direction
+        K = exact_gain(model, desired, Q, R, k, e)
+        first.append(np.linalg.norm(series.gain(k, e) - K))
+        zeroth.append(np.linalg.norm(series.K0[k] - K))
+    assert abs(np.polyfit(np.log(sizes), np.log(first), 1)[0] - 2) < 0.3
+    assert abs(np.polyfit(np.log(sizes), np.log(zeroth), 1)[0] - 1) < 0.3
+
+
+def test_trajectory_series_refuses_another_grid_and_high_orders(sixr_series, sixr_desired_1ms):
+    from dlcc_pin.sdre import TrajectorySeries
+
+    model, desired, Q, R, series = sixr_series
+    with pytest.raises(ControllerError, match="another desired motion"):
+        series.check_grid(sixr_desired_1ms.t)
+    with pytest.raises(ControllerError, match="orders 0 and 1"):
+        TrajectorySeries(model, desired, Q, R, order=2)
+    with pytest.raises(ControllerError, match="spacing"):
+        TrajectorySeries(model, desired, Q, R, spacing=1e-4)

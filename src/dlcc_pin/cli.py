@@ -46,6 +46,8 @@ def _parser() -> argparse.ArgumentParser:
     _output_options(run)
     run.add_argument("--controller", choices=["exact", "series", "lqr"], help="override")
     run.add_argument("--order", type=int, help="series order (override)")
+    run.add_argument("--expansion", choices=["trajectory", "split"],
+                     help="series: about the desired trajectory, or the paper's split (override)")
     run.add_argument("--tol", type=float, help="search tolerance, kg (override)")
     run.add_argument("--payload-max", type=float, help="largest payload tried, kg (override)")
     run.set_defaults(func=_run)
@@ -154,8 +156,9 @@ def _run(args) -> int:
     overrides = {}
     if args.controller:
         overrides.setdefault("controller", {})["kind"] = args.controller
-    if args.order is not None:
-        overrides.setdefault("controller", {})["order"] = args.order
+    for key in ("order", "expansion"):
+        if getattr(args, key) is not None:
+            overrides.setdefault("controller", {})[key] = getattr(args, key)
     if args.tol is not None:
         overrides.setdefault("search", {})["tol"] = args.tol
     if args.payload_max is not None:

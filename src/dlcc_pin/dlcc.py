@@ -41,6 +41,8 @@ class ControllerSpec:
     q_scale: float = 1.0
     r_scale: float = 1.0
     order: int = 1
+    expansion: str = "trajectory"
+    spacing: float = 0.02
     split: str = "exact"
     anchors: int = 16
     solver: str = "newton"
@@ -104,7 +106,8 @@ def run(case: Case, mass: float, diagnose: bool = False) -> Trial:
     model = SDCModel(model_robot, spec.feedforward, spec.nodes)
     Q, R = case.weights(model_robot)
     controller = build_controller(spec.kind, model, case.desired, Q, R, order=spec.order,
-                                  split=spec.split, anchors=spec.anchors, solver=spec.solver,
+                                  expansion=spec.expansion, spacing=spec.spacing, split=spec.split,
+                                  anchors=spec.anchors, solver=spec.solver,
                                   diagnose=diagnose)
     stall = plant.motors.stall_torque
     gross = _gross_violation(stall, case.delta)

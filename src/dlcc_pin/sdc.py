@@ -70,6 +70,12 @@ class SDCModel:
             return pin.computeGeneralizedGravity(self.model, self.data, q_d)[self.ic].copy()
         return pin.rnea(self.model, self.data, q_d, v_d, a_d)[self.ic].copy()
 
+    def perturbed(self, q_d, v_d, e) -> tuple[np.ndarray, np.ndarray]:
+        """The state (q, v) whose tracking error from (q_d, v_d) is e; the base stays on its path."""
+        dq, dv = np.zeros(self.model.nv), np.zeros(self.model.nv)
+        dq[self.ic], dv[self.ic] = e[: self.nc], e[self.nc:]
+        return pin.integrate(self.model, q_d, dq), v_d + dv
+
     def matrices(self, q, v, q_d, v_d, a_d) -> tuple[np.ndarray, np.ndarray]:
         """A(x) (n x n) and B(x) (n x nc) at the actual state (q, v) on the desired (q_d, v_d, a_d)."""
         nc = self.nc

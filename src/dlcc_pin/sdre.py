@@ -3,10 +3,17 @@
 * ``lqr``: X frozen at the ARE solution of (A0, G0), the baseline.
 * ``exact``: X(x) from the CARE at every control step (eqs. 4-5), warm-started Newton-Kleinman
   (``solver="newton"``) or scipy's solver from scratch (``solver="scipy"``).
-* ``series``: the power series of :mod:`series` (eqs. 16-20 at order 1) about the nearest of
-  ``anchors`` centres (A0, G0) taken along the task (1 anchor is the paper's method), falling back
-  to the exact solve, counted, when the relative Riccati residual of the series' X exceeds
-  ``max_residual``.
+* ``series`` with ``expansion="trajectory"`` (the default): the series in the tracking error e
+  about the desired state x_d(t), K(x) = K0(t) + K1(t) e + O(|e|^2) (eq. 16 with f_i = e_i, L0 from
+  the CARE at x_d, the L1 terms from Lyapunov equations), computed before the run at anchors
+  ``spacing`` s apart and interpolated in time; online it is two products, no SDC matrices.
+* ``series`` with ``expansion="split"``: the power series of :mod:`series` (eqs. 16-20, any
+  order) in the coefficients of a numeric split of A(x), about the nearest of ``anchors`` centres
+  (1 anchor is the paper's method), falling back to the exact solve, counted, when the relative
+  Riccati residual of the series' X exceeds ``max_residual``.
+
+The simulation calls :meth:`Controller.feedback` with the control index k, the error and a
+function giving the SDC matrices, which only the controllers that need them evaluate.
 """
 
 from __future__ import annotations
@@ -20,10 +27,11 @@ from .errors import ControllerError
 from .ik import DesiredTrajectory
 from .riccati import WarmCare, care, care_g, check_weights, residual
 from .sdc import SDCModel
-from .series import SeriesSolution
+from .series import SeriesSolution, first_order_gain
 from .split import Split, compact_split, exact_split, recentred
 
 CONTROLLERS = ("lqr", "exact", "series")
+EXPANSIONS = ("trajectory", "split")
 
 
 @dataclass
@@ -50,6 +58,13 @@ class Controller:
 
     def riccati(self, A: np.ndarray, B: np.ndarray, G: np.ndarray) -> np.ndarray:
         raise NotImplementedError
+
+    def feedback(self, k: int, e: np.ndarray, matrices) -> np.ndarray:
+        """u (N m) at control step k for the error e; ``matrices()`` gives the SDC (A, B)."""
+        return self.control(e, *matrices())
+
+    def check_grid(self, t: np.ndarray) -> None:
+        """Raise ControllerError unless the controller can run on the control instants t."""
 
     def control(self, e: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """u (N m) for the error e at the state whose SDC matrices are A, B."""
@@ -94,6 +109,9 @@ class FrozenLQR(Controller):
         if self.diagnose:
             self.diagnostics.max_real_eig.append(float(np.linalg.eigvals(A - B @ self.K0).real.max()))
         return -self.K0 @ e
+
+    def feedback(self, k, e, matrices):
+        return self.control(e, *matrices()) if self.diagnose else -self.K0 @ e
 
 
 class ExactSDRE(Controller):
@@ -157,6 +175,88 @@ class SeriesSDRE(Controller):
                                      "max_residual": self.max_residual}
 
 
+class TrajectorySeries(Controller):
+    """K(x) = K0(t_k) + K1(t_k) e to first order in the tracking error (order 0: K0 alone).
+
+    K0 is interpolated linearly in time between anchors, K1 is held from the anchor before.
+    """
+
+    name = "series"
+
+    def __init__(self, model: SDCModel, desired: DesiredTrajectory, Q, R, order: int = 1,
+                 spacing: float = 0.02, step: float = 1e-5, diagnose=False):
+        super().__init__(Q, R, diagnose)
+        if order not in (0, 1):
+            raise ControllerError(f"the trajectory series has orders 0 and 1 (got {order}): it "
+                                  "expands in the tracking error, whose square the split of A "
+                                  "already drops; use expansion = 'split' for higher orders")
+        period = float(desired.t[1] - desired.t[0])
+        if not spacing >= period:
+            raise ControllerError(f"anchor spacing {spacing} s must be >= the control period "
+                                  f"{period} s")
+        self.order, self.spacing, self.t = order, spacing, desired.t.copy()
+        self.stride = max(1, int(round(spacing / period)))
+        last = len(desired.t) - 1
+        anchors = np.append(np.arange(0, last, self.stride), last)
+        K0, K1 = _anchor_gains(model, desired, self.Q, self.Rinv, anchors, step)
+        self.K0 = _interpolate(K0, anchors, len(desired.t))
+        self.K1 = K1 if order == 1 else None
+
+    def gain(self, k: int, e: np.ndarray) -> np.ndarray:
+        """K at control step k and error e (m x n)."""
+        K0 = self.K0[k]
+        return K0 if self.K1 is None else K0 + self.K1[k // self.stride] @ e
+
+    def feedback(self, k, e, matrices):
+        K = self.gain(k, e)
+        if self.diagnose:
+            A, B = matrices()
+            self.diagnostics.max_real_eig.append(float(np.linalg.eigvals(A - B @ K).real.max()))
+        return -(K @ e)
+
+    def control(self, e, A, B):
+        raise ControllerError("the trajectory series needs the control step: call feedback()")
+
+    def fastest_mode(self, A, B):
+        return float(np.abs(np.linalg.eigvals(A - B @ self.K0[0])).max())
+
+    def check_grid(self, t):
+        if len(t) != len(self.t) or not np.allclose(t, self.t, rtol=0, atol=1e-9):
+            raise ControllerError("this trajectory series was built on another desired motion or "
+                                  "control period: build it on the one you simulate")
+
+    def settings(self):
+        return super().settings() | {"expansion": "trajectory", "order": self.order,
+                                     "anchor_spacing_s": self.stride * float(self.t[1] - self.t[0])}
+
+
+def _anchor_gains(model: SDCModel, desired: DesiredTrajectory, Q, Rinv, anchors, step):
+    """K0 (a, m, n) and K1 (a, m, n, n) at the anchor samples, by central differences in e."""
+    warm = WarmCare(Q)
+    K0s, K1s = [], []
+    eye = np.eye(model.n) * step
+    for k in anchors:
+        qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
+        A0, B0 = model.matrices(qd, vd, qd, vd, ad)
+        X0 = warm(A0, B0 @ Rinv @ B0.T)
+        plus = [model.matrices(*model.perturbed(qd, vd, h), qd, vd, ad) for h in eye]
+        minus = [model.matrices(*model.perturbed(qd, vd, -h), qd, vd, ad) for h in eye]
+        dA = np.array([(p[0] - m[0]) / (2 * step) for p, m in zip(plus, minus)])
+        dB = np.array([(p[1] - m[1]) / (2 * step) for p, m in zip(plus, minus)])
+        K0, K1 = first_order_gain(X0, A0, B0, dA, dB, Rinv)
+        K0s.append(K0)
+        K1s.append(K1)
+    return np.array(K0s), np.array(K1s)
+
+
+def _interpolate(values: np.ndarray, at: np.ndarray, count: int) -> np.ndarray:
+    """Linear interpolation in the sample index of values (a, ...) known at samples ``at``."""
+    k = np.arange(count)
+    flat = values.reshape(len(at), -1)
+    return np.stack([np.interp(k, at, column) for column in flat.T], axis=-1).reshape(
+        (count,) + values.shape[1:])
+
+
 def sample_matrices(model: SDCModel, desired: DesiredTrajectory, R: np.ndarray,
                     count: int = 60, spread: float = 0.0, seed: int = 0):
     """A, B, G at ``count`` samples of the desired trajectory (errors of size ``spread`` added)."""
@@ -177,16 +277,22 @@ def sample_matrices(model: SDCModel, desired: DesiredTrajectory, R: np.ndarray,
 
 
 def build_controller(kind: str, model: SDCModel, desired: DesiredTrajectory, Q, R, *,
-                     order: int = 1, split: str = "exact", split_tol: float = 1e-3,
-                     solver: str = "newton", anchors: int = 16, max_residual: float = 0.25,
+                     order: int = 1, expansion: str = "trajectory", spacing: float = 0.02,
+                     split: str = "exact", split_tol: float = 1e-3, solver: str = "newton",
+                     anchors: int = 16, max_residual: float = 0.25,
                      diagnose: bool = False) -> Controller:
     """A controller of ``kind`` (lqr, exact, series) for ``model`` along ``desired``."""
     if kind not in CONTROLLERS:
         raise ControllerError(f"unknown controller '{kind}'; choose one of {', '.join(CONTROLLERS)}")
+    if expansion not in EXPANSIONS:
+        raise ControllerError(f"unknown series expansion '{expansion}'; choose one of "
+                              f"{', '.join(EXPANSIONS)}")
     Q, R = np.asarray(Q, float), np.asarray(R, float)
     check_weights(Q, R, model.n, model.nc)
     if kind == "exact":
         return ExactSDRE(Q, R, solver, diagnose)
+    if kind == "series" and expansion == "trajectory":
+        return TrajectorySeries(model, desired, Q, R, order, spacing, diagnose=diagnose)
     As, Bs, Gs = sample_matrices(model, desired, R, count=max(60, 8 * anchors))
     if kind == "lqr":
         return FrozenLQR(As.mean(0), Bs.mean(0), Q, R, diagnose)

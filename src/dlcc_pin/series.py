@@ -104,3 +104,23 @@ def _degree_rhs(terms: list[dict], split: Split, k: int) -> dict:
                     rhs[tuple(sorted(beta + (i,) + gamma))] -= LbdG @ Lg
     return dict(rhs)
 
+
+
+def first_order_gain(X0: np.ndarray, A0: np.ndarray, B0: np.ndarray, dA: np.ndarray,
+                     dB: np.ndarray, Rinv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gain K = R^-1 B^T X to first order in f for A = A0 + sum_i f_i dA_i, B = B0 + sum_i f_i dB_i.
+
+    X0 solves the CARE at (A0, B0); each L1_i solves the degree-1 equation above (eq. 10) with
+    dG_i = dB_i R^-1 B0^T + B0 R^-1 dB_i^T, and K1_i = R^-1 (dB_i^T X0 + B0^T L1_i).
+
+    Returns K0 (m x n) and K1 (m x n x j) with K(f) = K0 + K1 @ f.
+    """
+    G0 = B0 @ Rinv @ B0.T
+    lyap = SchurLyapunov(A0 - G0 @ X0)
+    K1 = []
+    for dA_i, dB_i in zip(dA, dB):
+        dG = dB_i @ Rinv @ B0.T
+        XdA = X0 @ dA_i
+        L1 = lyap.solve(XdA + XdA.T - X0 @ (dG + dG.T) @ X0)
+        K1.append(Rinv @ (dB_i.T @ X0 + B0.T @ L1))
+    return Rinv @ B0.T @ X0, np.stack(K1, axis=-1)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import platform
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -179,12 +180,13 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     status, n = "completed", K
     base_at = _base_sampler(base, ip)
     _check_rate(controller, model, desired, settings)
+    controller.check_grid(desired.t)
     for k in range(K):
         qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
         e = model.error(q, v, qd, vd)
         _check_divergence(e, v[ic], model.nc, motors, settings, desired.t[k])
         tau_ff = model.feedforward(qd, vd, ad)
-        tau = tau_ff + controller.control(e, *model.matrices(q, v, qd, vd, ad))
+        tau = tau_ff + controller.feedback(k, e, partial(model.matrices, q, v, qd, vd, ad))
         lower, upper = motors.bounds(v[ic])
         if settings.saturate:
             tau = np.clip(tau, lower, upper)
