@@ -95,3 +95,15 @@ def test_support_polygons_over_time_match_hull_per_sample():
     polys = support_polygons(moving)
     assert isinstance(polys, list) and len(polys) == 50
     assert np.array_equal(polys[-1], support_polygon(moving[-1]))
+
+
+def test_padded_edges_keep_every_polygons_margin():
+    from dlcc_pin.bounds import _padded
+
+    polys = [support_polygon(np.array([[0, 0], [2, 0], [0, 2]])),
+             support_polygon(np.array([[0, 0], [2, 0], [2, 2], [0, 2]]))]
+    normals, offsets = _padded(polys)
+    assert normals.shape == (2, 4, 2)
+    point = np.array([0.5, 0.4])
+    for poly, n, o in zip(polys, normals, offsets):
+        assert np.min(n @ point - o) == pytest.approx(margin(point, poly))

@@ -20,7 +20,7 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from .robot import Payload, Robot, frame_index
-from .zmp import contact_points, inward_edges, margin, support_polygon
+from .zmp import contact_points, inward_edges, margin, polygon_edges, support_polygons
 from .zmp import moments as zmp_moments
 
 
@@ -37,8 +37,9 @@ class Bound:
         return {"mass": self.mass, "joint": self.joint, "time": self.time, "kind": self.kind}
 
 
-def payload_torque(robot: Robot, payload: Payload, q, v, a) -> tuple[np.ndarray, np.ndarray]:
-    """tau_0 (no payload) and tau_1 (per kg of payload) on the controlled joints, affine in mass.
+def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.ndarray, np.ndarray]:
+    """tau_0 (no payload) and tau_1 (per kg of payload) on the controlled joints at each sample
+    (K, nc): the torque is tau_0 + m tau_1.
 
     tau_1 = Y(q, v, a) pi_1, with Y Pinocchio's joint-torque regressor and pi_1 the dynamic
     parameters of 1 kg of the payload, expressed in its parent joint's frame.
@@ -50,10 +51,13 @@ def payload_torque(robot: Robot, payload: Payload, q, v, a) -> tuple[np.ndarray,
                    inertia=None if payload.inertia is None else
                    np.asarray(payload.inertia) / max(payload.mass, 1e-300))
     pi = frame.placement.act(unit.spatial_inertia()).toDynamicParameters()
-    tau0 = pin.rnea(model, data, q, v, a)[robot.ic].copy()
-    Y = np.reshape(pin.computeJointTorqueRegressor(model, data, q, v, a), (model.nv, -1))
-    tau1 = (Y[:, 10 * (j - 1): 10 * j] @ pi)[robot.ic]
-    return tau0, tau1
+    columns = slice(10 * (j - 1), 10 * j)
+    tau0, tau1 = [], []
+    for q, v, a in zip(qs, vs, accs):
+        tau0.append(pin.rnea(model, data, q, v, a)[robot.ic])
+        Y = np.reshape(pin.computeJointTorqueRegressor(model, data, q, v, a), (model.nv, -1))
+        tau1.append((Y[:, columns] @ pi)[robot.ic])
+    return np.array(tau0), np.array(tau1)
 
 
 def affine_bound(tau0: np.ndarray, tau1: np.ndarray, lower: np.ndarray, upper: np.ndarray):
@@ -75,8 +79,7 @@ class OpenLoop:
     def __init__(self, case):
         d, robot = case.desired, case.robot
         self.t, self.robot = d.t, robot
-        pairs = [payload_torque(robot, case.payload(1.0), q, v, a) for q, v, a in zip(d.q, d.v, d.a)]
-        self.tau0, self.tau1 = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+        self.tau0, self.tau1 = payload_torques(robot, case.payload(1.0), d.q, d.v, d.a)
         self.lower, self.upper = robot.motors.bounds(d.v[:, robot.ic])
         self.zmp = _ZmpTerms(case) if case.contacts else None
 
@@ -134,32 +137,43 @@ class _ZmpTerms:
         m0, m1 = robot.model, robot.with_payload(case.payload(1.0)).model
         data0, data1 = m0.createData(), m1.createData()
         ids = [frame_index(m0, name) for name in case.contacts]
-        g0, g1, D0, D1 = [], [], [], []
-        for i, (q, v, a) in enumerate(zip(d.q, d.v, d.a)):
-            N_0, D_0 = zmp_moments(m0, data0, q, v, a)
-            N_1, D_1 = zmp_moments(m1, data1, q, v, a)
-            poly = support_polygon(contact_points(m0, data0, q, ids))
-            if i == 0:
-                self.inradius = max(margin(poly.mean(axis=0), poly), 1e-6)
-            normals, offsets = inward_edges(poly)
-            g0.append(normals @ N_0 - offsets * D_0)
-            g1.append(normals @ (N_1 - N_0) - offsets * (D_1 - D_0))
-            D0.append(D_0)
-            D1.append(D_1 - D_0)
-        self.g0, self.g1 = np.array(g0), np.array(g1)
-        self.D0, self.D1 = np.array(D0)[:, None], np.array(D1)[:, None]
+        N0, D0, N1, D1, points = [], [], [], [], []
+        for q, v, a in zip(d.q, d.v, d.a):
+            numerator, vertical = zmp_moments(m0, data0, q, v, a)
+            N0.append(numerator)
+            D0.append(vertical)
+            numerator, vertical = zmp_moments(m1, data1, q, v, a)
+            N1.append(numerator)
+            D1.append(vertical)
+            points.append(contact_points(m0, data0, q, ids))
+        polys = support_polygons(np.array(points))
+        self.inradius = max(margin(polys[0].mean(axis=0), polys[0]), 1e-6)
+        normals, offsets = polygon_edges(polys) if isinstance(polys, np.ndarray) else _padded(polys)
+        N0, N1 = np.array(N0), np.array(N1) - np.array(N0)
+        D0, D1 = np.array(D0)[:, None], np.array(D1)[:, None] - np.array(D0)[:, None]
+        self.g0 = np.einsum("kej,kj->ke", normals, N0) - offsets * D0
+        self.g1 = np.einsum("kej,kj->ke", normals, N1) - offsets * D1
+        self.D0, self.D1 = D0, D1
 
     def margin(self, mass: float) -> float:
         """Smallest distance of the ZMP inside its polygon over the motion, / inradius."""
         return float(((self.g0 + mass * self.g1) / (self.D0 + mass * self.D1)).min() / self.inradius)
 
 
+def _padded(polys: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Edges of polygons with different vertex counts, padded by repeating each one's first edge."""
+    edges = [inward_edges(p) for p in polys]
+    count = max(len(o) for _, o in edges)
+    normals = np.array([np.concatenate([n, np.repeat(n[:1], count - len(n), 0)]) for n, _ in edges])
+    offsets = np.array([np.concatenate([o, np.repeat(o[:1], count - len(o))]) for _, o in edges])
+    return normals, offsets
+
+
 def static_bound(case) -> Bound:
     """Largest payload held at rest at every pose of the path (gravity against stall torque)."""
     d, robot = case.desired, case.robot
-    zero = np.zeros(robot.model.nv)
-    pairs = [payload_torque(robot, case.payload(1.0), q, zero, zero) for q in d.q]
-    tau0, tau1 = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+    zeros = np.zeros((len(d.q), robot.model.nv))
+    tau0, tau1 = payload_torques(robot, case.payload(1.0), d.q, zeros, zeros)
     stall = robot.motors.stall_torque
     m, k, j = affine_bound(tau0, tau1, -stall + 0 * tau0, stall + 0 * tau0)
     return Bound(m, robot.controlled[j], float(d.t[k]), "static")

@@ -104,14 +104,18 @@ def support_polygons(points: np.ndarray) -> list[np.ndarray] | np.ndarray:
     return [support_polygon(p) for p in points]
 
 
-def margins(points: np.ndarray, polygons: np.ndarray) -> np.ndarray:
-    """:func:`margin` of K points (K, 2) in K polygons (K, k, 2) at once (m)."""
+def polygon_edges(polygons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`inward_edges` of K polygons (K, k, 2) at once: normals (K, k, 2), offsets (K, k)."""
     edges = np.roll(polygons, -1, axis=1) - polygons
     normals = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
     normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
-    distances = np.einsum("kej,kj->ke", normals, points) - np.einsum("kej,kej->ke", normals,
-                                                                     polygons)
-    return distances.min(axis=1)
+    return normals, np.einsum("kej,kej->ke", normals, polygons)
+
+
+def margins(points: np.ndarray, polygons: np.ndarray) -> np.ndarray:
+    """:func:`margin` of K points (K, 2) in K polygons (K, k, 2) at once (m)."""
+    normals, offsets = polygon_edges(polygons)
+    return (np.einsum("kej,kj->ke", normals, points) - offsets).min(axis=1)
 
 
 def contact_points(model: pin.Model, data: pin.Data, q, frame_ids: list[int]) -> np.ndarray:
