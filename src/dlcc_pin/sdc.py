@@ -50,9 +50,9 @@ class SDCModel:
         self.block = joint_block(self.ic)
         self.others = np.setdiff1d(np.arange(self.model.nv), self.ic)
         self.n = 2 * self.nc
-        self.identity = np.eye(self.nc)
+        self.K_identity = np.hstack([np.zeros((self.nc, self.n)), np.eye(self.nc)])
         self.A_kinematic = np.zeros((self.n, self.n))
-        self.A_kinematic[: self.nc, self.nc:] = self.identity
+        self.A_kinematic[: self.nc, self.nc:] = np.eye(self.nc)
         self.B_zero = np.zeros((self.n, self.nc))
         s, w = np.polynomial.legendre.leggauss(nodes)
         self.nodes, self.weights = (s + 1) / 2, w / 2
@@ -82,18 +82,17 @@ class SDCModel:
         dq = pin.difference(self.model, q_d, q)
         dv = v - v_d
         dq[self.others] = 0.0  # the base follows its path exactly
-        Kq, Kv = np.zeros((nc, nc)), np.zeros((nc, nc))
+        K = self.K_identity.copy()  # [K_q, K_v, I]: one solve with M gives A's rows and B's
         for s, w in zip(self.nodes, self.weights):
             q_s = pin.integrate(self.model, q_d, s * dq)
             pin.computeRNEADerivatives(self.model, self.data, q_s, v_d + s * dv, a_d)
-            Kq += w * self.data.dtau_dq[self.block]
-            Kv += w * self.data.dtau_dv[self.block]
-        Minv = spd_solve(pin.crba(self.model, self.data, q)[self.block], self.identity)
+            K[:, :nc] += w * self.data.dtau_dq[self.block]
+            K[:, nc: 2 * nc] += w * self.data.dtau_dv[self.block]
+        solved = spd_solve(pin.crba(self.model, self.data, q)[self.block], K)
         A = self.A_kinematic.copy()
-        A[nc:, :nc] = -Minv @ Kq
-        A[nc:, nc:] = -Minv @ Kv
+        A[nc:] = -solved[:, : 2 * nc]
         B = self.B_zero.copy()
-        B[nc:] = Minv
+        B[nc:] = solved[:, 2 * nc:]
         return A, B
 
 
