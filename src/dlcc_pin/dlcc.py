@@ -126,7 +126,7 @@ def _gross_violation(stall, delta):
     """Stop a run early once it is hopeless: torque twice the stall or error ten times delta."""
 
     def monitor(k, tau, lower, upper, error):
-        if np.max(np.maximum(tau - upper, lower - tau) / stall) > 1.0:
+        if (np.maximum(tau - upper, lower - tau) > stall).any():
             return "torque more than twice over its envelope"
         if error > 10 * delta:
             return "tracking error above 10 delta"

@@ -181,10 +181,11 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     base_at = _base_sampler(base, ip)
     _check_rate(controller, model, desired, settings)
     controller.check_grid(desired.t)
+    speed_limit = settings.max_speed_factor * motors.no_load_speed
     for k in range(K):
         qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
         e = model.error(q, v, qd, vd)
-        _check_divergence(e, v[ic], model.nc, motors, settings, desired.t[k])
+        _check_divergence(e, v[ic], model.nc, motors, speed_limit, settings, desired.t[k])
         tau_ff = model.feedforward(qd, vd, ad)
         tau = tau_ff + controller.feedback(k, e, partial(model.matrices, q, v, qd, vd, ad))
         lower, upper = motors.bounds(v[ic])
@@ -194,9 +195,8 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
         acc = plant.acceleration(q, v, tau, base_at(step)[2])
         pin.forwardKinematics(plant.model, plant.data, q)
         x = pin.updateFramePlacement(plant.model, plant.data, fid).translation
-        for name, value in (("q", q), ("v", v), ("a", acc), ("tau", tau), ("tau_ff", tau_ff),
-                            ("lower", lower), ("upper", upper), ("x", x)):
-            rec[name][k] = value
+        rec["q"][k], rec["v"][k], rec["a"][k], rec["x"][k] = q, v, acc, x
+        rec["tau"][k], rec["tau_ff"][k], rec["lower"][k], rec["upper"][k] = tau, tau_ff, lower, upper
         if monitor is not None:
             reason = monitor(k, tau, lower, upper, np.linalg.norm(x - desired.x_task[k]))
             if reason:
@@ -220,12 +220,12 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     return result
 
 
-def _check_divergence(e, speed, nc, motors, settings: SimSettings, t: float) -> None:
+def _check_divergence(e, speed, nc, motors, speed_limit, settings: SimSettings, t: float) -> None:
     """Raise SimulationDiverged on a NaN or too large joint error, or a runaway joint speed."""
     worst = np.abs(e[:nc]).max()
-    if not (np.isfinite(e).all() and worst <= settings.max_joint_error):
+    if not (worst <= settings.max_joint_error and np.isfinite(e).all()):
         raise SimulationDiverged(t, f"joint error {worst:.3g} rad (NaN or beyond max_joint_error)")
-    runaway = np.abs(speed) > settings.max_speed_factor * motors.no_load_speed
+    runaway = np.abs(speed) > speed_limit
     if runaway.any():
         j = int(np.argmax(runaway))
         raise SimulationDiverged(t, f"joint '{motors.names[j]}' runs away at {speed[j]:.3g} rad/s "
@@ -266,22 +266,22 @@ def _base_sampler(base: BaseMotion | None, ip):
 def _rk4(plant: Plant, q, v, tau, h, base_at, i, a_start=None):
     """One RK4 step from the half-step sample index i of the base motion; ``a_start`` is the
     acceleration at (q, v) when already known."""
-    model, ip = plant.model, plant.ip
+    model, data, ip = plant.model, plant.data, plant.ip
 
-    def f(qs, vs, j):
+    def stage(qs, vs, j):  # qs, vs are fresh arrays: the base entries are set in place
+        if plant.fixed:
+            return qs, vs, pin.aba(model, data, qs, vs, tau)
         qb, vb, ab = base_at(j)
-        if len(ip):
-            qs = qs.copy()
-            vs = vs.copy()
-            qs[ip], vs[ip] = qb, vb
+        qs[ip], vs[ip] = qb, vb
         return qs, vs, plant.acceleration(qs, vs, tau, ab)
 
-    q1, v1, a1 = f(q, v, i) if a_start is None else (q, v, a_start)
-    q2, v2, a2 = f(pin.integrate(model, q1, v1 * h / 2), v1 + a1 * h / 2, i + 1)
-    q3, v3, a3 = f(pin.integrate(model, q1, v2 * h / 2), v1 + a2 * h / 2, i + 1)
-    q4, v4, a4 = f(pin.integrate(model, q1, v3 * h), v1 + a3 * h, i + 2)
-    q_new = pin.integrate(model, q1, (v1 + 2 * v2 + 2 * v3 + v4) * h / 6)
-    v_new = v1 + (a1 + 2 * a2 + 2 * a3 + a4) * h / 6
+    half, sixth = 0.5 * h, h / 6
+    q1, v1, a1 = (q, v, a_start) if a_start is not None else stage(q.copy(), v.copy(), i)
+    q2, v2, a2 = stage(pin.integrate(model, q1, half * v1), v1 + half * a1, i + 1)
+    q3, v3, a3 = stage(pin.integrate(model, q1, half * v2), v1 + half * a2, i + 1)
+    q4, v4, a4 = stage(pin.integrate(model, q1, h * v3), v1 + h * a3, i + 2)
+    q_new = pin.integrate(model, q1, sixth * (v1 + v4 + 2 * (v2 + v3)))
+    v_new = v1 + sixth * (a1 + a4 + 2 * (a2 + a3))
     if len(ip):
         qb, vb, _ = base_at(i + 2)
         q_new[ip], v_new[ip] = qb, vb
