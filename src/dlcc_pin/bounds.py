@@ -20,8 +20,7 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from .robot import Payload, Robot, frame_index
-from .zmp import contact_points, inward_edges, margin, polygon_edges, support_polygons
-from .zmp import moments as zmp_moments
+from .zmp import along, inward_edges, margin, polygon_edges, support_polygons
 
 
 @dataclass(frozen=True)
@@ -137,20 +136,12 @@ class _ZmpTerms:
         m0, m1 = robot.model, robot.with_payload(case.payload(1.0)).model
         data0, data1 = m0.createData(), m1.createData()
         ids = [frame_index(m0, name) for name in case.contacts]
-        N0, D0, N1, D1, points = [], [], [], [], []
-        for q, v, a in zip(d.q, d.v, d.a):
-            numerator, vertical = zmp_moments(m0, data0, q, v, a)
-            N0.append(numerator)
-            D0.append(vertical)
-            numerator, vertical = zmp_moments(m1, data1, q, v, a)
-            N1.append(numerator)
-            D1.append(vertical)
-            points.append(contact_points(m0, data0, q, ids))
-        polys = support_polygons(np.array(points))
+        N0, D0, points = along(m0, data0, d.q, d.v, d.a, ids)
+        N1, D1, _ = along(m1, data1, d.q, d.v, d.a)
+        polys = support_polygons(points)
         self.inradius = max(margin(polys[0].mean(axis=0), polys[0]), 1e-6)
         normals, offsets = polygon_edges(polys) if isinstance(polys, np.ndarray) else _padded(polys)
-        N0, N1 = np.array(N0), np.array(N1) - np.array(N0)
-        D0, D1 = np.array(D0)[:, None], np.array(D1)[:, None] - np.array(D0)[:, None]
+        N1, D0, D1 = N1 - N0, D0[:, None], D1[:, None] - D0[:, None]
         self.g0 = np.einsum("kej,kj->ke", normals, N0) - offsets * D0
         self.g1 = np.einsum("kej,kj->ke", normals, N1) - offsets * D1
         self.D0, self.D1 = D0, D1

@@ -24,7 +24,7 @@ from .linalg import joint_block, spd_solve
 from .robot import Robot, frame_index
 from .sdc import SDCModel
 from .sdre import Controller
-from .zmp import contact_points, margin, margins, moments, support_polygons
+from .zmp import along, margin, margins, support_polygons
 
 
 @dataclass(frozen=True)
@@ -266,11 +266,9 @@ def _base_sampler(base: BaseMotion | None, ip):
 def _rk4(plant: Plant, q, v, tau, h, base_at, i, a_start=None):
     """One RK4 step from the half-step sample index i of the base motion; ``a_start`` is the
     acceleration at (q, v) when already known."""
-    model, data, ip = plant.model, plant.data, plant.ip
+    model, ip = plant.model, plant.ip
 
     def stage(qs, vs, j):  # qs, vs are fresh arrays: the base entries are set in place
-        if plant.fixed:
-            return qs, vs, pin.aba(model, data, qs, vs, tau)
         qb, vb, ab = base_at(j)
         qs[ip], vs[ip] = qb, vb
         return qs, vs, plant.acceleration(qs, vs, tau, ab)
@@ -292,14 +290,9 @@ def add_zmp(result: SimResult, robot: Robot, contacts: list[str]) -> None:
     """Fill result.zmp, zmp_margin and support from its q, v, a on ``robot`` (contact frames)."""
     model, data = robot.model, robot.model.createData()
     ids = [frame_index(model, name) for name in contacts]
-    numerators, verticals, points = [], [], []
-    for q, v, a in zip(result.q, result.v, result.a):
-        numerator, vertical = moments(model, data, q, v, a)
-        numerators.append(numerator)
-        verticals.append(vertical)
-        points.append(contact_points(model, data, q, ids))
-    result.zmp = np.array(numerators) / np.array(verticals)[:, None]
-    polys = support_polygons(np.array(points))
+    numerators, verticals, points = along(model, data, result.q, result.v, result.a, ids)
+    result.zmp = numerators / verticals[:, None]
+    polys = support_polygons(points)
     if isinstance(polys, np.ndarray):
         result.zmp_margin, result.support = margins(result.zmp, polys), polys
     else:

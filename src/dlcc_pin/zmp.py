@@ -34,6 +34,19 @@ def moments(model: pin.Model, data: pin.Data, q, v, a) -> tuple[np.ndarray, floa
                      vertical * y - mass * cdd[1] * z + Ldot[0]]), float(vertical)
 
 
+def along(model: pin.Model, data: pin.Data, qs, vs, accs, frame_ids: list[int] | None = None):
+    """:func:`moments` at every sample (K, 2) and (K,), and the contact frames' (x, y) (K, c, 2)
+    when ``frame_ids`` are given (else None)."""
+    numerators, verticals, points = [], [], []
+    for q, v, a in zip(qs, vs, accs):
+        numerator, vertical = moments(model, data, q, v, a)
+        numerators.append(numerator)
+        verticals.append(vertical)
+        if frame_ids is not None:
+            points.append(contact_points(model, data, q, frame_ids))
+    return np.array(numerators), np.array(verticals), np.array(points) if points else None
+
+
 def zmp(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
     """(x, y) of the ZMP on the floor z = 0 (m)."""
     numerator, vertical = moments(model, data, q, v, a)
