@@ -98,11 +98,11 @@ def test_support_polygons_over_time_match_hull_per_sample():
 
 
 def test_padded_edges_keep_every_polygons_margin():
-    from dlcc_pin.bounds import _padded
+    from dlcc_pin.zmp import polygon_edges
 
     polys = [support_polygon(np.array([[0, 0], [2, 0], [0, 2]])),
              support_polygon(np.array([[0, 0], [2, 0], [2, 2], [0, 2]]))]
-    normals, offsets = _padded(polys)
+    normals, offsets = polygon_edges(polys)
     assert normals.shape == (2, 4, 2)
     point = np.array([0.5, 0.4])
     for poly, n, o in zip(polys, normals, offsets):

@@ -20,7 +20,7 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from .robot import Payload, Robot, frame_index
-from .zmp import along, inward_edges, margin, polygon_edges, support_polygons
+from .zmp import along, margin, polygon_edges, support_polygons
 
 
 @dataclass(frozen=True)
@@ -140,7 +140,7 @@ class _ZmpTerms:
         N1, D1, _ = along(m1, data1, d.q, d.v, d.a)
         polys = support_polygons(points)
         self.inradius = max(margin(polys[0].mean(axis=0), polys[0]), 1e-6)
-        normals, offsets = polygon_edges(polys) if isinstance(polys, np.ndarray) else _padded(polys)
+        normals, offsets = polygon_edges(polys)
         N1, D0, D1 = N1 - N0, D0[:, None], D1[:, None] - D0[:, None]
         self.g0 = np.einsum("kej,kj->ke", normals, N0) - offsets * D0
         self.g1 = np.einsum("kej,kj->ke", normals, N1) - offsets * D1
@@ -149,15 +149,6 @@ class _ZmpTerms:
     def margin(self, mass: float) -> float:
         """Smallest distance of the ZMP inside its polygon over the motion, / inradius."""
         return float(((self.g0 + mass * self.g1) / (self.D0 + mass * self.D1)).min() / self.inradius)
-
-
-def _padded(polys: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Edges of polygons with different vertex counts, padded by repeating each one's first edge."""
-    edges = [inward_edges(p) for p in polys]
-    count = max(len(o) for _, o in edges)
-    normals = np.array([np.concatenate([n, np.repeat(n[:1], count - len(n), 0)]) for n, _ in edges])
-    offsets = np.array([np.concatenate([o, np.repeat(o[:1], count - len(o))]) for _, o in edges])
-    return normals, offsets
 
 
 def static_bound(case) -> Bound:

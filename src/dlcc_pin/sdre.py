@@ -194,7 +194,7 @@ class TrajectorySeries(Controller):
         if not spacing >= period:
             raise ControllerError(f"anchor spacing {spacing} s must be >= the control period "
                                   f"{period} s")
-        self.order, self.spacing, self.t = order, spacing, desired.t.copy()
+        self.order, self.t = order, desired.t.copy()
         self.stride = max(1, int(round(spacing / period)))
         last = len(desired.t) - 1
         anchors = np.append(np.arange(0, last, self.stride), last)

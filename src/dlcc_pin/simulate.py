@@ -24,7 +24,7 @@ from .linalg import joint_block, spd_solve
 from .robot import Robot, frame_index
 from .sdc import SDCModel
 from .sdre import Controller
-from .zmp import along, margin, margins, support_polygons
+from .zmp import along, margins, support_polygons
 
 
 @dataclass(frozen=True)
@@ -293,8 +293,6 @@ def add_zmp(result: SimResult, robot: Robot, contacts: list[str]) -> None:
     numerators, verticals, points = along(model, data, result.q, result.v, result.a, ids)
     result.zmp = numerators / verticals[:, None]
     polys = support_polygons(points)
-    if isinstance(polys, np.ndarray):
-        result.zmp_margin, result.support = margins(result.zmp, polys), polys
-    else:
-        result.zmp_margin = np.array([margin(p, poly) for p, poly in zip(result.zmp, polys)])
-        result.support = np.array(polys) if len({len(p) for p in polys}) == 1 else None
+    result.zmp_margin = margins(result.zmp, polys)
+    same_shape = isinstance(polys, np.ndarray) or len({len(p) for p in polys}) == 1
+    result.support = np.asarray(polys) if same_shape else None

@@ -82,9 +82,8 @@ def _cross(u, w) -> float:
 def inward_edges(polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit inward normals (k, 2) of a counter-clockwise polygon's edges, and their offsets
     n . vertex (k,): a point p is inside when n . p - offset >= 0 for every edge."""
-    edges = np.roll(polygon, -1, axis=0) - polygon
-    normals = np.column_stack([-edges[:, 1], edges[:, 0]]) / np.linalg.norm(edges, axis=1)[:, None]
-    return normals, np.einsum("ij,ij->i", normals, polygon)
+    normals, offsets = polygon_edges(np.asarray(polygon, float)[None])
+    return normals[0], offsets[0]
 
 
 def margin(point: np.ndarray, polygon: np.ndarray) -> float:
@@ -92,8 +91,7 @@ def margin(point: np.ndarray, polygon: np.ndarray) -> float:
 
     Positive inside: how far the point may move before it leaves the polygon.
     """
-    normals, offsets = inward_edges(polygon)
-    return float(np.min(normals @ np.asarray(point) - offsets))
+    return float(margins(np.asarray(point, float)[None], np.asarray(polygon, float)[None])[0])
 
 
 def support_polygons(points: np.ndarray) -> list[np.ndarray] | np.ndarray:
@@ -108,8 +106,8 @@ def support_polygons(points: np.ndarray) -> list[np.ndarray] | np.ndarray:
     order = [int(np.flatnonzero(np.all(points[0] == v, axis=1))[0]) for v in first]
     polys = points[:, order]
     edges = np.roll(polys, -1, axis=1) - polys
-    turns = edges[:, :, 0] * np.roll(edges, -1, axis=1)[:, :, 1] - edges[:, :, 1] * np.roll(
-        edges, -1, axis=1)[:, :, 0]
+    following = np.roll(edges, -1, axis=1)
+    turns = edges[..., 0] * following[..., 1] - edges[..., 1] * following[..., 0]
     others = np.setdiff1d(np.arange(points.shape[1]), order)
     inside = all(np.all(margins(points[:, i], polys) >= 0) for i in others)
     if np.all(turns > 0) and inside:
@@ -117,16 +115,28 @@ def support_polygons(points: np.ndarray) -> list[np.ndarray] | np.ndarray:
     return [support_polygon(p) for p in points]
 
 
-def polygon_edges(polygons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`inward_edges` of K polygons (K, k, 2) at once: normals (K, k, 2), offsets (K, k)."""
+def polygon_edges(polygons) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`inward_edges` of K polygons at once: normals (K, k, 2), offsets (K, k).
+
+    ``polygons`` is an array (K, k, 2) or a list of polygons with different vertex counts, whose
+    edges are then padded by repeating each one's first edge (no minimum over edges changes).
+    """
+    if not isinstance(polygons, np.ndarray):
+        each = [polygon_edges(np.asarray(p, float)[None]) for p in polygons]
+        count = max(o.shape[1] for _, o in each)
+        normals = np.concatenate([np.concatenate([n, np.repeat(n[:, :1], count - n.shape[1], 1)], 1)
+                                  for n, _ in each])
+        offsets = np.concatenate([np.concatenate([o, np.repeat(o[:, :1], count - o.shape[1], 1)], 1)
+                                  for _, o in each])
+        return normals, offsets
     edges = np.roll(polygons, -1, axis=1) - polygons
     normals = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
     normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
     return normals, np.einsum("kej,kej->ke", normals, polygons)
 
 
-def margins(points: np.ndarray, polygons: np.ndarray) -> np.ndarray:
-    """:func:`margin` of K points (K, 2) in K polygons (K, k, 2) at once (m)."""
+def margins(points: np.ndarray, polygons) -> np.ndarray:
+    """:func:`margin` of K points (K, 2) in K polygons (as :func:`polygon_edges` takes) (m)."""
     normals, offsets = polygon_edges(polygons)
     return (np.einsum("kej,kj->ke", normals, points) - offsets).min(axis=1)
 
