@@ -24,27 +24,37 @@ def moments(model: pin.Model, data: pin.Data, q, v, a) -> tuple[np.ndarray, floa
 
     Both are sums over the bodies, so a payload adds to them in proportion to its mass.
     """
-    pin.computeCentroidalMomentumTimeVariation(model, data, q, v, a)
-    mass = pin.computeTotalMass(model)
-    x, y, z = data.com[0]
-    cdd = data.dhg.linear / mass
-    Ldot = data.dhg.angular
-    vertical = mass * (cdd[2] + GRAVITY)
-    return np.array([vertical * x - mass * cdd[0] * z - Ldot[1],
-                     vertical * y - mass * cdd[1] * z + Ldot[0]]), float(vertical)
+    numerators, verticals, _ = along(model, data, [q], [v], [a])
+    return numerators[0], float(verticals[0])
 
 
 def along(model: pin.Model, data: pin.Data, qs, vs, accs, frame_ids: list[int] | None = None):
     """:func:`moments` at every sample (K, 2) and (K,), and the contact frames' (x, y) (K, c, 2)
-    when ``frame_ids`` are given (else None)."""
-    numerators, verticals, points = [], [], []
-    for q, v, a in zip(qs, vs, accs):
-        numerator, vertical = moments(model, data, q, v, a)
-        numerators.append(numerator)
-        verticals.append(vertical)
-        if frame_ids is not None:
-            points.append(contact_points(model, data, q, frame_ids))
-    return np.array(numerators), np.array(verticals), np.array(points) if points else None
+    when ``frame_ids`` are given (else None).
+
+    The loop only gathers Pinocchio's centroidal terms and joint placements; the arithmetic is
+    done on the stacked arrays.
+    """
+    frames = [model.frames[i] for i in frame_ids or []]
+    parents = sorted({f.parentJoint for f in frames})
+    rates, coms = np.empty((len(qs), 6)), np.empty((len(qs), 3))
+    poses = np.empty((len(qs), len(parents), 4, 4))
+    for k, (q, v, a) in enumerate(zip(qs, vs, accs)):
+        rates[k] = pin.computeCentroidalMomentumTimeVariation(model, data, q, v, a).vector
+        coms[k] = data.com[0]
+        for j, parent in enumerate(parents):  # placed by the forward kinematics above
+            poses[k, j] = data.oMi[parent].homogeneous
+    mass = pin.computeTotalMass(model)
+    vertical = rates[:, 2] + mass * GRAVITY
+    x, y, z = coms.T
+    numerators = np.column_stack([vertical * x - rates[:, 0] * z - rates[:, 4],
+                                  vertical * y - rates[:, 1] * z + rates[:, 3]])
+    if not frames:
+        return numerators, vertical, None
+    pose = poses[:, [parents.index(f.parentJoint) for f in frames]]
+    local = np.array([f.placement.translation for f in frames])
+    points = np.einsum("kcij,cj->kci", pose[..., :2, :3], local) + pose[..., :2, 3]
+    return numerators, vertical, points
 
 
 def zmp(model: pin.Model, data: pin.Data, q, v, a) -> np.ndarray:
