@@ -8,7 +8,7 @@ from dlcc_pin import load_robot, paper
 from dlcc_pin.errors import ControllerError, SimulationDiverged, TaskError
 from dlcc_pin.sdc import SDCModel
 from dlcc_pin.sdre import build_controller
-from dlcc_pin.simulate import Plant, SimResult, SimSettings, _rk4, simulate
+from dlcc_pin.simulate import Plant, SimResult, SimSettings, simulate
 from dlcc_pin.weights import bryson
 
 CONTACTS = ["wheel_left_contact", "wheel_right_contact", "castor_contact"]
@@ -21,18 +21,36 @@ def energy(robot, q, v):
 
 
 def test_rk4_conserves_energy_to_fourth_order(sixr):
-    plant = Plant(sixr)
     q0 = np.array([0.3, -0.8, 1.0, 0.2, -1.2, 0.4])
     v0 = np.array([0.5, -0.3, 0.4, 1.0, -0.8, 0.6])
     drifts = []
     for h in (4e-3, 2e-3):
-        q, v = q0.copy(), v0.copy()
+        plant, q, v, tau = Plant(sixr, h), q0.copy(), v0.copy(), np.zeros(6)
         e0 = energy(sixr, q, v)
         for _ in range(int(round(0.4 / h))):
-            q, v = _rk4(plant, q, v, np.zeros(6), h, lambda i: (np.zeros(0),) * 3, 0)
+            q, v = plant.step(q, v, tau, 0, plant.acceleration(q, v, tau, 0))
         drifts.append(abs(energy(sixr, q, v) - e0))
     assert 10 < drifts[0] / drifts[1] < 24  # 2^4 = 16
     assert drifts[1] < 1e-5
+
+
+def test_rk4_on_a_prescribed_base_converges_to_fourth_order(mobile):
+    """Free arm on the moving base: halving dt cuts the change of the end state 16-fold, and the
+    base sits exactly on its samples."""
+    from dlcc_pin.trajectory import time_grid
+
+    duration, ends = 0.4, []
+    q0, v0, tau = np.array([0.0, 0.0, 0.0, 0.6, -1.1]), np.zeros(5), np.zeros(2)
+    for h in (8e-3, 4e-3, 2e-3):
+        base = paper.mobile_base(time_grid(duration, h / 2))
+        plant, q, v = Plant(mobile, h, base), q0.copy(), v0.copy()
+        q[:3], v[:3] = base.q[0], base.v[0]
+        for n in range(int(round(duration / h))):
+            q, v = plant.step(q, v, tau, 2 * n, plant.acceleration(q, v, tau, 2 * n))
+        assert np.array_equal(q[:3], base.q[-1]) and np.array_equal(v[:3], base.v[-1])
+        ends.append(np.concatenate([q[3:], v[3:]]))
+    coarse, fine = np.abs(ends[0] - ends[1]).max(), np.abs(ends[1] - ends[2]).max()
+    assert fine > 0 and 10 < coarse / fine < 24  # 2^4 = 16
 
 
 @pytest.mark.parametrize("name,delta", [("sixr", paper.SIXR_DELTA), ("mobile", paper.MOBILE_DELTA)])

@@ -12,13 +12,19 @@ from scipy.linalg import lapack
 from .errors import InertiaError, SimulationDiverged
 
 
-def joint_block(indices: np.ndarray):
-    """Index of the square block rows = columns = ``indices``: slices when they are contiguous."""
+def index(indices) -> slice | np.ndarray:
+    """``indices`` as a slice when they are contiguous (basic indexing is cheaper and gives views),
+    else as an integer array."""
     indices = np.asarray(indices, int)
     if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
-        span = slice(int(indices[0]), int(indices[0]) + len(indices))
-        return span, span
-    return np.ix_(indices, indices)
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return indices
+
+
+def joint_block(indices) -> tuple:
+    """Index of the square block rows = columns = ``indices``."""
+    span = index(indices)
+    return (span, span) if isinstance(span, slice) else np.ix_(span, span)
 
 
 def spd_solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -37,9 +38,16 @@ class Motors:
 
         ``speed`` may have any leading shape; the last axis is the joint.
         """
-        slope = self.stall_torque / self.no_load_speed
-        drop = slope * np.asarray(speed)
-        return -self.stall_torque - drop, self.stall_torque - drop
+        upper = self.stall_torque - self._slope * speed
+        return upper - self._span, upper
+
+    @cached_property
+    def _slope(self) -> np.ndarray:  # N m per rad/s
+        return self.stall_torque / self.no_load_speed
+
+    @cached_property
+    def _span(self) -> np.ndarray:  # upper - lower (N m)
+        return 2 * self.stall_torque
 
     def as_dict(self) -> dict:
         return {

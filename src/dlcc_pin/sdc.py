@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ControllerError
-from .linalg import joint_block, spd_solve
+from .linalg import index, joint_block, spd_solve
 from .robot import Robot
 
 FEEDFORWARDS = ("inverse_dynamics", "gravity", "none")
@@ -45,10 +45,10 @@ class SDCModel:
             raise ControllerError(f"the mean-value integral needs >= 1 node, got {nodes}")
         self.robot, self.feedforward_kind = robot, feedforward
         self.model, self.data = robot.model, robot.model.createData()
-        self.ic = robot.ic
-        self.nc = len(self.ic)
-        self.block = joint_block(self.ic)
-        self.others = np.setdiff1d(np.arange(self.model.nv), self.ic)
+        self.ic = index(robot.ic)
+        self.nc = len(robot.ic)
+        self.block = joint_block(robot.ic)
+        self.others = np.setdiff1d(np.arange(self.model.nv), robot.ic)
         self.n = 2 * self.nc
         self.K_identity = np.hstack([np.zeros((self.nc, self.n)), np.eye(self.nc)])
         self.A_kinematic = np.zeros((self.n, self.n))
@@ -60,7 +60,7 @@ class SDCModel:
     def error(self, q, v, q_d, v_d) -> np.ndarray:
         """Tracking error [dq_c; dv_c] in the tangent space (rad, rad/s or m, m/s)."""
         dq = pin.difference(self.model, q_d, q)
-        return np.concatenate([dq[self.ic], (v - v_d)[self.ic]])
+        return np.concatenate((dq[self.ic], v[self.ic] - v_d[self.ic]))
 
     def feedforward(self, q_d, v_d, a_d) -> np.ndarray:
         """tau_ff on the controlled joints (N m)."""
@@ -78,19 +78,20 @@ class SDCModel:
 
     def matrices(self, q, v, q_d, v_d, a_d) -> tuple[np.ndarray, np.ndarray]:
         """A(x) (n x n) and B(x) (n x nc) at the actual state (q, v) on the desired (q_d, v_d, a_d)."""
-        nc = self.nc
-        dq = pin.difference(self.model, q_d, q)
-        dv = v - v_d
+        nc, model, data = self.nc, self.model, self.data
+        dq = pin.difference(model, q_d, q)
         dq[self.others] = 0.0  # the base follows its path exactly
+        dv = v - v_d
         K = self.K_identity.copy()  # [K_q, K_v, I]: one solve with M gives A's rows and B's
+        K_q, K_v = K[:, :nc], K[:, nc: 2 * nc]
         for s, w in zip(self.nodes, self.weights):
-            q_s = pin.integrate(self.model, q_d, s * dq)
-            pin.computeRNEADerivatives(self.model, self.data, q_s, v_d + s * dv, a_d)
-            K[:, :nc] += w * self.data.dtau_dq[self.block]
-            K[:, nc: 2 * nc] += w * self.data.dtau_dv[self.block]
-        solved = spd_solve(pin.crba(self.model, self.data, q)[self.block], K)
+            q_s = pin.integrate(model, q_d, s * dq)
+            pin.computeRNEADerivatives(model, data, q_s, v_d + s * dv, a_d)
+            K_q += w * data.dtau_dq[self.block]
+            K_v += w * data.dtau_dv[self.block]
+        solved = spd_solve(pin.crba(model, data, q)[self.block], K)
         A = self.A_kinematic.copy()
-        A[nc:] = -solved[:, : 2 * nc]
+        np.negative(solved[:, : 2 * nc], out=A[nc:])
         B = self.B_zero.copy()
         B[nc:] = solved[:, 2 * nc:]
         return A, B

@@ -20,7 +20,7 @@ import pinocchio as pin
 from .base import BaseMotion
 from .errors import ControllerError, SimulationDiverged, TaskError
 from .ik import DesiredTrajectory
-from .linalg import joint_block, spd_solve
+from .linalg import index, joint_block, spd_solve
 from .robot import Robot, frame_index
 from .sdc import SDCModel
 from .sdre import Controller
@@ -125,33 +125,59 @@ def provenance(robot: Robot) -> dict:
 
 
 class Plant:
-    """Joint accelerations of the controlled joints of a robot, base prescribed."""
+    """The robot as it moves: controlled joints integrated by RK4, prescribed joints on ``base``.
 
-    def __init__(self, robot: Robot):
+    Sample i of ``base`` is at time i dt / 2 (the RK4 stages need the half steps).
+    """
+
+    def __init__(self, robot: Robot, dt: float, base: BaseMotion | None = None):
         self.model, self.data = robot.model, robot.model.createData()
-        self.ic, self.ip = robot.ic, robot.ip
-        self.fixed = len(self.ip) == 0
+        self.ic, self.ip = index(robot.ic), index(robot.ip)
+        self.fixed = len(robot.ip) == 0
+        if not self.fixed and base is None:
+            raise TaskError(f"'{robot.name}' has prescribed joints: give their motion (base)")
+        self.base_q, self.base_v, self.base_a = (base.q, base.v, base.a) if base else (None,) * 3
+        self.dt = dt
         self.a0 = np.zeros(self.model.nv)
-        self.block = joint_block(self.ic)
+        self.block = joint_block(robot.ic)
 
-    def acceleration(self, q, v, tau_c, a_base) -> np.ndarray:
-        """Full acceleration (nv,) with the base's given and the controlled joints' computed."""
+    def acceleration(self, q, v, tau_c, i: int) -> np.ndarray:
+        """Full acceleration (nv,) at base sample i: the base's given, the controlled computed."""
         if self.fixed:
             return pin.aba(self.model, self.data, q, v, tau_c)
-        a = self.a0
-        a[:] = 0.0
-        a[self.ip] = a_base
+        a = self.a0  # its controlled entries stay zero: rnea then gives M_cb a_b + h_c
+        a[self.ip] = self.base_a[i]
         bias = pin.rnea(self.model, self.data, q, v, a)[self.ic]
         M = pin.crba(self.model, self.data, q)[self.block]
         out = a.copy()
         out[self.ic] = spd_solve(M, tau_c - bias)
         return out
 
+    def step(self, q, v, tau_c, i: int, a1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) one RK4 step dt after base sample i, from the acceleration a1 at (q, v)."""
+        h = self.dt
+        half, sixth = 0.5 * h, h / 6
+        q2, v2 = self._stage(q, half * v, v + half * a1, i + 1)
+        a2 = self.acceleration(q2, v2, tau_c, i + 1)
+        q3, v3 = self._stage(q, half * v2, v + half * a2, i + 1)
+        a3 = self.acceleration(q3, v3, tau_c, i + 1)
+        q4, v4 = self._stage(q, h * v3, v + h * a3, i + 2)
+        a4 = self.acceleration(q4, v4, tau_c, i + 2)
+        return self._stage(q, sixth * (v + v4 + 2 * (v2 + v3)),
+                           v + sixth * (a1 + a4 + 2 * (a2 + a3)), i + 2)
+
+    def _stage(self, q, dq, v_new, i):
+        """q moved by dq, and v_new, with the base entries put on base sample i (in place)."""
+        q_new = pin.integrate(self.model, q, dq)
+        if not self.fixed:
+            q_new[self.ip], v_new[self.ip] = self.base_q[i], self.base_v[i]
+        return q_new, v_new
+
 
 def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
              desired: DesiredTrajectory, settings: SimSettings = SimSettings(),
              base: BaseMotion | None = None, contacts: list[str] | None = None,
-             monitor=None) -> SimResult:
+             monitor=None, monitor_every: int = 100) -> SimResult:
     """Run the closed loop along ``desired`` (sampled at the control period).
 
     Args:
@@ -160,57 +186,55 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
         desired: desired motion at the control instants.
         base: prescribed base motion at dt/2 (required when the robot has prescribed joints).
         contacts: frame names of the floor contacts, for the ZMP and its margin.
-        monitor: optional ``monitor(k, tau, lower, upper, error) -> str | None``; a string stops
-            the run there (its text becomes the status).
+        monitor: optional ``monitor(rows) -> str | None``, called with the rows (a SimResult)
+            recorded since its last call, every ``monitor_every`` control steps and at the end; a
+            string stops the run there (its text becomes the status).
 
     Raises:
         SimulationDiverged: NaN, or a joint error above ``settings.max_joint_error``.
     """
-    nsub, h = settings.substeps, settings.dt
+    nsub = settings.substeps
     _check_grids(desired, settings, plant_robot, base, nsub)
-    plant = Plant(plant_robot)
-    motors, ic, ip = plant_robot.motors, plant.ic, plant.ip
+    plant = Plant(plant_robot, settings.dt, base)
+    motors, ic = plant_robot.motors, plant.ic
     K = len(desired.t)
-    nq, nv, nc = plant.model.nq, plant.model.nv, len(ic)
+    nq, nv, nc = plant.model.nq, plant.model.nv, len(plant_robot.ic)
     rec = {"q": np.empty((K, nq)), "v": np.empty((K, nv)), "a": np.empty((K, nv)),
            "x": np.empty((K, 3))} | {name: np.empty((K, nc)) for name in
                                       ("tau", "tau_ff", "lower", "upper")}
     q, v = desired.q[0].copy(), desired.v[0].copy()
     fid = plant_robot.frame_id
-    status, n = "completed", K
-    base_at = _base_sampler(base, ip)
+    status, n, checked = "completed", K, 0
     _check_rate(controller, model, desired, settings)
     controller.check_grid(desired.t)
     speed_limit = settings.max_speed_factor * motors.no_load_speed
+    rec["tau_ff"][:] = [model.feedforward(*d) for d in zip(desired.q, desired.v, desired.a)]
     for k in range(K):
         qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
         e = model.error(q, v, qd, vd)
         _check_divergence(e, v[ic], model.nc, motors, speed_limit, settings, desired.t[k])
-        tau_ff = model.feedforward(qd, vd, ad)
-        tau = tau_ff + controller.feedback(k, e, partial(model.matrices, q, v, qd, vd, ad))
+        tau = rec["tau_ff"][k] + controller.feedback(k, e, partial(model.matrices, q, v, qd, vd, ad))
         lower, upper = motors.bounds(v[ic])
         if settings.saturate:
             tau = np.clip(tau, lower, upper)
         step = 2 * k * nsub
-        acc = plant.acceleration(q, v, tau, base_at(step)[2])
+        acc = plant.acceleration(q, v, tau, step)
         pin.forwardKinematics(plant.model, plant.data, q)
         x = pin.updateFramePlacement(plant.model, plant.data, fid).translation
         rec["q"][k], rec["v"][k], rec["a"][k], rec["x"][k] = q, v, acc, x
-        rec["tau"][k], rec["tau_ff"][k], rec["lower"][k], rec["upper"][k] = tau, tau_ff, lower, upper
-        if monitor is not None:
-            reason = monitor(k, tau, lower, upper, np.linalg.norm(x - desired.x_task[k]))
+        rec["tau"][k], rec["lower"][k], rec["upper"][k] = tau, lower, upper
+        if monitor is not None and (k + 1 - checked == monitor_every or k == K - 1):
+            reason, checked = monitor(_rows(rec, desired, checked, k + 1)), k + 1
             if reason:
                 status, n = f"stopped: {reason}", k + 1
                 break
         if k == K - 1:
             break
         for sub in range(nsub):  # the first stage of the first step is the recorded acc
-            q, v = _rk4(plant, q, v, tau, h, base_at, step + 2 * sub, acc if sub == 0 else None)
-    arrays = {k: vals[:n] for k, vals in rec.items()}
-    error = np.linalg.norm(arrays["x"] - desired.x_task[:n], axis=1)
-    result = SimResult(desired.t[:n], arrays["q"], arrays["v"], arrays["a"], arrays["tau"],
-                       arrays["tau_ff"], arrays["lower"], arrays["upper"], arrays["x"],
-                       desired.x_task[:n].copy(), error, status=status)
+            a1 = acc if sub == 0 else plant.acceleration(q, v, tau, step + 2 * sub)
+            q, v = plant.step(q, v, tau, step + 2 * sub, a1)
+    result = _rows(rec, desired, 0, n)
+    result.status = status
     if contacts:
         add_zmp(result, plant_robot, contacts)
     result.info = {"settings": asdict(settings), "controller": controller.settings(),
@@ -220,16 +244,24 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     return result
 
 
+def _rows(rec: dict, desired: DesiredTrajectory, start: int, stop: int) -> SimResult:
+    """The records of control steps start..stop-1 as a SimResult, with their tracking error."""
+    x, x_des = rec["x"][start:stop], desired.x_task[start:stop].copy()
+    return SimResult(desired.t[start:stop].copy(), *(rec[name][start:stop] for name in
+                                                     ("q", "v", "a", "tau", "tau_ff", "lower", "upper")),
+                     x, x_des, np.linalg.norm(x - x_des, axis=1))
+
+
 def _check_divergence(e, speed, nc, motors, speed_limit, settings: SimSettings, t: float) -> None:
     """Raise SimulationDiverged on a NaN or too large joint error, or a runaway joint speed."""
-    worst = np.abs(e[:nc]).max()
+    worst, fastest = np.abs(e[:nc]).max(), (np.abs(speed) / speed_limit).max()
+    if worst <= settings.max_joint_error and fastest <= 1.0:  # False for a NaN too
+        return
     if not (worst <= settings.max_joint_error and np.isfinite(e).all()):
         raise SimulationDiverged(t, f"joint error {worst:.3g} rad (NaN or beyond max_joint_error)")
-    runaway = np.abs(speed) > speed_limit
-    if runaway.any():
-        j = int(np.argmax(runaway))
-        raise SimulationDiverged(t, f"joint '{motors.names[j]}' runs away at {speed[j]:.3g} rad/s "
-                                 f"({settings.max_speed_factor:g} x its no-load speed)")
+    j = int(np.argmax(np.abs(speed) / speed_limit))
+    raise SimulationDiverged(t, f"joint '{motors.names[j]}' runs away at {speed[j]:.3g} rad/s "
+                             f"({settings.max_speed_factor:g} x its no-load speed)")
 
 
 def _check_grids(desired, settings, robot, base, nsub):
@@ -254,36 +286,6 @@ def _check_rate(controller: Controller, model: SDCModel, desired, settings: SimS
             f"the closed loop's fastest mode, |lambda| = {fastest:.0f} rad/s, is too fast for a "
             f"control period of {settings.control_period * 1e3:g} ms; use a period <= "
             f"{limit * 1e3:.2g} ms or soften the gains (larger R / r_scale)")
-
-
-def _base_sampler(base: BaseMotion | None, ip):
-    empty = (np.zeros(0),) * 3
-    if base is None:
-        return lambda i: empty
-    return lambda i: (base.q[i], base.v[i], base.a[i])
-
-
-def _rk4(plant: Plant, q, v, tau, h, base_at, i, a_start=None):
-    """One RK4 step from the half-step sample index i of the base motion; ``a_start`` is the
-    acceleration at (q, v) when already known."""
-    model, ip = plant.model, plant.ip
-
-    def stage(qs, vs, j):  # qs, vs are fresh arrays: the base entries are set in place
-        qb, vb, ab = base_at(j)
-        qs[ip], vs[ip] = qb, vb
-        return qs, vs, plant.acceleration(qs, vs, tau, ab)
-
-    half, sixth = 0.5 * h, h / 6
-    q1, v1, a1 = (q, v, a_start) if a_start is not None else stage(q.copy(), v.copy(), i)
-    q2, v2, a2 = stage(pin.integrate(model, q1, half * v1), v1 + half * a1, i + 1)
-    q3, v3, a3 = stage(pin.integrate(model, q1, half * v2), v1 + half * a2, i + 1)
-    q4, v4, a4 = stage(pin.integrate(model, q1, h * v3), v1 + h * a3, i + 2)
-    q_new = pin.integrate(model, q1, sixth * (v1 + v4 + 2 * (v2 + v3)))
-    v_new = v1 + sixth * (a1 + a4 + 2 * (a2 + a3))
-    if len(ip):
-        qb, vb, _ = base_at(i + 2)
-        q_new[ip], v_new[ip] = qb, vb
-    return q_new, v_new
 
 
 def add_zmp(result: SimResult, robot: Robot, contacts: list[str]) -> None:
