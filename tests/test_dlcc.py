@@ -43,6 +43,22 @@ def test_one_link_dlcc_meets_the_analytic_boundary():
     assert not above.feasible and above.check.violations[0].constraint == "torque"
 
 
+def test_first_violation_run_stops_there_with_the_full_runs_verdict():
+    case = one_link_case()
+    bound = OpenLoop(case).torque_bound().mass
+    for mass in (bound - 0.05, bound + 0.05):
+        full, early = run(case, mass), run(case, mass, first_violation=True)
+        assert early.feasible == full.feasible == (mass < bound)
+        if full.feasible:  # a feasible run is never cut short
+            assert early.result.status == "completed" and early.check.margins == full.check.margins
+        else:
+            assert early.result.status.startswith("stopped: torque")
+            assert len(early.result.t) < len(full.result.t) / 5
+            first, again = full.check.violations[0], early.check.violations[0]
+            assert (again.constraint, again.joint, again.time) == (first.constraint, first.joint,
+                                                                   first.time)
+
+
 def test_open_loop_bound_equals_brute_force_bisection(sixr):
     desired = paper.sixr_desired(sixr, 0.05)
     case = Case(sixr, desired, paper.SIXR_DELTA)

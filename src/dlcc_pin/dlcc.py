@@ -4,6 +4,8 @@ The search starts at the smallest open-loop bound (:mod:`bounds`, perfect tracki
 second run where the open-loop margin of the binding constraint, shifted to match the first
 run's closed-loop margin, reaches zero, then steps on a safeguarded regula falsi of the smallest
 normalized constraint margin until the feasible and infeasible payloads are within ``tol``.
+A run whose failure would close the bracket stops at its first violation (it is only asked
+whether it fails), so its margin and the sizes in ``fails_above_with`` cover the part it ran.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from .ik import DesiredTrajectory
 from .robot import Payload, Robot
 from .sdc import SDCModel
 from .sdre import build_controller
-from .simulate import SimResult, SimSettings, jsonable, provenance, simulate
+from .simulate import SimResult, SimSettings, add_zmp, jsonable, provenance, simulate
 from .weights import bryson
 
 
@@ -98,8 +100,12 @@ class Trial:
         return self.check.feasible
 
 
-def run(case: Case, mass: float, diagnose: bool = False) -> Trial:
-    """Simulate ``case`` carrying ``mass`` kg and check every constraint."""
+def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool = False) -> Trial:
+    """Simulate ``case`` carrying ``mass`` kg and check every constraint.
+
+    A run stops early once it is hopeless (:func:`_monitor`) or, with ``first_violation``, at its
+    first violation of any constraint (its margins and worst sizes then cover the part it ran).
+    """
     plant = case.robot.with_payload(case.payload(mass))
     spec = case.controller
     model_robot = plant if spec.knows_payload else case.robot
@@ -110,10 +116,10 @@ def run(case: Case, mass: float, diagnose: bool = False) -> Trial:
                                   anchors=spec.anchors, solver=spec.solver,
                                   diagnose=diagnose)
     stall = plant.motors.stall_torque
-    gross = _gross_violation(stall, case.delta)
+    monitor = _monitor(plant, case, first_violation)
     try:
         result = simulate(plant, controller, model, case.desired, case.sim, case.base,
-                          list(case.contacts) or None, monitor=gross)
+                          list(case.contacts) or None, monitor=monitor)
     except SimulationDiverged as exc:
         unstable = Violation("stability", "", exc.time, exc.time, np.inf)
         return Trial(mass, Check({"stability": -1.0}, [unstable], {"stability": ("", exc.time)}),
@@ -122,14 +128,22 @@ def run(case: Case, mass: float, diagnose: bool = False) -> Trial:
     return Trial(mass, check(result, plant.motors.names, stall, case.delta, completed), result)
 
 
-def _gross_violation(stall, delta):
-    """Stop a run early once it is hopeless: torque twice the stall or error ten times delta."""
+def _monitor(plant: Robot, case: Case, first_violation: bool):
+    """Stop a run once it is hopeless (a torque over its envelope by more than the stall torque,
+    or a tracking error above ten delta) or, with ``first_violation``, at any violation."""
+    stall, delta = plant.motors.stall_torque, case.delta
+    torque_slack, error_limit = (0.0, delta) if first_violation else (stall, 10 * delta)
+    contacts = list(case.contacts) if first_violation else []
 
-    def monitor(k, tau, lower, upper, error):
-        if (np.maximum(tau - upper, lower - tau) > stall).any():
-            return "torque more than twice over its envelope"
-        if error > 10 * delta:
-            return "tracking error above 10 delta"
+    def monitor(rows: SimResult) -> str | None:
+        if (np.maximum(rows.tau - rows.upper, rows.lower - rows.tau) > torque_slack).any():
+            return "torque outside its envelope" + ("" if first_violation else " by > stall")
+        if (rows.error > error_limit).any():
+            return f"tracking error above {error_limit:g} m"
+        if contacts:
+            add_zmp(rows, plant, contacts)
+            if (rows.zmp_margin < 0).any():
+                return "ZMP outside the support polygon"
         return None
 
     return monitor
@@ -185,11 +199,11 @@ def search(case: Case, tol: float = 0.01, max_mass: float = 1000.0, max_simulati
         raise SearchError(f"max_mass must exceed tol, got {max_mass} kg")
     trials: list[Trial] = []
 
-    def evaluate(m):
+    def evaluate(m, closing=False):  # closing: failing would end the search, so stop at it
         if len(trials) >= max_simulations:
             raise SearchError(f"no convergence within {max_simulations} simulations; "
                               "raise max_simulations or tol")
-        trial = run(case, m)
+        trial = run(case, m, first_violation=closing)
         trials.append(trial)
         if progress:
             progress(trial)
@@ -210,7 +224,7 @@ def search(case: Case, tol: float = 0.01, max_mass: float = 1000.0, max_simulati
     while hi.mass - lo.mass > tol:
         root = _secant(lo.mass, hi.mass, lo.check.margin, hi.check.margin)
         x = _aim(root, lo.mass, hi.mass, tol)
-        trial = evaluate(x)
+        trial = evaluate(x, closing=x - lo.mass <= tol)
         if trial.feasible:
             lo = trial
         else:
@@ -261,7 +275,8 @@ def _bracket(evaluate, guess, tol, max_mass, aim):
             return (zero, last) if zero.feasible else (None, zero)
         if sign > 0 and last.mass >= max_mass:
             return last, None
-        trial = evaluate(min(x, max_mass))
+        x = min(x, max_mass)
+        trial = evaluate(x, closing=sign > 0 and x - last.mass <= tol)
         if trial.feasible != last.feasible:
             return (trial, last) if trial.feasible else (last, trial)
         previous, last, step = last, trial, 2 * step

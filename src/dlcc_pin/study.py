@@ -264,7 +264,7 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
                                    for n, (u, w) in base.items()}
         runs += 1
         cf = config.build(data, folder)
-        return run(cf.case, target_mass).feasible
+        return run(cf.case, target_mass, first_violation=True).feasible  # only asks whether it fails
 
     lo, hi = 0.0, 1.0
     while not feasible(hi):
