@@ -4,8 +4,9 @@ integrator's configuration updates, kinematics, the ZMP), in the controller's ow
 rest (Python bookkeeping, recording, checks).
 
 Usage: python benchmarks/simulation.py   (writes benchmarks/results/simulation.json)
-Each case runs twice: plainly, for the wall time, and instrumented (every Pinocchio call timed),
-for the shares; the shares are fractions of the plain run's wall time.
+Each case runs plainly, for the wall time, and instrumented (every Pinocchio call timed), for the
+shares, in ``ROUNDS`` alternating rounds; the least disturbed (fastest) run of each kind counts, and
+the shares are fractions of the plain run's wall time.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from dlcc_pin.sdre import build_controller
 from dlcc_pin.simulate import simulate
 
 MODULES = (dlcc_pin.simulate, dlcc_pin.sdc, dlcc_pin.zmp)  # the modules a step calls pin from
+ROUNDS = 3  # this machine is shared: the same run varies by 2x within minutes
 
 
 class Timer:
@@ -85,7 +87,9 @@ def run(name: str, kind: str, instrument: bool) -> dict:
 
 
 def measure(name: str, kind: str) -> dict:
-    plain, timed = run(name, kind, False), run(name, kind, True)
+    rounds = [(run(name, kind, False), run(name, kind, True)) for _ in range(ROUNDS)]
+    plain = min((p for p, _ in rounds), key=lambda r: r["wall"])
+    timed = min((t for _, t in rounds), key=lambda r: r["wall"])
     wall, pinocchio = plain["wall"], timed["pin"]
     own = timed["feedback"] - timed["sdc"]  # the SDC matrices are Pinocchio plus a little numpy
     return {"case": name, "controller": kind, "steps": plain["steps"], "wall_s": wall,
