@@ -94,6 +94,22 @@ def test_divergence_is_reported_with_its_time(sixr, sixr_desired_2ms):
         simulate(sixr, ctrl, model, sixr_desired_2ms, SimSettings(2e-3, 2e-3, max_joint_error=0.2))
 
 
+def test_runaway_speed_and_nan_are_divergence(sixr, sixr_desired_1ms):
+    from dlcc_pin.simulate import _check_divergence
+
+    model = SDCModel(sixr)
+    Q, R = bryson(sixr, sixr_desired_1ms, 0.022)
+    ctrl = build_controller("lqr", model, sixr_desired_1ms, Q, R)
+    with pytest.raises(SimulationDiverged, match=r"joint 'joint\d' runs away"):  # any motion
+        simulate(sixr, ctrl, model, sixr_desired_1ms, SimSettings(max_speed_factor=1e-9))
+    limits, ok = [1.0] * 6, np.zeros(6)
+    _check_divergence(np.zeros(12), ok, 6, sixr.motors, limits, SimSettings(), 0.0)  # passes
+    for e, speed in [(np.r_[np.nan, np.zeros(11)], ok), (np.r_[np.zeros(11), np.nan], ok),
+                     (np.r_[4.0, np.zeros(11)], ok)]:
+        with pytest.raises(SimulationDiverged, match="joint error"):
+            _check_divergence(e, speed, 6, sixr.motors, limits, SimSettings(), 0.0)
+
+
 def test_saturation_keeps_torque_in_the_envelope(sixr, sixr_desired_1ms):
     heavy = sixr.with_payload(7.5)  # just above what joint 4 can hold
     model = SDCModel(heavy)

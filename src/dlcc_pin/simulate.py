@@ -1,14 +1,15 @@
 """Closed-loop simulation: the full Pinocchio plant (payload attached) under a sampled controller.
 
 The controller runs every ``control_period`` with zero-order hold; the plant is integrated by
-fixed-step RK4 (step ``dt``). A prescribed base follows its motion exactly (sampled at dt/2 for
-the RK4 stages) while the controlled joints are integrated:
-M_cc qdd_c = tau_c - [M_cb a_b + h_c(q, v)].
+fixed-step RK4 (step ``dt``). A prescribed base follows its motion: its accelerations (sampled at
+dt/2) drive the RK4 stages, its positions and velocities are its samples after every step, and
+the controlled joints obey  M_cc qdd_c = tau_c - [M_cb a_b + h_c(q, v)].
 """
 
 from __future__ import annotations
 
 import json
+import math
 import platform
 from dataclasses import asdict, dataclass, field
 from functools import partial
@@ -125,29 +126,32 @@ def provenance(robot: Robot) -> dict:
 
 
 class Plant:
-    """The robot as it moves: controlled joints integrated by RK4, prescribed joints on ``base``.
+    """The robot as it moves: RK4 on every joint, the prescribed ones driven by ``base``.
 
-    Sample i of ``base`` is at time i dt / 2 (the RK4 stages need the half steps).
+    Sample i of ``base`` is at time i dt / 2: its accelerations drive the RK4 stages, and its
+    positions and velocities replace the integrated ones after every step.
     """
 
     def __init__(self, robot: Robot, dt: float, base: BaseMotion | None = None):
         self.model, self.data = robot.model, robot.model.createData()
         self.ic, self.ip = index(robot.ic), index(robot.ip)
         self.fixed = len(robot.ip) == 0
-        if not self.fixed and base is None:
-            raise TaskError(f"'{robot.name}' has prescribed joints: give their motion (base)")
-        self.base_q, self.base_v, self.base_a = (base.q, base.v, base.a) if base else (None,) * 3
         self.dt = dt
-        self.a0 = np.zeros(self.model.nv)
         self.block = joint_block(robot.ic)
+        if self.fixed:
+            return
+        if base is None:
+            raise TaskError(f"'{robot.name}' has prescribed joints: give their motion (base)")
+        self.base_q, self.base_v = base.q, base.v
+        self.base_a = np.zeros((len(base.t), self.model.nv))  # controlled entries stay zero
+        self.base_a[:, self.ip] = base.a
 
     def acceleration(self, q, v, tau_c, i: int) -> np.ndarray:
         """Full acceleration (nv,) at base sample i: the base's given, the controlled computed."""
         if self.fixed:
             return pin.aba(self.model, self.data, q, v, tau_c)
-        a = self.a0  # its controlled entries stay zero: rnea then gives M_cb a_b + h_c
-        a[self.ip] = self.base_a[i]
-        bias = pin.rnea(self.model, self.data, q, v, a)[self.ic]
+        a = self.base_a[i]
+        bias = pin.rnea(self.model, self.data, q, v, a)[self.ic]  # M_cb a_b + h_c
         M = pin.crba(self.model, self.data, q)[self.block]
         out = a.copy()
         out[self.ic] = spd_solve(M, tau_c - bias)
@@ -155,22 +159,18 @@ class Plant:
 
     def step(self, q, v, tau_c, i: int, a1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) one RK4 step dt after base sample i, from the acceleration a1 at (q, v)."""
-        h = self.dt
+        model, h = self.model, self.dt
         half, sixth = 0.5 * h, h / 6
-        q2, v2 = self._stage(q, half * v, v + half * a1, i + 1)
+        q2, v2 = pin.integrate(model, q, half * v), v + half * a1
         a2 = self.acceleration(q2, v2, tau_c, i + 1)
-        q3, v3 = self._stage(q, half * v2, v + half * a2, i + 1)
+        q3, v3 = pin.integrate(model, q, half * v2), v + half * a2
         a3 = self.acceleration(q3, v3, tau_c, i + 1)
-        q4, v4 = self._stage(q, h * v3, v + h * a3, i + 2)
+        q4, v4 = pin.integrate(model, q, h * v3), v + h * a3
         a4 = self.acceleration(q4, v4, tau_c, i + 2)
-        return self._stage(q, sixth * (v + v4 + 2 * (v2 + v3)),
-                           v + sixth * (a1 + a4 + 2 * (a2 + a3)), i + 2)
-
-    def _stage(self, q, dq, v_new, i):
-        """q moved by dq, and v_new, with the base entries put on base sample i (in place)."""
-        q_new = pin.integrate(self.model, q, dq)
+        q_new = pin.integrate(model, q, sixth * (v + v4 + 2 * (v2 + v3)))
+        v_new = v + sixth * (a1 + a4 + 2 * (a2 + a3))
         if not self.fixed:
-            q_new[self.ip], v_new[self.ip] = self.base_q[i], self.base_v[i]
+            q_new[self.ip], v_new[self.ip] = self.base_q[i + 2], self.base_v[i + 2]
         return q_new, v_new
 
 
@@ -201,30 +201,29 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     nq, nv, nc = plant.model.nq, plant.model.nv, len(plant_robot.ic)
     rec = {"q": np.empty((K, nq)), "v": np.empty((K, nv)), "a": np.empty((K, nv)),
            "x": np.empty((K, 3))} | {name: np.empty((K, nc)) for name in
-                                      ("tau", "tau_ff", "lower", "upper")}
+                                      ("tau", "tau_ff")}
     q, v = desired.q[0].copy(), desired.v[0].copy()
     fid = plant_robot.frame_id
     status, n, checked = "completed", K, 0
     _check_rate(controller, model, desired, settings)
     controller.check_grid(desired.t)
-    speed_limit = settings.max_speed_factor * motors.no_load_speed
+    speed_limit = (settings.max_speed_factor * motors.no_load_speed).tolist()
     rec["tau_ff"][:] = [model.feedforward(*d) for d in zip(desired.q, desired.v, desired.a)]
     for k in range(K):
         qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
         e = model.error(q, v, qd, vd)
         _check_divergence(e, v[ic], model.nc, motors, speed_limit, settings, desired.t[k])
         tau = rec["tau_ff"][k] + controller.feedback(k, e, partial(model.matrices, q, v, qd, vd, ad))
-        lower, upper = motors.bounds(v[ic])
         if settings.saturate:
-            tau = np.clip(tau, lower, upper)
+            tau = np.clip(tau, *motors.bounds(v[ic]))
         step = 2 * k * nsub
         acc = plant.acceleration(q, v, tau, step)
         pin.forwardKinematics(plant.model, plant.data, q)
         x = pin.updateFramePlacement(plant.model, plant.data, fid).translation
         rec["q"][k], rec["v"][k], rec["a"][k], rec["x"][k] = q, v, acc, x
-        rec["tau"][k], rec["lower"][k], rec["upper"][k] = tau, lower, upper
+        rec["tau"][k] = tau
         if monitor is not None and (k + 1 - checked == monitor_every or k == K - 1):
-            reason, checked = monitor(_rows(rec, desired, checked, k + 1)), k + 1
+            reason, checked = monitor(_rows(rec, desired, motors, ic, checked, k + 1)), k + 1
             if reason:
                 status, n = f"stopped: {reason}", k + 1
                 break
@@ -233,7 +232,7 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
         for sub in range(nsub):  # the first stage of the first step is the recorded acc
             a1 = acc if sub == 0 else plant.acceleration(q, v, tau, step + 2 * sub)
             q, v = plant.step(q, v, tau, step + 2 * sub, a1)
-    result = _rows(rec, desired, 0, n)
+    result = _rows(rec, desired, motors, ic, 0, n)
     result.status = status
     if contacts:
         add_zmp(result, plant_robot, contacts)
@@ -244,19 +243,28 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     return result
 
 
-def _rows(rec: dict, desired: DesiredTrajectory, start: int, stop: int) -> SimResult:
-    """The records of control steps start..stop-1 as a SimResult, with their tracking error."""
-    x, x_des = rec["x"][start:stop], desired.x_task[start:stop].copy()
-    return SimResult(desired.t[start:stop].copy(), *(rec[name][start:stop] for name in
-                                                     ("q", "v", "a", "tau", "tau_ff", "lower", "upper")),
-                     x, x_des, np.linalg.norm(x - x_des, axis=1))
+def _rows(rec: dict, desired: DesiredTrajectory, motors, ic, start: int, stop: int) -> SimResult:
+    """The records of control steps start..stop-1 as a SimResult, with their torque envelope
+    (at the recorded speeds) and tracking error."""
+    x, x_des, v = rec["x"][start:stop], desired.x_task[start:stop].copy(), rec["v"][start:stop]
+    lower, upper = motors.bounds(v[:, ic])
+    return SimResult(desired.t[start:stop].copy(), rec["q"][start:stop], v, rec["a"][start:stop],
+                     rec["tau"][start:stop], rec["tau_ff"][start:stop], lower, upper, x, x_des,
+                     np.linalg.norm(x - x_des, axis=1))
 
 
-def _check_divergence(e, speed, nc, motors, speed_limit, settings: SimSettings, t: float) -> None:
-    """Raise SimulationDiverged on a NaN or too large joint error, or a runaway joint speed."""
-    worst, fastest = np.abs(e[:nc]).max(), (np.abs(speed) / speed_limit).max()
-    if worst <= settings.max_joint_error and fastest <= 1.0:  # False for a NaN too
+def _check_divergence(e, speed, nc, motors, speed_limit: list, settings: SimSettings,
+                      t: float) -> None:
+    """Raise SimulationDiverged on a NaN or too large joint error, or a runaway joint speed.
+
+    The test that passes runs on Python floats: at a few entries numpy's reductions cost ~1 us
+    each, more than the whole test.
+    """
+    err = e.tolist()
+    if (max(map(abs, err[:nc])) <= settings.max_joint_error and math.isfinite(sum(err))
+            and all(abs(s) <= limit for s, limit in zip(speed.tolist(), speed_limit))):
         return
+    worst = np.abs(e[:nc]).max()
     if not (worst <= settings.max_joint_error and np.isfinite(e).all()):
         raise SimulationDiverged(t, f"joint error {worst:.3g} rad (NaN or beyond max_joint_error)")
     j = int(np.argmax(np.abs(speed) / speed_limit))
