@@ -43,12 +43,14 @@ def controllers(data) -> list[str]:
 def simulation(data) -> list[str]:
     lines = ["Closed-loop steps per second and where a step's time goes "
              "(`benchmarks/simulation.py`):", "",
-             "| case | controller | steps/s | Pinocchio | controller | other | step / Pinocchio |",
-             "|---|---|---|---|---|---|---|"]
+             "| case | controller | steps/s | Pinocchio | controller | integrator | other "
+             "| step / Pinocchio |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in data["rows"]:
         lines.append(f"| {r['case']} | {r['controller']} | {r['steps_per_s']:.0f} | "
                      f"{r['pinocchio_frac']:.0%} | {r['controller_frac']:.0%} | "
-                     f"{r['other_frac']:.0%} | {r['step_vs_pinocchio']:.2f}x |")
+                     f"{r['integrator_frac']:.0%} | {r['other_frac']:.0%} | "
+                     f"{r['step_vs_pinocchio']:.2f}x |")
     return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
 
 

@@ -1,12 +1,15 @@
 """Closed-loop steps per second for both paper robots (2 kg payload), and where a step's time
 goes: inside Pinocchio (every call the step makes: SDC matrices, plant accelerations, the
-integrator's configuration updates, kinematics, the ZMP), in the controller's own work, and the
-rest (Python bookkeeping, recording, checks).
+integrator's configuration updates, kinematics, the ZMP), in the controller's own work, in the
+integrator's own work (the RK4 stages around their Pinocchio calls), and the rest (Python
+bookkeeping, recording, checks).
 
 Usage: python benchmarks/simulation.py   (writes benchmarks/results/simulation.json)
-Each case runs plainly, for the wall time, and instrumented (every Pinocchio call timed), for the
-shares, in ``ROUNDS`` alternating rounds; the least disturbed (fastest) run of each kind counts, and
-the shares are fractions of the plain run's wall time.
+Each case runs plainly, for the wall time; instrumented (every Pinocchio call timed), for the
+Pinocchio and controller shares; and with only the plant's two methods timed, for the integrator
+(its time less the Pinocchio time inside it, from the instrumented run: timing each Pinocchio call
+would otherwise count the timers as integrator work). ``ROUNDS`` alternating rounds; the least
+disturbed (fastest) run of each kind counts; the shares are fractions of the plain wall time.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from dlcc_pin import paper
 from dlcc_pin.dlcc import ControllerSpec
 from dlcc_pin.sdc import SDCModel
 from dlcc_pin.sdre import build_controller
-from dlcc_pin.simulate import simulate
+from dlcc_pin.simulate import Plant, simulate
 
 MODULES = (dlcc_pin.simulate, dlcc_pin.sdc, dlcc_pin.zmp)  # the modules a step calls pin from
 ROUNDS = 3  # this machine is shared: the same run varies by 2x within minutes
@@ -40,6 +43,37 @@ class Timer:
         out = self.fn(*args)
         self.total += time.perf_counter() - start
         return out
+
+
+class PlantTimer:
+    """Wraps Plant.step and Plant.acceleration (outermost calls only) and adds up their time and
+    the Pinocchio time inside them."""
+
+    def __init__(self, pin_clock: TimedPinocchio | None = None):
+        self.total = self.pin = 0.0
+        self.pin_clock, self.busy = pin_clock, False
+        self.saved = {name: getattr(Plant, name) for name in ("step", "acceleration")}
+        for name, fn in self.saved.items():
+            setattr(Plant, name, self._wrap(fn))
+
+    def _wrap(self, fn):
+        def timed(plant, *args):
+            if self.busy:
+                return fn(plant, *args)
+            pin_before = self.pin_clock.total if self.pin_clock else 0.0
+            self.busy, start = True, time.perf_counter()
+            try:
+                return fn(plant, *args)
+            finally:
+                self.total += time.perf_counter() - start
+                self.pin += (self.pin_clock.total if self.pin_clock else 0.0) - pin_before
+                self.busy = False
+
+        return timed
+
+    def restore(self) -> None:
+        for name, fn in self.saved.items():
+            setattr(Plant, name, fn)
 
 
 class TimedPinocchio:
@@ -62,50 +96,67 @@ class TimedPinocchio:
         return timed
 
 
-def run(name: str, kind: str, instrument: bool) -> dict:
+def run(name: str, kind: str, mode: str) -> dict:
+    """One simulation; ``mode``: plain, pinocchio (every Pinocchio call timed) or plant."""
     case = paper.case(name, controller=ControllerSpec(kind=kind))
     plant = case.robot.with_payload(2.0)
     model = SDCModel(plant)
     Q, R = case.weights(plant)
     controller = build_controller(kind, model, case.desired, Q, R)
     clocks = {}
-    if instrument:
+    if mode == "pinocchio":
         clocks = {"sdc": Timer(model, "matrices"), "feedback": Timer(controller, "feedback"),
                   "pin": TimedPinocchio(dlcc_pin.simulate.pin)}
+        clocks["plant"] = PlantTimer(clocks["pin"])
         for module in MODULES:
             module.pin = clocks["pin"]
+    elif mode == "plant":
+        clocks["plant"] = PlantTimer()
     try:
         start = time.perf_counter()
         result = simulate(plant, controller, model, case.desired, case.sim, case.base,
                           list(case.contacts) or None)
         wall = time.perf_counter() - start
     finally:
-        for module in MODULES:
-            module.pin = clocks["pin"]._module if instrument else module.pin
-    return {"wall": wall, "steps": len(result.t) - 1,
-            **{k: c.total for k, c in clocks.items()}}
+        if "plant" in clocks:
+            clocks["plant"].restore()
+        if "pin" in clocks:
+            for module in MODULES:
+                module.pin = clocks["pin"]._module
+    totals = {k: c.total for k, c in clocks.items()}
+    if mode == "pinocchio":
+        totals["plant_pin"] = clocks["plant"].pin
+    return {"wall": wall, "steps": len(result.t) - 1, **totals}
 
 
 def measure(name: str, kind: str) -> dict:
-    rounds = [(run(name, kind, False), run(name, kind, True)) for _ in range(ROUNDS)]
-    plain = min((p for p, _ in rounds), key=lambda r: r["wall"])
-    timed = min((t for _, t in rounds), key=lambda r: r["wall"])
+    modes = ("plain", "pinocchio", "plant")
+    rounds = [[run(name, kind, mode) for mode in modes] for _ in range(ROUNDS)]
+    plain, timed, plant = (min((r[i] for r in rounds), key=lambda r: r["wall"]) for i in range(3))
     wall, pinocchio = plain["wall"], timed["pin"]
     own = timed["feedback"] - timed["sdc"]  # the SDC matrices are Pinocchio plus a little numpy
+    integrator = plant["plant"] - timed["plant_pin"]
     return {"case": name, "controller": kind, "steps": plain["steps"], "wall_s": wall,
             "steps_per_s": plain["steps"] / wall, "pinocchio_frac": pinocchio / wall,
-            "controller_frac": own / wall, "other_frac": 1 - (pinocchio + own) / wall,
+            "controller_frac": own / wall, "integrator_frac": integrator / wall,
+            "other_frac": 1 - (pinocchio + own + integrator) / wall,
             "step_vs_pinocchio": wall / pinocchio}
 
 
 def main():
     rows = [measure(name, kind) for name in paper.CASES for kind in ("exact", "series", "lqr")]
     print(table(rows, ["case", "controller", "steps", "wall_s", "steps_per_s", "pinocchio_frac",
-                       "controller_frac", "other_frac", "step_vs_pinocchio"]))
-    print("(other: Python bookkeeping of the RK4 steps, recording, checks)")
-    worst = max(rows, key=lambda r: r["step_vs_pinocchio"])
-    targets = [f"largest step / Pinocchio: {worst['step_vs_pinocchio']:.2f}x ({worst['case']}, "
-               f"{worst['controller']}; target <= 3x)"]
+                       "controller_frac", "integrator_frac", "other_frac", "step_vs_pinocchio"]))
+    print("(integrator: the RK4 stages' own work; other: Python bookkeeping, recording, checks)")
+    targets = []
+    for label, group in (("any controller", rows),
+                         ("frozen LQR or series", [r for r in rows if r["controller"] != "exact"])):
+        worst = max(group, key=lambda r: r["step_vs_pinocchio"])
+        targets.append(f"largest step / Pinocchio, {label}: {worst['step_vs_pinocchio']:.2f}x "
+                       f"({worst['case']}, {worst['controller']}; target <= 3x)")
+    for r in (r for r in rows if r["controller"] == "exact"):
+        targets.append(f"{r['case']} exact SDRE: its own work (the CARE) is "
+                       f"{r['controller_frac']:.0%} of the step, Pinocchio {r['pinocchio_frac']:.0%}")
     print("\n".join(targets))
     print(f"wrote {write('simulation', {'rows': rows, 'targets': targets})}")
 
