@@ -121,7 +121,8 @@ class WarmCare:
 
     Each call starts from the linear extrapolation of the last two solutions; each Newton step is
     one Lyapunov solve (dgees + dtrsyl). After a step from X to X+ the residual is exactly
-    -(X+ - X) G (X+ - X), so the check costs two products. When it stays above ``tol`` (relative
+    -(X+ - X) G (X+ - X), so the check costs two products, or none when its bound
+    ||X+ - X||^2 ||G|| (Frobenius) already passes. When it stays above ``tol`` (relative
     to ||Q|| + ||X G X||, which is stricter than :func:`residual`) after ``max_steps``, or the
     closed loop is not Hurwitz, the robust solve takes over and ``fallbacks`` counts it.
     """
@@ -138,6 +139,7 @@ class WarmCare:
     def __call__(self, A: np.ndarray, G: np.ndarray) -> np.ndarray:
         if self.X is not None:
             X = self.X if self.X_before is None else 2 * self.X - self.X_before
+            G_norm = _norm(G)
             for _ in range(self.max_steps):
                 GX = G @ X
                 T, _, wr, _, Z, _, info = lapack.dgees(_no_sort, A - GX)
@@ -150,7 +152,10 @@ class WarmCare:
                     X_new /= scale
                 D = X_new - X
                 self.steps += 1
-                res = _norm(D @ G @ D) / (self.Q_norm + _norm(XGX))
+                scale = self.Q_norm + _norm(XGX)
+                res = _norm(D) ** 2 * G_norm / scale  # >= ||D G D|| / scale: skip the products
+                if res > self.tol:
+                    res = _norm(D @ G @ D) / scale
                 X = X_new
                 if res <= self.tol:
                     return self._accept((X + X.T) / 2, res)
