@@ -31,7 +31,7 @@ def main():
     baseline = "--no-baseline" not in sys.argv
     rows = []
     for name in paper.CASES:
-        for kind in ("exact", "series"):
+        for kind in ("exact", "series", "lqr"):
             case = paper.case(name, controller=ControllerSpec(kind=kind))
             start = time.perf_counter()
             result = search(case, tol=0.01)

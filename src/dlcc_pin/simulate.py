@@ -200,8 +200,7 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     K = len(desired.t)
     nq, nv, nc = plant.model.nq, plant.model.nv, len(plant_robot.ic)
     rec = {"q": np.empty((K, nq)), "v": np.empty((K, nv)), "a": np.empty((K, nv)),
-           "x": np.empty((K, 3))} | {name: np.empty((K, nc)) for name in
-                                      ("tau", "tau_ff")}
+           "x": np.empty((K, 3)), "tau": np.empty((K, nc)), "tau_ff": np.empty((K, nc))}
     q, v = desired.q[0].copy(), desired.v[0].copy()
     fid = plant_robot.frame_id
     status, n, checked = "completed", K, 0
