@@ -8,7 +8,8 @@ from dlcc_pin import load_robot, paper
 from dlcc_pin.errors import ControllerError, SimulationDiverged, TaskError
 from dlcc_pin.sdc import SDCModel
 from dlcc_pin.sdre import build_controller
-from dlcc_pin.simulate import Plant, SimResult, SimSettings, simulate
+from dlcc_pin.simulate import Plant, SimResult, SimSettings, _check_divergence, simulate
+from dlcc_pin.trajectory import time_grid
 from dlcc_pin.weights import bryson
 
 CONTACTS = ["wheel_left_contact", "wheel_right_contact", "castor_contact"]
@@ -37,8 +38,6 @@ def test_rk4_conserves_energy_to_fourth_order(sixr):
 def test_rk4_on_a_prescribed_base_converges_to_fourth_order(mobile):
     """Free arm on the moving base: halving dt cuts the change of the end state 16-fold, and the
     base sits exactly on its samples."""
-    from dlcc_pin.trajectory import time_grid
-
     duration, ends = 0.4, []
     q0, v0, tau = np.array([0.0, 0.0, 0.0, 0.6, -1.1]), np.zeros(5), np.zeros(2)
     for h in (8e-3, 4e-3, 2e-3):
@@ -95,19 +94,16 @@ def test_divergence_is_reported_with_its_time(sixr, sixr_desired_2ms):
 
 
 def test_runaway_speed_and_nan_are_divergence(sixr, sixr_desired_1ms):
-    from dlcc_pin.simulate import _check_divergence
-
     model = SDCModel(sixr)
     Q, R = bryson(sixr, sixr_desired_1ms, 0.022)
     ctrl = build_controller("lqr", model, sixr_desired_1ms, Q, R)
     with pytest.raises(SimulationDiverged, match=r"joint 'joint\d' runs away"):  # any motion
         simulate(sixr, ctrl, model, sixr_desired_1ms, SimSettings(max_speed_factor=1e-9))
-    limits, ok = [1.0] * 6, np.zeros(6)
-    _check_divergence(np.zeros(12), ok, 6, sixr.motors, limits, SimSettings(), 0.0)  # passes
-    for e, speed in [(np.r_[np.nan, np.zeros(11)], ok), (np.r_[np.zeros(11), np.nan], ok),
-                     (np.r_[4.0, np.zeros(11)], ok)]:
+    limits, still = [1.0] * 6, np.zeros(6)
+    _check_divergence(np.zeros(12), still, 6, sixr.motors, limits, SimSettings(), 0.0)  # passes
+    for e in (np.r_[np.nan, np.zeros(11)], np.r_[np.zeros(11), np.nan], np.r_[4.0, np.zeros(11)]):
         with pytest.raises(SimulationDiverged, match="joint error"):
-            _check_divergence(e, speed, 6, sixr.motors, limits, SimSettings(), 0.0)
+            _check_divergence(e, still, 6, sixr.motors, limits, SimSettings(), 0.0)
 
 
 def test_saturation_keeps_torque_in_the_envelope(sixr, sixr_desired_1ms):
