@@ -35,7 +35,8 @@ def machine() -> dict:
 
     return {"python": platform.python_version(), "platform": platform.platform(),
             "processor": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-            "numpy": np.__version__, "scipy": scipy.__version__, "pinocchio": pinocchio.__version__}
+            "numpy": np.__version__, "scipy": scipy.__version__, "pinocchio": pinocchio.__version__,
+            "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "OpenBLAS default")}
 
 
 def write(name: str, payload: dict) -> Path:

@@ -88,8 +88,9 @@ def main():
         raise SystemExit("no benchmark results yet: run the benchmark scripts first")
     m = machine
     head = [f"Measured on {m['processor']}, {m['cores']} cores, Python {m['python']}, "
-            f"numpy {m['numpy']}, scipy {m['scipy']}, Pinocchio {m['pinocchio']} "
-            "(a shared machine: compare the ratios, not the absolute times).", ""]
+            f"numpy {m['numpy']}, scipy {m['scipy']}, Pinocchio {m['pinocchio']}, BLAS threads: "
+            f"{m.get('blas_threads', 'not recorded')} (a shared machine: compare the ratios, not the "
+            "absolute times).", ""]
     text = README.read_text()
     if START not in text or END not in text:
         raise SystemExit(f"README.md has no {START} ... {END} markers")
