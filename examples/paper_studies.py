@@ -3,13 +3,15 @@ the scale of Q and delta, and with the controller knowing or not knowing the loa
 
 Usage: python examples/paper_studies.py [OUT_DIR] [--quick]
 --quick: the mobile case only, 2 ms steps, 0.05 kg tolerance (a few minutes on 2 cores).
-Writes OUT_DIR/studies/<case>_studies.csv and one PNG per study.
+Writes OUT_DIR/studies/<case>_studies.csv and one PNG per study. A point that cannot run (e.g.
+gains too fast for the control period) gets its reason in the CSV's status column.
 """
 
 import csv
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
+from math import nan
 from pathlib import Path
 
 import matplotlib
@@ -19,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from dlcc_pin import paper  # noqa: E402
 from dlcc_pin.dlcc import ControllerSpec, search  # noqa: E402
+from dlcc_pin.errors import DlccError  # noqa: E402
 
 STUDIES = {
     "r_scale": [0.1, 1.0, 10.0, 100.0, 1000.0],
@@ -38,12 +41,17 @@ def one(args):
         Q, R = case.weights(case.robot)
         case = replace(case, delta=case.delta * value,
                        controller=replace(spec, Q=Q, R=R))
-    result = search(case, tol=tol)
+    row = {"case": name, "study": study, "value": value}
+    try:
+        result = search(case, tol=tol)
+    except DlccError as exc:  # e.g. gains too fast for the control period: say so, go on
+        return row | {"dlcc_kg": nan, "binding": "", "joint": "", "time_s": nan,
+                      "max_error_mm": nan, "simulations": 0, "status": f"error: {exc}"}
     run = result.at_dlcc.result
-    return {"case": name, "study": study, "value": value, "dlcc_kg": result.dlcc,
-            "binding": result.binding["constraint"], "joint": result.binding["joint"],
-            "time_s": result.binding["time"], "max_error_mm": 1e3 * float(run.error.max()),
-            "simulations": result.simulations}
+    return row | {"dlcc_kg": result.dlcc, "binding": result.binding["constraint"],
+                  "joint": result.binding["joint"], "time_s": result.binding["time"],
+                  "max_error_mm": 1e3 * float(run.error.max()),
+                  "simulations": result.simulations, "status": "ok"}
 
 
 def main():
@@ -70,7 +78,8 @@ def main():
             a1.plot(xs, [p["dlcc_kg"] for p in pts], "o-")
             a1.set(xlabel=study, ylabel="DLCC (kg)", title=f"{name}: DLCC")
             for p, x in zip(pts, xs):
-                a1.annotate(p["binding"], (x, p["dlcc_kg"]), fontsize=7)
+                if p["status"] == "ok":  # a failed point is a gap in the line; the CSV says why
+                    a1.annotate(p["binding"], (x, p["dlcc_kg"]), fontsize=7)
             a2.plot(xs, [p["max_error_mm"] for p in pts], "o-")
             a2.set(xlabel=study, ylabel="largest error at the DLCC (mm)", title=f"{name}: error")
             fig.tight_layout()
