@@ -24,7 +24,7 @@ from .ik import DesiredTrajectory
 from .robot import Payload, Robot
 from .sdc import SDCModel
 from .sdre import build_controller
-from .simulate import SimResult, SimSettings, add_zmp, jsonable, provenance, simulate
+from .simulate import SimResult, SimSettings, jsonable, provenance, simulate
 from .weights import bryson
 
 
@@ -133,17 +133,14 @@ def _monitor(plant: Robot, case: Case, first_violation: bool):
     or a tracking error above ten delta) or, with ``first_violation``, at any violation."""
     stall, delta = plant.motors.stall_torque, case.delta
     torque_slack, error_limit = (0.0, delta) if first_violation else (stall, 10 * delta)
-    contacts = list(case.contacts) if first_violation else []
 
     def monitor(rows: SimResult) -> str | None:
         if (np.maximum(rows.tau - rows.upper, rows.lower - rows.tau) > torque_slack).any():
             return "torque outside its envelope" + ("" if first_violation else " by > stall")
         if (rows.error > error_limit).any():
             return f"tracking error above {error_limit:g} m"
-        if contacts:
-            add_zmp(rows, plant, contacts)
-            if (rows.zmp_margin < 0).any():
-                return "ZMP outside the support polygon"
+        if first_violation and rows.zmp_margin is not None and (rows.zmp_margin < 0).any():
+            return "ZMP outside the support polygon"
         return None
 
     return monitor

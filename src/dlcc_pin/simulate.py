@@ -186,9 +186,10 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
         desired: desired motion at the control instants.
         base: prescribed base motion at dt/2 (required when the robot has prescribed joints).
         contacts: frame names of the floor contacts, for the ZMP and its margin.
-        monitor: optional ``monitor(rows) -> str | None``, called with the rows (a SimResult)
-            recorded since its last call, every ``monitor_every`` control steps and at the end; a
-            string stops the run there (its text becomes the status).
+        monitor: optional ``monitor(rows) -> str | None``, called with the rows (a SimResult,
+            with the ZMP when contacts are given) recorded since its last call, every
+            ``monitor_every`` control steps and at the end; a string stops the run there (its text
+            becomes the status). The result is these rows joined.
 
     Raises:
         SimulationDiverged: NaN, or a joint error above ``settings.max_joint_error``.
@@ -203,7 +204,15 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
            "x": np.empty((K, 3)), "tau": np.empty((K, nc)), "tau_ff": np.empty((K, nc))}
     q, v = desired.q[0].copy(), desired.v[0].copy()
     fid = plant_robot.frame_id
-    status, n, checked = "completed", K, 0
+    status, n, checked, chunks = "completed", K, 0, []
+
+    def chunk(start: int, stop: int) -> SimResult:  # rows start..stop-1, ZMP included, kept
+        rows = _rows(rec, desired, motors, ic, start, stop)
+        if contacts:
+            add_zmp(rows, plant_robot, contacts)
+        chunks.append(rows)
+        return rows
+
     _check_rate(controller, model, desired, settings)
     controller.check_grid(desired.t)
     speed_limit = (settings.max_speed_factor * motors.no_load_speed).tolist()
@@ -222,7 +231,7 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
         rec["q"][k], rec["v"][k], rec["a"][k], rec["x"][k] = q, v, acc, x
         rec["tau"][k] = tau
         if monitor is not None and (k + 1 - checked == monitor_every or k == K - 1):
-            reason, checked = monitor(_rows(rec, desired, motors, ic, checked, k + 1)), k + 1
+            reason, checked = monitor(chunk(checked, k + 1)), k + 1
             if reason:
                 status, n = f"stopped: {reason}", k + 1
                 break
@@ -231,10 +240,10 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
         for sub in range(nsub):  # the first stage of the first step is the recorded acc
             a1 = acc if sub == 0 else plant.acceleration(q, v, tau, step + 2 * sub)
             q, v = plant.step(q, v, tau, step + 2 * sub, a1)
-    result = _rows(rec, desired, motors, ic, 0, n)
+    if checked < n:
+        chunk(checked, n)
+    result = _joined(chunks)
     result.status = status
-    if contacts:
-        add_zmp(result, plant_robot, contacts)
     result.info = {"settings": asdict(settings), "controller": controller.settings(),
                    "feedforward": model.feedforward_kind,
                    "controller_knows_payload": model.robot.payload == plant_robot.payload,
@@ -250,6 +259,17 @@ def _rows(rec: dict, desired: DesiredTrajectory, motors, ic, start: int, stop: i
     return SimResult(desired.t[start:stop].copy(), rec["q"][start:stop], v, rec["a"][start:stop],
                      rec["tau"][start:stop], rec["tau_ff"][start:stop], lower, upper, x, x_des,
                      np.linalg.norm(x - x_des, axis=1))
+
+
+def _joined(parts: list[SimResult]) -> SimResult:
+    """One SimResult of consecutive parts; an optional array is kept when every part has it with
+    one shape per row."""
+    arrays = {}
+    for name in SimResult.ARRAYS:
+        values = [getattr(part, name) for part in parts]
+        kept = all(v is not None for v in values) and len({v.shape[1:] for v in values}) == 1
+        arrays[name] = np.concatenate(values) if kept else None
+    return SimResult(**arrays)
 
 
 def _check_divergence(e, speed, nc, motors, speed_limit: list, settings: SimSettings,
