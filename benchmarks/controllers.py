@@ -23,7 +23,7 @@ from common import interleaved_times, table, write
 from dlcc_pin import paper
 from dlcc_pin.riccati import residual
 from dlcc_pin.sdc import SDCModel
-from dlcc_pin.sdre import Controller, ExactSDRE, TrajectorySeries, build_controller
+from dlcc_pin.sdre import Controller, ControllerSpec, ExactSDRE, TrajectorySeries, build_controller
 from dlcc_pin.weights import bryson
 
 SCIPY = "scipy CARE per step"
@@ -65,17 +65,18 @@ def controllers(model, desired, Q, R) -> dict[str, Controller]:
         out["python-control care per step"] = ControlLqr(Q, R)
     except ImportError:
         pass
-    out |= {"frozen LQR": build_controller("lqr", model, desired, Q, R),
-            "exact SDRE (warm Newton-Kleinman)": build_controller("exact", model, desired, Q, R),
-            "series along the trajectory, order 1": build_controller("series", model, desired, Q, R),
-            "series along the trajectory, order 0": build_controller("series", model, desired, Q, R,
-                                                                     order=0)}
+    def build(**spec):
+        return build_controller(ControllerSpec(**spec), model, desired, Q, R)
+
+    out |= {"frozen LQR": build(kind="lqr"),
+            "exact SDRE (warm Newton-Kleinman)": build(kind="exact"),
+            "series along the trajectory, order 1": build(kind="series"),
+            "series along the trajectory, order 0": build(kind="series", order=0)}
     for order in (1, 2):
-        out[f"split series order {order}"] = build_controller(
-            "series", model, desired, Q, R, expansion="split", order=order, max_residual=np.inf)
-    out["split series order 3 (compact)"] = build_controller(
-        "series", model, desired, Q, R, expansion="split", order=3, split="compact",
-        max_residual=np.inf)
+        out[f"split series order {order}"] = build(kind="series", expansion="split", order=order,
+                                                   max_residual=np.inf)
+    out["split series order 3 (compact)"] = build(kind="series", expansion="split", order=3,
+                                                  split="compact", max_residual=np.inf)
     return out
 
 

@@ -18,7 +18,7 @@ from dlcc_pin import load_robot
 from dlcc_pin.ik import Task, desired_trajectory
 from dlcc_pin.riccati import factor
 from dlcc_pin.sdc import SDCModel
-from dlcc_pin.sdre import build_controller
+from dlcc_pin.sdre import ControllerSpec, build_controller
 from dlcc_pin.trajectory import time_grid, waypoints
 from dlcc_pin.weights import bryson
 
@@ -55,12 +55,12 @@ def measure(label: str, robot, count: int = 200) -> dict:
     mats = [model.matrices(desired.q[k], desired.v[k], desired.q[k], desired.v[k], desired.a[k])
             for k in ks]
     e = np.full(model.n, 1e-3)
-    exact = build_controller("exact", model, desired, Q, R)
+    exact = build_controller(ControllerSpec(kind="exact"), model, desired, Q, R)
     start = time.perf_counter()
-    series = build_controller("series", model, desired, Q, R)
+    series = build_controller(ControllerSpec(kind="series"), model, desired, Q, R)
     build_ms = 1e3 * (time.perf_counter() - start) / len(series.K1)
-    split = build_controller("series", model, desired, Q, R, expansion="split", split="compact",
-                             max_residual=None)
+    split = build_controller(ControllerSpec(kind="series", expansion="split", split="compact",
+                                            max_residual=None), model, desired, Q, R)
     # scipy from scratch on (A, F, Q, I) with F F^T = B R^-1 B^T: the form the toolkit's robust
     # solve uses, which scipy handles on the UR5 where the raw (A, B, Q, R) is too ill-conditioned
     factored = [(A, factor(B @ np.linalg.solve(R, B.T))) for A, B in mats]

@@ -18,6 +18,7 @@ import time
 
 from common import table, write
 
+import dlcc_pin.rk4
 import dlcc_pin.sdc
 import dlcc_pin.simulate
 import dlcc_pin.zmp
@@ -27,7 +28,7 @@ from dlcc_pin.sdc import SDCModel
 from dlcc_pin.sdre import build_controller
 from dlcc_pin.simulate import Plant, simulate
 
-MODULES = (dlcc_pin.simulate, dlcc_pin.sdc, dlcc_pin.zmp)  # the modules a step calls pin from
+MODULES = (dlcc_pin.simulate, dlcc_pin.rk4, dlcc_pin.sdc, dlcc_pin.zmp)  # the modules a step calls pin from
 ROUNDS = 3  # this machine is shared: the same run varies by 2x within minutes
 
 
@@ -102,7 +103,7 @@ def run(name: str, kind: str, mode: str) -> dict:
     plant = case.robot.with_payload(2.0)
     model = SDCModel(plant)
     Q, R = case.weights(plant)
-    controller = build_controller(kind, model, case.desired, Q, R)
+    controller = build_controller(ControllerSpec(kind=kind), model, case.desired, Q, R)
     clocks = {}
     if mode == "pinocchio":
         clocks = {"sdc": Timer(model, "matrices"), "feedback": Timer(controller, "feedback"),
@@ -114,8 +115,8 @@ def run(name: str, kind: str, mode: str) -> dict:
         clocks["plant"] = PlantTimer()
     try:
         start = time.perf_counter()
-        result = simulate(plant, controller, model, case.desired, case.sim, case.base,
-                          list(case.contacts) or None)
+        result = simulate(plant, controller, model, case.desired, case.sim, base=case.base,
+                          contacts=case.contacts)
         wall = time.perf_counter() - start
     finally:
         if "plant" in clocks:

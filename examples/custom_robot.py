@@ -5,10 +5,7 @@ Usage: python examples/custom_robot.py
 
 import numpy as np
 
-from dlcc_pin import load_robot
-from dlcc_pin.dlcc import Case, ControllerSpec, search
-from dlcc_pin.ik import Task, desired_trajectory
-from dlcc_pin.simulate import SimSettings
+from dlcc_pin import Case, ControllerSpec, SimSettings, Task, desired_trajectory, load_robot, search
 from dlcc_pin.trajectory import line, time_grid
 
 robot = load_robot("ur5", payload_frame="tool0")

@@ -19,8 +19,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from dlcc_pin import paper  # noqa: E402
-from dlcc_pin.dlcc import ControllerSpec, search  # noqa: E402
+from dlcc_pin import ControllerSpec, paper, search  # noqa: E402
 from dlcc_pin.errors import DlccError  # noqa: E402
 
 STUDIES = {
@@ -46,12 +45,10 @@ def one(args):
         result = search(case, tol=tol)
     except DlccError as exc:  # e.g. gains too fast for the control period: say so, go on
         return row | {"dlcc_kg": nan, "binding": "", "joint": "", "time_s": nan,
-                      "max_error_mm": nan, "simulations": 0, "status": f"error: {exc}"}
+                      "open_loop_kg": nan, "static_kg": nan, "simulations": 0,
+                      "max_error_mm": nan, "status": f"error: {exc}"}
     run = result.at_dlcc.result
-    return row | {"dlcc_kg": result.dlcc, "binding": result.binding["constraint"],
-                  "joint": result.binding["joint"], "time_s": result.binding["time"],
-                  "max_error_mm": 1e3 * float(run.error.max()),
-                  "simulations": result.simulations, "status": "ok"}
+    return row | result.row() | {"max_error_mm": 1e3 * float(run.error.max()), "status": "ok"}
 
 
 def main():

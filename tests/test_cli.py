@@ -54,7 +54,7 @@ delta = 0.01
     (('urdf = "z1"', 'urdf = "missing.urdf"'), "not found"),
     (('payload_frame = "gripperStator"', 'payload_frame = "hand"'), "no frame 'hand'"),
     (("[0.3675, 0.1, 0.3593]", "[1.3675, 0.1, 0.3593]"), "out of reach"),
-    (('kind = "line"', 'kind = "spiral"'), "unknown task kind"),
+    (('kind = "line"', 'kind = "spiral"'), "'task.kind' must be one of \"line\""),
 ])
 def test_bad_case_files_give_one_line_and_exit_code_2(tmp_path, capsys, change, message):
     path = write_case(tmp_path, GOOD.replace(*change))
@@ -136,12 +136,13 @@ def test_locking_a_joint_equals_the_full_model_at_that_position():
 def test_live_playback_serves_and_stops(tmp_path):
     import urllib.request
 
-    from dlcc_pin.cli import _saved
+    from dlcc_pin import results
     from dlcc_pin.viz import serve
 
     out = tmp_path / "out"
     assert main(["run", str(CASES / "double_pendulum.toml"), "--out", str(out), "--tol", "0.5"]) == 0
-    robot, _, run = _saved(out / "double_pendulum")
+    saved = results.read(out / "double_pendulum")
+    robot, run = saved.robot, saved.run
     pages = []  # instead of waiting for Ctrl-C, load the page once from the live server
     url = serve(robot, run, wait=lambda url: pages.append(urllib.request.urlopen(url, timeout=10)
                                                           .read()))

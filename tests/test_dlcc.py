@@ -1,15 +1,18 @@
 """DLCC: analytic boundary, bounds, search result at the boundary, bad input."""
 
+import json
+
 import numpy as np
 import pytest
 from conftest import one_link_urdf
 
 from dlcc_pin import load_robot, paper
 from dlcc_pin.bounds import OpenLoop, affine_bound, static_bound
-from dlcc_pin.dlcc import Case, ControllerSpec, run, search
+from dlcc_pin.dlcc import Case, DLCCResult, run, search
 from dlcc_pin.errors import SearchError
 from dlcc_pin.ik import Task, desired_trajectory
 from dlcc_pin.robot import GRAVITY
+from dlcc_pin.sdre import ControllerSpec
 from dlcc_pin.simulate import SimSettings
 from dlcc_pin.trajectory import time_grid, waypoints
 
@@ -29,13 +32,13 @@ def one_link_case(stall=STALL, delta=0.02, kind="exact"):
 def test_one_link_dlcc_meets_the_analytic_boundary():
     case = one_link_case()
     analytic = (STALL - M_LINK * GRAVITY * L / 2) / (GRAVITY * L)  # gravity at q = 0 vs stall
-    ol = OpenLoop(case).torque_bound()
+    ol = OpenLoop(case, case.constraints()).bounds()["torque"]
     assert ol.mass == pytest.approx(analytic, rel=2e-3)  # dynamics add a little to gravity
     assert ol.mass <= analytic
     assert static_bound(case).mass == pytest.approx(analytic, rel=1e-12)
     result = search(case, tol=0.01)
     assert abs(result.dlcc - analytic) <= 0.02
-    assert result.binding["constraint"] == "torque" and result.binding["joint"] == "shoulder"
+    assert result.binding.constraint == "torque" and result.binding.joint == "shoulder"
     assert result.simulations <= 3  # open-loop bound, then the aimed run
     # at the DLCC every constraint holds, one tolerance above one fails
     assert run(case, result.dlcc).feasible
@@ -45,7 +48,7 @@ def test_one_link_dlcc_meets_the_analytic_boundary():
 
 def test_first_violation_run_stops_there_with_the_full_runs_verdict():
     case = one_link_case()
-    bound = OpenLoop(case).torque_bound().mass
+    bound = OpenLoop(case, case.constraints()).bounds()["torque"].mass
     for mass in (bound - 0.05, bound + 0.05):
         full, early = run(case, mass), run(case, mass, first_violation=True)
         assert early.feasible == full.feasible == (mass < bound)
@@ -62,7 +65,7 @@ def test_first_violation_run_stops_there_with_the_full_runs_verdict():
 def test_open_loop_bound_equals_brute_force_bisection(sixr):
     desired = paper.sixr_desired(sixr, 0.05)
     case = Case(sixr, desired, paper.SIXR_DELTA)
-    bound = OpenLoop(case).torque_bound()
+    bound = OpenLoop(case, case.constraints()).bounds()["torque"]
 
     def inside(m):
         loaded = sixr.with_payload(m)
@@ -97,7 +100,7 @@ def test_too_weak_motor_gives_zero_with_reason():
     case = one_link_case(stall=3.0)  # cannot even hold the link (4.9 N m)
     result = search(case)
     assert result.dlcc == 0.0
-    assert "torque" in result.binding["reason"] and "shoulder" in result.binding["reason"]
+    assert "torque" in result.binding.reason and "shoulder" in result.binding.reason
 
 
 def test_bad_search_settings():
@@ -114,19 +117,20 @@ def test_result_json_records_provenance(tmp_path):
     case = one_link_case()
     result = search(case, tol=0.05)
     path = result.save(tmp_path / "dlcc.json")
-    import json
-
     data = json.loads(path.read_text())
     assert data["dlcc_kg"] == result.dlcc
     assert data["provenance"]["urdf_sha256"] == case.robot.source["sha256"]
-    assert data["controller"]["kind"] == "exact" and data["open_loop_bound"]["joint"] == "shoulder"
+    assert data["controller"]["kind"] == "exact" and data["bounds"]["torque"]["joint"] == "shoulder"
+    back = DLCCResult.load(path)
+    assert back.as_dict() == json.loads(path.read_text())  # loads what it saved
+    assert back.summary() == result.summary() and back.row() == result.row()
 
 
 def test_open_loop_zmp_bound_equals_brute_force_bisection(mobile):
     from dlcc_pin.zmp import contact_points, margin, support_polygon, zmp
 
     case = paper.case("mobile", dt=0.02, control_period=0.02)
-    bound = OpenLoop(case).zmp_bound()
+    bound = OpenLoop(case, case.constraints()).bounds()["zmp"]
     ids = [case.robot.model.getFrameId(name) for name in case.contacts]
 
     def inside(m):
@@ -155,8 +159,8 @@ def test_open_loop_margins_equal_the_check_of_a_perfectly_tracked_run(mass):
     result = SimResult(d.t, d.q, d.v, d.a, tau, tau, lower, upper, d.x_task, d.x_task,
                        np.zeros(len(d.t)))
     add_zmp(result, loaded, list(case.contacts))
-    margins = check(result, loaded.motors.names, loaded.motors.stall_torque, case.delta).margins
-    open_loop = OpenLoop(case)
+    margins = check(result, case.constraints()).margins
+    open_loop = OpenLoop(case, case.constraints())
     assert open_loop.margin("torque", mass) == pytest.approx(margins["torque"], abs=1e-9)
     assert open_loop.margin("zmp", mass) == pytest.approx(margins["zmp"], abs=1e-9)
     assert open_loop.margin("tracking", mass) is None

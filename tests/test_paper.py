@@ -19,7 +19,8 @@ def reproduced(request, tmp_path_factory):
     name = request.param
     out = tmp_path_factory.mktemp("paper")
     dt, period = SETTINGS[name]
-    summary = paper.reproduce(name, out, ("exact",), dt=dt, control_period=period, tol=0.05)
+    summary = paper.reproduce_all([name], out, ("exact",), dt=dt, control_period=period,
+                                  tol=0.05)[name]
     return name, out / name, summary
 
 
@@ -32,7 +33,7 @@ def test_dlcc_is_a_boundary(reproduced):
     case = paper.case(name, dt, period)
     above = run(case, r["dlcc_kg"] + r["tol_kg"])
     assert not above.feasible
-    assert r["dlcc_kg"] <= r["open_loop_bound_kg"]["mass"] + r["tol_kg"] or r["binding"][
+    assert r["dlcc_kg"] <= r["bounds"]["torque"]["mass"] + r["tol_kg"] or r["binding"][
         "constraint"] != "torque"
 
 
@@ -49,8 +50,8 @@ def test_summary_and_records(reproduced):
     name, folder, summary = reproduced
     saved = json.loads((folder / "summary.json").read_text())
     assert saved["paper"]["dlcc_kg"] == {"sixr": 1.0, "mobile": 6.1}[name]
-    assert (folder / "run_exact.npz").exists() and (folder / "dlcc_exact.json").exists()
-    record = json.loads((folder / "dlcc_exact.json").read_text())
+    assert (folder / "exact" / "run.npz").exists() and (folder / "exact" / "dlcc.json").exists()
+    record = json.loads((folder / "exact" / "dlcc.json").read_text())
     assert record["provenance"]["urdf_sha256"]
     if name == "mobile":
         assert saved["results"]["exact"]["smallest_zmp_margin_m"] >= 0

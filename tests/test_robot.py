@@ -104,19 +104,19 @@ def test_mobile_ee_equals_eq30(mobile):
 
 
 def test_mobile_axle_slips_sideways_exactly_when_eq31_is_violated(mobile):
-    fid = mobile.model.getFrameId("axle_midpoint")
+    fid, data = mobile.model.getFrameId("axle_midpoint"), mobile.model.createData()
     for q in random_q(mobile, 30):
         v = RNG.normal(size=5)
-        pin.forwardKinematics(mobile.model, mobile.data, q, v)
-        pin.updateFramePlacements(mobile.model, mobile.data)
-        vel = pin.getFrameVelocity(mobile.model, mobile.data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+        pin.forwardKinematics(mobile.model, data, q, v)
+        pin.updateFramePlacements(mobile.model, data)
+        vel = pin.getFrameVelocity(mobile.model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
         lateral = vel[:2] @ [-sin(q[2]), cos(q[2])]
         eq31 = v[0] * sin(q[2]) - v[1] * cos(q[2]) + 0.4 * v[2]
         assert lateral == pytest.approx(-eq31, abs=1e-12)
         # a velocity that satisfies eq. 31 gives no sideways slip
         v[2] = -(v[0] * sin(q[2]) - v[1] * cos(q[2])) / 0.4
-        pin.forwardKinematics(mobile.model, mobile.data, q, v)
-        vel = pin.getFrameVelocity(mobile.model, mobile.data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+        pin.forwardKinematics(mobile.model, data, q, v)
+        vel = pin.getFrameVelocity(mobile.model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
         assert abs(vel[:2] @ [-sin(q[2]), cos(q[2])]) < 1e-12
 
 
@@ -144,14 +144,14 @@ def test_payload_changes_mass_com_and_gravity_exactly(sixr):
     fid = sixr.frame_id
     for q in random_q(sixr, 10):
         assert loaded.total_mass == pytest.approx(sixr.total_mass + 2.5, abs=1e-12)
-        c0 = pin.centerOfMass(sixr.model, sixr.data, q).copy()
-        c1 = pin.centerOfMass(loaded.model, loaded.data, q).copy()
+        c0 = pin.centerOfMass(sixr.model, sixr.model.createData(), q).copy()
+        c1 = pin.centerOfMass(loaded.model, loaded.model.createData(), q).copy()
         ee = sixr.frame_pose(q)
         p = ee.act(np.array(payload.com))
         expected = (sixr.total_mass * c0 + 2.5 * p) / (sixr.total_mass + 2.5)
         assert np.allclose(c1, expected, atol=1e-12)
         # J^T m g, with J the Jacobian of the payload's centre of mass
-        J = pin.computeFrameJacobian(sixr.model, sixr.data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        J = pin.computeFrameJacobian(sixr.model, sixr.model.createData(), q, fid, pin.LOCAL_WORLD_ALIGNED)
         Jp = J[:3] - pin.skew(ee.rotation @ np.array(payload.com)) @ J[3:]
         dg = loaded.gravity(q) - sixr.gravity(q)
         assert np.allclose(dg, Jp.T @ [0, 0, 2.5 * 9.81], atol=1e-9)

@@ -8,7 +8,7 @@ from dlcc_pin import load_robot
 from dlcc_pin.errors import ControllerError
 from dlcc_pin.riccati import residual
 from dlcc_pin.sdc import SDCModel, drift
-from dlcc_pin.sdre import build_controller, exact_riccati, riccati_of
+from dlcc_pin.sdre import ControllerSpec, build_controller, exact_riccati, riccati_of
 from dlcc_pin.weights import bryson
 
 
@@ -57,7 +57,7 @@ def test_exact_gain_equals_independent_care_and_closed_loop_is_hurwitz(name, rng
     d = request.getfixturevalue(f"{name}_desired_2ms")
     model = SDCModel(robot)
     Q, R = bryson(robot, d, 0.02)
-    exact = build_controller("exact", model, d, Q, R)
+    exact = build_controller(ControllerSpec(kind="exact"), model, d, Q, R)
     for k in range(0, len(d.t), len(d.t) // 25):
         q, v = perturbed(robot, d, k, rng, 0.01)
         A, B = model.matrices(q, v, d.q[k], d.v[k], d.a[k])
@@ -75,8 +75,8 @@ def test_series_controller_stabilizes_along_the_mobile_task(mobile, mobile_desir
     d = mobile_desired_2ms
     model = SDCModel(mobile)
     Q, R = bryson(mobile, d, 0.02)
-    ctrl = build_controller("series", model, d, Q, R, order=order, expansion=expansion,
-                            diagnose=True)
+    ctrl = build_controller(ControllerSpec(kind="series", order=order, expansion=expansion), model,
+                            d, Q, R, diagnose=True)
     for k in range(0, len(d.t), 100):
         ctrl.feedback(k, np.zeros(4), lambda k=k: model.matrices(d.q[k], d.v[k], d.q[k], d.v[k],
                                                                  d.a[k]))
@@ -89,10 +89,10 @@ def test_series_controller_stabilizes_along_the_mobile_task(mobile, mobile_desir
 def test_bad_controller_requests(sixr, sixr_desired_2ms):
     model = SDCModel(sixr)
     Q, R = bryson(sixr, sixr_desired_2ms, 0.02)
-    with pytest.raises(ControllerError, match="unknown controller"):
-        build_controller("pid", model, sixr_desired_2ms, Q, R)
+    with pytest.raises(ControllerError, match="kind = .pid. is not an option; choose one of exact"):
+        build_controller(ControllerSpec(kind="pid"), model, sixr_desired_2ms, Q, R)
     with pytest.raises(ControllerError, match="12 x 12"):
-        build_controller("exact", model, sixr_desired_2ms, Q[:6, :6], R)
+        build_controller(ControllerSpec(kind="exact"), model, sixr_desired_2ms, Q[:6, :6], R)
     with pytest.raises(ControllerError, match="unknown feedforward"):
         SDCModel(sixr, feedforward="magic")
 

@@ -124,13 +124,14 @@ def test_first_order_gain_is_the_derivative_of_the_exact_gain(rng):
 @pytest.fixture(scope="module")
 def sixr_series(sixr, sixr_desired_2ms):
     from dlcc_pin.sdc import SDCModel
-    from dlcc_pin.sdre import build_controller
+    from dlcc_pin.sdre import ControllerSpec, build_controller
     from dlcc_pin.weights import bryson
 
     robot = sixr.with_payload(2.0)
     model = SDCModel(robot)
     Q, R = bryson(robot, sixr_desired_2ms, 0.01)
-    return model, sixr_desired_2ms, Q, R, build_controller("series", model, sixr_desired_2ms, Q, R)
+    controller = build_controller(ControllerSpec(kind="series"), model, sixr_desired_2ms, Q, R)
+    return model, sixr_desired_2ms, Q, R, controller
 
 
 def exact_gain(model, desired, Q, R, k, e):

@@ -7,7 +7,7 @@ import pytest
 from dlcc_pin import load_robot, paper
 from dlcc_pin.errors import ControllerError, SimulationDiverged, TaskError
 from dlcc_pin.sdc import SDCModel
-from dlcc_pin.sdre import build_controller
+from dlcc_pin.sdre import ControllerSpec, build_controller
 from dlcc_pin.simulate import Plant, SimResult, SimSettings, _check_divergence, simulate
 from dlcc_pin.trajectory import time_grid
 from dlcc_pin.weights import bryson
@@ -16,7 +16,7 @@ CONTACTS = ["wheel_left_contact", "wheel_right_contact", "castor_contact"]
 
 
 def energy(robot, q, v):
-    model, data = robot.model, robot.data
+    model, data = robot.model, robot.model.createData()
     return (pin.computeKineticEnergy(model, data, q, v)
             + pin.computePotentialEnergy(model, data, q))
 
@@ -59,10 +59,11 @@ def test_paper_tasks_tracked_within_delta_without_payload(name, delta, request, 
     desired = request.getfixturevalue(f"{name}_desired_{period * 1e3:.0f}ms")
     model = SDCModel(robot)
     Q, R = bryson(robot, desired, delta)
-    controller = build_controller("exact", model, desired, Q, R)
+    controller = build_controller(ControllerSpec(kind="exact"), model, desired, Q, R)
     base = mobile_base_half_ms if name == "mobile" else None
-    contacts = CONTACTS if name == "mobile" else None
-    result = simulate(robot, controller, model, desired, SimSettings(1e-3, period), base, contacts)
+    contacts = CONTACTS if name == "mobile" else ()
+    result = simulate(robot, controller, model, desired, SimSettings(1e-3, period), base=base,
+                      contacts=contacts)
     assert result.status == "completed" and len(result.t) == len(desired.t)
     assert result.error.max() < delta
     assert np.all(result.tau <= result.upper) and np.all(result.tau >= result.lower)
@@ -74,21 +75,22 @@ def test_paper_tasks_tracked_within_delta_without_payload(name, delta, request, 
 def test_result_saves_and_loads(tmp_path, mobile, mobile_desired_2ms, mobile_base_half_ms):
     model = SDCModel(mobile)
     Q, R = bryson(mobile, mobile_desired_2ms, 0.02)
-    ctrl = build_controller("lqr", model, mobile_desired_2ms, Q, R)
+    ctrl = build_controller(ControllerSpec(kind="lqr"), model, mobile_desired_2ms, Q, R)
     result = simulate(mobile, ctrl, model, mobile_desired_2ms, SimSettings(1e-3, 2e-3),
-                      mobile_base_half_ms, CONTACTS)
+                      base=mobile_base_half_ms, contacts=CONTACTS)
     result.save(tmp_path / "run")
     back = SimResult.load(tmp_path / "run")
     for name in SimResult.ARRAYS:
         assert np.array_equal(getattr(result, name), getattr(back, name))
     assert back.info["provenance"]["urdf_sha256"] == mobile.source["sha256"]
     assert back.info["controller"]["kind"] == "lqr"
+    assert back.stats() == result.stats() and "largest error" in back.summary()
 
 
 def test_divergence_is_reported_with_its_time(sixr, sixr_desired_2ms):
     model = SDCModel(sixr, feedforward="none")
     Q, R = bryson(sixr, sixr_desired_2ms, 0.022, r_scale=1e8)  # far too weak to hold the arm
-    ctrl = build_controller("exact", model, sixr_desired_2ms, Q, R)
+    ctrl = build_controller(ControllerSpec(kind="exact"), model, sixr_desired_2ms, Q, R)
     with pytest.raises(SimulationDiverged, match=r"diverged at t = \d"):
         simulate(sixr, ctrl, model, sixr_desired_2ms, SimSettings(2e-3, 2e-3, max_joint_error=0.2))
 
@@ -96,7 +98,7 @@ def test_divergence_is_reported_with_its_time(sixr, sixr_desired_2ms):
 def test_runaway_speed_and_nan_are_divergence(sixr, sixr_desired_1ms):
     model = SDCModel(sixr)
     Q, R = bryson(sixr, sixr_desired_1ms, 0.022)
-    ctrl = build_controller("lqr", model, sixr_desired_1ms, Q, R)
+    ctrl = build_controller(ControllerSpec(kind="lqr"), model, sixr_desired_1ms, Q, R)
     with pytest.raises(SimulationDiverged, match=r"joint 'joint\d' runs away"):  # any motion
         simulate(sixr, ctrl, model, sixr_desired_1ms, SimSettings(max_speed_factor=1e-9))
     limits, still = [1.0] * 6, np.zeros(6)
@@ -110,7 +112,7 @@ def test_saturation_keeps_torque_in_the_envelope(sixr, sixr_desired_1ms):
     heavy = sixr.with_payload(7.5)  # just above what joint 4 can hold
     model = SDCModel(heavy)
     Q, R = bryson(heavy, sixr_desired_1ms, 0.022)
-    ctrl = build_controller("exact", model, sixr_desired_1ms, Q, R)
+    ctrl = build_controller(ControllerSpec(kind="exact"), model, sixr_desired_1ms, Q, R)
     settings = SimSettings(1e-3, 1e-3, saturate=True)
     result = simulate(heavy, ctrl, model, sixr_desired_1ms, settings)
     assert np.any(result.tau == result.upper) or np.any(result.tau == result.lower)
@@ -120,7 +122,7 @@ def test_saturation_keeps_torque_in_the_envelope(sixr, sixr_desired_1ms):
 def test_too_slow_control_rate_is_refused(sixr, sixr_desired_2ms):
     model = SDCModel(sixr)
     Q, R = bryson(sixr, sixr_desired_2ms, 0.022)
-    ctrl = build_controller("exact", model, sixr_desired_2ms, Q, R)
+    ctrl = build_controller(ControllerSpec(kind="exact"), model, sixr_desired_2ms, Q, R)
     with pytest.raises(ControllerError, match="fastest mode.*period <="):
         simulate(sixr, ctrl, model, sixr_desired_2ms, SimSettings(2e-3, 2e-3))
 
@@ -128,14 +130,14 @@ def test_too_slow_control_rate_is_refused(sixr, sixr_desired_2ms):
 def test_mismatched_grids_are_refused(sixr, sixr_desired_2ms, mobile, mobile_desired_2ms):
     model = SDCModel(sixr)
     Q, R = bryson(sixr, sixr_desired_2ms, 0.022)
-    ctrl = build_controller("lqr", model, sixr_desired_2ms, Q, R)
+    ctrl = build_controller(ControllerSpec(kind="lqr"), model, sixr_desired_2ms, Q, R)
     with pytest.raises(TaskError, match="control period"):
         simulate(sixr, ctrl, model, sixr_desired_2ms, SimSettings(1e-3, 1e-3))
     with pytest.raises(TaskError, match="whole number"):
         SimSettings(3e-3, 2e-3)
     m2 = SDCModel(mobile)
     Q, R = bryson(mobile, mobile_desired_2ms, 0.02)
-    ctrl = build_controller("lqr", m2, mobile_desired_2ms, Q, R)
+    ctrl = build_controller(ControllerSpec(kind="lqr"), m2, mobile_desired_2ms, Q, R)
     with pytest.raises(TaskError, match="prescribed base"):
         simulate(mobile, ctrl, m2, mobile_desired_2ms, SimSettings(1e-3, 2e-3))
 
@@ -145,13 +147,13 @@ def test_unknown_payload_controller_still_runs(mobile, mobile_desired_2ms, mobil
     model = SDCModel(mobile)  # the controller's model does not know the load
     d = mobile_desired_2ms
     Q, R = bryson(mobile, d, 0.02)
-    ctrl = build_controller("exact", model, d, Q, R)
+    ctrl = build_controller(ControllerSpec(kind="exact"), model, d, Q, R)
     settings = SimSettings(1e-3, 2e-3)
-    result = simulate(heavy, ctrl, model, d, settings, mobile_base_half_ms)
+    result = simulate(heavy, ctrl, model, d, settings, base=mobile_base_half_ms)
     assert result.info["controller_knows_payload"] is False
     known = SDCModel(heavy, feedforward="inverse_dynamics")
-    ctrl2 = build_controller("exact", known, d, Q, R)
-    result2 = simulate(heavy, ctrl2, known, d, settings, mobile_base_half_ms)
+    ctrl2 = build_controller(ControllerSpec(kind="exact"), known, d, Q, R)
+    result2 = simulate(heavy, ctrl2, known, d, settings, base=mobile_base_half_ms)
     assert result.error.max() > 2 * result2.error.max()
 
 

@@ -13,7 +13,8 @@ from conftest import one_link_urdf
 from dlcc_pin import config
 from dlcc_pin.dlcc import run
 from dlcc_pin.errors import DlccError
-from dlcc_pin.study import SerialExecutor, close, executor, read_study, run_study, size_motors
+from dlcc_pin.sizing import size_motors
+from dlcc_pin.study import executor, read_study, run_study
 
 CASE = """
 name = "one_link"
@@ -55,17 +56,16 @@ def outputs(rows):
 
 def test_same_table_serially_with_processes_and_on_dask(study_file, tmp_path):
     study = read_study(study_file)
-    serial = run_study(study, tmp_path / "serial.csv", SerialExecutor())
+    serial = run_study(study, tmp_path / "serial", executor(workers=1))
     assert len(serial) == 4 and all(r["status"] == "ok" for r in serial)
     assert float(serial[2]["dlcc_kg"]) > float(serial[0]["dlcc_kg"]) + 1  # stronger motors
     with executor(workers=2) as pool:
-        local = run_study(study, tmp_path / "local.csv", pool)
+        local = run_study(study, tmp_path / "local", pool)
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        pool = executor(scheduler=cluster.scheduler_address)
-        dask_rows = run_study(study, tmp_path / "dask.csv", pool)
-        close(pool)
+                                  dashboard_address=None) as cluster, executor(
+            scheduler=cluster.scheduler_address) as pool:
+        dask_rows = run_study(study, tmp_path / "dask", pool)
     assert outputs(serial) == outputs(local) == outputs(dask_rows)
 
 
@@ -82,7 +82,7 @@ def test_a_killed_study_resumes_with_only_the_missing_cases(study_file, tmp_path
     proc.wait()
     before = read_rows(table)
     assert 1 <= len(before) < 4
-    rows = run_study(read_study(study_file), table, SerialExecutor())
+    rows = run_study(read_study(study_file), table.parent, executor(workers=1))
     after = read_rows(table)
     assert len(after) == 4 == len({r["key"] for r in after})
     assert after[: len(before)] == before  # finished rows kept as they were, not recomputed

@@ -4,6 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from dlcc_pin.errors import TaskError
 from dlcc_pin.robot import GRAVITY
 from dlcc_pin.zmp import margin, support_polygon, zmp
 
@@ -71,7 +72,7 @@ def test_support_polygon_margin():
     assert len(poly) == 3
     assert margin(np.array([0.5, 0.5]), poly) == pytest.approx(0.5)
     assert margin(np.array([-0.1, 0.5]), poly) == pytest.approx(-0.1)
-    with pytest.raises(ValueError, match="line"):
+    with pytest.raises(TaskError, match="line"):
         support_polygon(np.array([[0, 0], [1, 1], [2, 2]]))
 
 

@@ -1,8 +1,29 @@
-"""dlcc_pin: dynamic load carrying capacity of manipulators under closed-loop SDRE control."""
+"""dlcc_pin: dynamic load carrying capacity of manipulators under closed-loop SDRE control.
 
-from .errors import DlccError
-from .motors import Motors
-from .robot import Payload, Robot, load_robot
+The names below are imported on first use, so ``import dlcc_pin`` stays fast (Pinocchio and
+scipy load when a robot is first loaded).
+"""
 
-__all__ = ["DlccError", "Motors", "Payload", "Robot", "load_robot"]
+from importlib import import_module
+
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    "load_robot": "robot", "Robot": "robot", "Payload": "robot", "Motors": "motors",
+    "Case": "dlcc", "search": "dlcc", "run": "dlcc", "DLCCResult": "dlcc",
+    "SearchSettings": "dlcc", "ControllerSpec": "sdre", "SimSettings": "simulate",
+    "Task": "ik", "desired_trajectory": "ik", "DlccError": "errors",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'dlcc_pin' has no attribute '{name}'")
+
+
+def __dir__():
+    return sorted(list(globals()) + __all__)

@@ -1,39 +1,46 @@
 """Payload bounds with perfect tracking, where every constraint is affine in the payload mass.
 
 * torque: along the desired motion tau = tau_0(t) + m tau_1(t) (tau_1 from Pinocchio's
-  joint-torque regressor), so the largest mass inside the speed-torque envelope is a closed-form
+  joint-torque regressor), so the largest mass inside the actuators' envelope is a closed-form
   minimum over samples and joints;
-* static capacity: the same with zero speed and acceleration (gravity against the stall torque);
+* static capacity: the same with zero speed and acceleration (gravity against the rest torque);
 * ZMP (wheeled bases): the ZMP is N(m) / D(m) with N and D affine in m, so each support-polygon
   edge gives  n . N(m) - offset D(m) >= 0, again affine in m.
 
-:class:`OpenLoop` also gives the normalized margins as functions of m (the units of
-:mod:`constraints`), which the DLCC search uses to aim its second run.
+:class:`OpenLoop` holds the terms along a case's desired motion; each constraint turns them into
+its normalized margin as a function of m (:class:`TorqueMargin`, :class:`ZmpMargin`), in the units
+of :mod:`constraints`, which the DLCC search uses to aim its runs.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
 from scipy.optimize import brentq
 
+from .binding import Binding
 from .robot import Payload, Robot, frame_index
-from .zmp import along, margin, polygon_edges, support_polygons
+from .zmp import along, inradius, polygon_edges, support_polygons
 
 
 @dataclass(frozen=True)
 class Bound:
-    """A closed-form payload bound and where it binds."""
+    """A closed-form payload bound (kg), which kind it is, and where it binds."""
 
-    mass: float
-    joint: str
-    time: float
     kind: str
+    mass: float
+    binding: Binding
 
-    def as_dict(self):
-        return {"mass": self.mass, "joint": self.joint, "time": self.time, "kind": self.kind}
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "mass": self.mass, **self.binding.as_dict()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Bound:
+        return cls(d["kind"], d["mass"], Binding(d["constraint"], d["joint"], d["time"],
+                                                 d.get("reason", "")))
 
 
 def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.ndarray, np.ndarray]:
@@ -73,38 +80,29 @@ def affine_bound(tau0: np.ndarray, tau1: np.ndarray, lower: np.ndarray, upper: n
 
 
 class OpenLoop:
-    """The torque and ZMP constraints of a case with perfect tracking, as functions of the mass."""
+    """A case's constraints with perfect tracking: the terms along its desired motion, and each
+    constraint's open-loop margin (those that have one)."""
 
-    def __init__(self, case):
-        d, robot = case.desired, case.robot
-        self.t, self.robot = d.t, robot
-        self.tau0, self.tau1 = payload_torques(robot, case.payload(1.0), d.q, d.v, d.a)
-        self.lower, self.upper = robot.motors.bounds(d.v[:, robot.ic])
-        self.zmp = _ZmpTerms(case) if case.contacts else None
+    def __init__(self, case, constraints):
+        self.case, self.robot, self.t = case, case.robot, case.desired.t
+        self.contacts = tuple(case.contacts)
+        self.margins = {c.name: m for c in constraints if (m := c.open_loop(self)) is not None}
 
-    def torque_bound(self) -> Bound:
-        """Largest payload whose inverse-dynamics torque stays inside the envelope."""
-        m, k, j = affine_bound(self.tau0, self.tau1, self.lower, self.upper)
-        return Bound(m, self.robot.controlled[j], float(self.t[k]), "open_loop")
+    @cached_property
+    def payload_torques(self) -> tuple[np.ndarray, np.ndarray]:
+        """tau_0 and tau_1 (K, nc) along the desired motion (see :func:`payload_torques`)."""
+        d = self.case.desired
+        return payload_torques(self.robot, self.case.payload(1.0), d.q, d.v, d.a)
 
-    def zmp_bound(self) -> Bound | None:
-        """Largest payload whose ZMP stays in the support polygon; None without contacts."""
-        if self.zmp is None:
-            return None
-        z = self.zmp
-        m, k, _ = affine_bound(z.g0, z.g1, np.zeros_like(z.g0), np.full_like(z.g0, np.inf))
-        return Bound(m, "", float(self.t[k]), "open_loop_zmp")
+    def bounds(self) -> dict:
+        """Per constraint with an open-loop margin, its :class:`Bound`."""
+        return {name: m.bound() for name, m in self.margins.items()}
 
     def margin(self, constraint: str, mass: float) -> float | None:
         """Normalized margin of ``constraint`` at ``mass`` (as :func:`constraints.check` gives it
         for a run), or None for a constraint without an open-loop model (tracking)."""
-        if constraint == "torque":
-            tau = self.tau0 + mass * self.tau1
-            return float((np.minimum(self.upper - tau, tau - self.lower)
-                          / self.robot.motors.stall_torque).min())
-        if constraint == "zmp" and self.zmp is not None:
-            return self.zmp.margin(mass)
-        return None
+        model = self.margins.get(constraint)
+        return None if model is None else model.margin(mass)
 
     def root(self, constraint: str, mass: float, closed_loop_margin: float,
              max_mass: float) -> float | None:
@@ -128,18 +126,39 @@ class OpenLoop:
         return brentq(shifted, mass, top, xtol=1e-9)
 
 
-class _ZmpTerms:
+class TorqueMargin:
+    """The torque envelope along the desired motion: tau_0 + m tau_1 against the actuators'
+    limits at the desired speeds."""
+
+    def __init__(self, terms: OpenLoop, actuator):
+        robot, d = terms.robot, terms.case.desired
+        self.t, self.names, self.scale = terms.t, actuator.names, actuator.torque_scale
+        self.tau0, self.tau1 = terms.payload_torques
+        self.lower, self.upper = actuator.bounds(d.v[:, robot.ic])
+
+    def margin(self, mass: float) -> float:
+        tau = self.tau0 + mass * self.tau1
+        return float((np.minimum(self.upper - tau, tau - self.lower) / self.scale).min())
+
+    def bound(self) -> Bound:
+        """Largest payload whose inverse-dynamics torque stays inside the envelope."""
+        m, k, j = affine_bound(self.tau0, self.tau1, self.lower, self.upper)
+        return Bound("open_loop", m, Binding("torque", self.names[j], float(self.t[k])))
+
+
+class ZmpMargin:
     """Per sample and polygon edge: n . N(m) - offset D(m) = g0 + m g1, and D(m) = D0 + m D1."""
 
-    def __init__(self, case):
-        d, robot = case.desired, case.robot
+    def __init__(self, terms: OpenLoop):
+        case, robot, d = terms.case, terms.robot, terms.case.desired
+        self.t = terms.t
         m0, m1 = robot.model, robot.with_payload(case.payload(1.0)).model
         data0, data1 = m0.createData(), m1.createData()
-        ids = [frame_index(m0, name) for name in case.contacts]
+        ids = [frame_index(m0, name) for name in terms.contacts]
         N0, D0, points = along(m0, data0, d.q, d.v, d.a, ids)
         N1, D1, _ = along(m1, data1, d.q, d.v, d.a)
         polys = support_polygons(points)
-        self.inradius = max(margin(polys[0].mean(axis=0), polys[0]), 1e-6)
+        self.inradius = inradius(polys[0])
         normals, offsets = polygon_edges(polys)
         N1, D0, D1 = N1 - N0, D0[:, None], D1[:, None] - D0[:, None]
         self.g0 = np.einsum("kej,kj->ke", normals, N0) - offsets * D0
@@ -150,12 +169,18 @@ class _ZmpTerms:
         """Smallest distance of the ZMP inside its polygon over the motion, / inradius."""
         return float(((self.g0 + mass * self.g1) / (self.D0 + mass * self.D1)).min() / self.inradius)
 
+    def bound(self) -> Bound:
+        """Largest payload whose ZMP stays in the support polygon."""
+        m, k, _ = affine_bound(self.g0, self.g1, np.zeros_like(self.g0),
+                               np.full_like(self.g0, np.inf))
+        return Bound("open_loop_zmp", m, Binding("zmp", "", float(self.t[k])))
+
 
 def static_bound(case) -> Bound:
-    """Largest payload held at rest at every pose of the path (gravity against stall torque)."""
+    """Largest payload held at rest at every pose of the path (gravity against the rest torque)."""
     d, robot = case.desired, case.robot
     zeros = np.zeros((len(d.q), robot.model.nv))
     tau0, tau1 = payload_torques(robot, case.payload(1.0), d.q, zeros, zeros)
-    stall = robot.motors.stall_torque
-    m, k, j = affine_bound(tau0, tau1, -stall + 0 * tau0, stall + 0 * tau0)
-    return Bound(m, robot.controlled[j], float(d.t[k]), "static")
+    rest = robot.motors.torque_scale
+    m, k, j = affine_bound(tau0, tau1, -rest + 0 * tau0, rest + 0 * tau0)
+    return Bound("static", m, Binding("torque", robot.controlled[j], float(d.t[k])))

@@ -1,13 +1,20 @@
 """Case files (TOML): any robot, any task, the constraints, the controller and the search.
 
-Every key is checked: an unknown one is an error that names it and lists the valid ones. See
+The keys and their types come from the settings themselves: ``[robot]`` from
+:func:`robot.load_robot`'s keywords, ``[controller]`` from :class:`sdre.ControllerSpec`,
+``[simulation]`` from :class:`simulate.SimSettings`, ``[search]`` from
+:class:`dlcc.SearchSettings`, ``[task]`` and ``[constraints]`` from the sections below. Every
+value is checked against its type (numbers finite, list lengths, array elements) before
+anything runs, and every problem names the file, the key and the fix. See
 ``examples/cases/ur5_line.toml`` for one commented example of every field.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -17,154 +24,276 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from .base import base_motion
-from .dlcc import Case, ControllerSpec
-from .errors import DlccError
+from .dlcc import Case, SearchSettings
+from .errors import CaseFileError, DlccError
 from .ik import Task, desired_trajectory
-from .robot import Payload, load_robot
-from .simulate import SimSettings
-from .trajectory import line, polygon, square, time_grid, timing_law, waypoints
+from .options import Mismatch, conform, fields_of, parameters_of
+from .robot import load_robot
+from .sdre import ControllerSpec
+from .simulate import SimSettings, check_memory
+from .trajectory import TimingName, line, polygon, square, time_grid, timing_law, waypoints
+
+TaskKind = Literal["line", "polygon", "waypoints", "square", "joint"]
 
 
-class CaseFileError(DlccError):
-    """A case file that cannot be read or has wrong, missing or unknown keys."""
+@dataclass(frozen=True)
+class BaseSection:
+    """``[task.base]``: the path of point F, its segment times (s), the distance L0 (m) from F
+    back to the driving-wheel axle, and the initial heading (rad)."""
+
+    points: list[list[float]]
+    durations: list[float]
+    L0: float
+    theta0: float = 0.0
 
 
-SCHEMA = {
-    "name": str,
-    "robot": {"urdf": str, "package_dirs": list, "payload_frame": str, "locked_joints": dict,
-              "joint_limits": dict, "prescribed": list, "motors": dict},
-    "task": {"kind": str, "points": list, "duration": float, "durations": list, "timing": str,
-             "orientation": str, "seed": list, "upper_left": list, "side": float,
-             "clockwise": bool, "min_singular_value": float,
-             "base": {"points": list, "durations": list, "L0": float, "theta0": float}},
-    "controller": {"kind": str, "feedforward": str, "knows_payload": bool, "q_scale": float,
-                   "r_scale": float, "order": int, "expansion": str, "spacing": float,
-                   "split": str, "anchors": int, "solver": str, "nodes": int},
-    "constraints": {"delta": float, "contacts": list},
-    "simulation": {"dt": float, "control_period": float, "saturate": bool},
-    "search": {"tol": float, "max_mass": float, "payload_com": list},
-}
-REQUIRED = {"robot": ["urdf"], "task": ["kind"], "constraints": ["delta"]}
-TASK_KINDS = ("line", "polygon", "waypoints", "square", "joint")
+@dataclass(frozen=True)
+class TaskSection:
+    """``[task]``: what the payload frame does (see examples/cases/ur5_line.toml)."""
+
+    kind: TaskKind
+    points: list[list[float]] | None = None
+    duration: float | None = None
+    durations: list[float] | None = None
+    timing: TimingName = "quintic"
+    orientation: Literal["hold", "free"] = "hold"
+    seed: list[float] | None = None
+    upper_left: tuple[float, float] | None = None
+    side: float = 1.0
+    clockwise: bool = True
+    min_singular_value: float | None = None
+    base: BaseSection | None = None
+
+
+@dataclass(frozen=True)
+class ConstraintsSection:
+    """``[constraints]``: the allowed tracking error delta (m) and the floor-contact frames."""
+
+    delta: float
+    contacts: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class SearchSection(SearchSettings):
+    """``[search]``: the search settings and the payload's centre of mass in its frame (m)."""
+
+    payload_com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+ROBOT_KEYS = {"urdf": str, **parameters_of(load_robot)}
+SECTIONS = {"robot": ROBOT_KEYS, "task": TaskSection, "controller": ControllerSpec,
+            "constraints": ConstraintsSection, "simulation": SimSettings, "search": SearchSection}
+REQUIRED = {"robot": ("urdf",), "task": ("kind",), "constraints": ("delta",)}
+
+
+def keys_of(section: str) -> dict:
+    """{key: type} of a case-file section."""
+    spec = SECTIONS[section]
+    return spec if isinstance(spec, dict) else fields_of(spec)
 
 
 @dataclass(frozen=True)
 class CaseFile:
-    """A parsed case file: the problem and the search settings."""
+    """A parsed case file: the problem, the search settings and the checked data."""
 
     case: Case
-    tol: float
-    max_mass: float
+    search: SearchSettings
     source: dict
+
+    @property
+    def tol(self) -> float:
+        return self.search.tol
+
+    @property
+    def max_mass(self) -> float:
+        return self.search.max_mass
 
 
 def load_toml(path: str | Path) -> dict:
     """The raw, checked contents of a case file."""
     path = Path(path)
+    return checked(read_toml(path, "case file"), path)
+
+
+def read_toml(path: Path, what: str) -> dict:
+    """A TOML file's contents; a missing, unreadable or invalid file is a CaseFileError."""
     if not path.exists():
-        raise CaseFileError(f"case file '{path}' not found")
+        raise CaseFileError(f"{what} '{path}' not found")
+    if not path.is_file():
+        raise CaseFileError(f"{what} '{path}' is a folder, not a file")
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CaseFileError(f"cannot read the {what} '{path}': {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseFileError(f"{path}: not valid TOML: {exc}") from None
-    _check(data, SCHEMA, "")
-    return data
 
 
 def read(path: str | Path, overrides: dict | None = None) -> CaseFile:
     """Read a case file; ``overrides`` (same layout) win over the file."""
     path = Path(path)
-    data = load_toml(path)
+    data = read_toml(path, "case file")
     for section, values in (overrides or {}).items():
         data.setdefault(section, {}).update(values)
-    _check(data, SCHEMA, "")
+    return build(checked(data, path), path.parent, path)
+
+
+def checked(data: dict, source) -> dict:
+    """``data`` with every key known, every required key given and every value of its type."""
+    out = {}
+    for section, values in data.items():
+        if section == "name":
+            out["name"] = _conform(values, str, "name", source)
+            continue
+        if section not in SECTIONS:
+            raise CaseFileError(f"{source}: unknown key '{section}'; valid keys here: name, "
+                                f"{', '.join(SECTIONS)}")
+        if not isinstance(values, dict):
+            raise CaseFileError(f"{source}: '{section}' must be a table ([{section}])")
+        out[section] = _section(values, keys_of(section), section, source)
     for section, keys in REQUIRED.items():
         for key in keys:
-            if key not in data.get(section, {}):
-                raise CaseFileError(f"{path}: [{section}] needs '{key}'")
-    return build(data, path.parent)
+            if key not in out.get(section, {}):
+                raise CaseFileError(f"{source}: [{section}] needs '{key}'")
+    return out
 
 
-def _check(data: dict, schema: dict, where: str) -> None:
-    for key, value in data.items():
-        if key not in schema:
-            raise CaseFileError(f"unknown key '{where}{key}'; valid keys here: "
-                                f"{', '.join(schema)}")
-        expected = schema[key]
-        if isinstance(expected, dict):
+def _section(values: dict, keys: dict, where: str, source) -> dict:
+    out = {}
+    for key, value in values.items():
+        if key not in keys:
+            raise CaseFileError(f"{source}: unknown key '{where}.{key}'; valid keys here: "
+                                f"{', '.join(keys)}")
+        hint = keys[key]
+        if dataclasses.is_dataclass(_dataclass_in(hint)):
             if not isinstance(value, dict):
-                raise CaseFileError(f"'{where}{key}' must be a table")
-            if key not in ("motors", "locked_joints", "joint_limits"):
-                _check(value, expected, f"{where}{key}.")
+                raise CaseFileError(f"{source}: '{where}.{key}' must be a table")
+            sub = _dataclass_in(hint)
+            out[key] = _section(value, fields_of(sub), f"{where}.{key}", source)
+            missing = [f.name for f in dataclasses.fields(sub) if f.name not in out[key]
+                       and f.default is dataclasses.MISSING]
+            if missing:
+                raise CaseFileError(f"{source}: [{where}.{key}] needs '{missing[0]}'")
             continue
-        ok = isinstance(value, (int, float)) if expected is float else isinstance(value, expected)
-        if not ok or (expected in (int, float) and isinstance(value, bool)):
-            raise CaseFileError(f"'{where}{key}' must be a {expected.__name__}, got {value!r}")
+        out[key] = _conform(value, hint, f"{where}.{key}", source)
+    return out
 
 
-def robot_from(data: dict, folder: Path):
-    """The robot of a case file (URDF paths relative to ``folder``)."""
-    r = data["robot"]
-    urdf = r["urdf"]
+def _dataclass_in(hint):
+    """The dataclass in ``X`` or ``X | None``, else None."""
+    import typing
+
+    candidates = typing.get_args(hint) or (hint,)
+    return next((c for c in candidates if dataclasses.is_dataclass(c)), None)
+
+
+def _conform(value, hint, key: str, source):
+    try:
+        return conform(value, hint)
+    except Mismatch as exc:
+        at = f"{key}{exc.path}" if exc.path.startswith("[") else (
+            f"{key}.{exc.path}" if exc.path else key)
+        raise CaseFileError(f"{source}: '{at}' must be {exc.expected}, got {exc.value!r}; fix "
+                            "that value") from None
+
+
+class _Where:
+    """Prefixes errors raised while one section is built with the file and the section."""
+
+    def __init__(self, source, section: str):
+        self.source, self.section = source, section
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if exc is not None and isinstance(exc, DlccError) and not isinstance(exc, CaseFileError):
+            raise CaseFileError(f"{self.source}: [{self.section}] {exc}") from exc
+        return False
+
+
+def robot_from(data: dict, folder: Path, source=None):
+    """The robot of checked case-file data (URDF paths relative to ``folder``)."""
+    r = dict(data["robot"])
+    urdf = r.pop("urdf")
     if urdf.endswith(".urdf") and not Path(urdf).is_absolute():
         urdf = str(folder / urdf)
-    return load_robot(urdf, payload_frame=r.get("payload_frame", "ee"),
-                      package_dirs=[folder / d for d in r.get("package_dirs", [])],
-                      motors={k: tuple(v) for k, v in r.get("motors", {}).items()},
-                      prescribed=tuple(r.get("prescribed", [])),
-                      locked_joints=r.get("locked_joints"),
-                      joint_limits={k: tuple(v) for k, v in r.get("joint_limits", {}).items()})
+    if "package_dirs" in r:
+        r["package_dirs"] = [Path(folder) / d for d in r["package_dirs"]]
+    with _Where(source or folder, "robot"):
+        return load_robot(urdf, **r)
 
 
-def payload_of(data: dict, mass: float) -> Payload:
-    """The payload a case file describes, with ``mass`` kg."""
-    return Payload(float(mass), tuple(data.get("search", {}).get("payload_com", (0.0, 0.0, 0.0))))
-
-
-def build(data: dict, folder: Path) -> CaseFile:
+def build(data: dict, folder: Path, source=None) -> CaseFile:
     """Turn checked case-file data into a :class:`Case` (paths relative to ``folder``)."""
-    robot = robot_from(data, folder)
-    sim = SimSettings(**data.get("simulation", {}))
-    task = _task(data["task"], robot, sim)
-    desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
-    base = _base(data["task"]["base"], task.duration, sim.dt / 2) if task.base else None
-    spec = ControllerSpec(**data.get("controller", {}))
-    s = data.get("search", {})
-    c = data["constraints"]
-    case = Case(robot, desired, c["delta"], spec, sim, base, tuple(c.get("contacts", [])),
-                tuple(s.get("payload_com", (0.0, 0.0, 0.0))), data.get("name", "case"))
-    return CaseFile(case, s.get("tol", 0.01), s.get("max_mass", 1000.0), data)
+    source = source or folder
+    robot = robot_from(data, folder, source)
+    with _Where(source, "simulation"):
+        sim = SimSettings(**data.get("simulation", {}))
+    spec_data = TaskSection(**{**data["task"], "base": None})
+    base_data = BaseSection(**data["task"]["base"]) if "base" in data["task"] else None
+    with _Where(source, "task"):
+        path = _path(spec_data, source)
+        check_memory(robot, path.duration, sim)
+        task = _task(spec_data, base_data, path, robot, sim, source)
+        desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
+        base = _base(base_data, task.duration, sim.dt / 2) if task.base else None
+    with _Where(source, "controller"):
+        spec = ControllerSpec(**data.get("controller", {}))
+    with _Where(source, "search"):
+        search = SearchSection(**data.get("search", {}))
+    constraints = ConstraintsSection(**data["constraints"])
+    with _Where(source, "constraints"):
+        case = Case(robot, desired, constraints.delta, spec, sim, base, constraints.contacts,
+                    search.payload_com, data.get("name", "case"))
+    return CaseFile(case, SearchSettings(search.tol, search.max_mass, search.max_simulations),
+                    data)
 
 
-def _task(t: dict, robot, sim: SimSettings) -> Task:
-    kind = t["kind"]
-    if kind not in TASK_KINDS:
-        raise CaseFileError(f"unknown task kind '{kind}'; choose one of {', '.join(TASK_KINDS)}")
-    law = timing_law(t.get("timing", "quintic"))
-    if kind == "square":
-        path = square(t["upper_left"], t.get("side", 1.0), t["duration"],
-                      t.get("clockwise", True), law)
-    elif kind == "line":
-        path = line(*t["points"], t["duration"], law) if len(t["points"]) == 2 else _bad(
-            "a line task needs exactly two points")
-    elif kind == "polygon":
-        path = polygon(t["points"], t["duration"], law)
-    else:  # waypoints or joint
-        path = waypoints(t["points"], t["durations"], law)
-    base = _base(t["base"], path.duration, sim.control_period) if "base" in t else None
-    orientation = t.get("orientation", "hold")
-    if orientation not in ("hold", "free"):
-        raise CaseFileError(f"task orientation '{orientation}' must be 'hold' or 'free'")
-    seed = np.asarray(t["seed"], float) if "seed" in t else None
-    return Task(path, hold_orientation=orientation == "hold", seed=seed, base=base,
-                joint_space=kind == "joint", min_singular_value=t.get("min_singular_value", 1e-3))
+def _path(t: TaskSection, source):
+    """The task's path (Cartesian or joint), with the keys its kind needs."""
+
+    def need(*keys):
+        for key in keys:
+            if getattr(t, key) is None:
+                raise CaseFileError(f"{source}: a '{t.kind}' task needs task.{key}")
+
+    law = timing_law(t.timing)
+    if t.kind == "square":
+        need("upper_left", "duration")
+        return square(t.upper_left, t.side, t.duration, t.clockwise, law)
+    need("points")
+    lengths = {len(p) for p in t.points}
+    if len(lengths) != 1:
+        raise CaseFileError(f"{source}: task.points must all have the same number of coordinates, "
+                            f"got {sorted(lengths)}")
+    if t.kind == "line":
+        need("duration")
+        if len(t.points) != 2:
+            raise CaseFileError(f"{source}: a line task needs exactly two task.points, got "
+                                f"{len(t.points)}")
+        return line(*t.points, t.duration, law)
+    if t.kind == "polygon":
+        need("duration")
+        return polygon(t.points, t.duration, law)
+    need("durations")
+    return waypoints(t.points, t.durations, law)
 
 
-def _base(b: dict, duration: float, step: float):
+def _task(t: TaskSection, b: BaseSection | None, path, robot, sim: SimSettings, source) -> Task:
+    base = _base(b, path.duration, sim.control_period) if b is not None else None
+    seed = None
+    if t.seed is not None:
+        if len(t.seed) != len(robot.controlled):
+            raise CaseFileError(f"{source}: task.seed has {len(t.seed)} values; give one per "
+                                f"controlled joint ({len(robot.controlled)}: "
+                                f"{', '.join(robot.controlled)})")
+        seed = np.asarray(t.seed, float)
+    extra = {} if t.min_singular_value is None else {"min_singular_value": t.min_singular_value}
+    return Task(path, hold_orientation=t.orientation == "hold", seed=seed, base=base,
+                joint_space=t.kind == "joint", **extra)
+
+
+def _base(b: BaseSection, duration: float, step: float):
     """The prescribed base motion of a case file's [task.base], sampled every ``step`` s."""
-    return base_motion(waypoints(b["points"], b["durations"]), time_grid(duration, step),
-                       b.get("L0", 0.4), b.get("theta0", 0.0))
-
-
-def _bad(message: str):
-    raise CaseFileError(message)
+    return base_motion(waypoints(b.points, b.durations), time_grid(duration, step), b.L0, b.theta0)

@@ -1,53 +1,149 @@
-"""The DLCC constraints on a simulated run: torque envelope (eqs. 21-22), tracking (eqs. 23-24),
-ZMP inside the support polygon. Each gives a signed, normalized margin (>= 0 holds) and, where
-it fails, violations naming the joint, the time and the size."""
+"""The DLCC constraints behind one protocol: torque envelope (eqs. 21-22), tracking (eqs. 23-24),
+ZMP inside the support polygon (eqs. 25-27).
+
+A :class:`Constraint` knows three things: its verdict on a run (a signed, normalized margin, >= 0
+holds, where it is smallest, and where it fails), when to stop a run early, and its open-loop
+margin as a function of the payload mass (or that it has none). The search takes a list of them,
+so a new kind touches only this module.
+"""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
+from .binding import Binding, Violation
+from .bounds import TorqueMargin, ZmpMargin
+from .motors import Actuator
 from .simulate import SimResult
-from .zmp import margin
+from .zmp import inradius
 
 
 @dataclass(frozen=True)
-class Violation:
-    """Where a constraint fails first, and by how much at its worst.
+class Verdict:
+    """One constraint on one run: smallest normalized margin, where, and its violations."""
 
-    Attributes:
-        constraint: ``torque``, ``tracking`` or ``zmp``.
-        joint: the joint name (torque), else "".
-        time: first time it fails (s).
-        worst_time: time of the largest violation (s).
-        size: the largest violation, in the constraint's unit (N m, m, m).
-    """
+    margin: float
+    where: Binding
+    violations: tuple[Violation, ...] = ()
 
-    constraint: str
-    joint: str
-    time: float
-    worst_time: float
-    size: float
 
-    def __str__(self) -> str:
-        unit = "N m" if self.constraint == "torque" else "m"
-        where = f" on {self.joint}" if self.joint else ""
-        return (f"{self.constraint}{where}: fails from t = {self.time:.3f} s, worst "
-                f"{self.size:.4g} {unit} over at t = {self.worst_time:.3f} s")
+class OpenLoopMargin(Protocol):
+    """A constraint's normalized margin with perfect tracking, as a function of the mass."""
 
-    def as_dict(self) -> dict:
-        return asdict(self)
+    def margin(self, mass: float) -> float:
+        """Normalized margin (>= 0 holds) at ``mass`` kg."""
+
+    def bound(self):
+        """The largest mass with a margin >= 0 (a :class:`bounds.Bound`)."""
+
+
+class Constraint(Protocol):
+    """A DLCC constraint (see the module docstring)."""
+
+    name: str
+
+    def verdict(self, run: SimResult) -> Verdict | None:
+        """Its verdict on ``run``; None when the run does not carry what it checks."""
+
+    def stop(self, rows: SimResult, strict: bool) -> str | None:
+        """A reason to stop the run at these rows: any violation when ``strict``, otherwise only
+        a hopeless one. None to go on."""
+
+    def open_loop(self, terms) -> OpenLoopMargin | None:
+        """Its open-loop margin from the case's :class:`bounds.OpenLoop` terms, or None."""
+
+
+def _violations(t, over, constraint, joint, unit) -> list[Violation]:
+    bad = over > 0
+    if not bad.any():
+        return []
+    return [Violation(constraint, joint, float(t[np.argmax(bad)]), float(t[np.argmax(over)]),
+                      float(over.max()), unit)]
+
+
+class TorqueEnvelope:
+    """Every torque inside its actuator's envelope; margins in units of the rest torque."""
+
+    name = "torque"
+
+    def __init__(self, actuator: Actuator):
+        self.actuator = actuator
+
+    def verdict(self, run: SimResult) -> Verdict:
+        over = np.maximum(run.tau - run.upper, run.lower - run.tau)  # > 0 violates
+        normalized = -over / self.actuator.torque_scale
+        k, j = np.unravel_index(np.argmin(normalized), normalized.shape)
+        names = self.actuator.names
+        violations = [v for jj, name in enumerate(names)
+                      for v in _violations(run.t, over[:, jj], self.name, name, "N m")]
+        return Verdict(float(normalized[k, j]), Binding(self.name, names[j], float(run.t[k])),
+                       tuple(violations))
+
+    def stop(self, rows: SimResult, strict: bool) -> str | None:
+        slack = 0.0 if strict else self.actuator.torque_scale
+        if (np.maximum(rows.tau - rows.upper, rows.lower - rows.tau) > slack).any():
+            return "torque outside its envelope" + ("" if strict else " by > stall")
+        return None
+
+    def open_loop(self, terms):
+        return TorqueMargin(terms, self.actuator)
+
+
+class Tracking:
+    """End-effector error at most ``delta`` (m); margins in units of delta."""
+
+    name = "tracking"
+
+    def __init__(self, delta: float):
+        self.delta = delta
+
+    def verdict(self, run: SimResult) -> Verdict:
+        over = run.error - self.delta
+        k = int(np.argmax(over))
+        return Verdict(float(-over[k] / self.delta), Binding(self.name, "", float(run.t[k])),
+                       tuple(_violations(run.t, over, self.name, "", "m")))
+
+    def stop(self, rows: SimResult, strict: bool) -> str | None:
+        limit = self.delta if strict else 10 * self.delta
+        return f"tracking error above {limit:g} m" if (rows.error > limit).any() else None
+
+    def open_loop(self, terms):
+        return None  # perfect tracking has no error
+
+
+class ZmpSupport:
+    """The ZMP inside the support polygon; margins in units of the polygon's inradius."""
+
+    name = "zmp"
+
+    def verdict(self, run: SimResult) -> Verdict | None:
+        if run.zmp_margin is None:
+            return None
+        scale = inradius(run.support[0]) if run.support is not None else 1.0
+        k = int(np.argmin(run.zmp_margin))
+        return Verdict(float(run.zmp_margin[k] / scale), Binding(self.name, "", float(run.t[k])),
+                       tuple(_violations(run.t, -run.zmp_margin, self.name, "", "m")))
+
+    def stop(self, rows: SimResult, strict: bool) -> str | None:
+        if strict and rows.zmp_margin is not None and (rows.zmp_margin < 0).any():
+            return "ZMP outside the support polygon"
+        return None
+
+    def open_loop(self, terms):
+        return ZmpMargin(terms) if terms.contacts else None
 
 
 @dataclass(frozen=True)
 class Check:
-    """Margins (normalized: torque by stall torque, tracking by delta, ZMP by the polygon's
-    inradius; >= 0 holds) and the violations of one run."""
+    """The verdicts of every constraint on one run: margins (normalized, >= 0 holds), where each
+    is smallest, and the violations."""
 
     margins: dict
     violations: list
-    where: dict  # constraint -> (joint, time) of its smallest margin
+    where: dict  # constraint -> Binding at its smallest margin
 
     @property
     def feasible(self) -> bool:
@@ -58,45 +154,32 @@ class Check:
         return min(self.margins.values())
 
     @property
-    def binding(self) -> str:
+    def tightest(self) -> str:
+        """The constraint with the smallest margin."""
         return min(self.margins, key=self.margins.get)
 
+    @property
+    def binding(self) -> Binding:
+        return self.where[self.tightest]
 
-def check(result: SimResult, joints: tuple[str, ...], stall_torque: np.ndarray, delta: float,
-          completed: bool = True) -> Check:
-    """Every constraint on ``result``. An unfinished run (stopped early) counts as infeasible."""
+
+def check(run: SimResult, constraints, completed: bool = True) -> Check:
+    """Every constraint on ``run``. An unfinished run (stopped early) counts as infeasible."""
     margins, where, violations = {}, {}, []
-    over = np.maximum(result.tau - result.upper, result.lower - result.tau)  # > 0 violates
-    normalized = -over / stall_torque
-    k, j = np.unravel_index(np.argmin(normalized), normalized.shape)
-    margins["torque"], where["torque"] = float(normalized[k, j]), (joints[j], float(result.t[k]))
-    for jj, name in enumerate(joints):
-        violations += _violations(result.t, over[:, jj], "torque", name)
-    track = result.error - delta
-    margins["tracking"] = float(-track.max() / delta)
-    where["tracking"] = ("", float(result.t[np.argmax(track)]))
-    violations += _violations(result.t, track, "tracking", "")
-    if result.zmp_margin is not None:
-        scale = _inradius(result)
-        margins["zmp"] = float(result.zmp_margin.min() / scale)
-        where["zmp"] = ("", float(result.t[np.argmin(result.zmp_margin)]))
-        violations += _violations(result.t, -result.zmp_margin, "zmp", "")
+    for constraint in constraints:
+        verdict = constraint.verdict(run)
+        if verdict is None:
+            continue
+        margins[constraint.name], where[constraint.name] = verdict.margin, verdict.where
+        violations += verdict.violations
     if not completed and not violations:
-        violations.append(Violation("run", "", float(result.t[-1]), float(result.t[-1]), np.inf))
+        t = float(run.t[-1])
+        violations.append(Violation("run", "", t, t, np.inf))
     return Check(margins, violations, where)
 
 
-def _violations(t, over, constraint, joint) -> list[Violation]:
-    bad = over > 0
-    if not bad.any():
-        return []
-    return [Violation(constraint, joint, float(t[np.argmax(bad)]), float(t[np.argmax(over)]),
-                      float(over.max()))]
-
-
-def _inradius(result: SimResult) -> float:
-    """Distance from the first support polygon's centroid to its nearest edge (m)."""
-    poly = result.support[0] if result.support is not None else None
-    if poly is None:
-        return 1.0
-    return max(margin(poly.mean(axis=0), poly), 1e-6)
+def unstable(time: float, reason: str) -> Check:
+    """The check of a run that diverged at ``time``."""
+    violation = Violation("stability", "", time, time, np.inf)
+    return Check({"stability": -1.0}, [violation], {"stability": Binding("stability", "", time,
+                                                                         reason)})

@@ -11,50 +11,42 @@ whether it fails), so its margin and the sizes in ``fails_above_with`` cover the
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .base import BaseMotion
+from .binding import Binding, Violation
 from .bounds import Bound, OpenLoop, static_bound
-from .constraints import Check, Violation, check
-from .errors import SearchError, SimulationDiverged
+from .constraints import Check, TorqueEnvelope, Tracking, ZmpSupport, check, unstable
+from .errors import ResultFolderError, SearchError, SimulationDiverged
 from .ik import DesiredTrajectory
+from .provenance import jsonable, provenance
 from .robot import Payload, Robot
 from .sdc import SDCModel
-from .sdre import build_controller
-from .simulate import SimResult, SimSettings, jsonable, provenance, simulate
+from .sdre import ControllerSpec, build_controller
+from .simulate import SimResult, SimSettings, simulate
 from .weights import bryson
 
 
 @dataclass(frozen=True)
-class ControllerSpec:
-    """How to build the controller for each payload.
+class SearchSettings:
+    """How far the DLCC search goes: final bracket width ``tol`` (kg), the largest payload it
+    tries ``max_mass`` (kg), and a hard cap on closed-loop runs."""
 
-    ``Q``/``R`` None: Bryson's rule (:mod:`weights`) times ``q_scale``/``r_scale``.
-    """
+    tol: float = 0.01
+    max_mass: float = 1000.0
+    max_simulations: int = 30
 
-    kind: str = "exact"
-    feedforward: str = "gravity"
-    knows_payload: bool = True
-    Q: np.ndarray | None = None
-    R: np.ndarray | None = None
-    q_scale: float = 1.0
-    r_scale: float = 1.0
-    order: int = 1
-    expansion: str = "trajectory"
-    spacing: float = 0.02
-    split: str = "exact"
-    anchors: int = 16
-    solver: str = "newton"
-    nodes: int = 2
-
-    def as_dict(self) -> dict:
-        out = {k: getattr(self, k) for k in self.__dataclass_fields__}
-        for k in ("Q", "R"):
-            out[k] = None if out[k] is None else np.asarray(out[k]).tolist()
-        return out
+    def __post_init__(self):
+        if not (math.isfinite(self.tol) and self.tol > 0):
+            raise SearchError(f"tol must be a positive mass in kg, got {self.tol}")
+        if not (math.isfinite(self.max_mass) and self.max_mass > self.tol):
+            raise SearchError(f"max_mass must exceed tol, got {self.max_mass} kg")
+        if self.max_simulations < 2:
+            raise SearchError(f"max_simulations must be >= 2, got {self.max_simulations}")
 
 
 @dataclass(frozen=True)
@@ -78,6 +70,11 @@ class Case:
     def payload(self, mass: float) -> Payload:
         return Payload(float(mass), self.payload_com)
 
+    def constraints(self) -> list:
+        """The constraints every run of this case must meet (:mod:`constraints`)."""
+        out = [TorqueEnvelope(self.robot.motors), Tracking(self.delta)]
+        return out + ([ZmpSupport()] if self.contacts else [])
+
     def weights(self, robot: Robot):
         spec = self.controller
         if spec.Q is not None and spec.R is not None:
@@ -85,6 +82,13 @@ class Case:
         Q, R = bryson(robot, self.desired, self.delta, q_scale=spec.q_scale, r_scale=spec.r_scale)
         return (Q if spec.Q is None else np.asarray(spec.Q, float),
                 R if spec.R is None else np.asarray(spec.R, float))
+
+    def describe(self) -> dict:
+        """The settings of this case, for records."""
+        return {"case": self.name, "delta_m": self.delta, "controller": self.controller.as_dict(),
+                "sim": {"dt": self.sim.dt, "control_period": self.sim.control_period,
+                        "saturate": self.sim.saturate},
+                "payload_com": list(self.payload_com)}
 
 
 @dataclass
@@ -99,51 +103,37 @@ class Trial:
     def feasible(self) -> bool:
         return self.check.feasible
 
+    def as_dict(self) -> dict:
+        return {"mass": self.mass, "feasible": self.feasible, "margin": self.check.margin,
+                "binding": self.check.tightest,
+                "status": self.result.status if self.result else "diverged"}
 
-def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool = False) -> Trial:
+
+def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool = False,
+        progress=None) -> Trial:
     """Simulate ``case`` carrying ``mass`` kg and check every constraint.
 
-    A run stops early once it is hopeless (:func:`_monitor`) or, with ``first_violation``, at its
-    first violation of any constraint (its margins and worst sizes then cover the part it ran).
+    A run stops early once it is hopeless (a constraint's non-strict stop) or, with
+    ``first_violation``, at its first violation of any constraint (its margins and worst sizes
+    then cover the part it ran). ``progress(t, duration)`` is called as the run goes.
     """
     plant = case.robot.with_payload(case.payload(mass))
     spec = case.controller
     model_robot = plant if spec.knows_payload else case.robot
     model = SDCModel(model_robot, spec.feedforward, spec.nodes)
     Q, R = case.weights(model_robot)
-    controller = build_controller(spec.kind, model, case.desired, Q, R, order=spec.order,
-                                  expansion=spec.expansion, spacing=spec.spacing, split=spec.split,
-                                  anchors=spec.anchors, solver=spec.solver,
-                                  diagnose=diagnose)
-    stall = plant.motors.stall_torque
-    monitor = _monitor(plant, case, first_violation)
-    try:
-        result = simulate(plant, controller, model, case.desired, case.sim, case.base,
-                          list(case.contacts) or None, monitor=monitor)
-    except SimulationDiverged as exc:
-        unstable = Violation("stability", "", exc.time, exc.time, np.inf)
-        return Trial(mass, Check({"stability": -1.0}, [unstable], {"stability": ("", exc.time)}),
-                     None)
-    completed = result.status == "completed"
-    return Trial(mass, check(result, plant.motors.names, stall, case.delta, completed), result)
-
-
-def _monitor(plant: Robot, case: Case, first_violation: bool):
-    """Stop a run once it is hopeless (a torque over its envelope by more than the stall torque,
-    or a tracking error above ten delta) or, with ``first_violation``, at any violation."""
-    stall, delta = plant.motors.stall_torque, case.delta
-    torque_slack, error_limit = (0.0, delta) if first_violation else (stall, 10 * delta)
+    controller = build_controller(spec, model, case.desired, Q, R, diagnose=diagnose)
+    constraints = case.constraints()
 
     def monitor(rows: SimResult) -> str | None:
-        if (np.maximum(rows.tau - rows.upper, rows.lower - rows.tau) > torque_slack).any():
-            return "torque outside its envelope" + ("" if first_violation else " by > stall")
-        if (rows.error > error_limit).any():
-            return f"tracking error above {error_limit:g} m"
-        if first_violation and rows.zmp_margin is not None and (rows.zmp_margin < 0).any():
-            return "ZMP outside the support polygon"
-        return None
+        return next((r for c in constraints if (r := c.stop(rows, first_violation))), None)
 
-    return monitor
+    try:
+        result = simulate(plant, controller, model, case.desired, case.sim, base=case.base,
+                          contacts=case.contacts, monitor=monitor, progress=progress)
+    except SimulationDiverged as exc:
+        return Trial(mass, unstable(exc.time, exc.reason), None)
+    return Trial(mass, check(result, constraints, result.status == "completed"), result)
 
 
 # ======================================================================================= search
@@ -151,36 +141,102 @@ def _monitor(plant: Robot, case: Case, first_violation: bool):
 
 @dataclass
 class DLCCResult:
-    """The capacity and everything that explains it."""
+    """The capacity and everything that explains it.
+
+    Attributes:
+        dlcc: the capacity (kg); 0 when even no payload is feasible.
+        tol: the final bracket width (kg).
+        binding: where the tightest constraint binds at the DLCC.
+        margins: every constraint's normalized margin at the DLCC.
+        next_failure: the violations of the smallest failing payload tried.
+        bounds: open-loop and static bounds by name (``torque``, ``zmp``, ``static``).
+        simulations: closed-loop runs used.
+        history: every run (mass, feasible, margin, binding constraint, status).
+        at_dlcc: the trial at the DLCC (with its run) when it was computed here.
+        case: the settings that produced it; provenance: robot file hash, versions.
+    """
 
     dlcc: float
     tol: float
-    binding: dict
+    binding: Binding
     margins: dict
     next_failure: list
-    open_loop: Bound
-    static: Bound
-    zmp_open_loop: Bound | None
+    bounds: dict
     simulations: int
     history: list
     at_dlcc: Trial | None = field(repr=False, default=None)
-    info: dict = field(default_factory=dict)
+    case: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
+
+    @property
+    def open_loop(self) -> Bound:
+        """The open-loop torque bound."""
+        return self.bounds["torque"]
+
+    @property
+    def static(self) -> Bound:
+        return self.bounds["static"]
+
+    @property
+    def zmp_open_loop(self) -> Bound | None:
+        return self.bounds.get("zmp")
 
     def as_dict(self) -> dict:
-        return {"dlcc_kg": self.dlcc, "tol_kg": self.tol, "binding": self.binding,
-                "margins_at_dlcc": self.margins, "fails_above_with": self.next_failure,
-                "open_loop_bound": self.open_loop.as_dict(), "static_bound": self.static.as_dict(),
-                "open_loop_zmp_bound": self.zmp_open_loop.as_dict() if self.zmp_open_loop else None,
-                "simulations": self.simulations, "history": self.history, **self.info}
+        return {"dlcc_kg": self.dlcc, "tol_kg": self.tol, "binding": self.binding.as_dict(),
+                "margins_at_dlcc": self.margins,
+                "fails_above_with": [v.as_dict() for v in self.next_failure],
+                "bounds": {name: b.as_dict() for name, b in self.bounds.items()},
+                "simulations": self.simulations, "history": self.history, **self.case,
+                "provenance": self.provenance}
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
         path.write_text(json.dumps(self.as_dict(), indent=2, default=jsonable))
         return path
 
+    @classmethod
+    def load(cls, path: str | Path) -> DLCCResult:
+        """A result saved by :meth:`save` (without its run: load that with SimResult.load)."""
+        try:
+            d = json.loads(Path(path).read_text())
+            case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com")}
+            return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
+                       [Violation(**v) for v in d["fails_above_with"]],
+                       {k: Bound.from_dict(b) for k, b in d["bounds"].items()},
+                       d["simulations"], d["history"], None, case, d["provenance"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ResultFolderError(f"{path} is not a DLCC record of this version ({exc!r})") from None
 
-def search(case: Case, tol: float = 0.01, max_mass: float = 1000.0, max_simulations: int = 30,
-           progress=None) -> DLCCResult:
+    def summary(self) -> str:
+        """The lines the command prints."""
+        b = self.binding
+        lines = [f"{self.case.get('case', 'case')}: DLCC = {self.dlcc:.3f} kg (+- {self.tol} kg), "
+                 f"bound by {b}; open-loop bound {self.open_loop.mass:.3f} kg"
+                 + (f", ZMP {self.zmp_open_loop.mass:.3f} kg" if self.zmp_open_loop else "")
+                 + f", static {self.static.mass:.3f} kg; {self.simulations} simulations"]
+        if b.reason:
+            lines.append(f"  infeasible even without payload: {b.reason}")
+        return "\n".join(lines)
+
+    def row(self) -> dict:
+        """The study table's columns of this result."""
+        return {"dlcc_kg": self.dlcc, "binding": self.binding.constraint,
+                "joint": self.binding.joint, "time_s": self.binding.time,
+                "open_loop_kg": self.open_loop.mass, "static_kg": self.static.mass,
+                "simulations": self.simulations}
+
+    def plot(self, what: str = "history", *, ax=None):
+        """``history``: every run's smallest normalized margin against its payload, with the
+        bounds and the DLCC."""
+        from .plots import search_history
+
+        if what != "history":
+            raise ValueError(f"DLCCResult.plot draws 'history', not {what!r}")
+        return search_history(self, ax=ax)
+
+
+def search(case: Case, tol: float = SearchSettings.tol, max_mass: float = SearchSettings.max_mass,
+           max_simulations: int = SearchSettings.max_simulations, progress=None) -> DLCCResult:
     """The largest payload (kg) for which every constraint holds, to within ``tol``.
 
     Args:
@@ -188,45 +244,95 @@ def search(case: Case, tol: float = 0.01, max_mass: float = 1000.0, max_simulati
         tol: width of the final bracket [feasible, infeasible] (kg).
         max_mass: give up expanding the bracket above this (kg).
         max_simulations: hard cap on closed-loop runs.
-        progress: optional callable(trial) after each run.
+        progress: optional object with ``trial(trial)`` after each run and ``step(t, duration)``
+            as a run goes (either may be missing).
     """
-    if not (np.isfinite(tol) and tol > 0):
-        raise SearchError(f"tol must be a positive mass in kg, got {tol}")
-    if not (np.isfinite(max_mass) and max_mass > tol):
-        raise SearchError(f"max_mass must exceed tol, got {max_mass} kg")
-    trials: list[Trial] = []
+    return _Search(case, SearchSettings(tol, max_mass, max_simulations), progress).result()
 
-    def evaluate(m, closing=False):  # closing: failing would end the search, so stop at it
-        if len(trials) >= max_simulations:
-            raise SearchError(f"no convergence within {max_simulations} simulations; "
+
+class _Search:
+    """One DLCC search: the open-loop guess, the bracket, the regula falsi; every run kept."""
+
+    def __init__(self, case: Case, settings: SearchSettings, progress=None):
+        self.case, self.settings, self.progress = case, settings, progress
+        self.trials: list[Trial] = []
+        self.open_loop = OpenLoop(case, case.constraints())
+        self.bounds = self.open_loop.bounds() | {"static": static_bound(case)}
+
+    def evaluate(self, mass: float, closing: bool = False) -> Trial:
+        """Run ``mass``; ``closing``: a failure would end the search, so stop at the first one."""
+        if len(self.trials) >= self.settings.max_simulations:
+            raise SearchError(f"no convergence within {self.settings.max_simulations} simulations; "
                               "raise max_simulations or tol")
-        trial = run(case, m, first_violation=closing)
-        trials.append(trial)
-        if progress:
-            progress(trial)
+        trial = run(self.case, mass, first_violation=closing,
+                    progress=getattr(self.progress, "step", None))
+        self.trials.append(trial)
+        if hasattr(self.progress, "trial"):
+            self.progress.trial(trial)
         return trial
 
-    open_loop = OpenLoop(case)
-    ol, st, zb = open_loop.torque_bound(), static_bound(case), open_loop.zmp_bound()
-    guess = min(ol.mass, zb.mass) if zb else ol.mass
+    def aim(self, trial: Trial) -> float | None:
+        """The open-loop model's root for the trial's binding constraint, shifted to its margin."""
+        return self.open_loop.root(trial.check.tightest, trial.mass, trial.check.margin,
+                                   self.settings.max_mass)
 
-    def aim(trial):
-        return open_loop.root(trial.check.binding, trial.mass, trial.check.margin, max_mass)
+    def result(self) -> DLCCResult:
+        tol, max_mass = self.settings.tol, self.settings.max_mass
+        guess = min(b.mass for name, b in self.bounds.items() if name != "static")
+        lo, hi = self.bracket(guess)
+        if lo is None:  # infeasible without payload
+            return self.record(hi, hi)
+        if hi is None:
+            raise SearchError(f"still feasible at max_mass = {max_mass} kg; raise max_mass")
+        while hi.mass - lo.mass > tol:
+            x = _aim(_secant(lo.mass, hi.mass, lo.check.margin, hi.check.margin), lo.mass,
+                     hi.mass, tol)
+            trial = self.evaluate(x, closing=x - lo.mass <= tol)
+            lo, hi = (trial, hi) if trial.feasible else (lo, trial)
+        return self.record(lo, hi)
 
-    lo, hi = _bracket(evaluate, guess, tol, max_mass, aim)
-    if lo is None:  # infeasible without payload
-        return _result(case, tol, hi, hi, trials, ol, st, zb)
-    if hi is None:
-        raise SearchError(f"still feasible at max_mass = {max_mass} kg; raise max_mass")
-    while hi.mass - lo.mass > tol:
-        root = _secant(lo.mass, hi.mass, lo.check.margin, hi.check.margin)
-        x = _aim(root, lo.mass, hi.mass, tol)
-        trial = evaluate(x, closing=x - lo.mass <= tol)
-        if trial.feasible:
-            lo = trial
-        else:
-            hi = trial
-    return _result(case, tol, lo, hi, trials, ol, st, zb)
+    def bracket(self, guess: float):
+        """(feasible trial, infeasible trial) around the root. From the open-loop guess, run next
+        just past ``aim(first)`` (the predicted root), else 2 % towards the boundary; once two runs
+        sit on the same side, extrapolate their margins (secant) and step just past the predicted
+        root. (None, trial at 0) when even no payload fails."""
+        tol, max_mass = self.settings.tol, self.settings.max_mass
+        first = self.evaluate(min(max(guess, tol), max_mass))
+        step = max(0.02 * first.mass, 2 * tol)
+        sign = 1.0 if first.feasible else -1.0  # up from a feasible run, down from a failing one
+        last, previous = first, None
+        predicted = self.aim(first)
+        while True:
+            x = last.mass + sign * step
+            ahead = predicted is not None and (predicted - first.mass) * sign > -0.05 * tol
+            if previous is None and ahead:
+                x = predicted + sign * 0.45 * tol
+            elif previous is not None and last.check.margin != previous.check.margin:
+                root = _secant(previous.mass, last.mass, previous.check.margin, last.check.margin)
+                x = root + sign * step if (root - last.mass) * sign > 0 else x
+            if sign < 0 and x <= tol:
+                zero = self.evaluate(0.0)
+                return (zero, last) if zero.feasible else (None, zero)
+            if sign > 0 and last.mass >= max_mass:
+                return last, None
+            x = min(x, max_mass)
+            trial = self.evaluate(x, closing=sign > 0 and x - last.mass <= tol)
+            if trial.feasible != last.feasible:
+                return (trial, last) if trial.feasible else (last, trial)
+            previous, last, step = last, trial, 2 * step
+
+    def record(self, lo: Trial, hi: Trial) -> DLCCResult:
+        feasible = lo.feasible
+        where = lo.check.binding
+        reason = "" if feasible else "; ".join(str(v) for v in lo.check.violations)
+        return DLCCResult(
+            dlcc=lo.mass if feasible else 0.0, tol=self.settings.tol,
+            binding=Binding(where.constraint, where.joint, where.time, reason),
+            margins=lo.check.margins,
+            next_failure=list(hi.check.violations) if hi is not lo else [],
+            bounds=self.bounds, simulations=len(self.trials),
+            history=[t.as_dict() for t in self.trials], at_dlcc=lo, case=self.case.describe(),
+            provenance=provenance(self.case.robot))
 
 
 def _aim(root: float, lo: float, hi: float, tol: float) -> float:
@@ -247,56 +353,3 @@ def _secant(a, b, ga, gb) -> float:
     if not (np.isfinite(ga) and np.isfinite(gb)) or ga == gb:
         return (a + b) / 2
     return a - ga * (b - a) / (gb - ga)
-
-
-def _bracket(evaluate, guess, tol, max_mass, aim):
-    """(feasible trial, infeasible trial) around the root. From the open-loop guess, run next
-    just past ``aim(first)`` (the predicted root), else 2 % towards the boundary; once two runs
-    sit on the same side, extrapolate their margins (secant) and step just past the predicted
-    root. (None, trial at 0) when even no payload fails."""
-    first = evaluate(min(max(guess, tol), max_mass))
-    step = max(0.02 * first.mass, 2 * tol)
-    sign = 1.0 if first.feasible else -1.0  # search up from a feasible run, down from a failing one
-    last, previous = first, None
-    predicted = aim(first)
-    while True:
-        x = last.mass + sign * step
-        ahead = predicted is not None and (predicted - first.mass) * sign > -0.05 * tol
-        if previous is None and ahead:
-            x = predicted + sign * 0.45 * tol
-        elif previous is not None and last.check.margin != previous.check.margin:
-            root = _secant(previous.mass, last.mass, previous.check.margin, last.check.margin)
-            x = root + sign * step if (root - last.mass) * sign > 0 else x
-        if sign < 0 and x <= tol:
-            zero = evaluate(0.0)
-            return (zero, last) if zero.feasible else (None, zero)
-        if sign > 0 and last.mass >= max_mass:
-            return last, None
-        x = min(x, max_mass)
-        trial = evaluate(x, closing=sign > 0 and x - last.mass <= tol)
-        if trial.feasible != last.feasible:
-            return (trial, last) if trial.feasible else (last, trial)
-        previous, last, step = last, trial, 2 * step
-
-
-def _result(case, tol, lo, hi, trials, ol, st, zb) -> DLCCResult:
-    feasible = lo.feasible
-    dlcc = lo.mass if feasible else 0.0
-    binding_check = lo.check
-    constraint = binding_check.binding
-    joint, time = binding_check.where[constraint]
-    binding = {"constraint": constraint, "joint": joint, "time": time,
-               "reason": "" if feasible else "; ".join(str(v) for v in lo.check.violations)}
-    return DLCCResult(
-        dlcc=dlcc, tol=tol, binding=binding, margins=binding_check.margins,
-        next_failure=[v.as_dict() for v in hi.check.violations] if hi is not lo else [],
-        open_loop=ol, static=st, zmp_open_loop=zb, simulations=len(trials),
-        history=[{"mass": t.mass, "feasible": t.feasible, "margin": t.check.margin,
-                  "binding": t.check.binding,
-                  "status": t.result.status if t.result else "diverged"} for t in trials],
-        at_dlcc=lo,
-        info={"case": case.name, "delta_m": case.delta, "controller": case.controller.as_dict(),
-              "sim": {"dt": case.sim.dt, "control_period": case.sim.control_period,
-                      "saturate": case.sim.saturate},
-              "payload_com": list(case.payload_com), "provenance": provenance(case.robot)},
-    )

@@ -1,4 +1,9 @@
-"""Typed errors. Each message says what is wrong and how to fix it."""
+"""Typed errors. Each message says what is wrong and how to fix it.
+
+Every error a user's input can cause derives from :class:`DlccError`; the ``dlcc`` command ends
+those with exit code 2 (:class:`ResultExists`: 3) and one line, and lets anything else (a bug)
+show its traceback.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +13,7 @@ class DlccError(Exception):
 
 
 class RobotFileError(DlccError):
-    """The robot description cannot be read (missing file, not XML, unknown name)."""
+    """The robot description cannot be read (missing file, not XML, unknown name, bad number)."""
 
 
 class FrameNotFound(DlccError):
@@ -20,6 +25,8 @@ class FrameNotFound(DlccError):
 
 
 class JointNotFound(DlccError):
+    """A joint name that the model does not have."""
+
     def __init__(self, name: str, joints: list[str]):
         self.name, self.joints = name, joints
         super().__init__(f"no joint '{name}' in the model; joints are: {', '.join(joints)}")
@@ -35,6 +42,10 @@ class JointLimitError(DlccError):
 
 class MotorDataError(DlccError):
     """Missing, zero or negative motor data (stall torque, no-load speed)."""
+
+
+class PayloadError(DlccError):
+    """A payload that no rigid body can be (negative or non-finite mass, bad centre of mass)."""
 
 
 class UnsupportedJoint(DlccError):
@@ -59,3 +70,27 @@ class SimulationDiverged(DlccError):
 
 class SearchError(DlccError):
     """Bad search settings (bracket, tolerance, delta)."""
+
+
+class WorkTooLarge(DlccError):
+    """A run whose arrays would not fit the memory budget."""
+
+
+class CaseFileError(DlccError):
+    """A case or study file that cannot be read or has wrong, missing or unknown keys."""
+
+
+class OutputError(DlccError):
+    """An output location that cannot be used: an unsafe name, a folder that is not writable."""
+
+
+class ResultExists(OutputError):
+    """The result folder exists; replacing it needs ``--force`` (and this tool's marker in it)."""
+
+
+class ResultFolderError(DlccError):
+    """A folder that is not a complete result written by this tool, or one from another version."""
+
+
+class StudyError(DlccError):
+    """A study table that does not match its study file (other axes or base case)."""

@@ -15,6 +15,7 @@ import pinocchio as pin
 
 from .base import BaseMotion
 from .errors import TaskError
+from .rk4 import rk4_step
 from .robot import Robot
 from .trajectory import PiecewisePath
 
@@ -45,6 +46,11 @@ class Task:
     base: BaseMotion | None = None
     joint_space: bool = False
     min_singular_value: float = 1e-3
+
+    def __post_init__(self):
+        if not (np.isfinite(self.min_singular_value) and self.min_singular_value >= 0):
+            raise TaskError(f"min_singular_value must be a number >= 0 (0 turns the singularity "
+                            f"guard off), got {self.min_singular_value}")
 
     @property
     def duration(self) -> float:
@@ -207,7 +213,8 @@ def _check_singular(s: float, task: Task, time: float, point) -> None:
 
 def _finish(robot, t, Q, V, A, R_des, sigma, rows, task) -> DesiredTrajectory:
     _check_limits(robot, t, Q)
-    poses = [robot.frame_pose(q) for q in Q]
+    data = robot.model.createData()
+    poses = [robot.frame_pose(q, data=data) for q in Q]
     x = np.array([pose.translation for pose in poses])  # equals the path to the solve tolerance
     R = R_des if R_des is not None else np.array([pose.rotation for pose in poses])
     return DesiredTrajectory(t, Q, V, A, x, R, sigma, {"task_rows": rows.tolist()})
@@ -251,6 +258,9 @@ def _resolved_redundancy(solver: _Solver, task: Task, t: np.ndarray, q0: np.ndar
             np.eye(len(ic)) - pinv @ Jc) @ posture
         return a, np.linalg.svd(Jc, compute_uv=False).min(), p
 
+    def acceleration(q, v, time):
+        return accel(q, v, time)[0]
+
     N = len(t)
     Q, V, A = np.zeros((N, model.nq)), np.zeros((N, model.nv)), np.zeros((N, model.nv))
     q, v, sigma = q0.copy(), np.zeros(model.nv), np.inf
@@ -263,15 +273,7 @@ def _resolved_redundancy(solver: _Solver, task: Task, t: np.ndarray, q0: np.ndar
         if k == N - 1:
             break
         h = t[k + 1] - t[k]
-        k1v, k1a = v, a
-        q2, v2 = pin.integrate(model, q, k1v * h / 2), v + k1a * h / 2
-        k2a = accel(q2, v2, t[k] + h / 2)[0]
-        q3, v3 = pin.integrate(model, q, v2 * h / 2), v + k2a * h / 2
-        k3a = accel(q3, v3, t[k] + h / 2)[0]
-        q4, v4 = pin.integrate(model, q, v3 * h), v + k3a * h
-        k4a = accel(q4, v4, t[k] + h)[0]
-        q = pin.integrate(model, q, (k1v + 2 * v2 + 2 * v3 + v4) * h / 6)
-        v = v + (k1a + 2 * k2a + 2 * k3a + k4a) * h / 6
+        q, v = rk4_step(model, q, v, h, a, acceleration, (t[k] + h / 2,), (t[k] + h,))
     return Q, V, A, sigma
 
 
@@ -302,18 +304,13 @@ def _check_reached(ok: bool, time: float, point) -> None:
 
 
 def _check_limits(robot: Robot, t: np.ndarray, Q: np.ndarray) -> None:
-    m = robot.model
-    for name in robot.controlled:
-        j = m.getJointId(name)
-        if m.nqs[j] != m.nvs[j]:
-            continue
-        i = m.idx_qs[j]
-        outside = (Q[:, i] < m.lowerPositionLimit[i]) | (Q[:, i] > m.upperPositionLimit[i])
+    for name, i, lower, upper in robot.position_limits():
+        outside = (Q[:, i] < lower) | (Q[:, i] > upper)
         if outside.any():
             k = int(np.argmax(outside))
-            raise TaskError(f"joint '{name}' leaves its limits [{m.lowerPositionLimit[i]:.4f}, "
-                            f"{m.upperPositionLimit[i]:.4f}] rad at t = {t[k]:.3f} s "
-                            f"(q = {Q[k, i]:.4f}); change the path, the seed or the limits")
+            raise TaskError(f"joint '{name}' leaves its limits [{lower:.4f}, {upper:.4f}] rad at "
+                            f"t = {t[k]:.3f} s (q = {Q[k, i]:.4f}); change the path, the seed "
+                            "or the limits")
 
 
 def _joint_space(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
@@ -327,6 +324,8 @@ def _joint_space(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
     if task.base is not None:
         Q[:, robot.ip], V[:, robot.ip], A[:, robot.ip] = task.base.q, task.base.v, task.base.a
     _check_limits(robot, t, Q)
-    x = np.array([robot.frame_pose(q).translation for q in Q])
-    R = np.array([robot.frame_pose(q).rotation for q in Q])
+    data = robot.model.createData()
+    poses = [robot.frame_pose(q, data=data) for q in Q]
+    x = np.array([pose.translation for pose in poses])
+    R = np.array([pose.rotation for pose in poses])
     return DesiredTrajectory(t, Q, V, A, x, R, np.nan, {})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -9,11 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from .base import base_motion
-from .dlcc import Case, ControllerSpec, search
-from .errors import DlccError
+from .dlcc import Case, search
+from .errors import DlccError, SearchError
 from .ik import DesiredTrajectory, Task, desired_trajectory, solve_position
-from .plots import paper_figures as plot_paper
+from .provenance import jsonable
+from .results import ResultWriter, commit_member, write_run, write_text
 from .robot import Robot, load_robot
+from .sdre import ControllerSpec
 from .simulate import SimSettings
 from .trajectory import line, square, time_grid, waypoints
 
@@ -74,6 +77,11 @@ def mobile_desired(robot: Robot, dt: float) -> DesiredTrajectory:
 
 CONTACTS = ("wheel_left_contact", "wheel_right_contact", "castor_contact")
 CASES = ("sixr", "mobile")
+PAPER_RESULTS = {
+    "sixr": {"dlcc_kg": 1.0, "notes": "motors at their largest torque at the start of the motion"},
+    "mobile": {"dlcc_kg": 6.1, "notes": "largest tracking error near t = 4 s on the upper side; "
+                                        "ZMP inside the wheel/castor triangle"},
+}
 
 
 def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
@@ -81,7 +89,7 @@ def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
     """The paper's case ``name`` (``sixr`` or ``mobile``) ready for :func:`dlcc.search`."""
     controller = controller or ControllerSpec()
     if name not in CASES:
-        raise ValueError(f"unknown paper case '{name}'; choose one of {', '.join(CASES)}")
+        raise SearchError(f"unknown paper case '{name}'; choose one of {', '.join(CASES)}")
     settings = SimSettings(dt, control_period)
     if name == "sixr":
         robot = robot or sixr_robot()
@@ -93,65 +101,110 @@ def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
                 base, CONTACTS, name="mobile")
 
 
-def reproduce(name: str, out: Path, controllers=("exact", "series"), dt: float = 1e-3,
-              control_period: float = 1e-3, tol: float = 0.01, progress=None) -> dict:
-    """DLCC of a paper case with each controller; figures and records of the run at the DLCC.
+def reproduce_all(names, out: Path, controllers=("exact", "series"), force: bool = False,
+                  dt: float = 1e-3, control_period: float = 1e-3, tol: float = 0.01,
+                  progress=None) -> dict:
+    """:func:`reproduce` for each case, each written atomically as a result collection
+    ``out/<case>`` (all output folders are checked before the first simulation)."""
+    with contextlib.ExitStack() as stack:
+        writers = {name: stack.enter_context(ResultWriter(out, name, force, kind="collection"))
+                   for name in names}
+        summaries = {}
+        for name, writer in writers.items():
+            summaries[name] = reproduce(name, writer.folder, controllers, dt, control_period, tol,
+                                        progress)
+            writer.commit(primary=controllers[0])
+    return summaries
 
-    Writes into ``out/name``: ``summary.json``, ``dlcc_<controller>.json``, the run at the DLCC
-    (``run_<controller>.npz/.json``) and the paper's figures (from the first controller).
-    """
-    folder = Path(out) / name
-    folder.mkdir(parents=True, exist_ok=True)
+
+def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: float = 1e-3,
+              control_period: float = 1e-3, tol: float = 0.01, progress=None) -> dict:
+    """DLCC of a paper case with each controller, written into ``folder``: one result folder per
+    controller, the paper's figures (from the first controller's run at its DLCC) in
+    ``figures/`` and ``summary.json``."""
+    folder = Path(folder)
     summary = {"case": name, "paper": PAPER_RESULTS[name], "results": {}}
     first = None
     base_case = case(name, dt, control_period)  # the desired motion is solved once
     for kind in controllers:
         c = replace(base_case, controller=ControllerSpec(kind=kind))
         result = search(c, tol=tol, progress=progress)
-        result.save(folder / f"dlcc_{kind}.json")
         trial = result.at_dlcc
         if trial.result is None:
             raise DlccError(f"{name} with the {kind} controller: the closed loop diverges even "
-                            f"without payload ({result.binding['reason']}); choose another "
+                            f"without payload ({result.binding.reason}); choose another "
                             "controller or softer weights")
-        trial.result.save(folder / f"run_{kind}")
-        summary["results"][kind] = _summary(result, trial.result)
+        commit_member(folder, kind, lambda f, c=c, r=result: write_run(f, c.robot, r, c.delta))
+        summary["results"][kind] = result_summary(result, trial.result)
         first = first or (c, trial.result)
     c, run_at_dlcc = first
-    figures = plot_paper(name, run_at_dlcc, c.robot, c.delta, folder / "figures", c.desired)
+    figures = paper_figures(name, run_at_dlcc, c.robot, c.delta, folder / "figures", c.desired)
     summary["figures"] = [str(f.relative_to(folder)) for f in figures]
     summary["assumptions"] = "models/urdf/README.md"
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    write_text(folder / "summary.json", json.dumps(summary, indent=2, default=jsonable))
     return summary
 
 
-PAPER_RESULTS = {
-    "sixr": {"dlcc_kg": 1.0, "notes": "motors at their largest torque at the start of the motion"},
-    "mobile": {"dlcc_kg": 6.1, "notes": "largest tracking error near t = 4 s on the upper side; "
-                                        "ZMP inside the wheel/castor triangle"},
-}
+def result_summary(result, run) -> dict:
+    """What summary.json says of one controller's DLCC: the record's verdict and the run's
+    statistics at the DLCC."""
+    return {"dlcc_kg": result.dlcc, "tol_kg": result.tol, "binding": result.binding.as_dict(),
+            "margins_at_dlcc": result.margins,
+            "bounds": {k: b.as_dict() for k, b in result.bounds.items()},
+            "simulations": result.simulations, **run.stats()}
 
 
-def _summary(result, run) -> dict:
-    k = int(np.argmax(run.error))
-    out = {
-        "dlcc_kg": result.dlcc, "tol_kg": result.tol, "binding": result.binding,
-        "margins_at_dlcc": result.margins, "open_loop_bound_kg": result.open_loop.as_dict(),
-        "static_bound_kg": result.static.as_dict(),
-        "open_loop_zmp_bound_kg": result.zmp_open_loop.as_dict() if result.zmp_open_loop else None,
-        "simulations": result.simulations,
-        "largest_error_m": float(run.error[k]), "largest_error_time_s": float(run.t[k]),
-        "largest_torque_fraction": _torque_use(run),
-    }
-    if run.zmp_margin is not None:
-        j = int(np.argmin(run.zmp_margin))
-        out |= {"smallest_zmp_margin_m": float(run.zmp_margin[j]),
-                "smallest_zmp_margin_time_s": float(run.t[j])}
-    return out
+def summary_text(summary: dict) -> str:
+    """The lines ``dlcc paper`` prints for one case."""
+    lines = [f"{summary['case']}: paper reports DLCC = {summary['paper']['dlcc_kg']} kg"]
+    for kind, r in summary["results"].items():
+        b, bounds = r["binding"], r["bounds"]
+        where = f" on {b['joint']}" if b["joint"] else ""
+        zmp = f", ZMP {bounds['zmp']['mass']:.3f} kg" if "zmp" in bounds else ""
+        lines.append(f"  {kind:<7} DLCC = {r['dlcc_kg']:.3f} kg (+- {r['tol_kg']} kg), bound by "
+                     f"{b['constraint']}{where} at t = {b['time']:.2f} s, {r['simulations']} "
+                     f"simulations; open-loop bounds: torque {bounds['torque']['mass']:.3f} kg"
+                     f"{zmp}; largest error {r['largest_error_m'] * 1e3:.2f} mm at "
+                     f"{r['largest_error_time_s']:.2f} s")
+    lines.append(f"  figures: {len(summary['figures'])} files")
+    return "\n".join(lines)
 
 
-def _torque_use(run) -> dict:
-    """Where each motor comes closest to its envelope: fraction used and time."""
-    use = np.where(run.tau >= 0, run.tau / run.upper, run.tau / run.lower)
-    k = np.argmax(use, axis=0)
-    return {"fraction": use[k, range(use.shape[1])].tolist(), "time_s": run.t[k].tolist()}
+# ===================================================================================== figures
+
+# The paper's figures: (number, file stem, what). 6R: figs. 10-21; mobile: figs. 4-9.
+MOBILE_FIGURES = ((4, "ee_path", "path"), (5, "tracking_error", "error"), (6, "angles", "q"),
+                  (7, "velocities", "v"), (8, "zmp", "zmp"), (9, "torques", "torque"))
+SIXR_PAIRS = (("joint1", "joint2"), ("joint3", "joint4"), ("joint5", "joint6"))
+
+
+def paper_figures(name: str, run, robot: Robot, delta: float, out: Path,
+                  desired=None) -> list[Path]:
+    """Every figure the paper shows for case ``name``, numbered as in the paper, into ``out``."""
+    from . import plots
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    joints = list(robot.controlled)
+    files = []
+    if name == "mobile":
+        draw = {"path": lambda: plots.path_xy(run, base_xy=run.q[:, :2]),
+                "error": lambda: plots.tracking_error(run, delta),
+                "q": lambda: plots.joint_signal(run, robot, "q", joints, desired),
+                "v": lambda: plots.joint_signal(run, robot, "v", joints, desired),
+                "zmp": lambda: plots.zmp_path(run, run.q[:, :3]),
+                "torque": lambda: plots.torques(run, robot, joints)}
+        for number, stem, what in MOBILE_FIGURES:
+            files.append(plots.save(draw[what](), out / f"fig{number:02d}_{stem}.png"))
+        return files
+    for n, pair in enumerate(SIXR_PAIRS):
+        tag = f"joints_{pair[0][-1]}_{pair[1][-1]}"
+        files.append(plots.save(plots.joint_signal(run, robot, "v", pair, desired),
+                                out / f"fig{10 + n}_velocities_{tag}.png"))
+        files.append(plots.save(plots.joint_signal(run, robot, "q", pair, desired),
+                                out / f"fig{13 + n}_angles_{tag}.png"))
+        files.append(plots.save(plots.torques(run, robot, pair), out / f"fig{16 + n}_torques_{tag}.png"))
+    files.append(plots.save(plots.configurations_3d(run, robot), out / "fig19_configuration.png"))
+    files.append(plots.save(plots.path_3d(run), out / "fig20_path.png"))
+    files.append(plots.save(plots.tracking_error(run, delta), out / "fig21_tracking_error.png"))
+    return sorted(files)

@@ -1,6 +1,9 @@
-"""Matplotlib figures of a simulated run. Each function takes ``ax=`` and returns the axes.
+"""Matplotlib figures of a simulated run. Each function takes ``ax=`` (keyword-only, last) and
+returns the axes.
 
-Never calls ``plt.show()``: figures are saved by :func:`save_figures` or by the caller.
+Never calls ``plt.show()``: figures are saved by :func:`save` or by the caller. Text that comes
+from a URDF (joint names) goes through :func:`label`, so a name with ``$`` or a leading ``_``
+shows as written instead of breaking matplotlib's mathtext or vanishing from the legend.
 """
 
 from __future__ import annotations
@@ -16,6 +19,12 @@ from .robot import Robot
 from .simulate import SimResult
 
 
+def label(text: str) -> str:
+    """``text`` safe as a matplotlib label: ``$`` escaped, a leading ``_`` kept visible."""
+    text = str(text).replace("$", r"\$")
+    return " " + text if text.startswith("_") else text
+
+
 def _axes(ax, projection=None):
     if ax is not None:
         return ax
@@ -23,29 +32,30 @@ def _axes(ax, projection=None):
     return fig.add_subplot(projection=projection)
 
 
-def joint_signal(result: SimResult, robot: Robot, kind: str, joints, desired=None, ax=None):
+def joint_signal(result: SimResult, robot: Robot, kind: str, joints, desired=None, *, ax=None):
     """Angles (``kind="q"``, rad) or rates (``"v"``, rad/s) of the named controlled joints."""
     ax = _axes(ax)
     unit = {"q": "angle (rad)", "v": "angular velocity (rad/s)"}[kind]
     for name in joints:
         i = robot.v_index([name])[0]
-        (line,) = ax.plot(result.t, getattr(result, kind)[:, i], label=f"{name} actual")
+        (line,) = ax.plot(result.t, getattr(result, kind)[:, i], label=label(f"{name} actual"))
         if desired is not None:
             ax.plot(desired.t, getattr(desired, kind)[:, i], "--", color=line.get_color(),
-                    label=f"{name} desired")
+                    label=label(f"{name} desired"))
     ax.set(xlabel="time (s)", ylabel=unit)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return ax
 
 
-def torques(result: SimResult, robot: Robot, joints, ax=None):
+def torques(result: SimResult, robot: Robot, joints, *, ax=None):
     """Motor torques with their speed-dependent bounds (eqs. 21-22), N m."""
     ax = _axes(ax)
     for name in joints:
         j = list(robot.controlled).index(name)
-        (line,) = ax.plot(result.t, result.tau[:, j], label=f"{name} torque")
-        ax.plot(result.t, result.upper[:, j], ":", color=line.get_color(), label=f"{name} bounds")
+        (line,) = ax.plot(result.t, result.tau[:, j], label=label(f"{name} torque"))
+        ax.plot(result.t, result.upper[:, j], ":", color=line.get_color(),
+                label=label(f"{name} bounds"))
         ax.plot(result.t, result.lower[:, j], ":", color=line.get_color())
     ax.set(xlabel="time (s)", ylabel="torque (N m)")
     ax.grid(True, alpha=0.3)
@@ -53,7 +63,7 @@ def torques(result: SimResult, robot: Robot, joints, ax=None):
     return ax
 
 
-def tracking_error(result: SimResult, delta: float, ax=None):
+def tracking_error(result: SimResult, delta: float, *, ax=None):
     """Eq. 23 against the allowed error delta (mm)."""
     ax = _axes(ax)
     ax.plot(result.t, 1e3 * result.error, label="tracking error E")
@@ -67,7 +77,7 @@ def tracking_error(result: SimResult, delta: float, ax=None):
     return ax
 
 
-def path_xy(result: SimResult, ax=None, base_xy=None):
+def path_xy(result: SimResult, base_xy=None, *, ax=None):
     """End-effector path in the floor plane, desired and actual (m)."""
     ax = _axes(ax)
     ax.plot(result.x_des[:, 0], result.x_des[:, 1], "--", label="desired")
@@ -80,7 +90,13 @@ def path_xy(result: SimResult, ax=None, base_xy=None):
     return ax
 
 
-def path_3d(result: SimResult, ax=None):
+def path(result: SimResult, *, ax=None):
+    """The end-effector path: in the floor plane when the task is planar, else in space."""
+    planar = np.ptp(result.x_des[:, 2]) < 1e-9
+    return path_xy(result, ax=ax) if planar else path_3d(result, ax=ax)
+
+
+def path_3d(result: SimResult, *, ax=None):
     """End-effector path in space, desired and actual (m)."""
     ax = _axes(ax, "3d")
     ax.plot(*result.x_des.T, "--", label="desired")
@@ -90,9 +106,9 @@ def path_3d(result: SimResult, ax=None):
     return ax
 
 
-def configurations_3d(result: SimResult, robot: Robot, count: int = 8, ax=None):
+def configurations_3d(result: SimResult, robot: Robot, count: int = 8, *, ax=None):
     """The arm drawn as lines between joint origins at ``count`` instants, with the paths."""
-    ax = path_3d(result, ax)
+    ax = path_3d(result, ax=ax)
     data = robot.model.createData()
     for k in np.linspace(0, len(result.t) - 1, count).astype(int):
         pin.framesForwardKinematics(robot.model, data, result.q[k])
@@ -101,7 +117,7 @@ def configurations_3d(result: SimResult, robot: Robot, count: int = 8, ax=None):
     return ax
 
 
-def zmp_path(result: SimResult, base_pose: np.ndarray | None = None, ax=None):
+def zmp_path(result: SimResult, base_pose: np.ndarray | None = None, *, ax=None):
     """ZMP and the support polygon (m): in the base frame when ``base_pose`` (N, 3: x, y, heading)
     is given (the polygon then stands still), else in the world at the smallest margin."""
     ax = _axes(ax)
@@ -138,43 +154,12 @@ def save(ax, path: Path) -> Path:
     return path
 
 
-def paper_figures(case: str, result: SimResult, robot: Robot, delta: float, out: Path,
-                  desired=None) -> list[Path]:
-    """Every figure the paper shows for ``case`` (``sixr`` or ``mobile``), as PNG files in ``out``."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-    joints = list(robot.controlled)
-    if case == "mobile":
-        files.append(save(path_xy(result, base_xy=result.q[:, :2]), out / "fig04_ee_path.png"))
-        files.append(save(tracking_error(result, delta), out / "fig05_tracking_error.png"))
-        files.append(save(joint_signal(result, robot, "q", joints, desired), out / "fig06_angles.png"))
-        files.append(save(joint_signal(result, robot, "v", joints, desired),
-                          out / "fig07_velocities.png"))
-        files.append(save(zmp_path(result, result.q[:, :3]), out / "fig08_zmp.png"))
-        files.append(save(torques(result, robot, joints), out / "fig09_torques.png"))
-        return files
-    pairs = [joints[i:i + 2] for i in range(0, 6, 2)]
-    for n, pair in enumerate(pairs):
-        tag = f"joints_{pair[0][-1]}_{pair[1][-1]}"
-        files.append(save(joint_signal(result, robot, "v", pair, desired),
-                          out / f"fig{10 + n}_velocities_{tag}.png"))
-        files.append(save(joint_signal(result, robot, "q", pair, desired),
-                          out / f"fig{13 + n}_angles_{tag}.png"))
-        files.append(save(torques(result, robot, pair), out / f"fig{16 + n}_torques_{tag}.png"))
-    files.append(save(configurations_3d(result, robot), out / "fig19_configuration.png"))
-    files.append(save(path_3d(result), out / "fig20_path.png"))
-    files.append(save(tracking_error(result, delta), out / "fig21_tracking_error.png"))
-    return sorted(files)
-
-
 def run_figures(result: SimResult, robot: Robot, delta: float, out: Path) -> list[Path]:
     """The figures of any run: path, tracking error, joint angles and rates, torques, ZMP."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     joints = list(robot.controlled)
-    planar = np.ptp(result.x_des[:, 2]) < 1e-9
-    files = [save(path_xy(result) if planar else path_3d(result), out / "path.png"),
+    files = [save(path(result), out / "path.png"),
              save(tracking_error(result, delta), out / "tracking_error.png"),
              save(joint_signal(result, robot, "q", joints), out / "angles.png"),
              save(joint_signal(result, robot, "v", joints), out / "velocities.png"),
@@ -183,6 +168,24 @@ def run_figures(result: SimResult, robot: Robot, delta: float, out: Path) -> lis
         base = result.q[:, robot.ip] if len(robot.ip) == 3 else None  # a planar base x, y, heading
         files.append(save(zmp_path(result, base), out / "zmp.png"))
     return files
+
+
+def search_history(result, *, ax=None):
+    """A DLCC search: each run's smallest normalized margin against its payload, feasible runs
+    filled, the open-loop bounds and the DLCC marked."""
+    ax = _axes(ax)
+    for trial in result.history:
+        ax.plot(trial["mass"], trial["margin"], "o" if trial["feasible"] else "x", color="C0"
+                if trial["feasible"] else "C3")
+    for name, bound in result.bounds.items():
+        ax.axvline(bound.mass, ls=":", color="0.5", label=label(f"{name} bound {bound.mass:.3g} kg"))
+    ax.axvline(result.dlcc, color="k", label=f"DLCC {result.dlcc:.3g} kg")
+    ax.axhline(0, color="0.3", lw=0.8)
+    ax.set(xlabel="payload (kg)", ylabel="smallest normalized margin",
+           title=f"DLCC search ({result.simulations} simulations)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
 
 
 def study_figures(rows: list[dict], axes: dict, out: Path, start=None) -> list[Path]:

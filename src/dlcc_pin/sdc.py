@@ -18,6 +18,8 @@ payload; the acceleration terms for ``gravity``; everything for ``none``.
 
 from __future__ import annotations
 
+from typing import Literal, get_args
+
 import numpy as np
 import pinocchio as pin
 
@@ -25,7 +27,7 @@ from .errors import ControllerError
 from .linalg import index, joint_block, spd_solve
 from .robot import Robot
 
-FEEDFORWARDS = ("inverse_dynamics", "gravity", "none")
+Feedforward = Literal["gravity", "inverse_dynamics", "none"]
 
 
 class SDCModel:
@@ -37,10 +39,10 @@ class SDCModel:
         nodes: Gauss-Legendre nodes of the mean-value integral (1 is the midpoint rule).
     """
 
-    def __init__(self, robot: Robot, feedforward: str = "gravity", nodes: int = 2):
-        if feedforward not in FEEDFORWARDS:
+    def __init__(self, robot: Robot, feedforward: Feedforward = "gravity", nodes: int = 2):
+        if feedforward not in get_args(Feedforward):
             raise ControllerError(f"unknown feedforward '{feedforward}'; choose one of "
-                                  f"{', '.join(FEEDFORWARDS)}")
+                                  f"{', '.join(get_args(Feedforward))}")
         if nodes < 1:
             raise ControllerError(f"the mean-value integral needs >= 1 node, got {nodes}")
         self.robot, self.feedforward_kind = robot, feedforward

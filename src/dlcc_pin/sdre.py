@@ -18,20 +18,86 @@ function giving the SDC matrices, which only the controllers that need them eval
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import scipy.linalg as sla
 
 from .errors import ControllerError
 from .ik import DesiredTrajectory
+from .options import IN_FILES, check_choices
 from .riccati import WarmCare, care, care_g, check_weights, residual
-from .sdc import SDCModel
+from .sdc import Feedforward, SDCModel
 from .series import SeriesSolution, first_order_gain
 from .split import Split, compact_split, exact_split, recentred
 
-CONTROLLERS = ("lqr", "exact", "series")
-EXPANSIONS = ("trajectory", "split")
+Kind = Literal["exact", "series", "lqr"]
+Expansion = Literal["trajectory", "split"]
+SplitKind = Literal["exact", "compact"]
+CareSolver = Literal["newton", "scipy"]
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """How to build the controller for each payload (every option and its default).
+
+    Attributes:
+        kind: ``exact`` (a Riccati solve every step), ``series`` (power series) or ``lqr``
+            (frozen gains).
+        feedforward: ``gravity``, ``inverse_dynamics`` or ``none`` (eq. 20 as written), at the
+            desired state, on the controller's model.
+        knows_payload: the controller's model includes the payload.
+        Q, R: weights; None gives Bryson's rule (:mod:`weights`) times ``q_scale``/``r_scale``.
+        order: series order.
+        expansion: series about the desired trajectory (in the tracking error) or on the
+            paper's split of A(x).
+        spacing: trajectory series: time between anchors (s).
+        split: split series: ``exact`` (entry-wise) or ``compact`` (principal components).
+        split_tol: compact split: discarded singular values below this times the largest.
+        anchors: split series: expansion centres along the task.
+        max_residual: split series: relative Riccati residual above which it falls back to the
+            exact solve.
+        solver: exact SDRE: ``newton`` (warm-started Newton-Kleinman) or ``scipy``.
+        nodes: Gauss-Legendre nodes of the SDC mean-value integral.
+    """
+
+    kind: Kind = "exact"
+    feedforward: Feedforward = "gravity"
+    knows_payload: bool = True
+    Q: np.ndarray | None = field(default=None, metadata={IN_FILES: False})
+    R: np.ndarray | None = field(default=None, metadata={IN_FILES: False})
+    q_scale: float = 1.0
+    r_scale: float = 1.0
+    order: int = 1
+    expansion: Expansion = "trajectory"
+    spacing: float = 0.02
+    split: SplitKind = "exact"
+    split_tol: float = 1e-3
+    anchors: int = 16
+    max_residual: float | None = 0.25
+    solver: CareSolver = "newton"
+    nodes: int = 2
+
+    def __post_init__(self):
+        check_choices(self, ControllerError)
+        for name in ("q_scale", "r_scale", "spacing", "split_tol"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ControllerError(f"{name} must be a positive number, got {value}")
+        if self.max_residual is not None and not self.max_residual > 0:
+            raise ControllerError(f"max_residual must be > 0 (or None: never fall back), got "
+                                  f"{self.max_residual}")
+        for name, least in (("order", 0), ("anchors", 1), ("nodes", 1)):
+            if getattr(self, name) < least:
+                raise ControllerError(f"{name} must be >= {least}, got {getattr(self, name)}")
+
+    def as_dict(self) -> dict:
+        out = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        for k in ("Q", "R"):
+            out[k] = None if out[k] is None else np.asarray(out[k]).tolist()
+        return out
 
 
 @dataclass
@@ -58,6 +124,11 @@ class Controller:
 
     def riccati(self, A: np.ndarray, B: np.ndarray, G: np.ndarray) -> np.ndarray:
         raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget what the last run left (warm starts, fallback counts): a run starts afresh."""
+        self.fallbacks = 0
+        self.diagnostics = Diagnostics()
 
     def feedback(self, k: int, e: np.ndarray, matrices) -> np.ndarray:
         """u (N m) at control step k for the error e; ``matrices()`` gives the SDC (A, B)."""
@@ -117,10 +188,8 @@ class FrozenLQR(Controller):
 class ExactSDRE(Controller):
     name = "exact"
 
-    def __init__(self, Q, R, solver: str = "newton", diagnose=False):
+    def __init__(self, Q, R, solver: CareSolver = "newton", diagnose=False):
         super().__init__(Q, R, diagnose)
-        if solver not in ("newton", "scipy"):
-            raise ControllerError(f"unknown CARE solver '{solver}'; choose newton or scipy")
         self.solver = solver
         self.warm = WarmCare(self.Q)
 
@@ -130,6 +199,10 @@ class ExactSDRE(Controller):
         X = self.warm(A, G)
         self.fallbacks = self.warm.fallbacks
         return X
+
+    def reset(self):
+        super().reset()
+        self.warm = WarmCare(self.Q)
 
     def settings(self):
         return super().settings() | {"solver": self.solver}
@@ -142,7 +215,7 @@ class SeriesSDRE(Controller):
     ||z - c_a||, f = V^T z - V^T c_a, then one contraction per degree.
     """
 
-    name = "series"
+    name = "split series"
 
     def __init__(self, splits: list[Split], Q, R, order: int = 1, max_residual: float = 0.25,
                  diagnose=False):
@@ -154,6 +227,10 @@ class SeriesSDRE(Controller):
         self.centre_sq = np.einsum("ij,ij->i", self.centres, self.centres)
         self.Vt = np.ascontiguousarray(first.V.T)
         self.Vt_centres = self.centres @ first.V  # (anchors, terms)
+        self.exact = WarmCare(self.Q)
+
+    def reset(self):
+        super().reset()
         self.exact = WarmCare(self.Q)
 
     def riccati(self, A, B, G):
@@ -181,7 +258,7 @@ class TrajectorySeries(Controller):
     K0 is interpolated linearly in time between anchors, K1 is held from the anchor before.
     """
 
-    name = "series"
+    name = "trajectory series"
 
     def __init__(self, model: SDCModel, desired: DesiredTrajectory, Q, R, order: int = 1,
                  spacing: float = 0.02, step: float = 1e-5, diagnose=False):
@@ -276,37 +353,25 @@ def sample_matrices(model: SDCModel, desired: DesiredTrajectory, R: np.ndarray,
     return np.array(As), np.array(Bs), np.array(Gs)
 
 
-def build_controller(kind: str, model: SDCModel, desired: DesiredTrajectory, Q, R, *,
-                     order: int = 1, expansion: str = "trajectory", spacing: float = 0.02,
-                     split: str = "exact", split_tol: float = 1e-3, solver: str = "newton",
-                     anchors: int = 16, max_residual: float = 0.25,
+def build_controller(spec: ControllerSpec, model: SDCModel, desired: DesiredTrajectory, Q, R,
                      diagnose: bool = False) -> Controller:
-    """A controller of ``kind`` (lqr, exact, series) for ``model`` along ``desired``."""
-    if kind not in CONTROLLERS:
-        raise ControllerError(f"unknown controller '{kind}'; choose one of {', '.join(CONTROLLERS)}")
-    if expansion not in EXPANSIONS:
-        raise ControllerError(f"unknown series expansion '{expansion}'; choose one of "
-                              f"{', '.join(EXPANSIONS)}")
+    """The controller ``spec`` describes, for ``model`` along ``desired`` with weights Q, R."""
     Q, R = np.asarray(Q, float), np.asarray(R, float)
     check_weights(Q, R, model.n, model.nc)
-    if kind == "exact":
-        return ExactSDRE(Q, R, solver, diagnose)
-    if kind == "series" and expansion == "trajectory":
-        return TrajectorySeries(model, desired, Q, R, order, spacing, diagnose=diagnose)
-    As, Bs, Gs = sample_matrices(model, desired, R, count=max(60, 8 * anchors))
-    if kind == "lqr":
+    if spec.kind == "exact":
+        return ExactSDRE(Q, R, spec.solver, diagnose)
+    if spec.kind == "series" and spec.expansion == "trajectory":
+        return TrajectorySeries(model, desired, Q, R, spec.order, spec.spacing, diagnose=diagnose)
+    As, Bs, Gs = sample_matrices(model, desired, R, count=max(60, 8 * spec.anchors))
+    if spec.kind == "lqr":
         return FrozenLQR(As.mean(0), Bs.mean(0), Q, R, diagnose)
-    if split == "exact":
+    if spec.split == "exact":
         sp = exact_split(As, Gs, np.arange(model.nc, model.n))
-    elif split == "compact":
-        sp = compact_split(As, Gs, split_tol)
     else:
-        raise ControllerError(f"unknown split '{split}'; choose exact or compact")
-    if anchors < 1:
-        raise ControllerError(f"the series needs >= 1 anchor, got {anchors}")
-    groups = np.array_split(np.arange(len(As)), anchors)
+        sp = compact_split(As, Gs, spec.split_tol)
+    groups = np.array_split(np.arange(len(As)), spec.anchors)
     splits = [recentred(sp, As[g].mean(0), Gs[g].mean(0)) for g in groups]
-    return SeriesSDRE(splits, Q, R, order, max_residual, diagnose)
+    return SeriesSDRE(splits, Q, R, spec.order, spec.max_residual, diagnose)
 
 
 def riccati_of(controller: Controller, A, B) -> np.ndarray:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import math
-import platform
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
@@ -19,9 +19,11 @@ import numpy as np
 import pinocchio as pin
 
 from .base import BaseMotion
-from .errors import ControllerError, SimulationDiverged, TaskError
+from .errors import ControllerError, SimulationDiverged, TaskError, WorkTooLarge
 from .ik import DesiredTrajectory
 from .linalg import index, joint_block, spd_solve
+from .provenance import jsonable, provenance
+from .rk4 import rk4_step
 from .robot import Robot, frame_index
 from .sdc import SDCModel
 from .sdre import Controller
@@ -38,10 +40,17 @@ class SimSettings:
     max_joint_error: float = np.pi  # rad: larger is divergence
     max_speed_factor: float = 10.0  # a joint faster than this times its no-load speed is runaway
     max_mode_period: float = 1.0  # refuse |lambda|_max * control_period above this
+    check_every: int = 100  # control steps between the checks of a run that may stop early
+    memory_budget_gib: float = 4.0  # refuse a run whose arrays would need more (GiB)
 
     def __post_init__(self):
-        if not (self.dt > 0 and self.control_period > 0):
-            raise TaskError(f"dt {self.dt} s and control period {self.control_period} s must be > 0")
+        for name in ("dt", "control_period", "max_joint_error", "max_speed_factor",
+                     "max_mode_period", "memory_budget_gib"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise TaskError(f"simulation {name} must be a positive number, got {value}")
+        if self.check_every < 1:
+            raise TaskError(f"simulation check_every must be >= 1, got {self.check_every}")
         _ = self.substeps
 
     @property
@@ -98,31 +107,51 @@ class SimResult:
         meta = json.loads(stem.with_suffix(".json").read_text())
         return cls(**arrays, status=meta["status"], info=meta["info"])
 
+    def stats(self) -> dict:
+        """Largest tracking error and when, each motor's largest share of its envelope and when,
+        and the smallest ZMP margin and when (when the run has the ZMP)."""
+        k = int(np.argmax(self.error))
+        use = np.where(self.tau >= 0, self.tau / self.upper, self.tau / self.lower)
+        at = np.argmax(use, axis=0)
+        out = {"largest_error_m": float(self.error[k]), "largest_error_time_s": float(self.t[k]),
+               "largest_torque_fraction": {"fraction": use[at, range(use.shape[1])].tolist(),
+                                           "time_s": self.t[at].tolist()}}
+        if self.zmp_margin is not None:
+            j = int(np.argmin(self.zmp_margin))
+            out |= {"smallest_zmp_margin_m": float(self.zmp_margin[j]),
+                    "smallest_zmp_margin_time_s": float(self.t[j])}
+        return out
 
-def jsonable(obj):
-    """json.dumps default for numpy arrays and scalars."""
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    raise TypeError(f"cannot store {type(obj).__name__} in JSON")
+    def summary(self) -> str:
+        """One line: status, duration, largest error and torque use."""
+        s = self.stats()
+        line = (f"run {self.status} to t = {self.t[-1]:.3f} s: largest error "
+                f"{s['largest_error_m'] * 1e3:.3g} mm at {s['largest_error_time_s']:.3f} s, "
+                f"largest torque use {max(s['largest_torque_fraction']['fraction']):.0%}")
+        if "smallest_zmp_margin_m" in s:
+            line += f", smallest ZMP margin {s['smallest_zmp_margin_m'] * 1e3:.3g} mm"
+        return line
 
+    def row(self) -> dict:
+        """:meth:`stats` as flat columns."""
+        s = self.stats()
+        use = s.pop("largest_torque_fraction")
+        return s | {"largest_torque_fraction": max(use["fraction"])}
 
-def provenance(robot: Robot) -> dict:
-    """What produced a result: robot file hash, payload, package versions."""
-    import scipy
+    def plot(self, what: str, *, robot=None, delta: float | None = None, ax=None):
+        """One figure of the run: ``path``, ``error`` (needs ``delta``), ``q``, ``v``, ``torque``
+        (need ``robot``) or ``zmp``."""
+        from . import plots
 
-    from . import __version__
-
-    return {
-        "robot": robot.name,
-        "urdf_sha256": robot.source["sha256"],
-        "urdf_path": robot.source["path"],
-        "payload": asdict(robot.payload) if robot.payload else None,
-        "versions": {"dlcc_pin": __version__, "pinocchio": pin.__version__,
-                     "numpy": np.__version__, "scipy": scipy.__version__,
-                     "python": platform.python_version()},
-    }
+        draw = {"path": lambda: plots.path(self, ax=ax),
+                "error": lambda: plots.tracking_error(self, delta, ax=ax),
+                "q": lambda: plots.joint_signal(self, robot, "q", robot.controlled, ax=ax),
+                "v": lambda: plots.joint_signal(self, robot, "v", robot.controlled, ax=ax),
+                "torque": lambda: plots.torques(self, robot, robot.controlled, ax=ax),
+                "zmp": lambda: plots.zmp_path(self, ax=ax)}
+        if what not in draw:
+            raise ValueError(f"SimResult.plot draws one of {', '.join(draw)}, not {what!r}")
+        return draw[what]()
 
 
 class Plant:
@@ -159,37 +188,31 @@ class Plant:
 
     def step(self, q, v, tau_c, i: int, a1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) one RK4 step dt after base sample i, from the acceleration a1 at (q, v)."""
-        model, h = self.model, self.dt
-        half, sixth = 0.5 * h, h / 6
-        q2, v2 = pin.integrate(model, q, half * v), v + half * a1
-        a2 = self.acceleration(q2, v2, tau_c, i + 1)
-        q3, v3 = pin.integrate(model, q, half * v2), v + half * a2
-        a3 = self.acceleration(q3, v3, tau_c, i + 1)
-        q4, v4 = pin.integrate(model, q, h * v3), v + h * a3
-        a4 = self.acceleration(q4, v4, tau_c, i + 2)
-        q_new = pin.integrate(model, q, sixth * (v + v4 + 2 * (v2 + v3)))
-        v_new = v + sixth * (a1 + a4 + 2 * (a2 + a3))
+        q_new, v_new = rk4_step(self.model, q, v, self.dt, a1, self.acceleration, (tau_c, i + 1),
+                                (tau_c, i + 2))
         if not self.fixed:
             q_new[self.ip], v_new[self.ip] = self.base_q[i + 2], self.base_v[i + 2]
         return q_new, v_new
 
 
 def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
-             desired: DesiredTrajectory, settings: SimSettings = SimSettings(),
-             base: BaseMotion | None = None, contacts: list[str] | None = None,
-             monitor=None, monitor_every: int = 100) -> SimResult:
+             desired: DesiredTrajectory, settings: SimSettings = SimSettings(), *,
+             base: BaseMotion | None = None, contacts: Sequence[str] = (), monitor=None,
+             progress=None) -> SimResult:
     """Run the closed loop along ``desired`` (sampled at the control period).
 
     Args:
         plant_robot: the robot as it is (with its payload).
         controller, model: the controller and the SDC model it uses (its own robot model).
         desired: desired motion at the control instants.
+        settings: steps, control period, saturation, divergence limits, check interval.
         base: prescribed base motion at dt/2 (required when the robot has prescribed joints).
         contacts: frame names of the floor contacts, for the ZMP and its margin.
         monitor: optional ``monitor(rows) -> str | None``, called with the rows (a SimResult,
             with the ZMP when contacts are given) recorded since its last call, every
-            ``monitor_every`` control steps and at the end; a string stops the run there (its text
-            becomes the status). The result is these rows joined.
+            ``settings.check_every`` control steps and at the end; a string stops the run there
+            (its text becomes the status). The result is these rows joined.
+        progress: optional ``progress(t, duration)`` (s) after each such chunk of rows.
 
     Raises:
         SimulationDiverged: NaN, or a joint error above ``settings.max_joint_error``.
@@ -198,51 +221,40 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     _check_grids(desired, settings, plant_robot, base, nsub)
     plant = Plant(plant_robot, settings.dt, base)
     motors, ic = plant_robot.motors, plant.ic
-    K = len(desired.t)
-    nq, nv, nc = plant.model.nq, plant.model.nv, len(plant_robot.ic)
-    rec = {"q": np.empty((K, nq)), "v": np.empty((K, nv)), "a": np.empty((K, nv)),
-           "x": np.empty((K, 3)), "tau": np.empty((K, nc)), "tau_ff": np.empty((K, nc))}
+    records = _Records(plant_robot, desired, contacts)
     q, v = desired.q[0].copy(), desired.v[0].copy()
-    fid = plant_robot.frame_id
-    status, n, checked, chunks = "completed", K, 0, []
-
-    def chunk(start: int, stop: int) -> SimResult:  # rows start..stop-1, ZMP included, kept
-        rows = _rows(rec, desired, motors, ic, start, stop)
-        if contacts:
-            add_zmp(rows, plant_robot, contacts)
-        chunks.append(rows)
-        return rows
-
+    fid, K, status = plant_robot.frame_id, len(desired.t), "completed"
+    controller.reset()
     _check_rate(controller, model, desired, settings)
     controller.check_grid(desired.t)
-    speed_limit = (settings.max_speed_factor * motors.no_load_speed).tolist()
-    rec["tau_ff"][:] = [model.feedforward(*d) for d in zip(desired.q, desired.v, desired.a)]
+    speed_limit = (settings.max_speed_factor * motors.speed_scale).tolist()
+    records.tau_ff[:] = [model.feedforward(*d) for d in zip(desired.q, desired.v, desired.a)]
     for k in range(K):
         qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
         e = model.error(q, v, qd, vd)
         _check_divergence(e, v[ic], model.nc, motors, speed_limit, settings, desired.t[k])
-        tau = rec["tau_ff"][k] + controller.feedback(k, e, partial(model.matrices, q, v, qd, vd, ad))
+        tau = records.tau_ff[k] + controller.feedback(k, e, partial(model.matrices, q, v, qd, vd, ad))
         if settings.saturate:
             tau = np.clip(tau, *motors.bounds(v[ic]))
         step = 2 * k * nsub
         acc = plant.acceleration(q, v, tau, step)
         pin.forwardKinematics(plant.model, plant.data, q)
-        x = pin.updateFramePlacement(plant.model, plant.data, fid).translation
-        rec["q"][k], rec["v"][k], rec["a"][k], rec["x"][k] = q, v, acc, x
-        rec["tau"][k] = tau
-        if monitor is not None and (k + 1 - checked == monitor_every or k == K - 1):
-            reason, checked = monitor(chunk(checked, k + 1)), k + 1
+        records.store(k, q, v, acc, pin.updateFramePlacement(plant.model, plant.data, fid).translation,
+                      tau)
+        if k + 1 - records.checked == settings.check_every or k == K - 1:
+            rows = records.chunk(k + 1)
+            reason = monitor(rows) if monitor is not None else None
+            if progress is not None:
+                progress(float(desired.t[k]), float(desired.t[-1]))
             if reason:
-                status, n = f"stopped: {reason}", k + 1
+                status = f"stopped: {reason}"
                 break
         if k == K - 1:
             break
         for sub in range(nsub):  # the first stage of the first step is the recorded acc
             a1 = acc if sub == 0 else plant.acceleration(q, v, tau, step + 2 * sub)
             q, v = plant.step(q, v, tau, step + 2 * sub, a1)
-    if checked < n:
-        chunk(checked, n)
-    result = _joined(chunks)
+    result = records.joined()
     result.status = status
     result.info = {"settings": asdict(settings), "controller": controller.settings(),
                    "feedforward": model.feedforward_kind,
@@ -251,13 +263,40 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     return result
 
 
-def _rows(rec: dict, desired: DesiredTrajectory, motors, ic, start: int, stop: int) -> SimResult:
+class _Records:
+    """The signals of a run, preallocated, and the chunks of rows handed to the monitor."""
+
+    def __init__(self, robot: Robot, desired: DesiredTrajectory, contacts: Sequence[str]):
+        K, nq, nv, nc = len(desired.t), robot.model.nq, robot.model.nv, len(robot.ic)
+        self.robot, self.desired, self.contacts = robot, desired, tuple(contacts)
+        self.q, self.v, self.a = np.empty((K, nq)), np.empty((K, nv)), np.empty((K, nv))
+        self.x, self.tau, self.tau_ff = np.empty((K, 3)), np.empty((K, nc)), np.empty((K, nc))
+        self.checked, self.chunks = 0, []
+
+    def store(self, k: int, q, v, a, x, tau) -> None:
+        self.q[k], self.v[k], self.a[k], self.x[k], self.tau[k] = q, v, a, x, tau
+
+    def chunk(self, stop: int) -> SimResult:
+        """Rows since the last chunk up to ``stop`` (exclusive), ZMP included, kept."""
+        rows = _rows(self, self.desired, self.robot.motors, self.robot.ic, self.checked, stop)
+        if self.contacts:
+            add_zmp(rows, self.robot, self.contacts)
+        self.chunks.append(rows)
+        self.checked = stop
+        return rows
+
+    def joined(self) -> SimResult:
+        return _joined(self.chunks)
+
+
+def _rows(rec: _Records, desired: DesiredTrajectory, motors, ic, start: int,
+          stop: int) -> SimResult:
     """The records of control steps start..stop-1 as a SimResult, with their torque envelope
     (at the recorded speeds) and tracking error."""
-    x, x_des, v = rec["x"][start:stop], desired.x_task[start:stop].copy(), rec["v"][start:stop]
+    x, x_des, v = rec.x[start:stop], desired.x_task[start:stop].copy(), rec.v[start:stop]
     lower, upper = motors.bounds(v[:, ic])
-    return SimResult(desired.t[start:stop].copy(), rec["q"][start:stop], v, rec["a"][start:stop],
-                     rec["tau"][start:stop], rec["tau_ff"][start:stop], lower, upper, x, x_des,
+    return SimResult(desired.t[start:stop].copy(), rec.q[start:stop], v, rec.a[start:stop],
+                     rec.tau[start:stop], rec.tau_ff[start:stop], lower, upper, x, x_des,
                      np.linalg.norm(x - x_des, axis=1))
 
 
@@ -315,7 +354,7 @@ def _check_rate(controller: Controller, model: SDCModel, desired, settings: SimS
             f"{limit * 1e3:.2g} ms or soften the gains (larger R / r_scale)")
 
 
-def add_zmp(result: SimResult, robot: Robot, contacts: list[str]) -> None:
+def add_zmp(result: SimResult, robot: Robot, contacts: Sequence[str]) -> None:
     """Fill result.zmp, zmp_margin and support from its q, v, a on ``robot`` (contact frames)."""
     model, data = robot.model, robot.model.createData()
     ids = [frame_index(model, name) for name in contacts]
@@ -325,3 +364,26 @@ def add_zmp(result: SimResult, robot: Robot, contacts: list[str]) -> None:
     result.zmp_margin = margins(result.zmp, polys)
     same_shape = isinstance(polys, np.ndarray) or len({len(p) for p in polys}) == 1
     result.support = np.asarray(polys) if same_shape else None
+
+
+def memory_estimate(robot: Robot, duration: float, settings: SimSettings) -> float:
+    """Bytes a run of ``duration`` s will hold: the desired motion, the records (twice: chunks
+    and their join), the trajectory series' gains and a prescribed base's samples."""
+    nq, nv, nc = robot.model.nq, robot.model.nv, len(robot.ic)
+    steps = duration / settings.control_period + 1
+    per_step = (nq + 2 * nv + 12) + 2 * (nq + 2 * nv + 4 * nc + 7) + 2 * nc * nc
+    if len(robot.ip):
+        per_step += 2 * settings.substeps * (9 + nv)
+    return 8.0 * steps * per_step
+
+
+def check_memory(robot: Robot, duration: float, settings: SimSettings) -> None:
+    """Refuse, before anything is allocated, a run whose arrays would exceed the budget."""
+    need = memory_estimate(robot, duration, settings) / 2**30
+    if need > settings.memory_budget_gib:
+        steps = duration / settings.control_period
+        raise WorkTooLarge(
+            f"a {duration:g} s task at a {settings.control_period * 1e3:g} ms control period is "
+            f"{steps:.3g} control steps and needs about {need:.3g} GiB, above the budget of "
+            f"{settings.memory_budget_gib:g} GiB; shorten task.duration, lengthen "
+            "simulation.control_period (and dt), or raise simulation.memory_budget_gib")

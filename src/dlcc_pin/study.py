@@ -1,8 +1,15 @@
 """Studies: many DLCCs over a grid of case variations, resumable, on any Executor.
 
 A study is a base case file plus axes. Each grid point is an ordinary case (the base with the
-point's values written in); its row lands in a CSV as soon as it finishes, keyed by a hash of the
-case, so a rerun skips what is done and a killed study loses nothing finished.
+point's values written in), keyed by a hash of its data and its URDF's bytes. Its row is written
+whole as soon as it finishes: one JSON line, flushed and fsync'd, in ``rows.jsonl``; a line torn by
+a kill is discarded on resume. ``results.csv`` (the current grid, in grid order) is rewritten
+atomically from those rows after each one. A rerun computes only what is missing: rows that
+failed are retried unless ``keep_failed``; a rerun with other axes is refused (the columns would
+not match); a changed base case changes the keys, so its points are recomputed.
+
+JSON lines rather than SQLite: only the coordinating process writes, so no locking is needed; an
+append of one line is the whole transaction, and the table stays readable with any text tool.
 
 Axes are dotted case-file keys (``controller.r_scale``, ``constraints.delta``,
 ``controller.kind``, ...) or one of:
@@ -11,9 +18,9 @@ Axes are dotted case-file keys (``controller.r_scale``, ``constraints.delta``,
   the axes of a DLCC map of the workspace;
 * ``motors.scale``: multiply every stall torque.
 
-Execution goes through a ``concurrent.futures.Executor``: in-process (``workers=1``), local
-processes (default, all cores), or a Dask cluster (``scheduler="tcp://..."``; needs the
-``distributed`` extra).
+Execution goes through a :class:`Pool`: in-process (``workers=1``), local processes (default, all
+cores; they exit if this process dies), or a Dask cluster (``scheduler="tcp://..."``; needs the
+``distributed`` extra). Paths sent to workers are absolute.
 """
 
 from __future__ import annotations
@@ -21,29 +28,31 @@ from __future__ import annotations
 import copy
 import csv
 import hashlib
+import io
 import itertools
 import json
+import math
 import os
+import threading
 import time
-from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
-from tqdm import tqdm
-
 from . import config
-from .dlcc import search
-from .errors import DlccError
+from .errors import CaseFileError, DlccError, StudyError
+from .results import check_name, write_text
 
 SPECIAL_AXES = ("task.offset_x", "task.offset_y", "task.offset_z", "motors.scale")
 OUTPUTS = ("dlcc_kg", "binding", "joint", "time_s", "open_loop_kg", "static_kg", "simulations",
            "wall_s", "status")
+TABLE_FORMAT = "dlcc_pin study rows"
+SCHEDULER_TIMEOUT = 10.0  # s
 
 
 @dataclass(frozen=True)
 class Study:
-    """A base case (raw case-file data and its folder) and the axes to vary."""
+    """A base case (raw case-file data and its absolute folder) and the axes to vary."""
 
     base: dict
     folder: Path
@@ -56,49 +65,52 @@ class Study:
         return [dict(zip(names, values)) for values in itertools.product(*self.axes.values())]
 
     def case_data(self, point: dict) -> dict:
-        """The case-file data of one grid point."""
+        """The case-file data of one grid point (checked: a bad value is a CaseFileError)."""
         data = copy.deepcopy(self.base)
         for axis, value in point.items():
             _apply(data, axis, value, self.folder)
-        return data
+        return config.checked(data, f"study point {point}")
 
 
 def read_study(path: str | Path) -> Study:
     """A study file: ``base = "case.toml"`` (relative to the study file), ``name``, ``[axes]``."""
     path = Path(path)
-    data = config.tomllib.loads(path.read_text()) if path.exists() else None
-    if data is None:
-        raise config.CaseFileError(f"study file '{path}' not found")
+    data = config.read_toml(path, "study file")
     unknown = set(data) - {"base", "name", "axes"}
     if unknown:
-        raise config.CaseFileError(f"unknown key '{sorted(unknown)[0]}' in {path}; valid keys: "
-                                   "base, name, axes")
-    if "base" not in data or not data.get("axes"):
-        raise config.CaseFileError(f"{path} needs base = \"case.toml\" and an [axes] table")
-    base_path = path.parent / data["base"]
+        raise CaseFileError(f"{path}: unknown key '{sorted(unknown)[0]}'; valid keys: base, name, "
+                            "axes")
+    if not isinstance(data.get("base"), str) or not isinstance(data.get("axes"), dict) or not (
+            data["axes"]):
+        raise CaseFileError(f"{path} needs base = \"case.toml\" (a string) and an [axes] table")
+    name = check_name(data.get("name", path.stem), f"{path}: name")
+    base_path = (path.parent / data["base"]).resolve()
     base = config.load_toml(base_path)
     for axis, values in data["axes"].items():
         if not isinstance(values, list) or not values:
-            raise config.CaseFileError(f"axis '{axis}' needs a non-empty list of values")
+            raise CaseFileError(f"{path}: axis '{axis}' needs a non-empty list of values")
         _apply(copy.deepcopy(base), axis, values[0], base_path.parent)  # checks the axis name
-    return Study(base, base_path.parent, data["axes"], data.get("name", path.stem))
+    return Study(base, base_path.parent, data["axes"], name)
 
 
 def _apply(data: dict, axis: str, value, folder: Path) -> None:
-    if axis.startswith("task.offset_"):
+    if axis.startswith("task.offset_") and axis[-1] in "xyz":
+        _number(axis, value)
         i = "xyz".index(axis[-1])
         task = data["task"]
         key = "upper_left" if task.get("kind") == "square" else "points"
         if task.get("kind") == "joint" or key not in task:
-            raise config.CaseFileError(f"axis '{axis}' needs a Cartesian task with points")
+            raise CaseFileError(f"axis '{axis}' needs a Cartesian task with points")
         pts = task[key] if key == "points" else [task[key]]
         for p in pts:
             if i >= len(p):
-                raise config.CaseFileError(f"axis '{axis}': the task's points have {len(p)} "
-                                           "coordinates")
-            p[i] += value
+                raise CaseFileError(f"axis '{axis}': the task's points have {len(p)} coordinates")
+        task[key] = [[c + value if n == i else c for n, c in enumerate(p)] for p in pts]
+        if key == "upper_left":
+            task[key] = task[key][0]
         return
     if axis == "motors.scale":
+        _number(axis, value)
         robot = config.robot_from(data, folder)
         motors = data["robot"].setdefault("motors", {})
         for name, u_s, w_s in zip(robot.motors.names, robot.motors.stall_torque,
@@ -107,35 +119,48 @@ def _apply(data: dict, axis: str, value, folder: Path) -> None:
             motors[name] = [current[0] * value, current[1]]
         return
     section, _, key = axis.partition(".")
-    if section not in config.SCHEMA or not isinstance(config.SCHEMA[section], dict) or (
-            key not in config.SCHEMA[section]):
-        raise config.CaseFileError(f"unknown axis '{axis}'; use a case-file key such as "
-                                   f"controller.r_scale, or one of {', '.join(SPECIAL_AXES)}")
+    if section not in config.SECTIONS or key not in config.keys_of(section):
+        raise CaseFileError(f"unknown axis '{axis}'; use a case-file key such as "
+                            f"controller.r_scale, or one of {', '.join(SPECIAL_AXES)}")
     data.setdefault(section, {})[key] = value
+
+
+def _number(axis: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise CaseFileError(f"axis '{axis}': value {value!r} must be a finite number")
 
 
 def case_key(data: dict, folder: Path) -> str:
     """A hash of the case: its data, and the URDF file's bytes when it names a file."""
     digest = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode())
-    urdf = folder / data["robot"]["urdf"]
-    if urdf.suffix == ".urdf" and urdf.exists():
+    urdf = Path(folder) / str(data.get("robot", {}).get("urdf", ""))
+    if urdf.suffix == ".urdf" and urdf.is_file():
         digest.update(urdf.read_bytes())
     return digest.hexdigest()[:16]
 
 
 def run_point(data: dict, folder: str) -> dict:
-    """DLCC of one case; never raises for bad input (the row says what went wrong)."""
+    """DLCC of one case; never raises (the row's status says what went wrong)."""
+    from .dlcc import search
+
     start = time.perf_counter()
     try:
         cf = config.build(data, Path(folder))
-        r = search(cf.case, tol=cf.tol, max_mass=cf.max_mass)
-        row = {"dlcc_kg": r.dlcc, "binding": r.binding["constraint"], "joint": r.binding["joint"],
-               "time_s": r.binding["time"], "open_loop_kg": r.open_loop.mass,
-               "static_kg": r.static.mass, "simulations": r.simulations, "status": "ok"}
+        result = search(cf.case, cf.tol, cf.max_mass, cf.search.max_simulations)
+        row = result.row() | {"status": "ok"}
     except DlccError as exc:
-        row = {k: "" for k in OUTPUTS} | {"status": f"error: {exc}"}
+        row = error_row(f"error: {exc}")
+    except Exception as exc:  # a bug must not end a study: the row names it
+        row = error_row(f"error: internal {type(exc).__name__}: {exc}")
     row["wall_s"] = time.perf_counter() - start
     return row
+
+
+def error_row(status: str) -> dict:
+    return {k: "" for k in OUTPUTS} | {"status": status.replace("\n", " ")}
+
+
+# ======================================================================================= pools
 
 
 class SerialExecutor(Executor):
@@ -150,65 +175,205 @@ class SerialExecutor(Executor):
         return future
 
 
-def executor(workers: int | None = None, scheduler: str | None = None) -> Executor:
-    """In-process for 1 worker, a Dask cluster's executor for a scheduler address, else processes."""
+@dataclass
+class Pool:
+    """An Executor with the number of tasks worth keeping in flight and a way to close it."""
+
+    executor: Executor
+    width: int
+    client: object = None
+
+    def submit(self, fn, *args) -> Future:
+        return self.executor.submit(fn, *args)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        if self.client is not None:
+            self.client.close()
+
+    def __enter__(self) -> Pool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def executor(workers: int | None = None, scheduler: str | None = None) -> Pool:
+    """In-process for 1 worker, a Dask cluster for a scheduler address, else local processes."""
     if scheduler:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise DlccError("a Dask scheduler needs the 'distributed' package: "
-                            "pip install 'dlcc_pin[dask]'") from None
-        return Client(scheduler).get_executor()
+        return _dask(scheduler)
+    if workers is not None and workers < 1:
+        raise DlccError(f"--workers must be >= 1, got {workers}")
     if workers == 1:
-        return SerialExecutor()
-    return ProcessPoolExecutor(max_workers=workers or os.cpu_count())
+        return Pool(SerialExecutor(), 1)
+    count = workers or os.cpu_count() or 1
+    return Pool(ProcessPoolExecutor(max_workers=count, initializer=_watch_parent,
+                                    initargs=(os.getpid(),)), 2 * count)
 
 
-def close(pool: Executor) -> None:
-    """Shut an executor down, and the Dask client behind it if there is one."""
-    pool.shutdown()
-    client = getattr(pool, "_client", None)
-    if client is not None:
-        client.close()
+def _dask(scheduler: str) -> Pool:
+    try:
+        from distributed import Client
+    except ImportError:
+        raise DlccError("a Dask scheduler needs the 'distributed' package: "
+                        "pip install 'dlcc_pin[dask]'") from None
+    try:
+        client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise DlccError(f"no Dask scheduler answers at {scheduler} within "
+                        f"{SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}); start one or check "
+                        "--scheduler") from None
+    width = 2 * max(1, sum(client.nthreads().values()))
+    return Pool(client.get_executor(), width, client)
 
 
-def run_study(study: Study, table: str | Path, pool: Executor | None = None,
-              progress: bool = False) -> list[dict]:
-    """Compute every grid point missing from ``table`` (CSV), appending rows as they finish.
+def _watch_parent(parent: int) -> None:
+    """In a worker process: exit as soon as the process that started it is gone."""
+    try:  # Linux: the kernel sends SIGTERM when the parent dies
+        import ctypes
+        import signal
 
-    Returns all rows of the table, in grid order.
-    """
-    table = Path(table)
-    done = {row["key"]: row for row in read_table(table)}
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+# ======================================================================================= tables
+
+
+class Table:
+    """The rows of a study: ``rows.jsonl`` (whole rows, append-only) and ``results.csv``."""
+
+    def __init__(self, folder: str | Path, axes: list[str]):
+        self.folder, self.axes = Path(folder), list(axes)
+        self.path, self.csv = self.folder / "rows.jsonl", self.folder / "results.csv"
+        self.rows: dict[str, dict] = {}
+        self.discarded = 0
+        if self.path.exists():
+            self._read()
+        else:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            self._append({"format": TABLE_FORMAT, "version": 1, "axes": self.axes})
+
+    def _read(self) -> None:
+        raw = self.path.read_bytes()
+        lines = raw.split(b"\n")
+        for n, line in enumerate(lines):
+            if not line:
+                continue
+            try:
+                record = json.loads(line)
+            except ValueError:
+                if n < len(lines) - 1:
+                    raise StudyError(f"{self.path} line {n + 1} is not a row; the table is "
+                                     "damaged: move it away to start afresh") from None
+                self.discarded = 1  # a row torn by a kill: dropped, recomputed
+                break
+            if n == 0:
+                self._check_header(record)
+            else:
+                self.rows[record["key"]] = record
+        if self.discarded:
+            with self.path.open("r+b") as f:
+                f.truncate(sum(len(line) + 1 for line in lines[:n]))
+
+    def _check_header(self, header: dict) -> None:
+        if header.get("format") != TABLE_FORMAT:
+            raise StudyError(f"{self.path} is not a study table of this tool")
+        if header.get("axes") != self.axes:
+            raise StudyError(f"{self.folder} holds a study over the axes {header.get('axes')}, "
+                             f"not {self.axes}: its columns would not match; give the study "
+                             "another name or --out")
+
+    def _append(self, record: dict) -> None:
+        with self.path.open("a") as f:
+            f.write(json.dumps(record, default=str) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+    def add(self, key: str, point: dict, row: dict) -> None:
+        record = {"key": key, "point": point, "row": row}
+        self._append(record)
+        self.rows[key] = record
+
+    def done(self, key: str, keep_failed: bool) -> bool:
+        record = self.rows.get(key)
+        return record is not None and (keep_failed or record["row"]["status"] == "ok")
+
+    def flat(self, key: str) -> dict:
+        record = self.rows[key]
+        return {"key": key, **{a: _cell(record["point"][a]) for a in self.axes}, **record["row"]}
+
+    def write_csv(self, keys: list[str]) -> None:
+        """results.csv: the rows of ``keys`` (those computed), in that order, replaced whole."""
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=["key", *self.axes, *OUTPUTS],
+                                extrasaction="ignore")
+        writer.writeheader()
+        for key in keys:
+            if key in self.rows:
+                writer.writerow(self.flat(key))
+        write_text(self.csv, buffer.getvalue())
+
+
+def run_study(study: Study, folder: str | Path, pool: Pool | None = None,
+              keep_failed: bool = False, progress: bool = False) -> list[dict]:
+    """Compute every grid point missing from the table in ``folder``, writing rows as they
+    finish. Returns the rows of the grid, in grid order (flat, as in results.csv)."""
+    from tqdm import tqdm
+
+    table = Table(folder, list(study.axes))
     points = study.points()
-    cases = [(point, study.case_data(point)) for point in points]
-    keys = [case_key(data, study.folder) for _, data in cases]
-    todo = [(key, point, data) for key, (point, data) in zip(keys, cases) if key not in done]
-    columns = ["key", *study.axes, *OUTPUTS]
+    prepared = []
+    for point in points:
+        try:
+            data = study.case_data(point)
+        except DlccError as exc:  # a bad value: an error row, the rest goes on
+            data, failure = copy.deepcopy(study.base), f"error: {exc}"
+        else:
+            failure = None
+        key = case_key({"point": point, "data": data}, study.folder)
+        prepared.append((key, point, data, failure))
+    keys = [p[0] for p in prepared]
+    todo = [p for p in prepared if not table.done(p[0], keep_failed)]
+    own = pool is None
     pool = pool or executor()
-    window = 1 if isinstance(pool, SerialExecutor) else 2 * (
-        getattr(pool, "_max_workers", None) or os.cpu_count() or 1)
     pending: dict[Future, tuple] = {}
     queue = iter(todo)
-    with tqdm(total=len(points), initial=len(points) - len(todo), desc=study.name, unit="case",
-              disable=not progress) as bar:
-        while True:
-            while len(pending) < window:  # a bounded window: rows land while others still run
-                item = next(queue, None)
-                if item is None:
+    try:
+        with tqdm(total=len(points), initial=len(points) - len(todo), desc=study.name,
+                  unit="case", disable=not progress) as bar:
+            while True:
+                while len(pending) < pool.width:  # rows land while others still run
+                    item = next(queue, None)
+                    if item is None:
+                        break
+                    key, point, data, failure = item
+                    if failure is not None:
+                        table.add(key, point, error_row(failure) | {"wall_s": 0.0})
+                        bar.update()
+                        continue
+                    pending[pool.submit(run_point, data, str(study.folder))] = (key, point)
+                if not pending:
                     break
-                key, point, data = item
-                pending[pool.submit(run_point, data, str(study.folder))] = (key, point)
-            if not pending:
-                break
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                key, point = pending.pop(future)
-                row = {"key": key, **{a: _cell(point[a]) for a in study.axes}, **future.result()}
-                _append(table, columns, row)
-                done[key] = row
-                bar.update()
-    return [done[k] for k in keys]
+                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    key, point = pending.pop(future)
+                    table.add(key, point, future.result())
+                    table.write_csv(keys)
+                    bar.update()
+    finally:
+        if own:
+            pool.close()
+    table.write_csv(keys)
+    return [table.flat(k) for k in keys]
 
 
 def _cell(value):
@@ -216,64 +381,9 @@ def _cell(value):
 
 
 def read_table(path: str | Path) -> list[dict]:
+    """The rows of a results.csv."""
     path = Path(path)
     if not path.exists():
         return []
     with path.open(newline="") as f:
         return list(csv.DictReader(f))
-
-
-def _append(path: Path, columns: list[str], row: dict) -> None:
-    new = not path.exists()
-    with path.open("a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
-        if new:
-            writer.writeheader()
-        writer.writerow(row)
-        f.flush()
-        os.fsync(f.fileno())
-
-
-def size_motors(case_data: dict, folder: str | Path, target_mass: float,
-                joints: Iterable[str] | None = None, rel_tol: float = 1e-3,
-                max_scale: float = 100.0) -> dict:
-    """Smallest factor on the stall torques (of ``joints``, default all) carrying ``target_mass``.
-
-    Feasibility grows with the factor, so this bisects on it (relative tolerance ``rel_tol``).
-    Returns the scale, the motors it gives, and the simulations used.
-    """
-    from .dlcc import run
-
-    folder = Path(folder)
-    robot = config.robot_from(case_data, folder)
-    chosen = list(joints or robot.motors.names)
-    unknown = set(chosen) - set(robot.motors.names)
-    if unknown:
-        raise DlccError(f"no controlled joint {sorted(unknown)[0]}; joints: "
-                        f"{', '.join(robot.motors.names)}")
-    base = {n: [float(u), float(w)] for n, u, w in zip(robot.motors.names,
-                                                      robot.motors.stall_torque,
-                                                      robot.motors.no_load_speed)}
-    base |= {k: list(v) for k, v in case_data["robot"].get("motors", {}).items()}
-    runs = 0
-
-    def feasible(scale: float) -> bool:
-        nonlocal runs
-        data = copy.deepcopy(case_data)
-        data["robot"]["motors"] = {n: [u * (scale if n in chosen else 1.0), w]
-                                   for n, (u, w) in base.items()}
-        runs += 1
-        cf = config.build(data, folder)
-        return run(cf.case, target_mass, first_violation=True).feasible  # only asks whether it fails
-
-    lo, hi = 0.0, 1.0
-    while not feasible(hi):
-        lo, hi = hi, 2 * hi
-        if hi > max_scale:
-            raise DlccError(f"{target_mass} kg is not carried even with {max_scale}x the stall "
-                            "torque: another constraint (tracking, ZMP) binds")
-    while hi - lo > rel_tol * hi:
-        mid = (lo + hi) / 2
-        lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
-    return {"scale": hi, "joints": chosen, "simulations": runs,
-            "motors": {n: [u * (hi if n in chosen else 1.0), w] for n, (u, w) in base.items()}}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -46,6 +47,7 @@ class Trapezoid:
 
 
 TIMING_LAWS = {"quintic": Quintic, "trapezoid": Trapezoid}
+TimingName = Literal["quintic", "trapezoid"]
 
 
 def timing_law(name: str, **options):
@@ -73,6 +75,8 @@ class PiecewisePath:
         durations = np.atleast_1d(np.asarray(self.durations, float))
         if points.shape[0] < 2:
             raise TaskError("a path needs at least two points")
+        if not np.isfinite(points).all():
+            raise TaskError(f"path points must be finite numbers, got {points.tolist()}")
         if durations.shape != (points.shape[0] - 1,):
             raise TaskError(f"{points.shape[0] - 1} segments need as many durations, "
                             f"got {durations.size}")
@@ -133,9 +137,11 @@ def square(upper_left, side: float, duration: float, clockwise: bool = True,
 
 def time_grid(duration: float, dt: float) -> np.ndarray:
     """Samples 0, dt, ..., duration (s); ``duration`` must be a whole number of steps."""
-    if not dt > 0 or not duration > 0:
-        raise TaskError(f"duration {duration} s and step {dt} s must be positive")
+    if not (np.isfinite(dt) and dt > 0 and np.isfinite(duration) and duration > 0):
+        raise TaskError(f"duration {duration} s and step {dt} s must be positive and finite")
     n = int(round(duration / dt))
+    if n < 1:
+        raise TaskError(f"duration {duration} s is shorter than one step of {dt} s")
     if abs(n * dt - duration) > 1e-9 * duration:
         raise TaskError(f"duration {duration} s is not a whole number of steps of {dt} s")
     return np.linspace(0.0, duration, n + 1)

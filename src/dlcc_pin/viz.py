@@ -10,7 +10,6 @@ from __future__ import annotations
 import contextlib
 import io
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -119,16 +118,14 @@ def _visualizer():
         return meshcat.Visualizer()
 
 
-def playback_html(robot: Robot, result: SimResult, path: str | Path, fps: int = 25) -> Path:
-    """Write a self-contained HTML page that plays ``result`` (the robot carrying its payload)."""
-    path = Path(path)
+def playback_html(robot: Robot, result: SimResult, fps: int = 25) -> str:
+    """A self-contained HTML page that plays ``result`` (the robot carrying its payload)."""
     vis = _visualizer()
     try:
         _record(vis, robot, result, fps)
-        path.write_text(vis.static_html())
+        return vis.static_html()
     finally:
         _stop(vis)
-    return path
 
 
 def serve(robot: Robot, result: SimResult, fps: int = 25, wait=None) -> str:

@@ -21,7 +21,9 @@ from .robot import Robot
 def levers(robot: Robot, desired: DesiredTrajectory, samples: int = 50) -> np.ndarray:
     """Largest |d p / d q_i| along the task, per controlled joint (m per rad, or 1 if prismatic)."""
     ks = np.linspace(0, len(desired.t) - 1, samples).astype(int)
-    norms = [np.linalg.norm(robot.frame_jacobian(desired.q[k])[:3][:, robot.ic], axis=0) for k in ks]
+    data = robot.model.createData()
+    norms = [np.linalg.norm(robot.frame_jacobian(desired.q[k], data=data)[:3][:, robot.ic], axis=0)
+             for k in ks]
     return np.maximum(np.max(norms, axis=0), 1e-3)
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .errors import TaskError
 from .robot import GRAVITY
 
 
@@ -67,7 +68,8 @@ def support_polygon(points: np.ndarray) -> np.ndarray:
     """Convex hull of the contact points (k, 2), counter-clockwise."""
     pts = np.asarray(points, float)[:, :2]
     if len(pts) < 3:
-        raise ValueError("a support polygon needs at least three contact points not on one line")
+        raise TaskError("a support polygon needs at least three contact points not on one line; "
+                        "give three or more constraints.contacts")
     pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
 
     def half(seq):
@@ -81,7 +83,8 @@ def support_polygon(points: np.ndarray) -> np.ndarray:
     lower, upper = half(pts), half(pts[::-1])
     hull = np.array(lower[:-1] + upper[:-1])
     if len(hull) < 3:
-        raise ValueError("the contact points lie on one line: no support area")
+        raise TaskError("the contact points lie on one line: no support area; choose contact "
+                        "frames that span the floor")
     return hull
 
 
@@ -102,6 +105,13 @@ def margin(point: np.ndarray, polygon: np.ndarray) -> float:
     Positive inside: how far the point may move before it leaves the polygon.
     """
     return float(margins(np.asarray(point, float)[None], np.asarray(polygon, float)[None])[0])
+
+
+def inradius(polygon: np.ndarray) -> float:
+    """Distance (m) from the vertex centroid of a convex polygon to its nearest edge: the unit of
+    normalized ZMP margins (at least 1 um)."""
+    polygon = np.asarray(polygon, float)
+    return max(margin(polygon.mean(axis=0), polygon), 1e-6)
 
 
 def support_polygons(points: np.ndarray) -> list[np.ndarray] | np.ndarray:

@@ -1,0 +1,173 @@
+"""Option values checked in one place.
+
+Settings are frozen dataclasses whose fields carry the types and the defaults (each defined once);
+string options are ``Literal`` types. :func:`conform` checks a value against such a type (the
+case-file reader checks every key with it), :func:`check_choices` checks an instance's
+``Literal`` fields, and :func:`fields_of` lists the fields a case file may set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from .errors import DlccError
+
+IN_FILES = "case_file"  # field metadata key: False keeps a field out of case files
+
+
+def literal_choices(hint) -> tuple | None:
+    """The values of a ``Literal`` type (also inside ``X | None``), else None."""
+    if typing.get_origin(hint) is typing.Literal:
+        return typing.get_args(hint)
+    if _is_union(hint):
+        for arg in typing.get_args(hint):
+            if (choices := literal_choices(arg)) is not None:
+                return choices
+    return None
+
+
+def check_choices(instance, error: type[DlccError]) -> None:
+    """Raise ``error`` naming the field and the valid values when a ``Literal`` field is off."""
+    hints = typing.get_type_hints(type(instance))
+    for f in dataclasses.fields(instance):
+        choices = literal_choices(hints[f.name])
+        value = getattr(instance, f.name)
+        if choices is not None and value is not None and value not in choices:
+            raise error(f"{f.name} = {value!r} is not an option; choose one of "
+                        f"{', '.join(map(str, choices))}")
+
+
+def fields_of(cls) -> dict:
+    """{name: type} of a dataclass's fields that case files may set."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls) if f.metadata.get(IN_FILES, True)}
+
+
+def parameters_of(function, skip: Sequence[str] = ()) -> dict:
+    """{name: type} of a function's keyword parameters (those with a default)."""
+    import inspect
+
+    hints = typing.get_type_hints(function)
+    return {name: hints[name] for name, p in inspect.signature(function).parameters.items()
+            if p.default is not inspect.Parameter.empty and name not in skip}
+
+
+def _is_union(hint) -> bool:
+    return typing.get_origin(hint) in (typing.Union, types.UnionType)
+
+
+def describe(hint) -> str:
+    """A type as a user reads it: 'a number', 'a list of numbers', 'one of a, b'."""
+    if hint is float:
+        return "a finite number"
+    if hint is int:
+        return "a whole number"
+    if hint is bool:
+        return "true or false"
+    if hint in (str, Path):
+        return "a string"
+    if (choices := literal_choices(hint)) is not None:
+        return "one of " + ", ".join(f'"{c}"' for c in choices)
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if _is_union(hint):
+        return " or ".join(describe(a) for a in args if a is not type(None))
+    if _is_sequence(origin):
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            return f"a list of {len(args)} ({', '.join(describe(a) for a in args)})"
+        return f"a list of {_plural(describe(args[0]))}" if args else "a list"
+    if _is_mapping(origin):
+        return f"a table of {_plural(describe(args[1]))}" if args else "a table"
+    return getattr(hint, "__name__", str(hint))
+
+
+def _is_sequence(origin) -> bool:
+    return isinstance(origin, type) and issubclass(origin, Sequence) and origin is not str
+
+
+def _is_mapping(origin) -> bool:
+    return isinstance(origin, type) and issubclass(origin, Mapping)
+
+
+def _plural(text: str) -> str:
+    for single, plural in (("a finite number", "finite numbers"), ("a whole number",
+                                                                    "whole numbers"),
+                           ("a string", "strings"), ("true or false", "true/false values")):
+        if text == single:
+            return plural
+    return text.removeprefix("a ").removeprefix("an ") + "s" if text.startswith("a ") else text
+
+
+class Mismatch(Exception):
+    """A value that does not conform to its type; ``path`` locates it inside the value."""
+
+    def __init__(self, expected: str, value, path: str = ""):
+        self.expected, self.value, self.path = expected, value, path
+        super().__init__(f"must be {expected}, got {value!r}")
+
+
+def conform(value, hint, path: str = ""):
+    """``value`` checked against the type ``hint`` (numbers finite, bools not numbers, lengths of
+    fixed tuples); lists become tuples where the type says so. Raises :class:`Mismatch`."""
+    if hint is typing.Any:
+        return value
+    if _is_union(hint):
+        args = typing.get_args(hint)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return conform(value, arg, path)
+            except Mismatch as exc:
+                errors.append(exc)
+        deepest = max(errors, key=lambda e: len(e.path))
+        if deepest.path != path:
+            raise deepest
+        raise Mismatch(describe(hint), value, path)
+    if (choices := literal_choices(hint)) is not None:
+        if value in choices and not isinstance(value, bool):
+            return value
+        raise Mismatch(describe(hint), value, path)
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+        raise Mismatch("true or false", value, path)
+    if hint is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+            return float(value)
+        raise Mismatch("a finite number", value, path)
+    if hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise Mismatch("a whole number", value, path)
+    if hint in (str, Path):
+        if isinstance(value, str):
+            return value
+        raise Mismatch("a string", value, path)
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if _is_sequence(origin):
+        if not isinstance(value, (list, tuple)):
+            raise Mismatch(describe(hint), value, path)
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                raise Mismatch(describe(hint), value, path)
+            return tuple(conform(v, a, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+        item = args[0] if args else typing.Any
+        items = [conform(v, item, f"{path}[{i}]") for i, v in enumerate(value)]
+        return tuple(items) if origin is tuple else items
+    if _is_mapping(origin):
+        if not isinstance(value, dict):
+            raise Mismatch(describe(hint), value, path)
+        key_type, item = args if args else (str, typing.Any)
+        out = {}
+        for k, v in value.items():
+            out[conform(k, key_type, path)] = conform(v, item, f"{path}.{k}" if path else k)
+        return out
+    raise TypeError(f"conform cannot check the type {hint!r}")  # a bug in a schema, not input
