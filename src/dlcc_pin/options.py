@@ -75,7 +75,7 @@ def describe(hint) -> str:
         return "one of " + ", ".join(f'"{c}"' for c in choices)
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if _is_union(hint):
-        return " or ".join(describe(a) for a in args if a is not type(None))
+        return " or ".join(dict.fromkeys(describe(a) for a in args if a is not type(None)))
     if _is_sequence(origin):
         if origin is tuple and args and args[-1] is not Ellipsis:
             return f"a list of {len(args)} ({', '.join(describe(a) for a in args)})"

@@ -26,6 +26,7 @@ import re
 import shutil
 import tempfile
 import time
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -99,7 +100,9 @@ class ResultWriter:
     def _write_marker(self, complete: bool, **extra) -> None:
         marker = {"format": FORMAT, "version": VERSION, "kind": self.kind, "name": self.name,
                   "complete": complete, "pid": os.getpid(),
-                  "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "versions": versions(), **extra}
+                  "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **extra}
+        if complete:
+            marker["versions"] = versions()
         write_text(self.folder / MARKER, json.dumps(marker, indent=2, default=jsonable))
 
     def commit(self, **extra) -> Path:
@@ -138,7 +141,13 @@ def _clean_stale(out: Path, name: str) -> None:
     replacement was interrupted between the two renames."""
     for path in out.glob(f".{name}.tmp-*"):
         marker = _marker(path)
-        if marker is not None and not marker.get("complete") and not _alive(marker.get("pid")):
+        if marker is None:  # killed before its marker: only ours if it holds nothing else
+            if all(p.name.startswith(f".{MARKER}.") for p in path.iterdir()):
+                shutil.rmtree(path, ignore_errors=True)
+        elif not marker.get("complete"):
+            if _alive(marker.get("pid")):
+                raise ResultExists(f"another dlcc (pid {marker['pid']}) is writing {out / name}; "
+                                   "wait for it or choose another name")
             shutil.rmtree(path, ignore_errors=True)
     for path in out.glob(f".{name}.old-*"):
         saved = path / "result"
@@ -285,7 +294,7 @@ def read(folder: str | Path, writing: bool = False) -> Saved:
     if (folder / "run.npz").exists():
         try:
             run = SimResult.load(folder / "run")
-        except (OSError, ValueError, KeyError) as exc:
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
             raise ResultFolderError(f"{folder}: cannot read run.npz ({exc!r}); rerun the case") \
                 from None
         payload = run.info.get("provenance", {}).get("payload")

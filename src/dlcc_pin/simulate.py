@@ -102,7 +102,7 @@ class SimResult:
     @classmethod
     def load(cls, stem: str | Path) -> SimResult:
         stem = Path(stem)
-        with np.load(stem.with_suffix(".npz")) as z:
+        with stem.with_suffix(".npz").open("rb") as f, np.load(f) as z:  # closed if it fails
             arrays = {k: z[k] for k in z.files}
         meta = json.loads(stem.with_suffix(".json").read_text())
         return cls(**arrays, status=meta["status"], info=meta["info"])
