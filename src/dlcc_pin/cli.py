@@ -12,6 +12,7 @@ import argparse
 import json
 import signal
 import sys
+import time
 from pathlib import Path
 
 from .errors import DlccError, ResultExists
@@ -144,17 +145,42 @@ def _paper(args) -> int:
 
 
 class _Progress:
-    """On a terminal, a tqdm counter of simulations; elsewhere nothing."""
+    """Progress of a search. On a terminal: a tqdm bar per simulation over its simulated time.
+    Elsewhere (a log, CI): one line per simulation (payload, verdict, binding constraint, wall
+    time), and for a long simulation a line every ``every`` s of wall time."""
 
-    def __init__(self):
-        from tqdm import tqdm
+    def __init__(self, every: float = 30.0):
+        self.tty, self.every = sys.stderr.isatty(), every
+        self.count, self.bar, self.started = 0, None, time.perf_counter()
+        self.last_line = self.started
 
-        self.bar = tqdm(desc="simulations", unit="run", disable=not sys.stderr.isatty(),
-                        leave=False)
+    def step(self, t: float, duration: float) -> None:
+        now = time.perf_counter()
+        if self.tty:
+            if self.bar is None:
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=round(duration, 3), desc=f"run {self.count + 1}", unit="s",
+                                leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| "
+                                "{n:.2f}/{total:.2f} s simulated [{elapsed}<{remaining}]")
+            self.bar.update(round(t, 3) - self.bar.n)
+        elif now - self.last_line > self.every:
+            rate = t / max(now - self.started, 1e-9)
+            print(f"  run {self.count + 1}: t = {t:.1f} / {duration:g} s simulated "
+                  f"({t / duration:.0%}), about {(duration - t) / max(rate, 1e-9):.0f} s left",
+                  file=sys.stderr, flush=True)
+            self.last_line = now
 
     def trial(self, trial) -> None:
-        self.bar.set_postfix_str(f"{trial.mass:.3f} kg {'ok' if trial.feasible else 'fails'}")
-        self.bar.update()
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+        self.count += 1
+        now = time.perf_counter()
+        verdict = "holds" if trial.feasible else f"fails ({trial.check.binding})"
+        print(f"  run {self.count}: {trial.mass:.4f} kg {verdict} [{now - self.started:.1f} s]",
+              file=sys.stderr, flush=True)
+        self.started = self.last_line = now
 
 
 def _run(args) -> int:
