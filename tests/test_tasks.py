@@ -8,7 +8,16 @@ from dlcc_pin import paper
 from dlcc_pin.base import base_motion
 from dlcc_pin.errors import TaskError
 from dlcc_pin.ik import Task, desired_trajectory
-from dlcc_pin.trajectory import Quintic, Trapezoid, line, polygon, time_grid, waypoints
+from dlcc_pin.trajectory import (
+    OutAndBack,
+    Quintic,
+    Trapezoid,
+    line,
+    polygon,
+    square,
+    time_grid,
+    waypoints,
+)
 
 
 @pytest.fixture(scope="module")
@@ -146,3 +155,99 @@ def test_redundant_arm_follows_the_path_with_a_null_space_posture(hold):
         for k in range(0, len(traj.t), 25):
             R = panda.frame_pose(traj.q[k]).rotation
             assert np.linalg.norm(pin.log3(R.T @ traj.rotation[k])) <= 1e-6
+
+
+# ============================================================ perimeter timing (one law round a path)
+
+
+def fd_check(path, t, skip=(), eps=1e-5):
+    """Central differences (step ``eps`` s) of position and velocity against the exact rates at
+    ``t``, away from the times in ``skip`` (sharp corners)."""
+    keep = (t > eps) & (t < t[-1] - eps)  # the laws are clipped outside [0, T]
+    for tc in skip:
+        keep &= np.abs(t - tc) > 2 * eps
+    t = t[keep]
+    p_plus, v_plus, _ = path(t + eps)
+    p_minus, v_minus, _ = path(t - eps)
+    _, v, a = path(t)
+    assert np.abs((p_plus - p_minus) / (2 * eps) - v).max() <= 1e-7 * np.abs(v).max()
+    assert np.abs((v_plus - v_minus) / (2 * eps) - a).max() <= 1e-6 * np.abs(a).max()
+
+
+def test_perimeter_timing_is_one_quintic_in_arc_length():
+    path = square(paper.MOBILE_UPPER_LEFT, 1.0, 12.0, timing="perimeter")
+    s = Quintic()(path.starts / 12.0)[0]  # arc-length fraction at the corner times
+    assert np.allclose(s, [0, 0.25, 0.5, 0.75], atol=1e-12) and path.duration == pytest.approx(12)
+    assert path.starts[1] == pytest.approx(4.3132, abs=1e-4)  # the upper side ends at t = 4.31 s
+    p, v, _ = path(path.starts)
+    assert np.allclose(p, square(paper.MOBILE_UPPER_LEFT, 1.0, 12.0).points[:4], atol=1e-12)
+    speed = np.linalg.norm(v, axis=1)
+    assert np.allclose(speed[1:], path.corner_speeds) and speed[0] == 0
+    assert np.allclose(path.corner_speeds, [0.5301, 0.625, 0.5301], atol=1e-4)
+    t = time_grid(12.0, 1e-3)
+    fd_check(path, t, skip=path.starts[1:])
+    # the corner is a step in the velocity: just before it the old side's direction, at it the new
+    before, at = path(path.starts[1:2] - 1e-9)[1][0], path(path.starts[1:2])[1][0]
+    assert np.allclose(before / np.linalg.norm(before), [1, 0]) and np.allclose(at / np.linalg.norm(
+        at), [0, -1])
+    assert np.linalg.norm(at - before) == pytest.approx(path.corner_speeds[0] * np.sqrt(2), rel=1e-6)
+
+
+def test_perimeter_blend_rounds_the_corners_with_exact_smooth_derivatives():
+    b = 0.09
+    sharp = square(paper.MOBILE_UPPER_LEFT, 1.0, 12.0, timing="perimeter")
+    round_ = square(paper.MOBILE_UPPER_LEFT, 1.0, 12.0, timing="perimeter", blend=b)
+    t = time_grid(12.0, 1e-3)
+    fd_check(round_, t)  # C2 everywhere, corners included
+    p, v, _ = round_(t)
+    assert np.abs(np.diff(v, axis=0)).max() < 1e-2  # no velocity step
+    cut = np.linalg.norm(round_(sharp.starts[1:])[0] - sharp.points[1:4], axis=1)
+    assert np.allclose(cut, 0.15625 * b * np.sqrt(2), rtol=1e-9)  # the stated corner cut
+    # outside +-b of arc length round each corner the path is the square
+    arc = Quintic()(t / 12.0)[0] * 4.0
+    away = np.all(np.abs(arc[:, None] - np.array([1.0, 2.0, 3.0])) >= b, axis=1)
+    assert np.abs(p[away] - sharp(t[away])[0]).max() < 1e-12
+
+
+def test_out_and_back_turns_round_at_its_far_end():
+    path = waypoints([(0, 0), (2, 0)], [12.0], OutAndBack(turn=0.46))
+    t = time_grid(12.0, 1e-3)
+    p, v, a = path(t)
+    fd_check(path, t)
+    k = int(np.argmax(p[:, 0]))
+    s_turn = Quintic()(np.array([t[k] / 12.0]))[0][0]
+    assert p[k, 0] == pytest.approx(2.0, abs=1e-6) and s_turn == pytest.approx(0.46, abs=1e-3)
+    assert abs(v[k, 0]) < 2e-3 and a[k, 0] < 0  # turns round (finite deceleration) at (2, 0)
+    assert np.abs(p[[0, -1]]).max() < 1e-12 and np.abs(v[[0, -1]]).max() < 1e-12
+    assert np.abs(a[[0, -1]]).max() < 1e-12
+    assert np.all(p[:, 1] == 0) and np.all(p[:, 0] >= -1e-12)
+    plain = OutAndBack(turn=0.5)
+    assert plain.beta == 0 and np.allclose(plain(np.array([0.5]))[0], 1.0)
+
+
+def test_perimeter_options_are_checked():
+    with pytest.raises(TaskError, match="unknown timing"):
+        polygon([(0, 0), (1, 0), (1, 1)], 3.0, timing="smooth")
+    with pytest.raises(TaskError, match="needs timing='perimeter'"):
+        polygon([(0, 0), (1, 0), (1, 1)], 3.0, blend=0.1)
+    with pytest.raises(TaskError, match="corner blend"):
+        polygon([(0, 0), (1, 0), (1, 1)], 3.0, timing="perimeter", blend=0.6)
+    with pytest.raises(TaskError, match="turn"):
+        OutAndBack(turn=0.2)
+
+
+def test_mobile_perimeter_task_stays_in_reach(mobile):
+    traj = paper.mobile_desired(mobile, 0.01, task="perimeter")
+    path = paper.mobile_path("perimeter")
+    check_fk(mobile, traj, path, slice(0, 2))
+    elbow = np.degrees(traj.q[:, 4])
+    assert elbow.min() > 45 and elbow.max() < 146  # 46.7 .. 145.3 deg: far from 0 and 180
+    assert traj.min_singular_value > 0.15
+    base = paper.mobile_task(traj.t, "perimeter").base
+    assert np.abs(base.q[:, 2]).max() == 0 and np.abs(base.constraint_residual(0.4)).max() == 0
+    x_f = traj.q[:, 0]
+    assert x_f.max() == pytest.approx(2.0, abs=1e-4) and abs(x_f[-1]) < 1e-12  # 10 ms samples
+    assert traj.t[np.argmax(x_f)] == pytest.approx(5.74, abs=0.01)
+    check_derivatives(traj)  # the blended corners keep q, qdot, qddot consistent
+    with pytest.raises(ValueError, match="unknown mobile task"):
+        paper.mobile_path("zigzag")

@@ -15,7 +15,7 @@ from .ik import DesiredTrajectory, Task, desired_trajectory, solve_position
 from .plots import paper_figures as plot_paper
 from .robot import Robot, load_robot
 from .simulate import SimSettings
-from .trajectory import line, square, time_grid, waypoints
+from .trajectory import OutAndBack, line, square, time_grid, waypoints
 
 SIXR_P0, SIXR_PF, SIXR_DURATION, SIXR_DELTA = (0.55, -0.1, 0.5), (0.1, -0.3, 0.22), 10.0, 0.022
 # Elbow-up seed with the wrist in the arm's plane (theta_5 = -90 deg, theta_6 = 0).
@@ -26,7 +26,18 @@ MOBILE_UPPER_LEFT = (0.5 - 0.5 / np.sqrt(2), 0.5 + 0.5 / np.sqrt(2))
 MOBILE_BASE_POINTS = ((0, 0), (1, 0), (2, 0), (1, 0), (0, 0))  # F at the square's corner times
 MOBILE_SEED = np.array([0.5, 1.0])  # elbow on the positive side
 MOBILE_L0 = 0.4
-
+# The mobile task's timing, by name (models/urdf/README.md):
+#   rest_to_rest: each side of the square rest to rest in 3 s; F stops at (1, 0), (2, 0), (1, 0)
+#     when the tip reaches each corner.
+#   perimeter: one quintic in arc length round the whole square (corners at 4.31, 6 and 7.69 s,
+#     passed at 0.53, 0.63 and 0.53 m/s), each corner rounded over +-MOBILE_BLEND of arc length
+#     (a sharp corner is a step in the desired velocity: no weight scale keeps the torques inside
+#     their envelopes through it, even without payload); F_x = 1 - cos(2 pi psi(s)) with the same
+#     s and psi = s + beta s (1 - s) warped so that F turns round at (2, 0) when s = MOBILE_TURN
+#     (t = 5.74 s), which keeps the elbow between 47 and 145 deg.
+MOBILE_TASKS = ("rest_to_rest", "perimeter")
+MOBILE_TURN = 0.46
+MOBILE_BLEND = 0.09  # m: cuts each corner by 0.156 * 0.09 * sqrt(2) = 19.9 mm, within delta
 
 def sixr_robot(**options) -> Robot:
     return load_robot("sixr", **options)
@@ -49,25 +60,48 @@ def sixr_task(robot: Robot) -> Task:
     return Task(line(SIXR_P0, SIXR_PF, SIXR_DURATION), orientation=(R0, Rf), seed=q0)
 
 
-def mobile_base(t: np.ndarray):
-    """F from the origin to (2, 0) and back, stopping when the arm reaches each corner."""
-    base_path = waypoints(MOBILE_BASE_POINTS, [MOBILE_DURATION / 4] * 4)
-    return base_motion(base_path, t, MOBILE_L0)
+def _checked(task: str) -> str:
+    if task not in MOBILE_TASKS:
+        raise ValueError(f"unknown mobile task '{task}'; choose one of {', '.join(MOBILE_TASKS)}")
+    return task
 
 
-def mobile_task(t: np.ndarray) -> Task:
+def mobile_base_path(task: str = "rest_to_rest"):
+    """The path of F: stops at the corner times (rest_to_rest) or one out-and-back (perimeter)."""
+    if _checked(task) == "perimeter":
+        return waypoints([(0, 0), (2, 0)], [MOBILE_DURATION], OutAndBack(turn=MOBILE_TURN))
+    return waypoints(MOBILE_BASE_POINTS, [MOBILE_DURATION / 4] * 4)
+
+
+def mobile_base(t: np.ndarray, task: str = "rest_to_rest"):
+    """F from the origin to (2, 0) and back (``task``: see MOBILE_TASKS)."""
+    return base_motion(mobile_base_path(task), t, MOBILE_L0)
+
+
+def mobile_path(task: str = "rest_to_rest", blend: float | None = None):
+    """The tip's 1 m square in 12 s, clockwise from its upper-left corner.
+
+    ``blend``: corner rounding of the perimeter task (m of arc length; None: MOBILE_BLEND).
+    """
+    if _checked(task) == "rest_to_rest":
+        return square(MOBILE_UPPER_LEFT, MOBILE_SIDE, MOBILE_DURATION)
+    return square(MOBILE_UPPER_LEFT, MOBILE_SIDE, MOBILE_DURATION, timing="perimeter",
+                  blend=MOBILE_BLEND if blend is None else blend)
+
+
+def mobile_task(t: np.ndarray, task: str = "rest_to_rest", blend: float | None = None) -> Task:
     """The 1 m square in 12 s, clockwise from its upper-left corner; F to (2, 0) and back."""
-    return Task(square(MOBILE_UPPER_LEFT, MOBILE_SIDE, MOBILE_DURATION), base=mobile_base(t),
-                seed=MOBILE_SEED)
+    return Task(mobile_path(task, blend), base=mobile_base(t, task), seed=MOBILE_SEED)
 
 
 def sixr_desired(robot: Robot, dt: float) -> DesiredTrajectory:
     return desired_trajectory(robot, sixr_task(robot), time_grid(SIXR_DURATION, dt))
 
 
-def mobile_desired(robot: Robot, dt: float) -> DesiredTrajectory:
+def mobile_desired(robot: Robot, dt: float, task: str = "rest_to_rest",
+                   blend: float | None = None) -> DesiredTrajectory:
     t = time_grid(MOBILE_DURATION, dt)
-    return desired_trajectory(robot, mobile_task(t), t)
+    return desired_trajectory(robot, mobile_task(t, task, blend), t)
 
 
 # ===================================================================================== reproduce
@@ -77,8 +111,13 @@ CASES = ("sixr", "mobile")
 
 
 def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
-         controller: ControllerSpec | None = None, robot: Robot | None = None) -> Case:
-    """The paper's case ``name`` (``sixr`` or ``mobile``) ready for :func:`dlcc.search`."""
+         controller: ControllerSpec | None = None, robot: Robot | None = None,
+         task: str = "rest_to_rest", blend: float | None = None) -> Case:
+    """The paper's case ``name`` (``sixr`` or ``mobile``) ready for :func:`dlcc.search`.
+
+    ``task``, ``blend``: the mobile task's timing (MOBILE_TASKS) and the perimeter task's corner
+    rounding (:func:`mobile_path`); unused for the 6R.
+    """
     controller = controller or ControllerSpec()
     if name not in CASES:
         raise ValueError(f"unknown paper case '{name}'; choose one of {', '.join(CASES)}")
@@ -88,9 +127,9 @@ def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
         return Case(robot, sixr_desired(robot, control_period), SIXR_DELTA, controller, settings,
                     name="sixr")
     robot = robot or mobile_robot()
-    base = mobile_base(time_grid(MOBILE_DURATION, dt / 2))
-    return Case(robot, mobile_desired(robot, control_period), MOBILE_DELTA, controller, settings,
-                base, CONTACTS, name="mobile")
+    base = mobile_base(time_grid(MOBILE_DURATION, dt / 2), task)
+    return Case(robot, mobile_desired(robot, control_period, task, blend), MOBILE_DELTA, controller,
+                settings, base, CONTACTS, name="mobile" if task == "rest_to_rest" else f"mobile_{task}")
 
 
 def reproduce(name: str, out: Path, controllers=("exact", "series"), dt: float = 1e-3,

@@ -1,10 +1,29 @@
-"""Timing laws and piecewise-linear paths (Cartesian or joint space), with exact derivatives."""
+"""Timing laws and piecewise-linear paths (Cartesian or joint space), with exact derivatives.
+
+A path's ``timing`` says how its timing law is applied:
+
+* ``"per_segment"``: every segment rest to rest with its own duration (the path stops at each
+  corner);
+* ``"perimeter"``: one law over the whole path in arc length, s(t / T) the fraction of the total
+  length covered; the path does not stop at its corners. Where two segments meet at an angle the
+  velocity direction jumps: with ``blend = 0`` the desired velocity has a step there (its size the
+  corner speed times 2 sin(angle / 2)) and the desired acceleration is finite on each side (at
+  the corner's own sample: the segment being entered). With ``blend = b > 0`` each inner corner
+  is rounded: with l the arc length and l_j the corner's, the path is
+  p(l) = p_0 + l u_0 + sum_j R_b(l - l_j) (u_j - u_{j-1})  (u_j: unit direction of segment j),
+  where the sharp polygon has R(d) = max(d, 0) and the blend a C2 ramp equal to it for |d| >= b
+  (R' a quintic smoothstep over [-b, b]). The path is the polygon outside +-b of arc length round
+  each corner, cuts the corner by 0.156 b |u_j - u_{j-1}| (0.22 b at a right angle), and its
+  velocity is continuous; l(t) keeps the law, so the speed along the path is only approximately
+  dl/dt inside a blend.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 from .errors import TaskError
 
@@ -45,7 +64,41 @@ class Trapezoid:
         return s, ds, dds
 
 
+@dataclass(frozen=True)
+class OutAndBack:
+    """Out to the far end and back: the fraction (1 - cos(2 pi psi)) / 2 of the segment, with
+    psi = s + beta s (1 - s), s = ``law``(tau), and beta such that psi = 1/2 at s = ``turn``.
+
+    On a one-segment path the point reaches the far end when s = ``turn``, with zero velocity and
+    a finite acceleration (it turns round there), and is back at the start at s = 1. Position,
+    velocity and acceleration are smooth; with the quintic, velocity and acceleration are zero at
+    both ends. ``turn`` = 1/2 (beta = 0) is the plain 1 - cos(2 pi s) profile; psi stays monotone
+    for ``turn`` in [1 - 1/sqrt(2), 1/sqrt(2)] (|beta| <= 1).
+    """
+
+    law: object = Quintic()
+    turn: float = 0.5
+    name = "out_and_back"
+
+    def __post_init__(self):
+        if not 1 - np.sqrt(0.5) <= self.turn <= np.sqrt(0.5):
+            raise TaskError(f"out-and-back turn must be in [0.293, 0.707], got {self.turn}")
+
+    @property
+    def beta(self) -> float:
+        return (0.5 - self.turn) / (self.turn * (1 - self.turn))
+
+    def __call__(self, tau):
+        s, ds, dds = self.law(tau)
+        b = self.beta
+        psi, dpsi = s + b * s * (1 - s), 1 + b * (1 - 2 * s)
+        p1, p2 = dpsi * ds, -2 * b * ds**2 + dpsi * dds  # d psi / d tau, d2 psi / d tau2
+        c, sn = np.cos(2 * np.pi * psi), np.sin(2 * np.pi * psi)
+        return (1 - c) / 2, np.pi * sn * p1, 2 * np.pi**2 * c * p1**2 + np.pi * sn * p2
+
+
 TIMING_LAWS = {"quintic": Quintic, "trapezoid": Trapezoid}
+TIMINGS = ("per_segment", "perimeter")
 
 
 def timing_law(name: str, **options):
@@ -56,17 +109,23 @@ def timing_law(name: str, **options):
 
 @dataclass(frozen=True)
 class PiecewisePath:
-    """Straight segments between points, each traversed rest to rest by a timing law.
+    """Straight segments between points, timed by a law (see the module docstring for ``timing``).
 
     Attributes:
         points: (k+1, d) corner points (m for Cartesian paths, rad for joint paths).
-        durations: (k,) time of each segment (s).
-        law: the timing law of every segment.
+        durations: (k,) time of each segment (s). With ``timing="perimeter"`` only their sum (the
+            total time) is used: they are replaced by the times the law takes between corners.
+        law: the timing law (of every segment, or of the whole path in arc length).
+        timing: ``"per_segment"`` (rest to rest on each segment) or ``"perimeter"``.
+        blend: with ``"perimeter"``, the half-width (in arc length, m or rad) of the rounding of
+            every inner corner; 0 keeps the sharp corners (a step in the velocity).
     """
 
     points: np.ndarray
     durations: np.ndarray
     law: object = Quintic()
+    timing: str = "per_segment"
+    blend: float = 0.0
 
     def __post_init__(self):
         points = np.atleast_2d(np.asarray(self.points, float))
@@ -78,6 +137,19 @@ class PiecewisePath:
                             f"got {durations.size}")
         if not np.all(np.isfinite(durations)) or np.any(durations <= 0):
             raise TaskError(f"segment durations must be positive, got {durations.tolist()} s")
+        if self.timing not in TIMINGS:
+            raise TaskError(f"unknown timing '{self.timing}'; choose one of {', '.join(TIMINGS)}")
+        if self.timing == "perimeter":
+            lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+            if np.any(lengths <= 0):
+                raise TaskError("two consecutive points coincide; remove the repeated point")
+            durations = durations.sum() * np.diff(_corner_fractions(self.law, lengths))
+            if not 0 <= self.blend <= lengths.min() / 2:
+                raise TaskError(f"corner blend must be in [0, {lengths.min() / 2:g}] (half the "
+                                f"shortest segment), got {self.blend}")
+        elif self.blend:
+            raise TaskError("a corner blend needs timing='perimeter' (per-segment paths stop at "
+                            "their corners)")
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "durations", durations)
 
@@ -90,8 +162,13 @@ class PiecewisePath:
         return np.concatenate([[0.0], np.cumsum(self.durations)[:-1]])
 
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position, velocity, acceleration at times ``t`` (s); each (len(t), d)."""
+        """Position, velocity, acceleration at times ``t`` (s); each (len(t), d).
+
+        At a corner's own time the segment being entered gives the velocity and acceleration.
+        """
         t = np.atleast_1d(np.asarray(t, float))
+        if self.timing == "perimeter":
+            return self._perimeter(t)
         seg = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.durations) - 1)
         T = self.durations[seg]
         s, ds, dds = self.law((t - self.starts[seg]) / T)
@@ -99,21 +176,68 @@ class PiecewisePath:
         return (self.points[seg] + s[:, None] * delta, (ds / T)[:, None] * delta,
                 (dds / T**2)[:, None] * delta)
 
+    def _perimeter(self, t):
+        deltas = np.diff(self.points, axis=0)
+        lengths = np.linalg.norm(deltas, axis=1)
+        u = deltas / lengths[:, None]
+        total, T = lengths.sum(), self.duration
+        s, ds, dds = self.law(t / T)
+        arc, arc_d, arc_dd = s * total, ds * total / T, dds * total / T**2
+        R, R1, R2 = _ramp(arc[:, None] - np.cumsum(lengths)[None, :-1], self.blend)
+        du = np.diff(u, axis=0)
+        direction = u[0] + R1 @ du
+        return (self.points[0] + arc[:, None] * u[0] + R @ du, arc_d[:, None] * direction,
+                arc_dd[:, None] * direction + (arc_d**2)[:, None] * (R2 @ du))
+
+    @property
+    def corner_speeds(self) -> np.ndarray:
+        """Speed at each inner corner (m/s or rad/s): zero for per-segment timing."""
+        if self.timing == "per_segment":
+            return np.zeros(len(self.durations) - 1)
+        return np.linalg.norm(self(self.starts[1:])[1], axis=1)
+
+
+def _ramp(d: np.ndarray, b: float):
+    """max(d, 0) and its derivatives (b = 0), or its C2 rounding over |d| < b (see the module)."""
+    if b == 0:
+        return np.maximum(d, 0.0), (d >= 0).astype(float), np.zeros_like(d)
+    x = np.clip((d + b) / (2 * b), 0.0, 1.0)
+    inside = 2 * b * x**4 * (2.5 - 3 * x + x**2)
+    R = np.where(d >= b, d, inside)
+    return R, x**3 * (10 - 15 * x + 6 * x**2), 30 * x**2 * (1 - x) ** 2 / (2 * b)
+
+
+def _corner_fractions(law, lengths: np.ndarray) -> np.ndarray:
+    """tau in [0, 1] at which an arc-length law reaches each corner (0 and 1 included)."""
+    targets = np.cumsum(lengths)[:-1] / lengths.sum()
+    s_end = float(law(np.array([1.0]))[0][0])
+    if abs(s_end - 1.0) > 1e-12:
+        raise TaskError(f"a perimeter timing law must end at s = 1, got {s_end}")
+    taus = [brentq(lambda tau, c=c: float(law(np.array([tau]))[0][0]) - c, 0.0, 1.0, xtol=1e-15)
+            for c in targets]
+    return np.array([0.0, *taus, 1.0])
+
 
 def line(p0, pf, duration: float, law=Quintic()) -> PiecewisePath:
     """Straight line p0 -> pf in ``duration`` s, rest to rest."""
     return PiecewisePath(np.array([p0, pf]), np.array([duration]), law)
 
 
-def polygon(corners, duration: float, law=Quintic(), closed: bool = True) -> PiecewisePath:
-    """Through ``corners`` (and back to the first if closed), segment times proportional to length."""
+def polygon(corners, duration: float, law=Quintic(), closed: bool = True,
+            timing: str = "per_segment", blend: float = 0.0) -> PiecewisePath:
+    """Through ``corners`` (and back to the first if closed) in ``duration`` s.
+
+    ``timing="per_segment"``: each side rest to rest, side times proportional to length;
+    ``"perimeter"``: one law in arc length over the whole path (no stops at the corners), inner
+    corners rounded over +-``blend`` of arc length (module docstring).
+    """
     points = np.asarray(corners, float)
     if closed:
         points = np.vstack([points, points[:1]])
     lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
     if np.any(lengths <= 0):
         raise TaskError("two consecutive corners coincide; remove the repeated point")
-    return PiecewisePath(points, duration * lengths / lengths.sum(), law)
+    return PiecewisePath(points, duration * lengths / lengths.sum(), law, timing, blend)
 
 
 def waypoints(points, durations, law=Quintic()) -> PiecewisePath:
@@ -122,13 +246,17 @@ def waypoints(points, durations, law=Quintic()) -> PiecewisePath:
 
 
 def square(upper_left, side: float, duration: float, clockwise: bool = True,
-           law=Quintic()) -> PiecewisePath:
-    """A square in the horizontal plane from its upper-left corner (larger y), equal side times."""
+           law=Quintic(), timing: str = "per_segment", blend: float = 0.0) -> PiecewisePath:
+    """A square in the horizontal plane from its upper-left corner (larger y).
+
+    ``timing``: ``"per_segment"`` (each side rest to rest in a quarter of the time) or
+    ``"perimeter"`` (one law in arc length round the whole square), see :func:`polygon`.
+    """
     x, y = upper_left[0], upper_left[1]
     corners = [(x, y), (x + side, y), (x + side, y - side), (x, y - side)]
     if not clockwise:
         corners = [corners[0], corners[3], corners[2], corners[1]]
-    return polygon(np.array(corners), duration, law)
+    return polygon(np.array(corners), duration, law, timing=timing, blend=blend)
 
 
 def time_grid(duration: float, dt: float) -> np.ndarray:
