@@ -387,14 +387,14 @@ def _when(run, case: Case, k: int) -> str:
     from .paper import MOBILE_TASKS, mobile_path
 
     task = next((name for name in MOBILE_TASKS if case.name.endswith(name)), "rest_to_rest")
-    path = mobile_path(task)
+    path = mobile_path(task, blend=0.0)  # sharp corners: the speed is the law's dl/dt
     corners, speeds = path.starts[1:], path.corner_speeds
     after = run.t[k] - corners
     i = int(np.argmin(np.where(after >= -0.1, after, np.inf)))
     if -0.1 <= after[i] <= NEAR_S and speeds[i] > 0:
-        fastest = " (the fastest)" if speeds[i] == speeds.max() else ""
-        return (f", {after[i]:.2f} s after the corner the {task} timing passes at t = "
-                f"{corners[i]:.2f} s at {speeds[i]:.2f} m/s{fastest}")
+        fastest = ", the fastest" if speeds[i] == speeds.max() else ""
+        return (f", {after[i]:.2f} s after the {task} timing reaches the corner at t = "
+                f"{corners[i]:.2f} s (dl/dt = {speeds[i]:.2f} m/s there{fastest})")
     h = run.t[1] - run.t[0]
     v = np.gradient(run.x_des[:, :2], h, axis=0)
     a = np.gradient(v, h, axis=0)

@@ -191,7 +191,8 @@ class PiecewisePath:
 
     @property
     def corner_speeds(self) -> np.ndarray:
-        """Speed at each inner corner (m/s or rad/s): zero for per-segment timing."""
+        """Speed at each inner corner's time (m/s or rad/s): zero for per-segment timing, the
+        law's dl/dt for a sharp perimeter corner, |u_in + u_out| / 2 times it on a blended one."""
         if self.timing == "per_segment":
             return np.zeros(len(self.durations) - 1)
         return np.linalg.norm(self(self.starts[1:])[1], axis=1)
