@@ -14,7 +14,7 @@ of :mod:`constraints`, which the DLCC search uses to aim its runs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -22,7 +22,8 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from .binding import Binding
-from .robot import Payload, Robot, frame_index
+from .payload import Payload
+from .robot import Robot, frame_index
 from .zmp import along, inradius, polygon_edges, support_polygons
 
 
@@ -48,15 +49,13 @@ def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.nd
     (K, nc): the torque is tau_0 + m tau_1.
 
     tau_1 = Y(q, v, a) pi_1, with Y Pinocchio's joint-torque regressor and pi_1 the dynamic
-    parameters of 1 kg of the payload, expressed in its parent joint's frame.
+    parameters of 1 kg of the payload (its inertia scaled to 1 kg), in its parent joint's frame.
+    The reflected rotor inertia (``model.armature``) is in tau_0 (RNEA has it, the regressor not).
     """
     model, data = robot.model, robot.model.createData()
     frame = model.frames[robot.frame_id]
     j = frame.parentJoint
-    unit = replace(payload, mass=1.0,
-                   inertia=None if payload.inertia is None else
-                   np.asarray(payload.inertia) / max(payload.mass, 1e-300))
-    pi = frame.placement.act(unit.spatial_inertia()).toDynamicParameters()
+    pi = frame.placement.act(payload.with_mass(1.0).spatial_inertia()).toDynamicParameters()
     columns = slice(10 * (j - 1), 10 * j)
     tau0, tau1 = [], []
     for q, v, a in zip(qs, vs, accs):
@@ -90,9 +89,15 @@ class OpenLoop:
 
     @cached_property
     def payload_torques(self) -> tuple[np.ndarray, np.ndarray]:
-        """tau_0 and tau_1 (K, nc) along the desired motion (see :func:`payload_torques`)."""
+        """Motor torques tau_0 and tau_1 (K, nc) along the desired motion: the inverse dynamics
+        of :func:`payload_torques` plus, in tau_0, the joint friction at the desired speeds."""
         d = self.case.desired
-        return payload_torques(self.robot, self.case.payload(1.0), d.q, d.v, d.a)
+        tau0, tau1 = payload_torques(self.robot, self.case.payload(1.0), d.q, d.v, d.a)
+        motors = self.robot.motors
+        if motors.has_friction:
+            tau0 = tau0 + motors.friction(d.v[:, self.robot.ic],
+                                          self.robot.friction_smoothing(self.case.sim.dt))
+        return tau0, tau1
 
     def bounds(self) -> dict:
         """Per constraint with an open-loop margin, its :class:`Bound`."""
@@ -144,6 +149,51 @@ class TorqueMargin:
         """Largest payload whose inverse-dynamics torque stays inside the envelope."""
         m, k, j = affine_bound(self.tau0, self.tau1, self.lower, self.upper)
         return Bound("open_loop", m, Binding("torque", self.names[j], float(self.t[k])))
+
+
+class ConstantMargin:
+    """A limit that perfect tracking meets or not whatever the mass (speed, position): its margin
+    on the desired motion (a constraints.Verdict); the bound is all or nothing."""
+
+    def __init__(self, verdict, kind: str):
+        self.value, self.where, self.kind = verdict.margin, verdict.where, kind
+
+    def margin(self, mass: float) -> float:
+        return self.value
+
+    def bound(self) -> Bound:
+        return Bound(self.kind, np.inf if self.value >= 0 else 0.0, self.where)
+
+
+class ThermalMargin:
+    """RMS torque over the duty cycle along the desired motion: per joint,
+    rms(m)^2 = (a + 2 b m + c m^2) / cycle with a, b, c the integrals of tau_0^2, tau_0 tau_1 and
+    tau_1^2 (trapezoidal rule, as the run's check)."""
+
+    def __init__(self, terms: OpenLoop, rated: np.ndarray, dwell: float, names):
+        tau0, tau1 = terms.payload_torques
+        t = terms.t - terms.t[0]
+        w = np.r_[t[1] - t[0], t[2:] - t[:-2], t[-1] - t[-2]] / 2  # trapezoidal weights
+        self.a, self.b, self.c = ((w[:, None] * x).sum(axis=0)
+                                  for x in (tau0**2, tau0 * tau1, tau1**2))
+        self.cycle, self.rated, self.names, self.end = t[-1] + dwell, rated, names, float(terms.t[-1])
+
+    def rms(self, mass: float) -> np.ndarray:
+        return np.sqrt(np.maximum(self.a + 2 * self.b * mass + self.c * mass**2, 0) / self.cycle)
+
+    def margin(self, mass: float) -> float:
+        return float(((self.rated - self.rms(mass)) / self.rated).min())
+
+    def bound(self) -> Bound:
+        """Largest m >= 0 with c m^2 + 2 b m + a <= rated^2 cycle on every joint."""
+        limit = self.rated**2 * self.cycle - self.a  # >= 0 holds at m = 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = np.where(self.c > 0, (-self.b + np.sqrt(self.b**2 + self.c * limit)) / self.c,
+                            np.inf)
+        root = np.where(limit < 0, 0.0, np.where(np.isfinite(self.rated), root, np.inf))
+        j = int(np.argmin(root))
+        return Bound("open_loop_thermal", max(float(root[j]), 0.0),
+                     Binding("thermal", self.names[j], self.end))
 
 
 class ZmpMargin:

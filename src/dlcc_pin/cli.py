@@ -222,10 +222,11 @@ def _size(args) -> int:
     data = config.load_toml(args.case)
     joints = args.joints.split(",") if args.joints else None
     result = size_motors(data, args.case.parent, args.payload, joints)
-    print(f"stall torques x {result['scale']:.4f} carry {args.payload} kg "
+    print(f"torque limits x {result['scale']:.4f} carry {args.payload} kg "
           f"({result['simulations']} simulations):")
-    for name, (u_s, w_s) in result["motors"].items():
-        print(f"  {name:<24} {u_s:9.3f} N m  (no-load {w_s:g} rad/s)")
+    for name, spec in result["motors"].items():
+        fields = ", ".join(f"{k} {v:g}" for k, v in spec.items() if isinstance(v, float))
+        print(f"  {name:<24} {spec['envelope']}: {fields}")
     return EXIT_OK
 
 

@@ -11,7 +11,6 @@ anything runs, and every problem names the file, the key and the fix. See
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -27,7 +26,8 @@ from .base import base_motion
 from .dlcc import Case, SearchSettings
 from .errors import CaseFileError, DlccError
 from .ik import Task, desired_trajectory
-from .options import Mismatch, conform, fields_of, parameters_of
+from .options import Mismatch, UnknownKey, conform, fields_of, parameters_of
+from .payload import Payload, Shape
 from .robot import load_robot
 from .sdre import ControllerSpec
 from .simulate import SimSettings, check_memory
@@ -75,14 +75,40 @@ class ConstraintsSection:
 
 @dataclass(frozen=True)
 class SearchSection(SearchSettings):
-    """``[search]``: the search settings and the payload's centre of mass in its frame (m)."""
+    """``[search]``: the search settings; ``payload_com`` is the older spelling of
+    ``[payload] com``."""
 
-    payload_com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    payload_com: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class PayloadSection:
+    """``[payload]``: its centre of mass in the payload frame (m), and its size: a ``shape``
+    (``box`` with ``size``, ``cylinder`` with ``radius`` and ``length`` along z, ``sphere`` with
+    ``radius``, uniform density) or an ``inertia`` about the centre of mass (3x3 or its 6 entries
+    ixx ixy ixz iyy iyz izz, kg m^2) at ``mass`` kg (it scales with the searched mass)."""
+
+    mass: float | None = None
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    inertia: list[float] | list[list[float]] | None = None
+    shape: Shape = "point"
+    size: tuple[float, float, float] | None = None
+    radius: float | None = None
+    length: float | None = None
+
+
+@dataclass(frozen=True)
+class DutySection:
+    """``[duty]``: after the motion, ``dwell`` s at rest with zero torque, then again: the cycle
+    over which the thermal constraint takes the RMS torque."""
+
+    dwell: float = 0.0
 
 
 ROBOT_KEYS = {"urdf": str, **parameters_of(load_robot)}
 SECTIONS = {"robot": ROBOT_KEYS, "task": TaskSection, "controller": ControllerSpec,
-            "constraints": ConstraintsSection, "simulation": SimSettings, "search": SearchSection}
+            "constraints": ConstraintsSection, "simulation": SimSettings, "search": SearchSection,
+            "payload": PayloadSection, "duty": DutySection}
 REQUIRED = {"robot": ("urdf",), "task": ("kind",), "constraints": ("delta",)}
 
 
@@ -164,27 +190,8 @@ def _section(values: dict, keys: dict, where: str, source) -> dict:
         if key not in keys:
             raise CaseFileError(f"{source}: unknown key '{where}.{key}'; valid keys here: "
                                 f"{', '.join(keys)}")
-        hint = keys[key]
-        if dataclasses.is_dataclass(_dataclass_in(hint)):
-            if not isinstance(value, dict):
-                raise CaseFileError(f"{source}: '{where}.{key}' must be a table")
-            sub = _dataclass_in(hint)
-            out[key] = _section(value, fields_of(sub), f"{where}.{key}", source)
-            missing = [f.name for f in dataclasses.fields(sub) if f.name not in out[key]
-                       and f.default is dataclasses.MISSING]
-            if missing:
-                raise CaseFileError(f"{source}: [{where}.{key}] needs '{missing[0]}'")
-            continue
-        out[key] = _conform(value, hint, f"{where}.{key}", source)
+        out[key] = _conform(value, keys[key], f"{where}.{key}", source)
     return out
-
-
-def _dataclass_in(hint):
-    """The dataclass in ``X`` or ``X | None``, else None."""
-    import typing
-
-    candidates = typing.get_args(hint) or (hint,)
-    return next((c for c in candidates if dataclasses.is_dataclass(c)), None)
 
 
 def _conform(value, hint, key: str, source):
@@ -193,6 +200,12 @@ def _conform(value, hint, key: str, source):
     except Mismatch as exc:
         at = f"{key}{exc.path}" if exc.path.startswith("[") else (
             f"{key}.{exc.path}" if exc.path else key)
+        if isinstance(exc, UnknownKey) and exc.value is None:
+            raise CaseFileError(f"{source}: [{at.rsplit('.', 1)[0]}] needs '{exc.expected}'") \
+                from None
+        if isinstance(exc, UnknownKey):
+            raise CaseFileError(f"{source}: unknown key '{at}'; valid keys here: "
+                                f"{exc.expected}") from None
         raise CaseFileError(f"{source}: '{at}' must be {exc.expected}, got {exc.value!r}; fix "
                             "that value") from None
 
@@ -242,12 +255,28 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
         spec = ControllerSpec(**data.get("controller", {}))
     with _Where(source, "search"):
         search = SearchSection(**data.get("search", {}))
+    with _Where(source, "payload"):
+        payload = _payload(data.get("payload", {}), search.payload_com, source)
     constraints = ConstraintsSection(**data["constraints"])
+    duty = DutySection(**data.get("duty", {}))
     with _Where(source, "constraints"):
         case = Case(robot, desired, constraints.delta, spec, sim, base, constraints.contacts,
-                    search.payload_com, data.get("name", "case"))
+                    payload, data.get("name", "case"), duty.dwell)
     return CaseFile(case, SearchSettings(search.tol, search.max_mass, search.max_simulations),
                     data)
+
+
+def _payload(table: dict, old_com, source) -> Payload:
+    """The payload's shape from [payload] (and the older search.payload_com)."""
+    if old_com is not None and "com" in table:
+        raise CaseFileError(f"{source}: give the payload's centre of mass once: [payload] com "
+                            "(search.payload_com is its older spelling)")
+    p = PayloadSection(**table)
+    if p.inertia is not None and p.mass is None:
+        raise CaseFileError(f"{source}: [payload] inertia needs the mass it belongs to "
+                            "([payload] mass, kg): it scales with the searched mass")
+    return Payload(p.mass if p.mass is not None else 1.0, old_com or p.com, p.inertia, p.shape,
+                   p.size, p.radius, p.length)
 
 
 def _path(t: TaskSection, source):

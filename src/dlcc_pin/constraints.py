@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from .binding import Binding, Violation
-from .bounds import TorqueMargin, ZmpMargin
+from .bounds import ConstantMargin, ThermalMargin, TorqueMargin, ZmpMargin
 from .motors import Actuator
 from .simulate import SimResult
 from .zmp import inradius
@@ -134,6 +134,130 @@ class ZmpSupport:
 
     def open_loop(self, terms):
         return ZmpMargin(terms) if terms.contacts else None
+
+
+class SpeedLimit:
+    """Every controlled joint's speed within its actuator's speed limit; margins in units of it."""
+
+    name = "speed"
+
+    def __init__(self, robot):
+        self.ic, self.names, self.limit = robot.ic, robot.motors.names, robot.motors.speed_limit
+
+    def _over(self, run: SimResult) -> np.ndarray:
+        return np.abs(run.v[:, self.ic]) - self.limit  # > 0 violates
+
+    def verdict(self, run: SimResult) -> Verdict:
+        return _per_joint(self.name, run.t, self._over(run), self.limit, self.names, "rad/s")
+
+    def stop(self, rows: SimResult, strict: bool) -> str | None:
+        return "a joint above its speed limit" if strict and (self._over(rows) > 0).any() else None
+
+    def open_loop(self, terms):
+        d = terms.case.desired
+        return ConstantMargin(self.verdict(_desired_run(d)), "open_loop_speed")
+
+
+class PositionLimit:
+    """Every controlled joint with a range inside it; margins in units of the range."""
+
+    name = "position"
+
+    def __init__(self, robot):
+        limits = robot.position_limits()
+        self.names = tuple(n for n, *_ in limits)
+        self.iq = np.array([i for _, i, *_ in limits], int)
+        self.lower = np.array([lo for *_, lo, _ in limits])
+        self.upper = np.array([hi for *_, hi in limits])
+
+    def _over(self, run: SimResult) -> np.ndarray:
+        q = run.q[:, self.iq]
+        return np.maximum(q - self.upper, self.lower - q)
+
+    def verdict(self, run: SimResult) -> Verdict | None:
+        if not len(self.iq):
+            return None
+        return _per_joint(self.name, run.t, self._over(run), self.upper - self.lower, self.names,
+                          "rad")
+
+    def stop(self, rows: SimResult, strict: bool) -> str | None:
+        if strict and len(self.iq) and (self._over(rows) > 0).any():
+            return "a joint outside its position limits"
+        return None
+
+    def open_loop(self, terms):
+        if not len(self.iq):
+            return None
+        return ConstantMargin(self.verdict(_desired_run(terms.case.desired)), "open_loop_position")
+
+
+class Thermal:
+    """RMS motor torque over the duty cycle (the motion, then ``dwell`` s at rest with zero
+    torque, repeated) at most each joint's rated torque; margins in units of it.
+
+    The RMS of a run uses the trapezoidal rule, so a constant torque tau has an RMS of tau, and a
+    dwell lowers it by sqrt(motion / (motion + dwell)). Joints without a rated torque are free.
+    """
+
+    name = "thermal"
+
+    def __init__(self, actuator: Actuator, duration: float, dwell: float = 0.0):
+        self.names, self.rated = actuator.names, actuator.rated_torque
+        self.cycle, self.dwell = duration + dwell, dwell
+        self.heat = np.zeros(len(self.names))  # integral of tau^2 so far (N^2 m^2 s)
+        self.t_last, self.tau_last = None, None
+
+    def verdict(self, run: SimResult) -> Verdict:
+        heat = np.cumsum(np.vstack([np.zeros(run.tau.shape[1]), 0.5 * np.diff(run.t)[:, None]
+                                    * (run.tau[1:] ** 2 + run.tau[:-1] ** 2)]), axis=0)
+        rms = np.sqrt(heat[-1] / (run.t[-1] - run.t[0] + self.dwell))
+        margins = (self.rated - rms) / self.rated
+        j = int(np.argmin(margins))
+        end = float(run.t[-1])
+        violations = []
+        for jj, name in enumerate(self.names):
+            if margins[jj] < 0:  # fails from when its heat exceeds what the cycle allows
+                k = int(np.argmax(heat[:, jj] > self.rated[jj] ** 2 * (end - run.t[0] + self.dwell)))
+                violations.append(Violation(self.name, name, float(run.t[k]), end,
+                                            float(rms[jj] - self.rated[jj]), "N m rms"))
+        return Verdict(float(margins[j]), Binding(self.name, self.names[j], end), tuple(violations))
+
+    def stop(self, rows: SimResult, strict: bool) -> str | None:
+        """Accumulates the heat of each chunk: stop once a joint's exceeds the whole cycle's."""
+        t, tau = rows.t, rows.tau
+        if self.t_last is not None:
+            t, tau = np.concatenate([[self.t_last], t]), np.vstack([self.tau_last, tau])
+        self.heat += _trapezoid(tau**2, t)
+        self.t_last, self.tau_last = rows.t[-1], rows.tau[-1]
+        if strict and (self.heat > self.rated**2 * self.cycle).any():
+            return "RMS torque over the cycle above a rated torque"
+        return None
+
+    def open_loop(self, terms):
+        return ThermalMargin(terms, self.rated, self.dwell, self.names)
+
+
+def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Integral over t of each column of y (trapezoidal rule); zeros for a single sample."""
+    if len(t) < 2:
+        return np.zeros(y.shape[1:])
+    return 0.5 * (np.diff(t)[:, None] * (y[1:] + y[:-1])).sum(axis=0)
+
+
+def _per_joint(name, t, over, scale, joints, unit) -> Verdict:
+    """The verdict of a per-joint limit: ``over`` (K, j) > 0 violates, margins in ``scale``."""
+    normalized = -over / scale
+    k, j = np.unravel_index(np.argmin(normalized), normalized.shape)
+    violations = [v for jj, joint in enumerate(joints)
+                  for v in _violations(t, over[:, jj], name, joint, unit)]
+    return Verdict(float(normalized[k, j]), Binding(name, joints[j], float(t[k])), tuple(violations))
+
+
+def _desired_run(desired) -> SimResult:
+    """The desired motion as a run (for the limits that perfect tracking meets or not)."""
+    empty = np.zeros((len(desired.t), 0))
+    return SimResult(desired.t, desired.q, desired.v, desired.a, empty, empty, empty, empty,
+                     desired.x_task, desired.x_task, np.zeros(len(desired.t)))
 
 
 @dataclass(frozen=True)

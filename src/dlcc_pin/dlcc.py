@@ -20,11 +20,22 @@ import numpy as np
 from .base import BaseMotion
 from .binding import Binding, Violation
 from .bounds import Bound, OpenLoop, static_bound
-from .constraints import Check, TorqueEnvelope, Tracking, ZmpSupport, check, unstable
+from .constraints import (
+    Check,
+    PositionLimit,
+    SpeedLimit,
+    Thermal,
+    TorqueEnvelope,
+    Tracking,
+    ZmpSupport,
+    check,
+    unstable,
+)
 from .errors import ResultFolderError, SearchError, SimulationDiverged
 from .ik import DesiredTrajectory
+from .payload import Payload
 from .provenance import jsonable, provenance
-from .robot import Payload, Robot
+from .robot import Robot
 from .sdc import SDCModel
 from .sdre import ControllerSpec, build_controller
 from .simulate import SimResult, SimSettings, simulate
@@ -51,7 +62,12 @@ class SearchSettings:
 
 @dataclass(frozen=True)
 class Case:
-    """A DLCC problem: robot without payload, desired motion, constraints, controller, settings."""
+    """A DLCC problem: robot without payload, desired motion, constraints, controller, settings.
+
+    ``payload_spec`` is the payload's shape (centre of mass, size or inertia); the search varies
+    its mass. ``dwell``: the rest (zero torque) after the motion in the duty cycle of the
+    thermal constraint (which applies to joints with a rated torque).
+    """
 
     robot: Robot
     desired: DesiredTrajectory
@@ -60,20 +76,33 @@ class Case:
     sim: SimSettings = SimSettings()
     base: BaseMotion | None = None
     contacts: tuple[str, ...] = ()
-    payload_com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    payload_spec: Payload = Payload(1.0)
     name: str = "case"
+    dwell: float = 0.0
 
     def __post_init__(self):
         if not (np.isfinite(self.delta) and self.delta > 0):
             raise SearchError(f"delta must be a positive distance in m, got {self.delta}")
+        if not (np.isfinite(self.dwell) and self.dwell >= 0):
+            raise SearchError(f"dwell must be a time >= 0 s, got {self.dwell}")
+
+    @property
+    def payload_com(self) -> tuple[float, float, float]:
+        return tuple(self.payload_spec.com)
 
     def payload(self, mass: float) -> Payload:
-        return Payload(float(mass), self.payload_com)
+        """The payload of this case with ``mass`` kg."""
+        return self.payload_spec.with_mass(float(mass))
 
     def constraints(self) -> list:
         """The constraints every run of this case must meet (:mod:`constraints`)."""
-        out = [TorqueEnvelope(self.robot.motors), Tracking(self.delta)]
-        return out + ([ZmpSupport()] if self.contacts else [])
+        out = [TorqueEnvelope(self.robot.motors), Tracking(self.delta), SpeedLimit(self.robot),
+               PositionLimit(self.robot)]
+        if self.contacts:
+            out.append(ZmpSupport())
+        if np.isfinite(self.robot.motors.rated_torque).any():
+            out.append(Thermal(self.robot.motors, float(self.desired.t[-1]), self.dwell))
+        return out
 
     def weights(self, robot: Robot):
         spec = self.controller
@@ -88,7 +117,9 @@ class Case:
         return {"case": self.name, "delta_m": self.delta, "controller": self.controller.as_dict(),
                 "sim": {"dt": self.sim.dt, "control_period": self.sim.control_period,
                         "saturate": self.sim.saturate},
-                "payload_com": list(self.payload_com)}
+                "payload_com": list(self.payload_com), "dwell_s": self.dwell,
+                "motors": {n: m.as_dict() for n, m in zip(self.robot.motors.names,
+                                                          self.robot.motors.specs)}}
 
 
 @dataclass
@@ -119,8 +150,13 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
     """
     plant = case.robot.with_payload(case.payload(mass))
     spec = case.controller
-    model_robot = plant if spec.knows_payload else case.robot
-    model = SDCModel(model_robot, spec.feedforward, spec.nodes)
+    model_robot = case.robot
+    if spec.knows_payload:
+        believed = mass * (1 + spec.payload_error)
+        model_robot = plant if spec.payload_error == 0 else case.robot.with_payload(
+            case.payload(believed))
+    friction = case.robot.friction_smoothing(case.sim.dt) if spec.compensate_friction else None
+    model = SDCModel(model_robot, spec.feedforward, spec.nodes, friction)
     Q, R = case.weights(model_robot)
     controller = build_controller(spec, model, case.desired, Q, R, diagnose=diagnose)
     constraints = case.constraints()
@@ -199,7 +235,8 @@ class DLCCResult:
         """A result saved by :meth:`save` (without its run: load that with SimResult.load)."""
         try:
             d = json.loads(Path(path).read_text())
-            case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com")}
+            case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com",
+                                      "dwell_s", "motors")}
             return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
                        [Violation(**v) for v in d["fails_above_with"]],
                        {k: Bound.from_dict(b) for k, b in d["bounds"].items()},

@@ -63,6 +63,8 @@ def _is_union(hint) -> bool:
 
 def describe(hint) -> str:
     """A type as a user reads it: 'a number', 'a list of numbers', 'one of a, b'."""
+    if dataclasses.is_dataclass(hint):
+        return "a table"
     if hint is float:
         return "a finite number"
     if hint is int:
@@ -110,11 +112,37 @@ class Mismatch(Exception):
         super().__init__(f"must be {expected}, got {value!r}")
 
 
+class UnknownKey(Mismatch):
+    """A table with a key its dataclass does not have (``expected`` lists the valid keys), or
+    without one it needs (``value`` is None)."""
+
+
+def _conform_table(value, cls, path: str) -> dict:
+    """A table checked against a dataclass's fields (returned as a dict, not an instance)."""
+    if not isinstance(value, dict):
+        raise Mismatch(f"a table of {', '.join(fields_of(cls))}", value, path)
+    keys = fields_of(cls)
+    out = {}
+    for key, item in value.items():
+        where = f"{path}.{key}" if path else key
+        if key not in keys:
+            raise UnknownKey(", ".join(keys), key, where)
+        out[key] = conform(item, keys[key], where)
+    for f in dataclasses.fields(cls):
+        if f.name not in out and f.default is dataclasses.MISSING and (
+                f.default_factory is dataclasses.MISSING):
+            raise UnknownKey(f.name, None, f"{path}.{f.name}" if path else f.name)
+    return out
+
+
 def conform(value, hint, path: str = ""):
     """``value`` checked against the type ``hint`` (numbers finite, bools not numbers, lengths of
-    fixed tuples); lists become tuples where the type says so. Raises :class:`Mismatch`."""
+    fixed tuples, tables against dataclasses); lists become tuples where the type says so.
+    Raises :class:`Mismatch`."""
     if hint is typing.Any:
         return value
+    if dataclasses.is_dataclass(hint):
+        return _conform_table(value, hint, path)
     if _is_union(hint):
         args = typing.get_args(hint)
         if value is None and type(None) in args:
@@ -127,6 +155,9 @@ def conform(value, hint, path: str = ""):
                 return conform(value, arg, path)
             except Mismatch as exc:
                 errors.append(exc)
+        for exc in errors:
+            if isinstance(exc, UnknownKey):
+                raise exc
         deepest = max(errors, key=lambda e: len(e.path))
         if deepest.path != path:
             raise deepest

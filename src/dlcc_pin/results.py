@@ -235,9 +235,8 @@ def read_robot(folder: Path):
     if hashlib.sha256(text.encode()).hexdigest() != record["urdf_sha256"]:
         raise ResultFolderError(f"{folder / record['urdf']} changed since the result was written "
                                 "(sha256 differs); rerun the case")
-    motors = {name: (m["stall_torque"], m["no_load_speed"]) for name, m in record["motors"].items()}
     return load_robot(text, payload_frame=record["payload_frame"],
-                      package_dirs=record["package_dirs"], motors=motors,
+                      package_dirs=record["package_dirs"], motors=record["motors"],
                       prescribed=tuple(record["prescribed"]),
                       joint_limits={k: tuple(v) for k, v in record["joint_limits"].items()})
 

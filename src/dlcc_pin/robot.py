@@ -6,46 +6,25 @@ Pinocchio supplies every dynamic quantity; this module only names them and guard
 from __future__ import annotations
 
 import hashlib
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
 from . import urdf as urdf_file
-from .errors import FrameNotFound, InertiaError, JointNotFound, PayloadError, TaskError
-from .motors import Motors
+from .errors import FrameNotFound, InertiaError, JointNotFound, TaskError
+from .motors import EnvelopeKind, Motors, MotorSpec
+from .payload import Payload
+
+InertiaCheck = Literal["error", "warn"]
 
 GRAVITY = 9.81  # m/s^2, Pinocchio's default gravity magnitude
-
-
-@dataclass(frozen=True)
-class Payload:
-    """A rigid load carried by the payload frame.
-
-    Attributes:
-        mass: kg.
-        com: centre of mass in the payload frame (m).
-        inertia: 3x3 inertia about the centre of mass (kg m^2); None for a point mass.
-    """
-
-    mass: float
-    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    inertia: tuple | None = None
-
-    def __post_init__(self):
-        if not (np.isfinite(self.mass) and self.mass >= 0):
-            raise PayloadError(f"payload mass must be finite and >= 0 kg, got {self.mass}")
-        com = np.asarray(self.com, float)
-        if com.shape != (3,) or not np.isfinite(com).all():
-            raise PayloadError(f"payload centre of mass must be 3 finite numbers (m), got {self.com}")
-
-    def spatial_inertia(self) -> pin.Inertia:
-        rot = np.zeros((3, 3)) if self.inertia is None else np.asarray(self.inertia, float)
-        return pin.Inertia(float(self.mass), np.asarray(self.com, float), rot)
 
 
 @dataclass(frozen=True)
@@ -97,6 +76,12 @@ class Robot:
     @property
     def total_mass(self) -> float:
         return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    def friction_smoothing(self, dt: float) -> np.ndarray:
+        """The friction's smoothing speed per controlled joint (rad/s) for RK4 steps of ``dt`` s
+        (:meth:`motors.Motors.friction_smoothing`, with M's diagonal at the neutral pose)."""
+        inertia = np.diag(self.mass_matrix(self.neutral()))[self.ic]
+        return self.motors.friction_smoothing(inertia, dt)
 
     # ------------------------------------------------------------------------- payload
     def with_payload(self, payload: Payload | float) -> Robot:
@@ -188,9 +173,10 @@ class Robot:
             f"moving mass {self.total_mass:.3f} kg, payload frame '{self.payload_frame}'",
             f"source {self.source['path']} (sha256 {self.source['sha256'][:12]})",
         ]
-        for name, u_s, w_s in zip(self.motors.names, self.motors.stall_torque,
-                                  self.motors.no_load_speed):
-            lines.append(f"  controlled {name:<12} stall {u_s:8.2f} N m  no-load {w_s:8.2f} rad/s")
+        for name, kind, torque, speed in zip(self.motors.names, self.motors.kinds,
+                                             self.motors.torque_scale, self.motors.speed_limit):
+            lines.append(f"  controlled {name:<12} {kind:<9} {torque:8.2f} N m at rest, "
+                         f"speed limit {speed:8.2f} rad/s")
         lines += [f"  prescribed {name}" for name in self.prescribed]
         return "\n".join(lines)
 
@@ -226,10 +212,12 @@ def load_robot(
     *,
     payload_frame: str = "ee",
     package_dirs: Sequence[str | Path] | None = None,
-    motors: Mapping[str, tuple[float, float]] | None = None,
+    motors: Mapping[str, tuple[float, float] | MotorSpec] | None = None,
     prescribed: Sequence[str] = (),
     locked_joints: Mapping[str, float] | None = None,
     joint_limits: Mapping[str, tuple[float, float]] | None = None,
+    envelope: EnvelopeKind | None = None,
+    inertia_check: InertiaCheck = "error",
 ) -> Robot:
     """Load and validate a robot.
 
@@ -238,10 +226,17 @@ def load_robot(
             (``sixr``, ``mobile_2link``) or an ``example-robot-data`` name (``ur5``, ``panda``, ...).
         payload_frame: frame that carries the load.
         package_dirs: folders that ``package://`` mesh paths resolve against.
-        motors: ``{joint: (stall_torque N m, no_load_speed rad/s)}``; overrides URDF limits.
+        motors: ``{joint: spec}`` overriding what the URDF says: a :class:`motors.MotorSpec`, a
+            table of its fields, or ``(stall_torque N m, no_load_speed rad/s)`` for a DC line.
         prescribed: joints that follow a prescribed motion (a wheeled base) rather than motors.
         locked_joints: ``{joint: position}`` made fixed at that position (fingers of a hand).
         joint_limits: ``{joint: (lower, upper)}`` position limits that replace the URDF's.
+        envelope: the envelope of motors read from the URDF: ``box`` (what ``<limit effort
+            velocity>`` means) by default, ``dc`` for the paper's robots shipped with the package
+            (their limits are Table 3's stall torques and no-load speeds).
+        inertia_check: ``error`` refuses a link inertia that no rigid body has; ``warn`` keeps
+            it, names it in a warning and in ``source["warnings"]`` (published models that break
+            the triangle inequality by round-off, e.g. RTB's Puma 560).
 
     Raises:
         RobotFileError, UnsupportedJoint, InertiaError, JointLimitError, MotorDataError,
@@ -250,11 +245,14 @@ def load_robot(
     original, path, dirs = urdf_file.read_source(source, package_dirs)
     root = urdf_file.parse(original, path)
     urdf_file.check_numbers(root)
-    text = original
+    notes = [f"joint '{name}' is fixed: its <mimic> tag is ignored"
+             for name in urdf_file.drop_fixed_mimics(root)]
     if locked_joints:
         urdf_file.lock(root, locked_joints)
-        text = ET.tostring(root, encoding="unicode")
-    urdf_file.check_structure(root)
+    text = ET.tostring(root, encoding="unicode") if locked_joints or notes else original
+    notes += urdf_file.check_structure(root, inertia_check)
+    for note in notes:
+        warnings.warn(f"{path or 'URDF'}: {note}", RobotFileWarning, stacklevel=2)
     model = pin.buildModelFromXML(text)
     for name, (lower, upper) in (joint_limits or {}).items():
         _set_limits(model, name, lower, upper)
@@ -272,9 +270,32 @@ def load_robot(
         "package_dirs": [str(d) for d in dirs],
         "locked_joints": dict(locked_joints or {}),
         "joint_limits": {k: list(v) for k, v in (joint_limits or {}).items()},
+        "warnings": notes,
     }
+    shipped = path is not None and path.parent == urdf_file.models_dir().resolve()
+    _rotor_parameters(model, source, path)
+    table = _motors(model, controlled, motors or {}, envelope or ("dc" if shipped else "box"))
+    for name, armature in zip(table.names, table.armature):
+        model.armature[model.idx_vs[model.getJointId(name)]] = armature
     return Robot(model, root.get("name", "robot"), text, payload_frame, controlled,
-                 tuple(prescribed), _motors(model, controlled, motors or {}), source_info)
+                 tuple(prescribed), table, source_info)
+
+
+class RobotFileWarning(UserWarning):
+    """Something in a robot file that was kept or ignored rather than refused."""
+
+
+def _rotor_parameters(model: pin.Model, source, path: Path | None) -> None:
+    """example-robot-data's SRDF rotor inertia and gear ratio (model.rotorInertia,
+    model.rotorGearRatio), when the robot ships them."""
+    import example_robot_data as erd
+
+    name = str(source)
+    if path is None or name not in erd.ROBOTS:
+        return
+    srdf = getattr(erd.ROBOTS[name](), "srdf_path", None)
+    if srdf and Path(srdf).exists() and "rotor_params" in Path(srdf).read_text():
+        pin.loadRotorParameters(model, str(srdf), False)
 
 
 def _check_moving_mass(model: pin.Model, children: Mapping[str, str]) -> None:
@@ -291,19 +312,26 @@ def _check_moving_mass(model: pin.Model, children: Mapping[str, str]) -> None:
             )
 
 
-def _motors(model: pin.Model, controlled, table: Mapping[str, tuple[float, float]]) -> Motors:
+def _motors(model: pin.Model, controlled, table: Mapping, envelope: EnvelopeKind) -> Motors:
+    """Each controlled joint's motor: ``table``'s spec (or a ``envelope`` spec), its missing
+    fields taken from the URDF and SRDF values of that joint."""
     joint_names = list(model.names)[1:]
     for name in table:
         if name not in joint_names:
             raise JointNotFound(name, joint_names)
-    stall, speed = [], []
+    specs = {}
     for name in controlled:
-        j = model.getJointId(name)
-        iv = model.idx_vs[j]
-        u_s, w_s = table.get(name, (model.upperEffortLimit[iv], model.upperVelocityLimit[iv]))
-        stall.append(float(u_s))
-        speed.append(float(w_s))
-    return Motors(tuple(controlled), np.array(stall), np.array(speed))
+        iv = model.idx_vs[model.getJointId(name)]
+        file = {"effort": float(model.upperEffortLimit[iv]),
+                "velocity": float(model.upperVelocityLimit[iv]),
+                "viscous_friction": float(model.damping[iv]),
+                "coulomb_friction": float(model.friction[iv]),
+                "rotor_inertia": float(model.rotorInertia[iv]),
+                "gear_ratio": float(model.rotorGearRatio[iv])}
+        given = table.get(name)
+        spec = MotorSpec(envelope) if given is None else MotorSpec.of(given)
+        specs[name] = spec.filled(file)
+    return Motors.of(specs)
 
 
 def _set_limits(model: pin.Model, name: str, lower: float, upper: float) -> None:

@@ -37,15 +37,18 @@ class SDCModel:
         robot: the controller's model (with the payload when the load is known).
         feedforward: ``inverse_dynamics``, ``gravity`` or ``none``, evaluated at the desired state.
         nodes: Gauss-Legendre nodes of the mean-value integral (1 is the midpoint rule).
+        friction: the friction's smoothing speeds (rad/s) to add the joint friction at the
+            desired speed to the feedforward, or None to leave it to the feedback.
     """
 
-    def __init__(self, robot: Robot, feedforward: Feedforward = "gravity", nodes: int = 2):
+    def __init__(self, robot: Robot, feedforward: Feedforward = "gravity", nodes: int = 2,
+                 friction: np.ndarray | None = None):
         if feedforward not in get_args(Feedforward):
             raise ControllerError(f"unknown feedforward '{feedforward}'; choose one of "
                                   f"{', '.join(get_args(Feedforward))}")
         if nodes < 1:
             raise ControllerError(f"the mean-value integral needs >= 1 node, got {nodes}")
-        self.robot, self.feedforward_kind = robot, feedforward
+        self.robot, self.feedforward_kind, self.friction = robot, feedforward, friction
         self.model, self.data = robot.model, robot.model.createData()
         self.ic = index(robot.ic)
         self.nc = len(robot.ic)
@@ -65,12 +68,16 @@ class SDCModel:
         return np.concatenate((dq[self.ic], v[self.ic] - v_d[self.ic]))
 
     def feedforward(self, q_d, v_d, a_d) -> np.ndarray:
-        """tau_ff on the controlled joints (N m)."""
+        """tau_ff on the controlled joints (N m), with the friction at v_d when compensated."""
         if self.feedforward_kind == "none":
-            return np.zeros(self.nc)
-        if self.feedforward_kind == "gravity":
-            return pin.computeGeneralizedGravity(self.model, self.data, q_d)[self.ic].copy()
-        return pin.rnea(self.model, self.data, q_d, v_d, a_d)[self.ic].copy()
+            tau = np.zeros(self.nc)
+        elif self.feedforward_kind == "gravity":
+            tau = pin.computeGeneralizedGravity(self.model, self.data, q_d)[self.ic].copy()
+        else:
+            tau = pin.rnea(self.model, self.data, q_d, v_d, a_d)[self.ic].copy()
+        if self.friction is not None:
+            tau += self.robot.motors.friction(v_d[self.ic], self.friction)
+        return tau
 
     def perturbed(self, q_d, v_d, e) -> tuple[np.ndarray, np.ndarray]:
         """The state (q, v) whose tracking error from (q_d, v_d) is e; the base stays on its path."""

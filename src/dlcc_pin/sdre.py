@@ -49,6 +49,9 @@ class ControllerSpec:
         feedforward: ``gravity``, ``inverse_dynamics`` or ``none`` (eq. 20 as written), at the
             desired state, on the controller's model.
         knows_payload: the controller's model includes the payload.
+        payload_error: the controller's model has the payload's mass times (1 + this): 0.2 is
+            +20 % (only with ``knows_payload``).
+        compensate_friction: the feedforward adds the joint friction at the desired speed.
         Q, R: weights; None gives Bryson's rule (:mod:`weights`) times ``q_scale``/``r_scale``.
         order: series order.
         expansion: series about the desired trajectory (in the tracking error) or on the
@@ -66,6 +69,8 @@ class ControllerSpec:
     kind: Kind = "exact"
     feedforward: Feedforward = "gravity"
     knows_payload: bool = True
+    payload_error: float = 0.0
+    compensate_friction: bool = False
     Q: np.ndarray | None = field(default=None, metadata={IN_FILES: False})
     R: np.ndarray | None = field(default=None, metadata={IN_FILES: False})
     q_scale: float = 1.0
@@ -86,6 +91,9 @@ class ControllerSpec:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ControllerError(f"{name} must be a positive number, got {value}")
+        if not (math.isfinite(self.payload_error) and self.payload_error > -1):
+            raise ControllerError(f"payload_error must be a fraction > -1 (0.2 for +20 %), got "
+                                  f"{self.payload_error}")
         if self.max_residual is not None and not self.max_residual > 0:
             raise ControllerError(f"max_residual must be > 0 (or None: never fall back), got "
                                   f"{self.max_residual}")

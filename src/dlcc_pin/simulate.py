@@ -167,6 +167,8 @@ class Plant:
         self.fixed = len(robot.ip) == 0
         self.dt = dt
         self.block = joint_block(robot.ic)
+        self.motors = robot.motors
+        self.smoothing = robot.friction_smoothing(dt) if robot.motors.has_friction else None
         if self.fixed:
             return
         if base is None:
@@ -176,7 +178,10 @@ class Plant:
         self.base_a[:, self.ip] = base.a
 
     def acceleration(self, q, v, tau_c, i: int) -> np.ndarray:
-        """Full acceleration (nv,) at base sample i: the base's given, the controlled computed."""
+        """Full acceleration (nv,) at base sample i: the base's given, the controlled computed
+        from the motor torques ``tau_c`` less the joint friction."""
+        if self.smoothing is not None:
+            tau_c = tau_c - self.motors.friction(v[self.ic], self.smoothing)
         if self.fixed:
             return pin.aba(self.model, self.data, q, v, tau_c)
         a = self.base_a[i]

@@ -21,22 +21,21 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
     from .dlcc import run
 
     folder = Path(folder)
-    robot = config.robot_from(case_data, folder)
-    chosen = list(joints or robot.motors.names)
+    motors = config.robot_from(case_data, folder).motors
+    chosen = list(joints or motors.names)
     for name in chosen:
-        if name not in robot.motors.names:
-            raise JointNotFound(name, list(robot.motors.names))
-    base = {n: [float(u), float(w)] for n, u, w in zip(robot.motors.names,
-                                                      robot.motors.stall_torque,
-                                                      robot.motors.no_load_speed)}
-    base |= {k: list(v) for k, v in case_data["robot"].get("motors", {}).items()}
+        if name not in motors.names:
+            raise JointNotFound(name, list(motors.names))
     runs = 0
+
+    def table(scale: float) -> dict:
+        return {n: spec.scaled(scale if n in chosen else 1.0).as_dict()
+                for n, spec in zip(motors.names, motors.specs)}
 
     def feasible(scale: float) -> bool:
         nonlocal runs
         data = copy.deepcopy(case_data)
-        data["robot"]["motors"] = {n: [u * (scale if n in chosen else 1.0), w]
-                                   for n, (u, w) in base.items()}
+        data["robot"]["motors"] = table(scale)
         runs += 1
         cf = config.build(data, folder)
         return run(cf.case, target_mass, first_violation=True).feasible  # only asks whether it fails
@@ -50,5 +49,4 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
     while hi - lo > rel_tol * hi:
         mid = (lo + hi) / 2
         lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
-    return {"scale": hi, "joints": chosen, "simulations": runs,
-            "motors": {n: [u * (hi if n in chosen else 1.0), w] for n, (u, w) in base.items()}}
+    return {"scale": hi, "joints": chosen, "simulations": runs, "motors": table(hi)}

@@ -16,7 +16,7 @@ Axes are dotted case-file keys (``controller.r_scale``, ``constraints.delta``,
 
 * ``task.offset_x`` / ``task.offset_y`` / ``task.offset_z``: move every Cartesian task point (m),
   the axes of a DLCC map of the workspace;
-* ``motors.scale``: multiply every stall torque.
+* ``motors.scale``: multiply every torque limit (stall, effort, peak, rated) of every motor.
 
 Execution goes through a :class:`Pool`: in-process (``workers=1``), local processes (default, all
 cores; they exit if this process dies), or a Dask cluster (``scheduler="tcp://..."``; needs the
@@ -111,12 +111,9 @@ def _apply(data: dict, axis: str, value, folder: Path) -> None:
         return
     if axis == "motors.scale":
         _number(axis, value)
-        robot = config.robot_from(data, folder)
-        motors = data["robot"].setdefault("motors", {})
-        for name, u_s, w_s in zip(robot.motors.names, robot.motors.stall_torque,
-                                  robot.motors.no_load_speed):
-            current = motors.get(name, [float(u_s), float(w_s)])
-            motors[name] = [current[0] * value, current[1]]
+        motors = config.robot_from(data, folder).motors
+        data["robot"]["motors"] = {name: spec.scaled(value).as_dict()
+                                   for name, spec in zip(motors.names, motors.specs)}
         return
     section, _, key = axis.partition(".")
     if section not in config.SECTIONS or key not in config.keys_of(section):

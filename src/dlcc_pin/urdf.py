@@ -165,8 +165,13 @@ def check_joint_kinds(root: ET.Element) -> None:
                                    f"{', '.join(sorted(SUPPORTED))}")
 
 
-def check_link_inertias(root: ET.Element) -> None:
-    """Each link's inertia is a rigid body's: principal moments >= 0, triangle inequality."""
+def check_link_inertias(root: ET.Element, mode: str = "error") -> list[str]:
+    """Each link's inertia is a rigid body's: principal moments >= 0, triangle inequality.
+
+    ``mode="error"`` raises InertiaError at the first that is not; ``"warn"`` returns a note per
+    such link (principal moments must still be >= 0 for M(q) to be positive definite).
+    """
+    notes = []
     for link in root.findall("link"):
         inertial = link.find("inertial")
         if inertial is None:
@@ -177,18 +182,35 @@ def check_link_inertias(root: ET.Element) -> None:
         inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         eig = np.linalg.eigvalsh(inertia)
         tol = 1e-12 * max(1.0, abs(eig).max())
-        if eig.min() < -tol or any(2 * e > eig.sum() + tol for e in eig):
-            raise InertiaError(
-                f"link '{link.get('name')}': inertia with principal moments {np.round(eig, 6)} "
-                "kg m^2 is not a rigid body's (must be >= 0 and obey the triangle inequality); "
-                "fix its <inertia>")
+        negative = eig.min() < -tol
+        if negative or any(2 * e > eig.sum() + tol for e in eig):
+            text = (f"link '{link.get('name')}': inertia with principal moments "
+                    f"{np.round(eig, 6).tolist()} kg m^2 is not a rigid body's (must be >= 0 and "
+                    "obey the triangle inequality)")
+            if mode != "warn" or negative:
+                raise InertiaError(f"{text}; fix its <inertia>" + (
+                    "" if negative else " or load with inertia_check = \"warn\" to keep it"))
+            notes.append(f"{text}; kept (inertia_check = \"warn\")")
+    return notes
 
 
-def check_structure(root: ET.Element) -> None:
-    """Joint kinds, axes and link inertias (after :func:`check_numbers` and :func:`lock`)."""
+def check_structure(root: ET.Element, inertia_check: str = "error") -> list[str]:
+    """Joint kinds, axes and link inertias (after :func:`check_numbers` and :func:`lock`);
+    returns the notes of what ``inertia_check = "warn"`` kept."""
     check_joint_kinds(root)
     check_axes(root)
-    check_link_inertias(root)
+    return check_link_inertias(root, inertia_check)
+
+
+def drop_fixed_mimics(root: ET.Element) -> list[str]:
+    """Remove <mimic> tags from fixed joints (they mimic nothing); returns those joints."""
+    dropped = []
+    for joint in root.findall("joint"):
+        if joint.get("type") == "fixed":
+            for mimic in joint.findall("mimic"):
+                joint.remove(mimic)
+                dropped.append(joint.get("name"))
+    return dropped
 
 
 def child_links(root: ET.Element) -> dict[str, str]:
