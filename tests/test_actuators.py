@@ -286,3 +286,46 @@ def test_talos_arm_loads_with_its_rotor_parameters():
         robot = load_robot("talos_arm", payload_frame="gripper_left_base_link")
     assert robot.model.armature[0] == pytest.approx(100.0**2 * 1e-5)
     assert robot.motors.kinds[0] == "box"
+
+
+def test_a_case_file_gives_motor_tables_sized_payloads_and_a_duty_cycle(tmp_path):
+    from dlcc_pin import config
+
+    (tmp_path / "arm.urdf").write_text(one_link_urdf(M_LINK, L))
+    (tmp_path / "case.toml").write_text("""
+[robot]
+urdf = "arm.urdf"
+payload_frame = "tip"
+[robot.motors.shoulder]
+envelope = "datasheet"
+peak_torque = 0.4
+rated_speed = 10.0
+no_load_speed = 30.0
+rated_torque = 0.2
+gear_ratio = 100.0
+rotor_inertia = 1e-5
+side = "motor"
+[task]
+kind = "joint"
+points = [[0.0], [0.0]]
+durations = [1.0]
+[constraints]
+delta = 0.01
+[payload]
+shape = "cylinder"
+radius = 0.05
+length = 0.1
+com = [0.0, 0.0, 0.05]
+[duty]
+dwell = 1.0
+""")
+    case = config.read(tmp_path / "case.toml").case
+    motors = case.robot.motors
+    assert motors.kinds == ("datasheet",) and motors.torque_scale[0] == pytest.approx(40.0)
+    assert motors.rated_torque[0] == pytest.approx(20.0) and motors.speed_limit[0] == 0.3
+    assert case.robot.model.armature[0] == pytest.approx(0.1)
+    assert case.payload(2.0).rotational_inertia()[2, 2] == pytest.approx(2.0 * 0.05**2 / 2)
+    assert case.dwell == 1.0 and "thermal" in [c.name for c in case.constraints()]
+    expected = (math.sqrt(2) * 20.0 / GRAVITY - M_LINK * L / 2) / L  # held 1 s of a 2 s cycle
+    assert OpenLoop(case, case.constraints()).bounds()["thermal"].mass == pytest.approx(
+        expected, rel=1e-9)

@@ -17,7 +17,7 @@ import pinocchio as pin
 from .robot import Robot
 from .simulate import SimResult
 
-STEEL = 7850.0  # kg/m^3: the payload is drawn as a steel sphere of its mass
+STEEL = 7850.0  # kg/m^3: a point payload is drawn as a steel sphere of its mass
 
 
 def _meshcat():
@@ -90,10 +90,8 @@ def _record(vis, robot: Robot, result: SimResult, fps: int) -> None:
     meshcat, g = _meshcat()
     viz = _meshes(vis, robot)
     nodes = None if viz is not None else _skeleton(vis, g, robot)
-    mass = robot.payload.mass if robot.payload else 0.0
-    com = np.asarray(robot.payload.com if robot.payload else (0, 0, 0), float)
-    radius = max((3 * mass / (4 * np.pi * STEEL)) ** (1 / 3), 0.01)
-    vis["payload"].set_object(g.Sphere(radius), g.MeshLambertMaterial(color=0xd04020))
+    shape, offset = _payload_geometry(g, robot.payload)
+    vis["payload"].set_object(shape, g.MeshLambertMaterial(color=0xd04020))
     for name, points, color in (("desired", result.x_des, 0x2060d0),
                                 ("actual", result.x, 0xd08020)):
         vis[f"paths/{name}"].set_object(g.Line(g.PointsGeometry(points.T.astype(np.float32)),
@@ -106,10 +104,24 @@ def _record(vis, robot: Robot, result: SimResult, fps: int) -> None:
         pin.framesForwardKinematics(robot.model, data, q)
         with anim.at_frame(vis, i) as frame:
             _pose_frame(frame, robot, data, q, viz, nodes)
-            T = np.eye(4)
-            T[:3, 3] = data.oMf[robot.frame_id].act(com)
-            frame["payload"].set_transform(T)
+            frame["payload"].set_transform((data.oMf[robot.frame_id] * offset).homogeneous)
     vis.set_animation(anim, play=True, repetitions=0)
+
+
+def _payload_geometry(g, payload):
+    """The payload's meshcat geometry and its placement in the payload frame: its solid at its
+    centre of mass (a cylinder along z), or a steel sphere of its mass for a point payload."""
+    if payload is None:
+        return g.Sphere(0.01), pin.SE3.Identity()
+    offset = pin.SE3(np.eye(3), np.asarray(payload.com, float))
+    if payload.shape == "box":
+        return g.Box(list(payload.size)), offset
+    if payload.shape == "cylinder":  # meshcat's cylinder is along y
+        return g.Cylinder(payload.length, payload.radius), offset * pin.SE3(
+            pin.rpy.rpyToMatrix(np.pi / 2, 0, 0), np.zeros(3))
+    if payload.shape == "sphere":
+        return g.Sphere(payload.radius), offset
+    return g.Sphere(max((3 * payload.mass / (4 * np.pi * STEEL)) ** (1 / 3), 0.01)), offset
 
 
 def _visualizer():
