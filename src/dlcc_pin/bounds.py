@@ -40,8 +40,8 @@ class Bound:
 
     @classmethod
     def from_dict(cls, d: dict) -> Bound:
-        return cls(d["kind"], d["mass"], Binding(d["constraint"], d["joint"], d["time"],
-                                                 d.get("reason", "")))
+        return cls(d["kind"], float(d["mass"]), Binding(d["constraint"], d["joint"],
+                                                        float(d["time"]), d.get("reason", "")))
 
 
 def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.ndarray, np.ndarray]:

@@ -225,12 +225,24 @@ class _Where:
         return False
 
 
+def urdf_file(urdf: str, folder: Path) -> Path | None:
+    """The file a case's ``robot.urdf`` names, relative to the case file's ``folder`` (None for a
+    shipped model's or an example-robot-data name, or a URDF string)."""
+    if urdf.lstrip().startswith("<"):
+        return None
+    path = Path(urdf)
+    named_file = path.suffix or len(path.parts) > 1 or path.is_absolute()
+    candidate = path if path.is_absolute() else Path(folder) / path
+    return candidate if named_file or candidate.is_file() else None
+
+
 def robot_from(data: dict, folder: Path, source=None):
-    """The robot of checked case-file data (URDF paths relative to ``folder``)."""
+    """The robot of checked case-file data (file paths relative to ``folder``)."""
     r = dict(data["robot"])
     urdf = r.pop("urdf")
-    if urdf.endswith(".urdf") and not Path(urdf).is_absolute():
-        urdf = str(folder / urdf)
+    path = urdf_file(urdf, folder)
+    if path is not None:
+        urdf = str(path)
     if "package_dirs" in r:
         r["package_dirs"] = [Path(folder) / d for d in r["package_dirs"]]
     with _Where(source or folder, "robot"):

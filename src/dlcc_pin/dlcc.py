@@ -34,7 +34,7 @@ from .constraints import (
 from .errors import ResultFolderError, SearchError, SimulationDiverged
 from .ik import DesiredTrajectory
 from .payload import Payload
-from .provenance import jsonable, provenance
+from .provenance import dumps, provenance
 from .robot import Robot
 from .sdc import SDCModel
 from .sdre import ControllerSpec, build_controller
@@ -227,7 +227,7 @@ class DLCCResult:
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
-        path.write_text(json.dumps(self.as_dict(), indent=2, default=jsonable))
+        path.write_text(dumps(self.as_dict()))
         return path
 
     @classmethod

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,7 +12,7 @@ from .base import base_motion
 from .dlcc import Case, search
 from .errors import DlccError, SearchError, TaskError
 from .ik import DesiredTrajectory, Task, desired_trajectory, solve_position
-from .provenance import jsonable
+from .provenance import dumps
 from .results import ResultWriter, commit_member, write_run, write_text
 from .robot import Robot, load_robot
 from .sdre import ControllerSpec
@@ -180,7 +179,7 @@ def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: floa
     figures = paper_figures(name, run_at_dlcc, c.robot, c.delta, folder / "figures", c.desired)
     summary["figures"] = [str(f.relative_to(folder)) for f in figures]
     summary["assumptions"] = "models/urdf/README.md"
-    write_text(folder / "summary.json", json.dumps(summary, indent=2, default=jsonable))
+    write_text(folder / "summary.json", dumps(summary))
     return summary
 
 

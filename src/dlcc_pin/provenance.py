@@ -17,6 +17,29 @@ def jsonable(obj):
     raise TypeError(f"cannot store {type(obj).__name__} in JSON")
 
 
+def finite(obj):
+    """``obj`` with every non-finite float as the string "inf", "-inf" or "nan", so that the JSON
+    it becomes is valid JSON (float() reads them back)."""
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [finite(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return finite(obj.tolist())
+    if isinstance(obj, float | np.floating) and not np.isfinite(obj):
+        return str(float(obj))
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def dumps(obj) -> str:
+    """Valid JSON of ``obj`` (numpy values converted, non-finite floats as strings)."""
+    import json
+
+    return json.dumps(finite(obj), indent=2, default=jsonable, allow_nan=False)
+
+
 def versions() -> dict:
     """Versions of this package, its numerical dependencies and Python."""
     import pinocchio as pin

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import OutputError, ResultExists, ResultFolderError
-from .provenance import jsonable, versions
+from .provenance import dumps, versions
 
 MARKER = "dlcc-result.json"
 FORMAT, VERSION = "dlcc_pin result", 1
@@ -103,7 +103,7 @@ class ResultWriter:
                   "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **extra}
         if complete:
             marker["versions"] = versions()
-        write_text(self.folder / MARKER, json.dumps(marker, indent=2, default=jsonable))
+        write_text(self.folder / MARKER, dumps(marker))
 
     def commit(self, **extra) -> Path:
         """Mark the work folder complete and put it in place of ``out/name``; returns that."""
@@ -136,20 +136,30 @@ def check_out(out: Path) -> None:
         raise OutputError(f"--out {out} is not writable; give a folder you can write to")
 
 
+def _work_folders(out: Path, name: str, kind: str):
+    """The hidden work folders this module makes for ``name`` (mkdtemp's 8-character suffix)."""
+    pattern = re.compile(re.escape(f".{name}.{kind}-") + r"[A-Za-z0-9_]{8}")
+    return [p for p in out.glob(f".{name}.{kind}-*") if pattern.fullmatch(p.name) and p.is_dir()]
+
+
 def _clean_stale(out: Path, name: str) -> None:
-    """Remove work folders of ``name`` left by killed runs; put back an old result whose
-    replacement was interrupted between the two renames."""
-    for path in out.glob(f".{name}.tmp-*"):
+    """Remove work folders of ``name`` left by killed runs (a complete one whose rename was cut
+    short is put in place when there is no result); put back an old result whose replacement was
+    interrupted between the two renames."""
+    for path in _work_folders(out, name, "tmp"):
         marker = _marker(path)
         if marker is None:  # killed before its marker: only ours if it holds nothing else
             if all(p.name.startswith(f".{MARKER}.") for p in path.iterdir()):
                 shutil.rmtree(path, ignore_errors=True)
-        elif not marker.get("complete"):
-            if _alive(marker.get("pid")):
+        elif _alive(marker.get("pid")):
+            if not marker.get("complete"):
                 raise ResultExists(f"another dlcc (pid {marker['pid']}) is writing {out / name}; "
                                    "wait for it or choose another name")
+        elif marker.get("complete") and not (out / name).exists():
+            os.rename(path, out / name)
+        else:
             shutil.rmtree(path, ignore_errors=True)
-    for path in out.glob(f".{name}.old-*"):
+    for path in _work_folders(out, name, "old"):
         saved = path / "result"
         if saved.is_dir() and _marker(saved) is not None and not (out / name).exists():
             os.rename(saved, out / name)
@@ -158,14 +168,21 @@ def _clean_stale(out: Path, name: str) -> None:
 
 
 def _alive(pid) -> bool:
-    if not isinstance(pid, int) or pid == os.getpid():
+    """A live process with this pid that is a dlcc (Python) process, as far as /proc tells."""
+    if not isinstance(pid, int) or pid <= 0 or pid == os.getpid():
         return False
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True
+        pass
+    cmdline = Path(f"/proc/{pid}/cmdline")
+    if cmdline.exists():  # Linux: a reused pid of another program is not a writer
+        try:
+            return b"dlcc" in cmdline.read_bytes() or b"python" in cmdline.read_bytes()
+        except OSError:
+            return True
     return True
 
 
@@ -189,6 +206,9 @@ def replace_folder(folder: Path, fill) -> Path:
     """Rebuild ``folder`` (e.g. figures/) whole: ``fill(work)`` writes into a new folder, which
     then takes the old one's place."""
     folder = Path(folder)
+    for kind in ("tmp", "old"):  # left by a killed redraw
+        for stale in _work_folders(folder.parent, folder.name, kind):
+            shutil.rmtree(stale, ignore_errors=True)
     work = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
     try:
         fill(work)
@@ -219,7 +239,7 @@ def write_robot(folder: Path, robot) -> None:
         "joint_limits": robot.source["joint_limits"], "prescribed": list(robot.prescribed),
         "motors": robot.motors.as_dict(), "source": robot.source,
     }
-    (folder / "robot.json").write_text(json.dumps(record, indent=2, default=jsonable))
+    (folder / "robot.json").write_text(dumps(record))
 
 
 def read_robot(folder: Path):
@@ -229,9 +249,15 @@ def read_robot(folder: Path):
     folder = Path(folder)
     try:
         record = json.loads((folder / "robot.json").read_text())
-        text = (folder / record["urdf"]).read_text()
-    except (OSError, ValueError, KeyError) as exc:
-        raise ResultFolderError(f"{folder}: cannot read its robot ({exc!r})") from None
+        text = (folder / check_name(record["urdf"], "robot.json urdf")).read_text()
+        keys = ("urdf_sha256", "payload_frame", "package_dirs", "motors", "prescribed",
+                "joint_limits")
+        missing = [k for k in keys if k not in record]
+        if missing:
+            raise KeyError(missing[0])
+    except (OSError, ValueError, KeyError, TypeError, OutputError) as exc:
+        raise ResultFolderError(f"{folder}: cannot read its robot ({exc!r}); rerun the case") \
+            from None
     if hashlib.sha256(text.encode()).hexdigest() != record["urdf_sha256"]:
         raise ResultFolderError(f"{folder / record['urdf']} changed since the result was written "
                                 "(sha256 differs); rerun the case")
@@ -286,14 +312,22 @@ def read(folder: str | Path, writing: bool = False) -> Saved:
                                     f"{marker.get('version')}; this dlcc_pin reads format "
                                     f"{VERSION}: rerun the case")
         if marker.get("kind") == "collection":
-            return read(folder / marker["primary"])
+            primary = marker.get("primary")
+            if not isinstance(primary, str) or not NAME.fullmatch(primary) or not (
+                    folder / primary).is_dir():
+                raise ResultFolderError(f"{folder}: its marker names no result folder inside it "
+                                        f"(primary = {primary!r}); rerun the case")
+            return read(folder / primary)
     record = DLCCResult.load(folder / "dlcc.json")
     robot = read_robot(folder)
     run = None
+    if record.dlcc > 0 and not (folder / "run.npz").exists():
+        raise ResultFolderError(f"{folder}: run.npz is missing (the record says "
+                                f"{record.dlcc:.3f} kg); rerun the case")
     if (folder / "run.npz").exists():
         try:
             run = SimResult.load(folder / "run")
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as exc:
             raise ResultFolderError(f"{folder}: cannot read run.npz ({exc!r}); rerun the case") \
                 from None
         payload = run.info.get("provenance", {}).get("payload")
@@ -310,6 +344,6 @@ def commit_member(parent: Path, name: str, fill, **extra) -> Path:
     fill(folder)
     marker = {"format": FORMAT, "version": VERSION, "kind": "run", "name": name, "complete": True,
               "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "versions": versions(), **extra}
-    write_text(folder / MARKER, json.dumps(marker, indent=2, default=jsonable))
+    write_text(folder / MARKER, dumps(marker))
     return folder
 

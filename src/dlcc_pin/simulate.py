@@ -22,7 +22,7 @@ from .base import BaseMotion
 from .errors import ControllerError, SimulationDiverged, TaskError, WorkTooLarge
 from .ik import DesiredTrajectory
 from .linalg import index, joint_block, spd_solve
-from .provenance import jsonable, provenance
+from .provenance import dumps, provenance
 from .rk4 import rk4_step
 from .robot import Robot, frame_index
 from .sdc import SDCModel
@@ -95,8 +95,7 @@ class SimResult:
         stem = Path(stem)
         arrays = {k: getattr(self, k) for k in self.ARRAYS if getattr(self, k) is not None}
         np.savez_compressed(stem.with_suffix(".npz"), **arrays)
-        stem.with_suffix(".json").write_text(json.dumps({"status": self.status, "info": self.info},
-                                                        indent=2, default=jsonable))
+        stem.with_suffix(".json").write_text(dumps({"status": self.status, "info": self.info}))
         return stem.with_suffix(".npz"), stem.with_suffix(".json")
 
     @classmethod
@@ -104,6 +103,10 @@ class SimResult:
         stem = Path(stem)
         with stem.with_suffix(".npz").open("rb") as f, np.load(f) as z:  # closed if it fails
             arrays = {k: z[k] for k in z.files}
+        unknown = set(arrays) - set(cls.ARRAYS)
+        if unknown or not all(len(arrays[k]) == len(arrays["t"]) for k in arrays):
+            raise ValueError(f"{stem}.npz holds arrays {sorted(arrays)} of lengths that do not "
+                             "match one run")
         meta = json.loads(stem.with_suffix(".json").read_text())
         return cls(**arrays, status=meta["status"], info=meta["info"])
 

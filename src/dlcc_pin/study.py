@@ -40,14 +40,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import config
-from .errors import CaseFileError, DlccError, StudyError
+from .errors import CaseFileError, DlccError, ResultExists, StudyError
+from .provenance import finite
 from .results import check_name, write_text
 
 SPECIAL_AXES = ("task.offset_x", "task.offset_y", "task.offset_z", "motors.scale")
 OUTPUTS = ("dlcc_kg", "binding", "joint", "time_s", "open_loop_kg", "static_kg", "simulations",
            "wall_s", "status")
-TABLE_FORMAT = "dlcc_pin study rows"
+TABLE_FORMAT, TABLE_VERSION = "dlcc_pin study rows", 1
 SCHEDULER_TIMEOUT = 10.0  # s
+MAX_POINTS = 100_000  # grid points in one study
 
 
 @dataclass(frozen=True)
@@ -86,10 +88,20 @@ def read_study(path: str | Path) -> Study:
     name = check_name(data.get("name", path.stem), f"{path}: name")
     base_path = (path.parent / data["base"]).resolve()
     base = config.load_toml(base_path)
+    count = 1
     for axis, values in data["axes"].items():
         if not isinstance(values, list) or not values:
             raise CaseFileError(f"{path}: axis '{axis}' needs a non-empty list of values")
+        cells = [json.dumps(v, sort_keys=True) for v in values]
+        if len(set(cells)) != len(cells):
+            twice = next(c for c in cells if cells.count(c) > 1)
+            raise CaseFileError(f"{path}: axis '{axis}' lists the value {twice} twice; give each "
+                                "value once")
         _apply(copy.deepcopy(base), axis, values[0], base_path.parent)  # checks the axis name
+        count *= len(values)
+    if count > MAX_POINTS:
+        raise CaseFileError(f"{path}: the axes make {count} grid points, more than "
+                            f"{MAX_POINTS}; split the study or use fewer values")
     return Study(base, base_path.parent, data["axes"], name)
 
 
@@ -128,10 +140,11 @@ def _number(axis: str, value) -> None:
 
 
 def case_key(data: dict, folder: Path) -> str:
-    """A hash of the case: its data, and the URDF file's bytes when it names a file."""
+    """A hash of the case: its data, and the bytes of the URDF file it names (so editing the
+    robot file recomputes the point)."""
     digest = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode())
-    urdf = Path(folder) / str(data.get("robot", {}).get("urdf", ""))
-    if urdf.suffix == ".urdf" and urdf.is_file():
+    urdf = config.urdf_file(str(data.get("robot", {}).get("urdf", "")), Path(folder))
+    if urdf is not None:
         digest.update(urdf.read_bytes())
     return digest.hexdigest()[:16]
 
@@ -253,11 +266,16 @@ class Table:
         self.path, self.csv = self.folder / "rows.jsonl", self.folder / "results.csv"
         self.rows: dict[str, dict] = {}
         self.discarded = 0
-        if self.path.exists():
+        if self.folder.exists() and not self.path.exists() and (
+                not self.folder.is_dir() or any(self.folder.iterdir())):
+            raise ResultExists(f"{self.folder} exists and is not a study table of this tool (no "
+                               "rows.jsonl); move it or choose another study name or --out")
+        if self.path.exists() and self.path.read_bytes().split(b"\n", 1)[0].strip():
             self._read()
-        else:
+        else:  # new, or killed before its header was whole
             self.folder.mkdir(parents=True, exist_ok=True)
-            self._append({"format": TABLE_FORMAT, "version": 1, "axes": self.axes})
+            self.path.write_text("")
+            self._append({"format": TABLE_FORMAT, "version": TABLE_VERSION, "axes": self.axes})
 
     def _read(self) -> None:
         raw = self.path.read_bytes()
@@ -268,6 +286,11 @@ class Table:
             try:
                 record = json.loads(line)
             except ValueError:
+                if n == 0 and len(lines) <= 2:  # a header torn by a kill: start the table again
+                    self.path.write_text("")
+                    self._append({"format": TABLE_FORMAT, "version": TABLE_VERSION,
+                                  "axes": self.axes})
+                    return
                 if n < len(lines) - 1:
                     raise StudyError(f"{self.path} line {n + 1} is not a row; the table is "
                                      "damaged: move it away to start afresh") from None
@@ -275,15 +298,23 @@ class Table:
                 break
             if n == 0:
                 self._check_header(record)
+            elif not (isinstance(record, dict) and isinstance(record.get("key"), str)
+                      and isinstance(record.get("point"), dict)
+                      and isinstance(record.get("row"), dict) and "status" in record["row"]):
+                raise StudyError(f"{self.path} line {n + 1} is not a row of this table; move the "
+                                 "table away to start afresh")
             else:
                 self.rows[record["key"]] = record
         if self.discarded:
             with self.path.open("r+b") as f:
                 f.truncate(sum(len(line) + 1 for line in lines[:n]))
 
-    def _check_header(self, header: dict) -> None:
-        if header.get("format") != TABLE_FORMAT:
+    def _check_header(self, header) -> None:
+        if not isinstance(header, dict) or header.get("format") != TABLE_FORMAT:
             raise StudyError(f"{self.path} is not a study table of this tool")
+        if header.get("version") != TABLE_VERSION:
+            raise StudyError(f"{self.path} is a study table of format {header.get('version')}; "
+                             f"this dlcc_pin writes format {TABLE_VERSION}: start it afresh")
         if header.get("axes") != self.axes:
             raise StudyError(f"{self.folder} holds a study over the axes {header.get('axes')}, "
                              f"not {self.axes}: its columns would not match; give the study "
@@ -291,7 +322,7 @@ class Table:
 
     def _append(self, record: dict) -> None:
         with self.path.open("a") as f:
-            f.write(json.dumps(record, default=str) + "\n")
+            f.write(json.dumps(finite(record), default=str) + "\n")
             f.flush()
             os.fsync(f.fileno())
 
@@ -336,7 +367,7 @@ def run_study(study: Study, folder: str | Path, pool: Pool | None = None,
             data, failure = copy.deepcopy(study.base), f"error: {exc}"
         else:
             failure = None
-        key = case_key({"point": point, "data": data}, study.folder)
+        key = case_key(data, study.folder)
         prepared.append((key, point, data, failure))
     keys = [p[0] for p in prepared]
     todo = [p for p in prepared if not table.done(p[0], keep_failed)]
