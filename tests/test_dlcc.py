@@ -11,6 +11,7 @@ from dlcc_pin.bounds import OpenLoop, affine_bound, static_bound
 from dlcc_pin.dlcc import Case, DLCCResult, run, search
 from dlcc_pin.errors import SearchError
 from dlcc_pin.ik import Task, desired_trajectory
+from dlcc_pin.provenance import finite
 from dlcc_pin.robot import GRAVITY
 from dlcc_pin.sdre import ControllerSpec
 from dlcc_pin.simulate import SimSettings
@@ -122,7 +123,7 @@ def test_result_json_records_provenance(tmp_path):
     assert data["provenance"]["urdf_sha256"] == case.robot.source["sha256"]
     assert data["controller"]["kind"] == "exact" and data["bounds"]["torque"]["joint"] == "shoulder"
     back = DLCCResult.load(path)
-    assert back.as_dict() == json.loads(path.read_text())  # loads what it saved
+    assert finite(back.as_dict()) == json.loads(path.read_text())  # loads what it saved
     assert back.summary() == result.summary() and back.row() == result.row()
 
 

@@ -33,6 +33,7 @@ from .constraints import (
 )
 from .errors import ResultFolderError, SearchError, SimulationDiverged
 from .ik import DesiredTrajectory
+from .options import check_types
 from .payload import Payload
 from .provenance import dumps, provenance
 from .robot import Robot
@@ -40,6 +41,8 @@ from .sdc import SDCModel
 from .sdre import ControllerSpec, build_controller
 from .simulate import SimResult, SimSettings, simulate
 from .weights import bryson
+
+MAX_PAYLOAD = 1e6  # kg: beyond any manipulator; larger masses are input errors
 
 
 @dataclass(frozen=True)
@@ -52,10 +55,12 @@ class SearchSettings:
     max_simulations: int = 30
 
     def __post_init__(self):
+        check_types(self, SearchError)
         if not (math.isfinite(self.tol) and self.tol > 0):
             raise SearchError(f"tol must be a positive mass in kg, got {self.tol}")
-        if not (math.isfinite(self.max_mass) and self.max_mass > self.tol):
-            raise SearchError(f"max_mass must exceed tol, got {self.max_mass} kg")
+        if not (math.isfinite(self.max_mass) and self.tol < self.max_mass <= MAX_PAYLOAD):
+            raise SearchError(f"max_mass must exceed tol and be at most {MAX_PAYLOAD:g} kg, got "
+                              f"{self.max_mass} kg")
         if self.max_simulations < 2:
             raise SearchError(f"max_simulations must be >= 2, got {self.max_simulations}")
 
@@ -81,7 +86,19 @@ class Case:
     dwell: float = 0.0
 
     def __post_init__(self):
-        if not (np.isfinite(self.delta) and self.delta > 0):
+        for name, kind in (("robot", Robot), ("desired", DesiredTrajectory),
+                           ("controller", ControllerSpec), ("sim", SimSettings),
+                           ("payload_spec", Payload)):
+            if not isinstance(getattr(self, name), kind):
+                raise SearchError(f"Case {name} must be a {kind.__name__}, got "
+                                  f"{type(getattr(self, name)).__name__}")
+        check_types(self, SearchError, skip=("robot", "desired", "controller", "sim", "base",
+                                             "payload_spec"))
+        if self.desired.q.shape[1:] != (self.robot.model.nq,):
+            raise SearchError(f"the desired motion has {self.desired.q.shape[1]} coordinates per "
+                              f"sample, {self.robot.name} has nq = {self.robot.model.nq}: solve it "
+                              "on this robot")
+        if not (0 < self.delta <= 1e3):
             raise SearchError(f"delta must be a positive distance in m, got {self.delta}")
         if not (np.isfinite(self.dwell) and self.dwell >= 0):
             raise SearchError(f"dwell must be a time >= 0 s, got {self.dwell}")
@@ -148,6 +165,8 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
     ``first_violation``, at its first violation of any constraint (its margins and worst sizes
     then cover the part it ran). ``progress(t, duration)`` is called as the run goes.
     """
+    if not (isinstance(mass, int | float) and 0 <= mass <= MAX_PAYLOAD):
+        raise SearchError(f"payload mass must be between 0 and {MAX_PAYLOAD:g} kg, got {mass!r}")
     plant = case.robot.with_payload(case.payload(mass))
     spec = case.controller
     model_robot = case.robot

@@ -17,11 +17,12 @@ class RobotFileError(DlccError):
 
 
 class FrameNotFound(DlccError):
-    """A frame name that the model does not have."""
+    """A frame name that the model does not have (or one that cannot carry a payload)."""
 
-    def __init__(self, name: str, frames: list[str]):
+    def __init__(self, name: str, frames: list[str], why: str = ""):
         self.name, self.frames = name, frames
-        super().__init__(f"no frame '{name}' in the model; frames are: {', '.join(frames)}")
+        what = f"frame '{name}' {why}" if why else f"no frame '{name}' in the model"
+        super().__init__(f"{what}; frames are: {', '.join(frames)}")
 
 
 class JointNotFound(DlccError):

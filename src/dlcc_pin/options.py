@@ -42,6 +42,20 @@ def check_choices(instance, error: type[DlccError]) -> None:
                         f"{', '.join(map(str, choices))}")
 
 
+def check_types(instance, error: type[DlccError], skip=()) -> None:
+    """Raise ``error`` naming the field when a field's value is not of its annotated type
+    (numbers finite, bools not numbers, ``Literal`` choices); ``skip``: fields not to check."""
+    hints = typing.get_type_hints(type(instance))
+    for f in dataclasses.fields(instance):
+        if f.name in skip:
+            continue
+        try:
+            conform(getattr(instance, f.name), hints[f.name])
+        except Mismatch as exc:
+            raise error(f"{f.name}{exc.path and '.' + exc.path.lstrip('.')} must be "
+                        f"{exc.expected}, got {exc.value!r}") from None
+
+
 def fields_of(cls) -> dict:
     """{name: type} of a dataclass's fields that case files may set."""
     hints = typing.get_type_hints(cls)
@@ -96,12 +110,17 @@ def _is_mapping(origin) -> bool:
 
 
 def _plural(text: str) -> str:
+    """'a finite number' -> 'finite numbers'; 'a list of finite numbers' -> 'lists of finite
+    numbers'; anything else ('one of ...', 'a list of 2 (...)') as 'items: ...'."""
     for single, plural in (("a finite number", "finite numbers"), ("a whole number",
                                                                     "whole numbers"),
-                           ("a string", "strings"), ("true or false", "true/false values")):
+                           ("a string", "strings"), ("true or false", "true/false values"),
+                           ("a table", "tables")):
         if text == single:
             return plural
-    return text.removeprefix("a ").removeprefix("an ") + "s" if text.startswith("a ") else text
+    if text.startswith("a list of ") and "(" not in text:
+        return "lists of " + text.removeprefix("a list of ")
+    return f"items that are each {text}"
 
 
 class Mismatch(Exception):

@@ -62,6 +62,8 @@ class Payload:
     length: float | None = None
 
     def __post_init__(self):
+        if isinstance(self.mass, bool) or not isinstance(self.mass, int | float | np.floating):
+            raise PayloadError(f"payload mass must be a number of kg, got {self.mass!r}")
         if not (np.isfinite(self.mass) and self.mass >= 0):
             raise PayloadError(f"payload mass must be finite and >= 0 kg, got {self.mass}")
         com = np.asarray(self.com, float)

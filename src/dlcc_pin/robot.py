@@ -18,7 +18,14 @@ import numpy as np
 import pinocchio as pin
 
 from . import urdf as urdf_file
-from .errors import FrameNotFound, InertiaError, JointNotFound, TaskError
+from .errors import (
+    FrameNotFound,
+    InertiaError,
+    JointLimitError,
+    JointNotFound,
+    RobotFileError,
+    TaskError,
+)
 from .motors import EnvelopeKind, Motors, MotorSpec
 from .payload import Payload
 
@@ -251,17 +258,37 @@ def load_robot(
         urdf_file.lock(root, locked_joints)
     text = ET.tostring(root, encoding="unicode") if locked_joints or notes else original
     notes += urdf_file.check_structure(root, inertia_check)
+    parser = []
+    try:
+        with urdf_file.captured_stderr(parser):
+            model = pin.buildModelFromXML(text)
+    except (ValueError, RuntimeError) as exc:
+        said = "; ".join(parser) or str(exc)
+        raise RobotFileError(f"{path or 'URDF string'}: Pinocchio's URDF parser refuses it: "
+                             f"{said}") from None
+    read = sum(inertia.mass for inertia in model.inertias)
+    given = urdf_file.masses(root)
+    if abs(read - given) > 1e-9 * max(1.0, given):
+        raise RobotFileError(f"{path or 'URDF string'}: Pinocchio's URDF parser read {read:.6g} kg "
+                             f"of the {given:.6g} kg of mass the file gives"
+                             + (f" ({'; '.join(parser)})" if parser else "")
+                             + "; fix the <inertial> it could not read")
+    notes += [f"the URDF parser says: {line}" for line in parser]
     for note in notes:
         warnings.warn(f"{path or 'URDF'}: {note}", RobotFileWarning, stacklevel=2)
-    model = pin.buildModelFromXML(text)
-    for name, (lower, upper) in (joint_limits or {}).items():
-        _set_limits(model, name, lower, upper)
+    for name, limits in (joint_limits or {}).items():
+        _set_limits(model, name, limits)
     joint_names = list(model.names)[1:]
+    if not joint_names:
+        raise RobotFileError(f"{path or 'URDF string'} has no moving joint: nothing to control")
     for name in prescribed:
         if name not in joint_names:
             raise JointNotFound(name, joint_names)
     controlled = tuple(n for n in joint_names if n not in prescribed)
-    frame_index(model, payload_frame)
+    if model.frames[frame_index(model, payload_frame)].parentJoint == 0:
+        raise FrameNotFound(payload_frame, [f.name for f in model.frames if f.parentJoint > 0],
+                            "is fixed to the world and carries nothing; choose a frame on a "
+                            "moving link")
     _check_moving_mass(model, urdf_file.child_links(root))
     urdf_file.check_position_limits(position_limits(model, controlled))
     source_info = {
@@ -334,10 +361,18 @@ def _motors(model: pin.Model, controlled, table: Mapping, envelope: EnvelopeKind
     return Motors.of(specs)
 
 
-def _set_limits(model: pin.Model, name: str, lower: float, upper: float) -> None:
+def _set_limits(model: pin.Model, name: str, limits) -> None:
     names = list(model.names)[1:]
     if name not in names:
         raise JointNotFound(name, names)
+    try:
+        lower, upper = (float(x) for x in limits)
+    except (TypeError, ValueError):
+        raise JointLimitError(f"joint '{name}': joint_limits must be (lower, upper), got "
+                              f"{limits!r}") from None
     j = model.getJointId(name)
+    if model.nqs[j] != model.nvs[j]:
+        raise JointLimitError(f"joint '{name}' is continuous and has no position range; make it "
+                              "revolute in the URDF to limit it")
     iq = model.idx_qs[j]
     model.lowerPositionLimit[iq], model.upperPositionLimit[iq] = lower, upper

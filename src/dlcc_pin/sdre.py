@@ -27,7 +27,7 @@ import scipy.linalg as sla
 
 from .errors import ControllerError
 from .ik import DesiredTrajectory
-from .options import IN_FILES, check_choices
+from .options import IN_FILES, check_types
 from .riccati import WarmCare, care, care_g, check_weights, residual
 from .sdc import Feedforward, SDCModel
 from .series import SeriesSolution, first_order_gain
@@ -86,7 +86,18 @@ class ControllerSpec:
     nodes: int = 2
 
     def __post_init__(self):
-        check_choices(self, ControllerError)
+        check_types(self, ControllerError, skip=("Q", "R"))
+        for name in ("q_scale", "r_scale"):
+            value = getattr(self, name)
+            if not 1e-12 <= value <= 1e12:
+                raise ControllerError(f"{name} must be between 1e-12 and 1e12 (a factor on "
+                                      f"Bryson's weights), got {value}")
+        if not self.split_tol < 1:
+            raise ControllerError(f"split_tol must be below 1 (a fraction of the largest "
+                                  f"singular value), got {self.split_tol}")
+        for name, most in (("order", 8), ("anchors", 1000), ("nodes", 10)):
+            if getattr(self, name) > most:
+                raise ControllerError(f"{name} must be at most {most}, got {getattr(self, name)}")
         for name in ("q_scale", "r_scale", "spacing", "split_tol"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):

@@ -22,6 +22,7 @@ from .base import BaseMotion
 from .errors import ControllerError, SimulationDiverged, TaskError, WorkTooLarge
 from .ik import DesiredTrajectory
 from .linalg import index, joint_block, spd_solve
+from .options import check_types
 from .provenance import dumps, provenance
 from .rk4 import rk4_step
 from .robot import Robot, frame_index
@@ -44,6 +45,7 @@ class SimSettings:
     memory_budget_gib: float = 4.0  # refuse a run whose arrays would need more (GiB)
 
     def __post_init__(self):
+        check_types(self, TaskError)
         for name in ("dt", "control_period", "max_joint_error", "max_speed_factor",
                      "max_mode_period", "memory_budget_gib"):
             value = getattr(self, name)

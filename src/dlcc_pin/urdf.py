@@ -11,8 +11,12 @@ yourdfpy would parse the same values, but it imports trimesh (about 1 s), more t
 
 from __future__ import annotations
 
+import contextlib
 import importlib.resources
 import math
+import os
+import re
+import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -45,13 +49,32 @@ def read_source(source, package_dirs) -> tuple[str, Path | None, list[Path]]:
     if not path.exists():
         raise RobotFileError(f"URDF file '{path}' not found; give an existing .urdf path, a URDF "
                              "string, or an example-robot-data name (see `dlcc robots`)")
-    if not path.is_file():
+    if path.is_dir():
         raise RobotFileError(f"'{path}' is a folder, not a URDF file")
+    if not path.is_file():
+        raise RobotFileError(f"'{path}' is not a regular file; give a URDF file")
+    if path.suffix == ".xacro":
+        raise RobotFileError(f"'{path}' is a xacro file: expand it first (xacro {path.name} > "
+                             f"{path.stem}.urdf) and give the URDF")
     try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RobotFileError(f"cannot read the URDF '{path}': {exc}") from None
-    return text, path.resolve(), dirs + [path.resolve().parent]
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise RobotFileError(f"cannot read the URDF '{path}': {exc.strerror}") from None
+    return _decoded(raw, path), path.resolve(), dirs + [path.resolve().parent]
+
+
+def _decoded(raw: bytes, path: Path) -> str:
+    """The text of a URDF file: UTF-8, else the encoding its XML declaration names."""
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        pass
+    try:
+        root = ET.fromstring(raw)  # honours <?xml encoding=...?>
+    except ET.ParseError:
+        raise RobotFileError(f"cannot read the URDF '{path}': it is not UTF-8 and declares no "
+                             "encoding that fits; save it as UTF-8") from None
+    return ET.tostring(root, encoding="unicode")
 
 
 def _example_robot(name: str, dirs: list[Path]):
@@ -70,6 +93,9 @@ def _example_robot(name: str, dirs: list[Path]):
 
 def parse(urdf: str, path: Path | None) -> ET.Element:
     """The <robot> element of a URDF text."""
+    if "<!ENTITY" in urdf:
+        raise RobotFileError(f"{path or 'URDF string'} declares XML entities, which Pinocchio's "
+                             "URDF parser does not expand; write the values out")
     try:
         root = ET.fromstring(urdf)
     except ET.ParseError as exc:
@@ -82,15 +108,25 @@ def parse(urdf: str, path: Path | None) -> ET.Element:
 # ==================================================================================== numbers
 
 
+NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+NOT_FINITE = re.compile(r"[+-]?(inf|infinity|nan)", re.IGNORECASE)
+
+
 def numbers(tag: ET.Element | None, attribute: str, count: int, default: str, where: str,
             minimum: float | None = None) -> np.ndarray:
-    """``count`` finite numbers (>= ``minimum`` if given) from a tag's attribute."""
+    """``count`` finite numbers (>= ``minimum`` if given) from a tag's attribute, spelled as
+    urdfdom reads them: plain ASCII decimals, separated by spaces, a single value without any
+    space around it (urdfdom silently drops what it cannot read, so this is stricter than
+    Python's float: no "_", no other digits, no tabs)."""
     text = default if tag is None else tag.get(attribute, default)
     label = f"{where}: <{tag.tag if tag is not None else '?'} {attribute}=\"{text}\">"
-    try:
-        values = [float(word) for word in text.split()]
-    except ValueError:
-        raise RobotFileError(f"{label} is not a number; give {count} decimal number(s)") from None
+    words = [w for w in text.split(" ") if w] if count > 1 else [text]
+    if any(NOT_FINITE.fullmatch(w) for w in words):
+        raise RobotFileError(f"{label} is not finite; give a finite value")
+    if not all(NUMBER.fullmatch(w) for w in words):
+        raise RobotFileError(f"{label} is not a number as Pinocchio's URDF parser reads it; give "
+                             f"{count} plain decimal number(s) separated by single spaces")
+    values = [float(w) for w in words]
     if len(values) != count:
         raise RobotFileError(f"{label} has {len(values)} number(s); give {count}")
     for value in values:
@@ -194,9 +230,81 @@ def check_link_inertias(root: ET.Element, mode: str = "error") -> list[str]:
     return notes
 
 
+def check_tree(root: ET.Element) -> None:
+    """Named links and joints, each name once, joints between known links, one root, no cycle,
+    and a <limit> with an effort on every revolute and prismatic joint (urdfdom needs it)."""
+    links = [link.get("name") for link in root.findall("link")]
+    if not links:
+        raise RobotFileError("the URDF has no <link>")
+    for kind, names in (("link", links), ("joint", [j.get("name") for j in root.findall("joint")])):
+        if any(not n for n in names):
+            raise RobotFileError(f"a <{kind}> has no name; give every {kind} a name")
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise RobotFileError(f"{kind} name '{twice[0]}' is used twice; names must be unique")
+    parent_of = {}
+    for joint in root.findall("joint"):
+        name = joint.get("name")
+        ends = {tag: joint.find(tag) for tag in ("parent", "child")}
+        for tag, element in ends.items():
+            link = element.get("link") if element is not None else None
+            if link not in links:
+                raise RobotFileError(f"joint '{name}': its <{tag} link=> names "
+                                     f"{'no link' if link is None else repr(link)}; give one "
+                                     "of the URDF's links")
+        child = ends["child"].get("link")
+        if child in parent_of:
+            raise RobotFileError(f"link '{child}' has two parent joints ('{parent_of[child][0]}' "
+                                 f"and '{name}'); a URDF is a tree")
+        parent_of[child] = (name, ends["parent"].get("link"))
+        limit = joint.find("limit")
+        if joint.get("type") in ("revolute", "prismatic") and (
+                limit is None or limit.get("effort") is None or limit.get("velocity") is None):
+            raise RobotFileError(f"joint '{name}' ({joint.get('type')}) needs <limit effort= "
+                                 "velocity=> (and lower= upper=)")
+    roots = [link for link in links if link not in parent_of]
+    if len(roots) != 1:
+        which = ", ".join(roots) or "none: a cycle"
+        raise RobotFileError(f"the URDF has {len(roots)} root links ({which}); it needs exactly one")
+    for link in links:  # walk up: a cycle never reaches the root
+        seen = set()
+        while link in parent_of:
+            if link in seen:
+                raise RobotFileError(f"the joints form a cycle through link '{link}'")
+            seen.add(link)
+            link = parent_of[link][1]
+
+
+def masses(root: ET.Element) -> float:
+    """The sum of every link's <mass> (kg)."""
+    return sum(float(m.get("value")) for m in root.iter("mass"))
+
+
+@contextlib.contextmanager
+def captured_stderr(notes: list[str]):
+    """Collect what C++ code writes to the process's stderr (urdfdom's "Error:" lines) into
+    ``notes`` instead of the terminal."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no file descriptor 2 (an embedded interpreter)
+        yield
+        return
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            notes += [line.strip() for line in sink.read().decode(errors="replace").splitlines()
+                      if line.strip()]
+
+
 def check_structure(root: ET.Element, inertia_check: str = "error") -> list[str]:
-    """Joint kinds, axes and link inertias (after :func:`check_numbers` and :func:`lock`);
+    """Tree, joint kinds, axes and link inertias (after :func:`check_numbers` and :func:`lock`);
     returns the notes of what ``inertia_check = "warn"`` kept."""
+    check_tree(root)
     check_joint_kinds(root)
     check_axes(root)
     return check_link_inertias(root, inertia_check)
