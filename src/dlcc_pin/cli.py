@@ -13,6 +13,7 @@ import json
 import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from .errors import DlccError, ResultExists
@@ -25,7 +26,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _warning
+            warnings.simplefilter("ignore", RuntimeWarning)  # numpy's overflow notes on bad input
+            return args.func(args)
     except ResultExists as exc:
         return _fail(args, exc, EXIT_EXISTS)
     except DlccError as exc:
@@ -38,6 +42,21 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def _warning(message, category, filename, lineno, file=None, line=None):
+    """A warning as one line: what was kept or ignored, and where."""
+    print(f"dlcc: warning: {message}", file=sys.stderr)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as the one line every other failure gets (exit 2)."""
+
+    def error(self, message):
+        where = self.prog.removeprefix("dlcc").strip()
+        print(f"dlcc: {where + ': ' if where else ''}{message} (see {self.prog} --help)",
+              file=sys.stderr)
+        raise SystemExit(EXIT_INPUT)
 
 
 def _terminate(signum, frame):
@@ -53,15 +72,30 @@ def _fail(args, exc: BaseException, code: int, text: str | None = None) -> int:
 
 
 def _positive_int(text: str) -> int:
-    value = int(text)
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
     return value
 
 
+def _folder(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a folder, got an empty string")
+    return Path(text)
+
+
+def _text(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must not be empty")
+    return text
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dlcc", description="Dynamic load carrying capacity of "
-                                     "manipulators under closed-loop SDRE control.")
+    parser = _Parser(prog="dlcc", description="Dynamic load carrying capacity of manipulators "
+                     "under closed-loop SDRE control.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = parser.add_subparsers(required=True)
 
@@ -88,10 +122,11 @@ def _parser() -> argparse.ArgumentParser:
 
     study = sub.add_parser("study", help="many DLCCs over a grid of case variations (resumable)")
     study.add_argument("study", type=Path, help="a TOML study file (see examples/studies/)")
-    study.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
+    study.add_argument("--out", type=_folder, default=Path("out"), help="output folder (default out)")
     study.add_argument("--workers", type=_positive_int,
                        help="local processes (default: all cores; 1: serial)")
-    study.add_argument("--scheduler", help="a Dask scheduler address, e.g. tcp://host:8786")
+    study.add_argument("--scheduler", type=_text,
+                       help="a Dask scheduler address, e.g. tcp://host:8786")
     study.add_argument("--keep-failed", action="store_true",
                        help="do not retry the points that failed before")
     study.set_defaults(func=_study)
@@ -124,7 +159,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _output_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
+    parser.add_argument("--out", type=_folder, default=Path("out"),
+                        help="output folder (default out)")
     parser.add_argument("--force", action="store_true",
                         help="replace an existing result folder (only one this tool wrote)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -135,6 +171,10 @@ def _paper(args) -> int:
 
     cases = paper.CASES if args.case == "all" else (args.case,)
     kinds = tuple(k.strip() for k in args.controller.split(",") if k.strip())
+    unknown = [k for k in kinds if k not in ("exact", "series", "lqr")]
+    if not kinds or unknown:
+        raise DlccError(f"--controller {args.controller!r}: give one or more of exact, series, "
+                        "lqr, separated by commas")
     summaries = paper.reproduce_all(cases, args.out, kinds, args.force, dt=args.dt,
                                     control_period=args.dt, tol=args.tol, progress=_Progress())
     if args.json:

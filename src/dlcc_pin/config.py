@@ -11,6 +11,7 @@ anything runs, and every problem names the file, the key and the fix. See
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -34,6 +35,11 @@ from .simulate import SimSettings, check_memory
 from .trajectory import TimingName, line, polygon, square, time_grid, timing_law, waypoints
 
 TaskKind = Literal["line", "polygon", "waypoints", "square", "joint"]
+CARTESIAN = ("orientation", "seed", "min_singular_value")
+TASK_KEYS = {  # besides kind, timing and base: the keys each kind of task reads
+    "line": ("points", "duration", *CARTESIAN), "polygon": ("points", "duration", *CARTESIAN),
+    "waypoints": ("points", "durations", *CARTESIAN), "joint": ("points", "durations"),
+    "square": ("upper_left", "side", "duration", "clockwise", *CARTESIAN)}
 
 
 @dataclass(frozen=True)
@@ -148,7 +154,7 @@ def read_toml(path: Path, what: str) -> dict:
     if not path.is_file():
         raise CaseFileError(f"{what} '{path}' is a folder, not a file")
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a BOM is not TOML
     except (OSError, UnicodeDecodeError) as exc:
         raise CaseFileError(f"cannot read the {what} '{path}': {exc}") from None
     except tomllib.TOMLDecodeError as exc:
@@ -259,6 +265,7 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
     base_data = BaseSection(**data["task"]["base"]) if "base" in data["task"] else None
     with _Where(source, "task"):
         path = _path(spec_data, source)
+        _unused_keys(spec_data, source)
         check_memory(robot, path.duration, sim)
         task = _task(spec_data, base_data, path, robot, sim, source)
         desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
@@ -299,6 +306,7 @@ def _path(t: TaskSection, source):
             if getattr(t, key) is None:
                 raise CaseFileError(f"{source}: a '{t.kind}' task needs task.{key}")
 
+
     law = timing_law(t.timing)
     if t.kind == "square":
         need("upper_left", "duration")
@@ -319,6 +327,15 @@ def _path(t: TaskSection, source):
         return polygon(t.points, t.duration, law)
     need("durations")
     return waypoints(t.points, t.durations, law)
+
+
+def _unused_keys(t: TaskSection, source) -> None:
+    """A task key its kind does not read is an error (it would be silently ignored)."""
+    for f in dataclasses.fields(t):
+        if getattr(t, f.name) != f.default and f.name not in (*TASK_KEYS[t.kind], "kind",
+                                                               "timing", "base"):
+            raise CaseFileError(f"{source}: task.{f.name} does not apply to a '{t.kind}' task "
+                                f"(it reads {', '.join(TASK_KEYS[t.kind])}); remove it")
 
 
 def _task(t: TaskSection, b: BaseSection | None, path, robot, sim: SimSettings, source) -> Task:

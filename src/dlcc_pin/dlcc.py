@@ -31,7 +31,7 @@ from .constraints import (
     check,
     unstable,
 )
-from .errors import ResultFolderError, SearchError, SimulationDiverged
+from .errors import FrameNotFound, ResultFolderError, SearchError, SimulationDiverged
 from .ik import DesiredTrajectory
 from .options import check_types
 from .payload import Payload
@@ -98,6 +98,14 @@ class Case:
             raise SearchError(f"the desired motion has {self.desired.q.shape[1]} coordinates per "
                               f"sample, {self.robot.name} has nq = {self.robot.model.nq}: solve it "
                               "on this robot")
+        if self.contacts:
+            frames = {f.name for f in self.robot.model.frames}
+            unknown = [c for c in self.contacts if c not in frames]
+            if unknown:
+                raise FrameNotFound(unknown[0], sorted(frames))
+            if len(set(self.contacts)) < 3:
+                raise SearchError(f"contacts {list(self.contacts)}: a support polygon needs three "
+                                  "or more different floor-contact frames")
         if not (0 < self.delta <= 1e3):
             raise SearchError(f"delta must be a positive distance in m, got {self.delta}")
         if not (np.isfinite(self.dwell) and self.dwell >= 0):

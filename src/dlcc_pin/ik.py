@@ -143,6 +143,9 @@ class _Solver:
         nv = self.model.nv
         J = self.jacobian(q)
         Jc = J[:, self.ic]
+        sigma = np.linalg.svd(Jc, compute_uv=False).min()
+        if not sigma > 1e-12:  # exactly singular: no rates to solve for (the caller explains)
+            return np.full(nv, np.nan), np.full(nv, np.nan), 0.0
         v = np.zeros(nv)
         v[self.ip] = v_base
         v[self.ic] = np.linalg.solve(Jc, xd - J[:, self.ip] @ v_base)
@@ -152,11 +155,20 @@ class _Solver:
         drift = pin.getFrameClassicalAcceleration(self.model, self.data, self.fid, WORLD).vector
         a = a0.copy()
         a[self.ic] = np.linalg.solve(Jc, xdd - drift[self.rows])
-        return v, a, np.linalg.svd(Jc, compute_uv=False).min()
+        return v, a, sigma
 
 
 def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
     """Sample the joint motion that makes the payload frame follow ``task`` at times ``t`` (s)."""
+    t = np.asarray(t, float)
+    if t.ndim != 1 or len(t) < 2 or not np.isfinite(t).all() or not (np.diff(t) > 0).all():
+        raise TaskError("sample times must be at least two finite, increasing times (s); use "
+                        "trajectory.time_grid(duration, step)")
+    if (task.base is None) != (len(robot.ip) == 0):
+        raise TaskError(f"{robot.name} has prescribed joints ({', '.join(robot.prescribed)}): give "
+                        "their motion ([task.base])" if len(robot.ip) else
+                        f"{robot.name} has no prescribed joints: a base motion ([task.base]) "
+                        "does not apply; name them in robot.prescribed")
     if task.joint_space:
         return _joint_space(robot, task, t)
     rows = _rows(task)
@@ -205,10 +217,11 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
 
 
 def _check_singular(s: float, task: Task, time: float, point) -> None:
-    if s < task.min_singular_value:
+    if s < task.min_singular_value or not s > 1e-12:
         raise TaskError(f"at t = {time:.3f} s (point {np.round(point, 4).tolist()}) the task "
                         f"Jacobian's smallest singular value is {s:.2e} < "
-                        f"{task.min_singular_value:.0e}: the path passes through a singularity")
+                        f"{max(task.min_singular_value, 1e-12):.0e}: the path passes through a "
+                        "singularity; move the path, or give task.seed on another branch")
 
 
 def _finish(robot, t, Q, V, A, R_des, sigma, rows, task) -> DesiredTrajectory:
@@ -300,7 +313,8 @@ def _angles(robot: Robot, q: np.ndarray) -> np.ndarray:
 def _check_reached(ok: bool, time: float, point) -> None:
     if not ok:
         raise TaskError(f"at t = {time:.3f} s the point {np.round(point, 4).tolist()} is out of "
-                        "reach (the pose solve did not converge); move the path closer to the robot")
+                        "reach (the pose solve did not converge); move the path closer to the "
+                        "robot, or give task.seed: joint angles near the first pose")
 
 
 def _check_limits(robot: Robot, t: np.ndarray, Q: np.ndarray) -> None:
@@ -309,7 +323,7 @@ def _check_limits(robot: Robot, t: np.ndarray, Q: np.ndarray) -> None:
         if outside.any():
             k = int(np.argmax(outside))
             raise TaskError(f"joint '{name}' leaves its limits [{lower:.4f}, {upper:.4f}] rad at "
-                            f"t = {t[k]:.3f} s (q = {Q[k, i]:.4f}); change the path, the seed "
+                            f"t = {t[k]:.3f} s (q = {Q[k, i]:.4f}); change the path, task.seed "
                             "or the limits")
 
 

@@ -186,7 +186,11 @@ class MotorSpec:
                 raise MotorDataError(f"unknown motor field '{sorted(unknown)[0]}'; fields: "
                                      f"{', '.join(f.name for f in fields(cls))}")
             return cls(**value)
-        stall, no_load = value
+        try:
+            stall, no_load = (float(v) for v in value)
+        except (TypeError, ValueError):
+            raise MotorDataError(f"a motor is a MotorSpec, a table of its fields or (stall torque, "
+                                 f"no-load speed), got {value!r}") from None
         return cls.dc(stall, no_load)
 
     def as_dict(self) -> dict:

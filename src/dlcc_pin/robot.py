@@ -249,6 +249,14 @@ def load_robot(
         RobotFileError, UnsupportedJoint, InertiaError, JointLimitError, MotorDataError,
         FrameNotFound, JointNotFound.
     """
+    twice = sorted({n for n in prescribed if list(prescribed).count(n) > 1})
+    if twice:
+        raise TaskError(f"joint '{twice[0]}' is listed twice in prescribed; list each once")
+    for name, position in (locked_joints or {}).items():
+        if isinstance(position, bool) or not isinstance(position, int | float) or not np.isfinite(
+                position):
+            raise JointLimitError(f"joint '{name}': locked position must be a finite number, got "
+                                  f"{position!r}")
     original, path, dirs = urdf_file.read_source(source, package_dirs)
     root = urdf_file.parse(original, path)
     urdf_file.check_numbers(root)

@@ -98,6 +98,7 @@ class OutAndBack:
         return (1 - c) / 2, np.pi * sn * p1, 2 * np.pi**2 * c * p1**2 + np.pi * sn * p2
 
 
+MAX_SAMPLES = 10**8  # a time grid longer than this is an input error (800 MB of times alone)
 TIMING_LAWS = {"quintic": Quintic, "trapezoid": Trapezoid}
 TimingName = Literal["quintic", "trapezoid"]
 PathTiming = Literal["per_segment", "perimeter"]
@@ -253,11 +254,13 @@ def waypoints(points, durations, law=Quintic()) -> PiecewisePath:
 
 def square(upper_left, side: float, duration: float, clockwise: bool = True,
            law=Quintic(), timing: PathTiming = "per_segment", blend: float = 0.0) -> PiecewisePath:
-    """A square in the horizontal plane from its upper-left corner (larger y).
+    """A square in the horizontal plane from its upper-left corner (larger y), ``side`` > 0 m.
 
     ``timing``: ``"per_segment"`` (each side rest to rest in a quarter of the time) or
     ``"perimeter"`` (one law in arc length round the whole square), see :func:`polygon`.
     """
+    if not (np.isfinite(side) and side > 0):
+        raise TaskError(f"a square's side must be a positive length in m, got {side}")
     x, y = upper_left[0], upper_left[1]
     corners = [(x, y), (x + side, y), (x + side, y - side), (x, y - side)]
     if not clockwise:
@@ -272,6 +275,9 @@ def time_grid(duration: float, dt: float) -> np.ndarray:
     n = int(round(duration / dt))
     if n < 1:
         raise TaskError(f"duration {duration} s is shorter than one step of {dt} s")
+    if n > MAX_SAMPLES:
+        raise TaskError(f"{duration} s in steps of {dt} s is {n:.3g} samples, more than "
+                        f"{MAX_SAMPLES:.0e}; shorten the duration or lengthen the step")
     if abs(n * dt - duration) > 1e-9 * duration:
         raise TaskError(f"duration {duration} s is not a whole number of steps of {dt} s")
     return np.linspace(0.0, duration, n + 1)

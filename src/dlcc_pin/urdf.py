@@ -348,6 +348,13 @@ def lock(root: ET.Element, locked: Mapping[str, float]) -> None:
         origin = joint.find("origin")
         xyz, rpy = numbers(origin, "xyz", 3, "0 0 0", where), numbers(origin, "rpy", 3, "0 0 0", where)
         axis = numbers(joint.find("axis"), "xyz", 3, "1 0 0", where)
+        limit = joint.find("limit")
+        if kind in ("revolute", "prismatic") and limit is not None:
+            lower = numbers(limit, "lower", 1, "0", where)[0]
+            upper = numbers(limit, "upper", 1, "0", where)[0]
+            if lower < upper and not lower <= position <= upper:
+                raise JointLimitError(f"locked joint '{name}' at {position} is outside its limits "
+                                      f"[{lower}, {upper}]; lock it inside them")
         placement = pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
         if kind in ("revolute", "continuous"):
             motion = pin.SE3(pin.exp3(axis / np.linalg.norm(axis) * position), np.zeros(3))
