@@ -32,6 +32,7 @@ from .robot import load_robot
 from .sdre import ControllerSpec
 from .simulate import SimSettings, check_memory
 from .trajectory import TimingName, line, polygon, square, time_grid, timing_law, waypoints
+from .weights import ORIENTATION_TOLERANCE
 
 TaskKind = Literal["line", "polygon", "waypoints", "square", "joint"]
 
@@ -49,7 +50,8 @@ class BaseSection:
 
 @dataclass(frozen=True)
 class TaskSection:
-    """``[task]``: what the payload frame does (see examples/cases/ur5_line.toml)."""
+    """``[task]``: what the payload frame does (see examples/cases/ur5_line.toml);
+    ``orientation_tolerance`` (rad) weighs the joint errors when the orientation is held."""
 
     kind: TaskKind
     points: list[list[float]] | None = None
@@ -63,14 +65,17 @@ class TaskSection:
     clockwise: bool = True
     min_singular_value: float | None = None
     base: BaseSection | None = None
+    orientation_tolerance: float = ORIENTATION_TOLERANCE
 
 
 @dataclass(frozen=True)
 class ConstraintsSection:
-    """``[constraints]``: the allowed tracking error delta (m) and the floor-contact frames."""
+    """``[constraints]``: the allowed tracking error delta (m), the floor-contact frames and an
+    optional bound on the frame's orientation error ``delta_angle`` (rad)."""
 
     delta: float
     contacts: tuple[str, ...] = ()
+    delta_angle: float | None = None
 
 
 @dataclass(frozen=True)
@@ -245,7 +250,8 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
     constraints = ConstraintsSection(**data["constraints"])
     with _Where(source, "constraints"):
         case = Case(robot, desired, constraints.delta, spec, sim, base, constraints.contacts,
-                    search.payload_com, data.get("name", "case"))
+                    search.payload_com, data.get("name", "case"), spec_data.orientation_tolerance,
+                    constraints.delta_angle)
     return CaseFile(case, SearchSettings(search.tol, search.max_mass, search.max_simulations),
                     data)
 

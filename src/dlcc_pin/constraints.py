@@ -183,3 +183,32 @@ def unstable(time: float, reason: str) -> Check:
     violation = Violation("stability", "", time, time, np.inf)
     return Check({"stability": -1.0}, [violation], {"stability": Binding("stability", "", time,
                                                                          reason)})
+
+
+class OrientationTracking:
+    """Optional: the payload frame's orientation error (the angle of R_des^T R, rad) at most
+    ``delta_angle``; margins in units of delta_angle. Perfect tracking has no error, so it has no
+    open-loop margin. The paper's eq. 23 (:class:`Tracking`) stays the position constraint."""
+
+    name = "orientation"
+
+    def __init__(self, delta_angle: float):
+        self.delta_angle = delta_angle
+
+    def verdict(self, run: SimResult) -> Verdict | None:
+        if run.angle_error is None:
+            return None
+        over = run.angle_error - self.delta_angle
+        k = int(np.argmax(over))
+        return Verdict(float(-over[k] / self.delta_angle), Binding(self.name, "", float(run.t[k])),
+                       tuple(_violations(run.t, over, self.name, "", "rad")))
+
+    def stop(self, rows: SimResult, strict: bool) -> str | None:
+        if rows.angle_error is None:
+            return None
+        limit = self.delta_angle if strict else 10 * self.delta_angle
+        return (f"orientation error above {limit:g} rad" if (rows.angle_error > limit).any()
+                else None)
+
+    def open_loop(self, terms):
+        return None

@@ -20,7 +20,7 @@ import numpy as np
 from .base import BaseMotion
 from .binding import Binding, Violation
 from .bounds import Bound, OpenLoop, static_bound
-from .constraints import Check, TorqueEnvelope, Tracking, ZmpSupport, check, unstable
+from .constraints import Check, OrientationTracking, TorqueEnvelope, Tracking, ZmpSupport, check, unstable
 from .errors import ResultFolderError, SearchError, SimulationDiverged
 from .ik import DesiredTrajectory
 from .provenance import jsonable, provenance
@@ -28,7 +28,7 @@ from .robot import Payload, Robot
 from .sdc import SDCModel
 from .sdre import ControllerSpec, build_controller
 from .simulate import SimResult, SimSettings, simulate
-from .weights import bryson
+from .weights import ORIENTATION_TOLERANCE, bryson, holds_orientation
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,13 @@ class SearchSettings:
 
 @dataclass(frozen=True)
 class Case:
-    """A DLCC problem: robot without payload, desired motion, constraints, controller, settings."""
+    """A DLCC problem: robot without payload, desired motion, constraints, controller, settings.
+
+    ``orientation_tolerance`` (rad): weighs the joint errors of a task that holds or prescribes the
+    frame's orientation (Bryson's rule, :mod:`weights`); ``delta_angle`` (rad): an optional
+    constraint on the frame's orientation error (None: not constrained; eq. 23 stays the
+    position constraint).
+    """
 
     robot: Robot
     desired: DesiredTrajectory
@@ -62,10 +68,19 @@ class Case:
     contacts: tuple[str, ...] = ()
     payload_com: tuple[float, float, float] = (0.0, 0.0, 0.0)
     name: str = "case"
+    orientation_tolerance: float = ORIENTATION_TOLERANCE
+    delta_angle: float | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.delta) and self.delta > 0):
             raise SearchError(f"delta must be a positive distance in m, got {self.delta}")
+        if not (np.isfinite(self.orientation_tolerance) and self.orientation_tolerance > 0):
+            raise SearchError("orientation_tolerance (task.orientation_tolerance in a case file) "
+                              f"must be a positive angle in rad, got {self.orientation_tolerance}")
+        if self.delta_angle is not None and not (np.isfinite(self.delta_angle)
+                                                 and self.delta_angle > 0):
+            raise SearchError(f"delta_angle must be a positive angle in rad (or None: no "
+                              f"orientation constraint), got {self.delta_angle}")
 
     def payload(self, mass: float) -> Payload:
         return Payload(float(mass), self.payload_com)
@@ -73,19 +88,24 @@ class Case:
     def constraints(self) -> list:
         """The constraints every run of this case must meet (:mod:`constraints`)."""
         out = [TorqueEnvelope(self.robot.motors), Tracking(self.delta)]
-        return out + ([ZmpSupport()] if self.contacts else [])
+        out += [ZmpSupport()] if self.contacts else []
+        return out + ([OrientationTracking(self.delta_angle)] if self.delta_angle else [])
 
     def weights(self, robot: Robot):
         spec = self.controller
         if spec.Q is not None and spec.R is not None:
             return np.asarray(spec.Q, float), np.asarray(spec.R, float)
-        Q, R = bryson(robot, self.desired, self.delta, q_scale=spec.q_scale, r_scale=spec.r_scale)
+        angle_tol = self.orientation_tolerance if holds_orientation(self.desired) else None
+        Q, R = bryson(robot, self.desired, self.delta, q_scale=spec.q_scale, r_scale=spec.r_scale,
+                      angle_tol=angle_tol)
         return (Q if spec.Q is None else np.asarray(spec.Q, float),
                 R if spec.R is None else np.asarray(spec.R, float))
 
     def describe(self) -> dict:
         """The settings of this case, for records."""
         return {"case": self.name, "delta_m": self.delta, "controller": self.controller.as_dict(),
+                "orientation_tolerance_rad": self.orientation_tolerance,
+                "delta_angle_rad": self.delta_angle,
                 "sim": {"dt": self.sim.dt, "control_period": self.sim.control_period,
                         "saturate": self.sim.saturate},
                 "payload_com": list(self.payload_com)}
@@ -200,6 +220,7 @@ class DLCCResult:
         try:
             d = json.loads(Path(path).read_text())
             case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com")}
+            case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad") if k in d}
             return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
                        [Violation(**v) for v in d["fails_above_with"]],
                        {k: Bound.from_dict(b) for k, b in d["bounds"].items()},

@@ -67,7 +67,8 @@ class SimResult:
     """Every signal at the control instants, and what produced them.
 
     Arrays: t (K,), q (K, nq), v, a (K, nv), tau, tau_ff, lower, upper (K, nc), x, x_des (K, 3),
-    error (K,) (eq. 23, m), zmp (K, 2) and zmp_margin (K,) when contacts were given.
+    error (K,) (eq. 23, m), zmp (K, 2) and zmp_margin (K,) when contacts were given, angle_error
+    (K,) (rad: the angle of R_des^T R between the desired and the actual frame rotation).
     """
 
     t: np.ndarray
@@ -86,9 +87,10 @@ class SimResult:
     support: np.ndarray | None = None
     status: str = "completed"
     info: dict = field(default_factory=dict)
+    angle_error: np.ndarray | None = None
 
     ARRAYS = ("t", "q", "v", "a", "tau", "tau_ff", "lower", "upper", "x", "x_des", "error", "zmp",
-              "zmp_margin", "support")
+              "zmp_margin", "support", "angle_error")
 
     def save(self, stem: str | Path) -> tuple[Path, Path]:
         """Write ``stem.npz`` (signals) and ``stem.json`` (status and settings)."""
@@ -108,14 +110,19 @@ class SimResult:
         return cls(**arrays, status=meta["status"], info=meta["info"])
 
     def stats(self) -> dict:
-        """Largest tracking error and when, each motor's largest share of its envelope and when,
-        and the smallest ZMP margin and when (when the run has the ZMP)."""
+        """Largest tracking error and when, the largest orientation error and when (when
+        recorded), each motor's largest share of its envelope and when, and the smallest ZMP
+        margin and when (when the run has the ZMP)."""
         k = int(np.argmax(self.error))
         use = np.where(self.tau >= 0, self.tau / self.upper, self.tau / self.lower)
         at = np.argmax(use, axis=0)
         out = {"largest_error_m": float(self.error[k]), "largest_error_time_s": float(self.t[k]),
                "largest_torque_fraction": {"fraction": use[at, range(use.shape[1])].tolist(),
                                            "time_s": self.t[at].tolist()}}
+        if self.angle_error is not None:
+            i = int(np.argmax(self.angle_error))
+            out |= {"largest_angle_error_rad": float(self.angle_error[i]),
+                    "largest_angle_error_time_s": float(self.t[i])}
         if self.zmp_margin is not None:
             j = int(np.argmin(self.zmp_margin))
             out |= {"smallest_zmp_margin_m": float(self.zmp_margin[j]),
@@ -127,7 +134,9 @@ class SimResult:
         s = self.stats()
         line = (f"run {self.status} to t = {self.t[-1]:.3f} s: largest error "
                 f"{s['largest_error_m'] * 1e3:.3g} mm at {s['largest_error_time_s']:.3f} s, "
-                f"largest torque use {max(s['largest_torque_fraction']['fraction']):.0%}")
+                + (f"largest orientation error {s['largest_angle_error_rad'] * 1e3:.3g} mrad, "
+                   if "largest_angle_error_rad" in s else "")
+                + f"largest torque use {max(s['largest_torque_fraction']['fraction']):.0%}")
         if "smallest_zmp_margin_m" in s:
             line += f", smallest ZMP margin {s['smallest_zmp_margin_m'] * 1e3:.3g} mm"
         return line
@@ -239,8 +248,7 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
         step = 2 * k * nsub
         acc = plant.acceleration(q, v, tau, step)
         pin.forwardKinematics(plant.model, plant.data, q)
-        records.store(k, q, v, acc, pin.updateFramePlacement(plant.model, plant.data, fid).translation,
-                      tau)
+        records.store(k, q, v, acc, pin.updateFramePlacement(plant.model, plant.data, fid), tau)
         if k + 1 - records.checked == settings.check_every or k == K - 1:
             rows = records.chunk(k + 1)
             reason = monitor(rows) if monitor is not None else None
@@ -271,10 +279,13 @@ class _Records:
         self.robot, self.desired, self.contacts = robot, desired, tuple(contacts)
         self.q, self.v, self.a = np.empty((K, nq)), np.empty((K, nv)), np.empty((K, nv))
         self.x, self.tau, self.tau_ff = np.empty((K, 3)), np.empty((K, nc)), np.empty((K, nc))
+        self.rotation = np.empty((K, 3, 3))
         self.checked, self.chunks = 0, []
 
-    def store(self, k: int, q, v, a, x, tau) -> None:
-        self.q[k], self.v[k], self.a[k], self.x[k], self.tau[k] = q, v, a, x, tau
+    def store(self, k: int, q, v, a, pose, tau) -> None:
+        """Step k's state, acceleration, frame pose (a pin.SE3) and torque."""
+        self.q[k], self.v[k], self.a[k], self.tau[k] = q, v, a, tau
+        self.x[k], self.rotation[k] = pose.translation, pose.rotation
 
     def chunk(self, stop: int) -> SimResult:
         """Rows since the last chunk up to ``stop`` (exclusive), ZMP included, kept."""
@@ -297,7 +308,19 @@ def _rows(rec: _Records, desired: DesiredTrajectory, motors, ic, start: int,
     lower, upper = motors.bounds(v[:, ic])
     return SimResult(desired.t[start:stop].copy(), rec.q[start:stop], v, rec.a[start:stop],
                      rec.tau[start:stop], rec.tau_ff[start:stop], lower, upper, x, x_des,
-                     np.linalg.norm(x - x_des, axis=1))
+                     np.linalg.norm(x - x_des, axis=1),
+                     angle_error=rotation_angle(desired.rotation[start:stop],
+                                                rec.rotation[start:stop]))
+
+
+def rotation_angle(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Angle (rad) of R_des^T R for stacks (K, 3, 3): atan2 of the sine and cosine parts, exact
+    near 0 and pi."""
+    E = np.einsum("kji,kjl->kil", R_des, R)
+    sine = 0.5 * np.linalg.norm(np.stack([E[:, 2, 1] - E[:, 1, 2], E[:, 0, 2] - E[:, 2, 0],
+                                          E[:, 1, 0] - E[:, 0, 1]], axis=1), axis=1)
+    cosine = 0.5 * (np.trace(E, axis1=1, axis2=2) - 1)
+    return np.arctan2(sine, cosine)
 
 
 def _joined(parts: list[SimResult]) -> SimResult:
@@ -368,10 +391,11 @@ def add_zmp(result: SimResult, robot: Robot, contacts: Sequence[str]) -> None:
 
 def memory_estimate(robot: Robot, duration: float, settings: SimSettings) -> float:
     """Bytes a run of ``duration`` s will hold: the desired motion, the records (twice: chunks
-    and their join), the trajectory series' gains and a prescribed base's samples."""
+    and their join; the frame rotations once), the trajectory series' gains and a prescribed
+    base's samples."""
     nq, nv, nc = robot.model.nq, robot.model.nv, len(robot.ic)
     steps = duration / settings.control_period + 1
-    per_step = (nq + 2 * nv + 12) + 2 * (nq + 2 * nv + 4 * nc + 7) + 2 * nc * nc
+    per_step = (nq + 2 * nv + 12) + 2 * (nq + 2 * nv + 4 * nc + 8) + 9 + 2 * nc * nc
     if len(robot.ip):
         per_step += 2 * settings.substeps * (9 + nv)
     return 8.0 * steps * per_step
