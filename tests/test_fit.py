@@ -1,5 +1,5 @@
-"""The weight fit (a root find on log R for a target DLCC) and the table of the paper's other
-observations."""
+"""The weight fit (a root find on log R for a target DLCC), its figure, and the table of the
+paper's other observations."""
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -9,8 +9,10 @@ from conftest import one_link_urdf
 from dlcc_pin import load_robot
 from dlcc_pin.binding import Binding
 from dlcc_pin.dlcc import Case, ControllerSpec, DLCCResult, Trial
-from dlcc_pin.fit import FitPoint, fit_weight_scale, plot_fit, predictions, scaled, square_side
+from dlcc_pin.fit import FitPoint, fit_weight_scale, scaled
 from dlcc_pin.ik import Task, desired_trajectory
+from dlcc_pin.paper import predictions, square_side
+from dlcc_pin.plots import weight_fit
 from dlcc_pin.simulate import SimSettings
 from dlcc_pin.trajectory import time_grid, waypoints
 
@@ -42,8 +44,24 @@ def test_fit_reproduces_a_target_within_the_search_tolerance(one_link):
     record = fit.as_dict()
     assert record["binding"]["constraint"] == "tracking" and len(record["curve"]) == fit.searches
     fig, ax = plt.subplots()
-    assert plot_fit(fit, ax=ax) is ax and ax.get_xscale() == "log"
+    assert weight_fit(fit, ax=ax) is ax and ax.get_xscale() == "log"
+    assert fit.plot(ax=ax) is ax
     plt.close(fig)
+
+
+def test_a_warm_started_fit_is_verified_by_a_bracket(one_link):
+    cold = fit_weight_scale(one_link, 1.0, tol=0.02)
+    warm = fit_weight_scale(one_link, 1.0, tol=0.02, scale0=cold.scale, factor=1.05,
+                            require_bracket=True)
+    assert warm.status == "converged" and abs(warm.dlcc - 1.0) <= 0.02
+    assert warm.curve[0].scale == cold.scale and 2 <= warm.searches <= 4
+    above, below = warm.bracket  # found even though the first search met the target
+    assert above <= warm.scale <= below
+    dlcc = {p.scale: p.dlcc for p in warm.curve}
+    assert dlcc[above] >= 1.0 >= dlcc[below]
+    off = fit_weight_scale(one_link, 1.0, tol=0.02, scale0=4 * cold.scale, factor=1.05,
+                           require_bracket=True)  # a stale warm start still converges
+    assert off.status == "converged" and abs(off.dlcc - 1.0) <= 0.02 and off.bracket is not None
 
 
 def test_fit_says_when_the_target_is_above_the_flat_part(one_link):

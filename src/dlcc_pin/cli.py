@@ -65,11 +65,16 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = parser.add_subparsers(required=True)
 
-    paper = sub.add_parser("paper", help="reproduce the paper's cases (DLCC, figures, summaries)")
+    paper = sub.add_parser("paper", help="reproduce the paper's cases as written (eq. 20 without "
+                           "feedforward, the weight scale fitted to the paper's DLCC), its "
+                           "predictions, figures and variants")
     paper.add_argument("case", choices=["sixr", "mobile", "all"])
     _output_options(paper)
     paper.add_argument("--controller", default="exact,series",
-                       help="comma-separated: exact, series, lqr (default exact,series)")
+                       help="comma-separated: exact, series, lqr (default exact,series); the "
+                       "first one fits the weight scale and runs the variants")
+    paper.add_argument("--no-variants", action="store_true",
+                       help="skip the variants (feedforward, the mobile perimeter timing)")
     paper.add_argument("--dt", type=float, default=1e-3, help="integration step and control "
                        "period, s (default 1e-3)")
     paper.add_argument("--tol", type=float, default=0.01, help="search tolerance, kg")
@@ -132,13 +137,15 @@ def _output_options(parser: argparse.ArgumentParser) -> None:
 
 def _paper(args) -> int:
     from . import paper
+    from .provenance import jsonable
 
     cases = paper.CASES if args.case == "all" else (args.case,)
     kinds = tuple(k.strip() for k in args.controller.split(",") if k.strip())
     summaries = paper.reproduce_all(cases, args.out, kinds, args.force, dt=args.dt,
-                                    control_period=args.dt, tol=args.tol, progress=_Progress())
+                                    control_period=args.dt, tol=args.tol, progress=_Progress(),
+                                    variants=not args.no_variants)
     if args.json:
-        print(json.dumps(summaries, indent=2, default=float))
+        print(json.dumps(summaries, indent=2, default=jsonable))
     else:
         print("\n\n".join(paper.summary_text(s) for s in summaries.values()))
     return EXIT_OK
@@ -170,6 +177,17 @@ class _Progress:
                   f"({t / duration:.0%}), about {(duration - t) / max(rate, 1e-9):.0f} s left",
                   file=sys.stderr, flush=True)
             self.last_line = now
+
+    def stage(self, text: str) -> None:
+        """A new part of a long job begins."""
+        print(text, file=sys.stderr, flush=True)
+
+    def fit(self, point) -> None:
+        """One search of a weight fit is done."""
+        what = (f"{point.dlcc:.4f} kg, bound by {point.binding}" if not point.reason
+                else f"cannot run ({point.reason})")
+        print(f"  fit: R x {point.scale:.4g} -> {what} [{point.simulations} simulations, "
+              f"{point.seconds:.1f} s]", file=sys.stderr, flush=True)
 
     def trial(self, trial) -> None:
         if self.bar is not None:

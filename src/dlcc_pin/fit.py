@@ -1,13 +1,18 @@
-"""Fit the one setting the paper does not print (the weight scale) to its DLCC, and check the
-paper's other observations against the run at the DLCC.
+"""Fit one weight scale so that a case's DLCC equals a target: a generic 1-D root find (the
+paper's cases use it for the one setting the paper does not print, :mod:`paper`).
 
-The weight scale multiplies the case's R (by default Bryson's R, :mod:`weights`): each torque is
-weighted by 1 / U_s^2, so the cost's torque terms are balanced across motors by their own stall
-torques, and one scalar sets how expensive torque is against the tracking error (also weighted by
-Bryson's rule). Scaling R by s gives the same SDRE gain as scaling Q by 1 / s, so a single scalar
-on R spans the whole Q:R balance of these two Bryson matrices; its reference value 1 is the
-"each term is 1 at its largest acceptable value" balance. Everything else (robot, task, delta,
-controller kind, feedforward, step) is fixed before the fit.
+Why R relative to Bryson's R is the unknown. The weight scale s multiplies the case's R (by
+default Bryson's R, :mod:`weights`): each torque is weighted by 1 / U_s^2, so the cost's torque
+terms are balanced across motors by their own stall torques, and the joint errors are weighted at
+the tolerances the task gives them (delta over each joint's lever, and the orientation tolerance
+when the task holds the orientation). Those shapes come from data the problem already has (the
+motors, delta, the path); what no data fixes is how expensive torque is against the tracking
+error, and that is one scalar. Scaling R by s gives the same SDRE gain as scaling Q by 1 / s, so
+a single scalar on R spans the whole Q:R balance of the two Bryson matrices (fitting Q's scale
+instead would be the same fit read as 1 / s); its reference value 1 is the "each term is 1 at its
+largest acceptable value" balance, so the fitted s reads directly as "torque is s times dearer
+than Bryson's rule says". Everything else (robot, task, delta, controller kind, feedforward,
+step) is fixed before the fit.
 
 The root find (:func:`fit_weight_scale`) solves DLCC(s) = target in u = log(s):
 
@@ -22,6 +27,12 @@ The root find (:func:`fit_weight_scale`) solves DLCC(s) = target in u = log(s):
    ``ftol`` (default: the search tolerance, the resolution the DLCC is known to) of the target or
    the bracket is narrower than ``xtol`` in log(s). Regula falsi needs no monotonicity inside the
    bracket; where the curve is not monotone it returns one crossing, and the curve shows all.
+
+A warm start (``scale0`` from an earlier fit, a small ``factor``) with ``require_bracket`` makes
+the fit cheap and still checked: a first search that already meets the target does not end the
+fit; the bracketing goes on until the sign of DLCC - target changes, so the result always comes
+with a bracket that holds the crossing (typically 2-3 searches when the warm start is good; when
+it is off, the doubling steps still reach the crossing).
 """
 
 from __future__ import annotations
@@ -90,8 +101,11 @@ class WeightFit:
         out["binding"] = self.result.binding.as_dict() if self.result is not None else None
         return out
 
-    def plot(self, *, ax=None, points=()):
-        return plot_fit(self, ax=ax, points=points)
+    def plot(self, points=(), *, ax=None):
+        """DLCC against the weight scale (:func:`plots.weight_fit`)."""
+        from .plots import weight_fit
+
+        return weight_fit(self, points, ax=ax)
 
 
 def scaled(case: Case, scale: float) -> Case:
@@ -122,8 +136,8 @@ def sweep(case: Case, scales, tol: float = 0.02, **search_options) -> list[FitPo
 
 def fit_weight_scale(case: Case, target: float, *, tol: float = 0.02, ftol: float | None = None,
                      scale0: float = 1.0, factor: float = 2.0, scale_range=(1e-3, 1e3),
-                     xtol: float = 1e-3, max_searches: int = 16, progress=None,
-                     **search_options) -> WeightFit:
+                     xtol: float = 1e-3, max_searches: int = 16, require_bracket: bool = False,
+                     progress=None, search_progress=None, **search_options) -> WeightFit:
     """The R scale at which the DLCC of ``case`` equals ``target`` kg (see the module docstring).
 
     Args:
@@ -136,7 +150,10 @@ def fit_weight_scale(case: Case, target: float, *, tol: float = 0.02, ftol: floa
             by default); no crossing inside it is reported as unreachable.
         xtol: stop when the bracket is narrower than this in log(scale).
         max_searches: cap on DLCC searches.
+        require_bracket: a search within ``ftol`` ends the fit only once the bracket is found
+            (for a warm start: the result is verified by a sign change of DLCC - target).
         progress: optional callable(FitPoint) after each search.
+        search_progress: passed to each :func:`dlcc.search` as its ``progress``.
     """
     if not (np.isfinite(target) and target > 0):
         raise SearchError(f"the target DLCC must be a positive mass in kg, got {target}")
@@ -153,7 +170,8 @@ def fit_weight_scale(case: Case, target: float, *, tol: float = 0.02, ftol: floa
         if len(curve) >= max_searches:
             raise SearchError(f"the weight fit did not converge within {max_searches} DLCC "
                               "searches; raise max_searches or ftol")
-        point, result = dlcc_at(case, float(np.exp(u)), tol, **search_options)
+        point, result = dlcc_at(case, float(np.exp(u)), tol, progress=search_progress,
+                                **search_options)
         curve.append(point)
         if result is not None:
             results[point.scale] = result
@@ -173,7 +191,7 @@ def fit_weight_scale(case: Case, target: float, *, tol: float = 0.02, ftol: floa
     first = evaluate(u)
     if first.reason:
         return done(first, "unreachable", f"the first scale {scale0:g} cannot run: {first.reason}")
-    if abs(g(first)) <= ftol:
+    if abs(g(first)) <= ftol and not require_bracket:
         return done(first, "converged", "the first scale meets the target")
     direction = 1.0 if g(first) > 0 else -1.0  # larger R lowers the DLCC
     last, flat = first, 0
@@ -190,7 +208,7 @@ def fit_weight_scale(case: Case, target: float, *, tol: float = 0.02, ftol: floa
             return done(min(curve, key=lambda p: abs(g(p)) if not p.reason else np.inf),
                         "unreachable", f"scale {point.scale:.4g} cannot run ({point.reason}); "
                         f"the DLCC did not cross {target} kg before it")
-        if abs(g(point)) <= ftol:
+        if abs(g(point)) <= ftol and not require_bracket:
             return done(point, "converged", "met while bracketing")
         if np.sign(g(point)) != np.sign(g(last)):
             break
@@ -205,8 +223,13 @@ def fit_weight_scale(case: Case, target: float, *, tol: float = 0.02, ftol: floa
         else:
             flat = 0
         last, step = point, 2 * step
-    # Illinois regula falsi on (log scale, DLCC - target)
     a, b = (last, point)
+    if require_bracket:
+        near = min((a, b), key=lambda p: abs(g(p)))
+        if abs(g(near)) <= ftol:
+            return done(near, "converged", f"met at scale {near.scale:.4g}; the bracket holds the "
+                        "crossing", _bracket(a, b, target))
+    # Illinois regula falsi on (log scale, DLCC - target)
     ua, ub = np.log(a.scale), np.log(b.scale)
     ga, gb = g(a), g(b)
     while abs(ub - ua) > xtol:
@@ -232,180 +255,3 @@ def fit_weight_scale(case: Case, target: float, *, tol: float = 0.02, ftol: floa
 def _bracket(a: FitPoint, b: FitPoint, target: float) -> tuple[float, float]:
     above, below = (a, b) if a.dlcc > target else (b, a)
     return (above.scale, below.scale)
-
-
-MARKERS = {"torque": ("o", "tab:red"), "tracking": ("s", "tab:blue"), "zmp": ("^", "tab:green"),
-           "stability": ("x", "black")}
-
-
-def plot_fit(fit: WeightFit, *, ax=None, points=(), label: str | None = None):
-    """DLCC against the weight scale: the fit's evaluations (and extra ``points``, e.g. from
-    :func:`sweep`), marked by binding constraint; the target and the fitted scale."""
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import FuncFormatter
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6, 4))
-    every = sorted([p for p in (*fit.curve, *points) if not p.reason], key=lambda p: p.scale)
-    ax.plot([p.scale for p in every], [p.dlcc for p in every], "-", color="0.6", lw=1, zorder=1)
-    for name in sorted({p.binding for p in every}):
-        marker, color = MARKERS.get(name, ("D", "tab:purple"))
-        sel = [p for p in every if p.binding == name]
-        ax.scatter([p.scale for p in sel], [p.dlcc for p in sel], marker=marker, color=color,
-                   label=f"bound by {name}", zorder=2)
-    ax.axhline(fit.target, color="k", ls="--", lw=1, label=label or f"paper: {fit.target:g} kg")
-    ax.axvline(fit.scale, color="k", ls=":", lw=1,
-               label=f"fit ({fit.status}): R x {fit.scale:.3g} -> {fit.dlcc:.2f} kg")
-    ax.set_xscale("log")
-    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
-    ax.set_xlabel("weight scale (R / R_Bryson)")
-    ax.set_ylabel("DLCC (kg)")
-    ax.set_title(f"{fit.case}: DLCC against the weight scale")
-    ax.legend(fontsize=8)
-    return ax
-
-
-# ============================================================ the paper's other observations
-
-NEAR_S = 0.5  # s: "near t = 4 s" means within this
-BEGINNING = 0.1  # fraction of the task: "at the beginning of the motion"
-LOADED = 0.1  # a motor whose peak |tau| / limit is below this fraction of the largest is not judged
-AT_REST = 0.01  # fraction of the run's largest joint speed: "zero" joint velocity
-
-
-def predictions(case: Case, result: DLCCResult) -> list[dict]:
-    """The paper's observations that the fit did not use, against the run at the DLCC.
-
-    ``case``: a paper case (its name starts with ``sixr`` or ``mobile``); ``result``: its DLCC
-    search. Returns dicts {statement, paper, ours, agree, reason} (str, str, str, bool, str);
-    ``reason`` says why a disagreement happens ("" when they agree).
-
-    How each is judged: the binding constraint agrees when it is torque or tracking; "near
-    t = 4 s" is within NEAR_S; "at the beginning" is within the first BEGINNING of the task, for
-    every motor whose peak |tau| / limit is at least LOADED times the largest; "zero" joint
-    velocity is below AT_REST times the run's largest joint speed.
-    """
-    run = result.at_dlcc.result if result.at_dlcc is not None else None
-    if run is None:
-        raise SearchError(f"{case.name}: no run at the DLCC to compare (the search found none "
-                          "feasible)")
-    kind = "sixr" if case.name.startswith("sixr") else "mobile" if case.name.startswith(
-        "mobile") else None
-    if kind is None:
-        raise SearchError(f"predictions are for the paper's cases (sixr, mobile), got {case.name}")
-    rows = [_binding(result, kind)]
-    if kind == "sixr":
-        rows += [_most_loaded(run, case), _rest_at_ends(run, case)]
-    else:
-        rows += [_largest_error(run, case), _zmp_inside(run)]
-    return rows
-
-
-def _row(statement, paper, ours, agree, reason) -> dict:
-    return {"statement": statement, "paper": paper, "ours": ours, "agree": bool(agree),
-            "reason": "" if agree else reason}
-
-
-def _binding(result: DLCCResult, kind: str) -> dict:
-    b = result.binding
-    ours = str(b)
-    agree = b.constraint in ("torque", "tracking")
-    reason = (f"the {b.constraint} constraint binds first: with our assumed "
-              + ("base geometry (castor, heights)" if b.constraint == "zmp" else "model")
-              + " it is tighter than torque and tracking")
-    paper = ("torque and tracking constraints" if kind == "sixr"
-             else "torque and tracking constraints (the ZMP stays inside)")
-    return _row("the DLCC is bound by the torque or the tracking constraint", paper, ours, agree,
-                reason)
-
-
-def torque_use(run) -> tuple[np.ndarray, np.ndarray]:
-    """Per joint: the largest |tau| / envelope bound on its side, and its time (s)."""
-    use = np.where(run.tau >= 0, run.tau / np.maximum(run.upper, 1e-12),
-                   run.tau / np.minimum(run.lower, -1e-12))
-    k = np.argmax(use, axis=0)
-    return use[k, range(use.shape[1])], run.t[k]
-
-
-def _most_loaded(run, case: Case) -> dict:
-    frac, when = torque_use(run)
-    names = case.robot.motors.names
-    duration = float(run.t[-1])
-    loaded = frac >= LOADED * frac.max()  # a motor that barely works peaks anywhere
-    early = when <= BEGINNING * duration
-    ours = ", ".join(f"{n} {f:.2f} at {t:.2f} s" for n, f, t in zip(names, frac, when))
-    late = [f"{n} ({f:.2f}) peaks at {t:.2f} s" for n, f, t, e, w in
-            zip(names, frac, when, early, loaded) if w and not e]
-    return _row("the motors are most loaded (largest |tau| / limit) at the beginning of the motion",
-                "at the beginning (t ~ 0)", ours, bool(early[loaded].all()),
-                f"{'; '.join(late)}: after the first {BEGINNING:.0%} of the task")
-
-
-def _rest_at_ends(run, case: Case) -> dict:
-    ic = case.robot.ic
-    speed = np.abs(run.v[:, ic])
-    start, end, peak = speed[0].max(), speed[-1].max(), speed.max()
-    agree = max(start, end) <= AT_REST * peak
-    ours = (f"max |qdot| {start:.2e} rad/s at t = 0 and {end:.2e} rad/s at t = {run.t[-1]:.2f} s "
-            f"(peak {peak:.3f} rad/s)")
-    return _row("the joint velocities are zero at both ends", "zero at t = 0 and t = 10 s", ours,
-                agree, f"a joint still moves at an end (above {AT_REST:.0%} of the peak speed): "
-                "the closed loop lags the desired motion")
-
-
-def square_side(point) -> str:
-    """Which side of the paper's square the point lies nearest: upper, right, lower or left."""
-    from .paper import MOBILE_SIDE, MOBILE_UPPER_LEFT
-
-    x0, y0 = MOBILE_UPPER_LEFT
-    x, y = point[0], point[1]
-    d = {"upper": abs(y - y0), "right": abs(x - (x0 + MOBILE_SIDE)),
-         "lower": abs(y - (y0 - MOBILE_SIDE)), "left": abs(x - x0)}
-    return min(d, key=d.get)
-
-
-def _largest_error(run, case: Case) -> dict:
-    k = int(np.argmax(run.error))
-    t, side = float(run.t[k]), square_side(run.x_des[k])
-    near = np.abs(run.t - 4.0) <= NEAR_S
-    j = int(np.flatnonzero(near)[np.argmax(run.error[near])])
-    agree = abs(t - 4.0) <= NEAR_S and side == "upper"
-    ours = f"{run.error[k] * 1e3:.2f} mm at t = {t:.3f} s on the {side} side"
-    reason = (f"our largest error is {abs(t - 4.0):.2f} s from t = 4 s, on the {side} side"
-              f"{_when(run, case, k)}; near t = 4 s (+-{NEAR_S:g} s) it reaches "
-              f"{run.error[j] * 1e3:.2f} mm at t = {run.t[j]:.3f} s ({square_side(run.x_des[j])} "
-              "side)")
-    return _row("the largest tracking error occurs near t = 4 s, on the upper side of the square",
-                "near t = 4 s, upper side", ours, agree, reason)
-
-
-def _when(run, case: Case, k: int) -> str:
-    """What the desired motion does at sample k: the corner it follows, or its speed."""
-    from .paper import MOBILE_TASKS, mobile_path
-
-    task = next((name for name in MOBILE_TASKS if case.name.endswith(name)), "rest_to_rest")
-    path = mobile_path(task, blend=0.0)  # sharp corners: the speed is the law's dl/dt
-    corners, speeds = path.starts[1:], path.corner_speeds
-    after = run.t[k] - corners
-    i = int(np.argmin(np.where(after >= -0.1, after, np.inf)))
-    if -0.1 <= after[i] <= NEAR_S and speeds[i] > 0:
-        fastest = ", the fastest" if speeds[i] == speeds.max() else ""
-        return (f", {after[i]:.2f} s after the {task} timing reaches the corner at t = "
-                f"{corners[i]:.2f} s (dl/dt = {speeds[i]:.2f} m/s there{fastest})")
-    h = run.t[1] - run.t[0]
-    v = np.gradient(run.x_des[:, :2], h, axis=0)
-    a = np.gradient(v, h, axis=0)
-    return (f", while the {task} timing moves the tip at {np.linalg.norm(v[k]):.2f} m/s and "
-            f"{np.linalg.norm(a[k]):.2f} m/s^2")
-
-
-def _zmp_inside(run) -> dict:
-    if run.zmp_margin is None:
-        return _row("the ZMP stays inside the support polygon", "inside (stability guaranteed)",
-                    "not computed", False, "the run has no contacts")
-    j = int(np.argmin(run.zmp_margin))
-    m = float(run.zmp_margin[j])
-    return _row("the ZMP stays inside the support polygon", "inside (stability guaranteed)",
-                f"smallest margin {m * 1e3:.1f} mm at t = {run.t[j]:.3f} s", m > 0,
-                "the ZMP leaves the wheel/castor triangle")

@@ -1,4 +1,7 @@
-"""The paper's two cases: robot, task and constraints (values and reasons in models/urdf/README.md)."""
+"""The paper's two cases: robot, task and constraints (values and reasons in models/urdf/README.md);
+their reproduction as written (eq. 20 without feedforward, the weight scale fitted to the paper's
+DLCC, :func:`reproduce`), the variants next to it, the paper's other observations checked as
+predictions (:func:`predictions`) and its figures numbered as in the paper."""
 
 from __future__ import annotations
 
@@ -10,8 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from .base import base_motion
-from .dlcc import Case, search
+from .dlcc import Case, DLCCResult, search
 from .errors import DlccError, SearchError, TaskError
+from .fit import fit_weight_scale, scaled
 from .ik import DesiredTrajectory, Task, desired_trajectory, solve_position
 from .provenance import jsonable
 from .results import ResultWriter, commit_member, write_run, write_text
@@ -120,11 +124,13 @@ PAPER_RESULTS = {
 
 def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
          controller: ControllerSpec | None = None, robot: Robot | None = None,
-         task: str = "rest_to_rest", blend: float | None = None) -> Case:
+         task: str = "rest_to_rest", blend: float | None = None,
+         desired: DesiredTrajectory | None = None) -> Case:
     """The paper's case ``name`` (``sixr`` or ``mobile``) ready for :func:`dlcc.search`.
 
     ``task``, ``blend``: the mobile task's timing (MOBILE_TASKS) and the perimeter task's corner
-    rounding (:func:`mobile_path`); unused for the 6R.
+    rounding (:func:`mobile_path`); unused for the 6R. ``desired``: the desired motion when it is
+    already solved (at ``control_period``, for the same robot and task), else it is solved here.
     """
     controller = controller or ControllerSpec()
     if name not in CASES:
@@ -132,79 +138,227 @@ def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
     settings = SimSettings(dt, control_period)
     if name == "sixr":
         robot = robot or sixr_robot()
-        return Case(robot, sixr_desired(robot, control_period), SIXR_DELTA, controller, settings,
-                    name="sixr")
+        desired = desired if desired is not None else sixr_desired(robot, control_period)
+        return Case(robot, desired, SIXR_DELTA, controller, settings, name="sixr")
     robot = robot or mobile_robot()
     base = mobile_base(time_grid(MOBILE_DURATION, dt / 2), task)
-    return Case(robot, mobile_desired(robot, control_period, task, blend), MOBILE_DELTA, controller,
-                settings, base, CONTACTS, name="mobile" if task == "rest_to_rest" else f"mobile_{task}")
+    if desired is None:
+        desired = mobile_desired(robot, control_period, task, blend)
+    return Case(robot, desired, MOBILE_DELTA, controller, settings, base, CONTACTS,
+                name="mobile" if task == "rest_to_rest" else f"mobile_{task}")
+
+
+# The paper's control law as written: eq. 20 (with eqs. 41 and 46) is pure state feedback,
+# u = -R^-1 B^T X x, no feedforward. The one setting the paper does not print, the weights, is
+# fitted: R = scale x Bryson's R (why this base: fit.py), per robot, to the paper's DLCC.
+AS_WRITTEN = "none"  # the feedforward of the paper-faithful runs
+# Warm start of the weight fit: the scale fitted last with the defaults (1 ms, exact SDRE, tol
+# 0.01 kg; README "The paper's results next to ours"). Only a starting point: the fit still
+# brackets the crossing and reports its own scale, so a stale value costs searches, not
+# correctness.
+FITTED_SCALE = {"sixr": 1.845, "mobile": 4.64}
+WARM_FACTOR = 1.05  # first bracketing step from the warm start (a factor on the scale)
+# The variants, each a result folder of its own next to the paper-faithful ones:
+# name -> (what it is, feedforward, R scale: a number or "fitted", mobile task timing).
+VARIANTS = {
+    "gravity_ff": ("gravity feedforward at the desired pose, Bryson's R x 1 (the default of "
+                   "`dlcc run`)", "gravity", 1.0, "rest_to_rest"),
+    "inverse_dynamics_ff": ("inverse-dynamics feedforward at the desired state, Bryson's R x 1",
+                            "inverse_dynamics", 1.0, "rest_to_rest"),
+    "perimeter": ("as written (no feedforward, the fitted R scale) on the perimeter timing: one "
+                  "quintic in arc length round the square, corners rounded", AS_WRITTEN,
+                  "fitted", "perimeter"),
+}
+CASE_VARIANTS = {"sixr": ("gravity_ff", "inverse_dynamics_ff"),
+                 "mobile": ("gravity_ff", "inverse_dynamics_ff", "perimeter")}
+
+
+def member_name(kind: str) -> str:
+    """The result folder of the paper-faithful run with controller ``kind``."""
+    return f"as_written_{kind}"
 
 
 def reproduce_all(names, out: Path, controllers=("exact", "series"), force: bool = False,
                   dt: float = 1e-3, control_period: float = 1e-3, tol: float = 0.01,
-                  progress=None) -> dict:
+                  progress=None, variants: bool = True) -> dict:
     """:func:`reproduce` for each case, each written atomically as a result collection
-    ``out/<case>`` (all output folders are checked before the first simulation)."""
+    ``out/<case>`` whose primary result is the paper-faithful run with ``controllers[0]`` (all
+    output folders are checked before the first simulation)."""
+    controllers = tuple(controllers)
+    if not controllers:
+        raise SearchError("give at least one controller (exact, series, lqr)")
     with contextlib.ExitStack() as stack:
         writers = {name: stack.enter_context(ResultWriter(out, name, force, kind="collection"))
                    for name in names}
         summaries = {}
         for name, writer in writers.items():
             summaries[name] = reproduce(name, writer.folder, controllers, dt, control_period, tol,
-                                        progress)
-            writer.commit(primary=controllers[0])
+                                        progress, variants)
+            writer.commit(primary=member_name(controllers[0]))
     return summaries
 
 
+def _say(progress, text: str) -> None:
+    if hasattr(progress, "stage"):
+        progress.stage(text)
+
+
 def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: float = 1e-3,
-              control_period: float = 1e-3, tol: float = 0.01, progress=None) -> dict:
-    """DLCC of a paper case with each controller, written into ``folder``: one result folder per
-    controller, the paper's figures (from the first controller's run at its DLCC) in
-    ``figures/`` and ``summary.json``."""
+              control_period: float = 1e-3, tol: float = 0.01, progress=None,
+              variants: bool = True) -> dict:
+    """The paper's case ``name`` as written, with its variants, into ``folder``.
+
+    1. The weight scale: :func:`fit.fit_weight_scale` of eq. 20 without feedforward with
+       ``controllers[0]`` (each search to ``tol``, the fit to 2 ``tol`` of the paper's DLCC),
+       warm-started at FITTED_SCALE and verified by a bracket.
+    2. The paper-faithful DLCC with every controller at that scale: one result folder each,
+       ``as_written_<kind>`` (the first is the fit's own search).
+    3. The paper's figures (numbered as in the paper) from the first controller's run at its
+       DLCC, and ``figures/weight_fit.png`` (DLCC against the weight scale), in ``figures/``.
+    4. The paper's other observations (:func:`predictions`) against that run.
+    5. With ``variants``, CASE_VARIANTS (VARIANTS: feedforward, R scale, timing) with
+       ``controllers[0]``, each its own result folder with its figures.
+
+    ``summary.json`` holds it all: ``paper_faithful``, ``weight_fit`` (every evaluation),
+    ``results`` (per paper-faithful member), ``predictions``, ``variants``.
+    """
+    from . import plots
+
     folder = Path(folder)
-    summary = {"case": name, "paper": PAPER_RESULTS[name], "results": {}}
-    first = None
-    base_case = case(name, dt, control_period)  # the desired motion is solved once
-    for kind in controllers:
-        c = replace(base_case, controller=ControllerSpec(kind=kind))
-        result = search(c, tol=tol, progress=progress)
-        trial = result.at_dlcc
-        if trial.result is None:
-            raise DlccError(f"{name} with the {kind} controller: the closed loop diverges even "
-                            f"without payload ({result.binding.reason}); choose another "
-                            "controller or softer weights")
-        commit_member(folder, kind, lambda f, c=c, r=result: write_run(f, c.robot, r, c.delta))
-        summary["results"][kind] = result_summary(result, trial.result)
-        first = first or (c, trial.result)
-    c, run_at_dlcc = first
-    figures = paper_figures(name, run_at_dlcc, c.robot, c.delta, folder / "figures", c.desired)
+    kind = controllers[0]
+    target = PAPER_RESULTS[name]["dlcc_kg"]
+    base = case(name, dt, control_period, ControllerSpec(kind=kind, feedforward=AS_WRITTEN))
+    _say(progress, f"{name}: fitting the weight scale to the paper's {target} kg (warm start R x "
+                   f"{FITTED_SCALE[name]:g})")
+    fit = fit_weight_scale(base, target, tol=tol, ftol=2 * tol, scale0=FITTED_SCALE[name],
+                           factor=WARM_FACTOR, require_bracket=True,
+                           progress=getattr(progress, "fit", None), search_progress=progress)
+    if fit.result is None or fit.result.at_dlcc is None or fit.result.at_dlcc.result is None:
+        raise DlccError(f"{name} as written: the weight fit has no run to report ({fit.message})")
+    faithful = scaled(base, fit.scale)
+    results = {kind: (faithful, fit.result)}
+    for other in controllers[1:]:
+        _say(progress, f"{name}: as written with the {other} controller at R x {fit.scale:.4g}")
+        c = replace(faithful, controller=replace(faithful.controller, kind=other))
+        results[other] = (c, _searched(c, tol, progress, f"{name} as written ({other})"))
+    summary = {"case": name, "paper": PAPER_RESULTS[name],
+               "paper_faithful": _faithful(fit, kind), "weight_fit": fit.as_dict(),
+               "results": {}}
+    for k, (c, result) in results.items():
+        member = member_name(k)
+        _write_member(folder, member, c, result, f"as written: eq. 20 without feedforward, R = "
+                      f"{fit.scale:.4g} x Bryson's R (fitted), {k} controller")
+        summary["results"][member] = result_summary(result, result.at_dlcc.result) | {
+            "controller": k, "weight_scale": fit.scale, "feedforward": AS_WRITTEN}
+    summary["predictions"] = predictions(faithful, fit.result)
+    run_at_dlcc = fit.result.at_dlcc.result
+    figures = paper_figures(name, run_at_dlcc, faithful.robot, faithful.delta, folder / "figures",
+                            faithful.desired)
+    figures.append(plots.save(plots.weight_fit(fit, target_label=f"paper: {target:g} kg"),
+                              folder / "figures" / "weight_fit.png"))
     summary["figures"] = [str(f.relative_to(folder)) for f in figures]
+    summary["variants"] = {}
+    for variant in CASE_VARIANTS[name] if variants else ():
+        what, feedforward, r_scale, timing = VARIANTS[variant]
+        r_scale = fit.scale if r_scale == "fitted" else r_scale
+        _say(progress, f"{name}: variant {variant}")
+        c = base if timing == "rest_to_rest" else case(name, dt, control_period, base.controller,
+                                                       base.robot, task=timing)
+        c = replace(c, controller=replace(c.controller, feedforward=feedforward, r_scale=r_scale))
+        result = _searched(c, tol, progress, f"{name} variant {variant}")
+        _write_member(folder, variant, c, result, what)
+        entry = {"description": what, "controller": kind, "feedforward": feedforward,
+                 "weight_scale": r_scale, "task": timing, "folder": variant}
+        if result.at_dlcc is not None and result.at_dlcc.result is not None:
+            entry |= result_summary(result, result.at_dlcc.result)
+            if timing != "rest_to_rest":
+                entry["predictions"] = predictions(c, result)
+        else:
+            entry |= {"dlcc_kg": result.dlcc, "binding": result.binding.as_dict()}
+        summary["variants"][variant] = entry
     summary["assumptions"] = "models/urdf/README.md"
     write_text(folder / "summary.json", json.dumps(summary, indent=2, default=jsonable))
     return summary
 
 
+def _searched(c: Case, tol: float, progress, what: str):
+    result = search(c, tol=tol, progress=progress)
+    if result.at_dlcc is None or result.at_dlcc.result is None:
+        raise DlccError(f"{what}: the closed loop diverges even without payload "
+                        f"({result.binding.reason}); choose another controller or softer weights")
+    return result
+
+
+def _write_member(folder: Path, member: str, c: Case, result, what: str) -> Path:
+    """One result folder of the collection: the run's records and its figures, read back from
+    the folder as ``dlcc plot`` reads it."""
+    from .plots import run_figures
+    from .results import read
+
+    def fill(f: Path) -> None:
+        write_run(f, c.robot, result, c.delta)
+        saved = read(f, writing=True)
+        run_figures(saved.run, saved.robot, saved.delta, f / "figures")
+
+    return commit_member(folder, member, fill, description=what)
+
+
+def _faithful(fit, kind: str) -> dict:
+    """summary.json's ``paper_faithful``: the DLCC of eq. 20 as written at the fitted scale."""
+    r = fit.result
+    return {"dlcc_kg": r.dlcc, "tol_kg": r.tol, "binding": r.binding.as_dict(),
+            "weight_scale": fit.scale, "bracket": fit.bracket, "searches": fit.searches,
+            "status": fit.status, "message": fit.message, "warm_start": fit.curve[0].scale,
+            "fit_seconds": fit.seconds, "controller": kind, "feedforward": AS_WRITTEN,
+            "member": member_name(kind), **r.at_dlcc.result.stats()}
+
+
 def result_summary(result, run) -> dict:
-    """What summary.json says of one controller's DLCC: the record's verdict and the run's
-    statistics at the DLCC."""
+    """What summary.json says of one DLCC: the record's verdict and the run's statistics at the
+    DLCC."""
     return {"dlcc_kg": result.dlcc, "tol_kg": result.tol, "binding": result.binding.as_dict(),
             "margins_at_dlcc": result.margins,
             "bounds": {k: b.as_dict() for k, b in result.bounds.items()},
             "simulations": result.simulations, **run.stats()}
 
 
+def _line(label: str, r: dict) -> str:
+    b = r["binding"]
+    where = f" on {b['joint']}" if b["joint"] else ""
+    text = (f"  {label:<20} DLCC = {r['dlcc_kg']:.3f} kg (+- {r['tol_kg']} kg), bound by "
+            f"{b['constraint']}{where} at t = {b['time']:.2f} s")
+    if "largest_error_m" in r:
+        text += (f"; largest error {r['largest_error_m'] * 1e3:.2f} mm at "
+                 f"{r['largest_error_time_s']:.2f} s")
+    if "largest_angle_error_rad" in r:
+        text += f", orientation {r['largest_angle_error_rad'] * 1e3:.3g} mrad"
+    if "smallest_zmp_margin_m" in r:
+        text += f"; smallest ZMP margin {r['smallest_zmp_margin_m'] * 1e3:.1f} mm"
+    return text
+
+
 def summary_text(summary: dict) -> str:
     """The lines ``dlcc paper`` prints for one case."""
-    lines = [f"{summary['case']}: paper reports DLCC = {summary['paper']['dlcc_kg']} kg"]
-    for kind, r in summary["results"].items():
-        b, bounds = r["binding"], r["bounds"]
-        where = f" on {b['joint']}" if b["joint"] else ""
-        zmp = f", ZMP {bounds['zmp']['mass']:.3f} kg" if "zmp" in bounds else ""
-        lines.append(f"  {kind:<7} DLCC = {r['dlcc_kg']:.3f} kg (+- {r['tol_kg']} kg), bound by "
-                     f"{b['constraint']}{where} at t = {b['time']:.2f} s, {r['simulations']} "
-                     f"simulations; open-loop bounds: torque {bounds['torque']['mass']:.3f} kg"
-                     f"{zmp}; largest error {r['largest_error_m'] * 1e3:.2f} mm at "
-                     f"{r['largest_error_time_s']:.2f} s")
+    f = summary["paper_faithful"]
+    bracket = ("" if f["bracket"] is None else
+               f", bracket {min(f['bracket']):.4g}-{max(f['bracket']):.4g}")
+    lines = [f"{summary['case']}: paper reports DLCC = {summary['paper']['dlcc_kg']} kg",
+             f"  as written (eq. 20, no feedforward): R = {f['weight_scale']:.4g} x Bryson's R, "
+             f"fitted ({f['status']}{bracket}, {f['searches']} searches, {f['fit_seconds']:.0f} s)"]
+    for member, r in summary["results"].items():
+        lines.append(_line(member, r) + f", {r['simulations']} simulations")
+    agree = sum(p["agree"] for p in summary["predictions"])
+    lines.append(f"  predictions: {agree} of {len(summary['predictions'])} agree")
+    for p in summary["predictions"]:
+        lines.append(f"    [{'agree' if p['agree'] else 'DISAGREE'}] {p['statement']}: ours "
+                     f"{p['ours']}" + ("" if p["agree"] else f" ({p['reason']})"))
+    if summary["variants"]:
+        lines.append("  variants:")
+    for variant, r in summary["variants"].items():
+        lines.append("  " + _line(variant, r))
+        for p in r.get("predictions", ())[1:]:  # the binding constraint is on the line above
+            lines.append(f"      [{'agree' if p['agree'] else 'DISAGREE'}] {p['statement']}: "
+                         f"ours {p['ours']}")
     lines.append(f"  figures: {len(summary['figures'])} files")
     return "\n".join(lines)
 
@@ -247,3 +401,144 @@ def paper_figures(name: str, run, robot: Robot, delta: float, out: Path,
     files.append(plots.save(plots.path_3d(run), out / "fig20_path.png"))
     files.append(plots.save(plots.tracking_error(run, delta), out / "fig21_tracking_error.png"))
     return sorted(files)
+
+
+# ======================================================= the paper's other observations
+
+NEAR_S = 0.5  # s: "near t = 4 s" means within this
+BEGINNING = 0.1  # fraction of the task: "at the beginning of the motion"
+LOADED = 0.1  # a motor whose peak |tau| / limit is below this fraction of the largest is not judged
+AT_REST = 0.01  # fraction of the run's largest joint speed: "zero" joint velocity
+
+
+def predictions(case: Case, result: DLCCResult) -> list[dict]:
+    """The paper's observations that the fit did not use, against the run at the DLCC.
+
+    ``case``: a paper case (its name starts with ``sixr`` or ``mobile``); ``result``: its DLCC
+    search. Returns dicts {statement, paper, ours, agree, reason} (str, str, str, bool, str);
+    ``reason`` says why a disagreement happens ("" when they agree).
+
+    How each is judged: the binding constraint agrees when it is torque or tracking; "near
+    t = 4 s" is within NEAR_S; "at the beginning" is within the first BEGINNING of the task, for
+    every motor whose peak |tau| / limit is at least LOADED times the largest; "zero" joint
+    velocity is below AT_REST times the run's largest joint speed.
+    """
+    run = result.at_dlcc.result if result.at_dlcc is not None else None
+    if run is None:
+        raise SearchError(f"{case.name}: no run at the DLCC to compare (the search found none "
+                          "feasible)")
+    kind = "sixr" if case.name.startswith("sixr") else "mobile" if case.name.startswith(
+        "mobile") else None
+    if kind is None:
+        raise SearchError(f"predictions are for the paper's cases (sixr, mobile), got {case.name}")
+    rows = [_binding(result, kind)]
+    if kind == "sixr":
+        rows += [_most_loaded(run, case), _rest_at_ends(run, case)]
+    else:
+        rows += [_largest_error(run, case), _zmp_inside(run)]
+    return rows
+
+
+def _row(statement, paper, ours, agree, reason) -> dict:
+    return {"statement": statement, "paper": paper, "ours": ours, "agree": bool(agree),
+            "reason": "" if agree else reason}
+
+
+def _binding(result: DLCCResult, kind: str) -> dict:
+    b = result.binding
+    ours = str(b)
+    agree = b.constraint in ("torque", "tracking")
+    reason = (f"the {b.constraint} constraint binds first: with our assumed "
+              + ("base geometry (castor, heights)" if b.constraint == "zmp" else "model")
+              + " it is tighter than torque and tracking")
+    paper = ("torque and tracking constraints" if kind == "sixr"
+             else "torque and tracking constraints (the ZMP stays inside)")
+    return _row("the DLCC is bound by the torque or the tracking constraint", paper, ours, agree,
+                reason)
+
+
+def torque_use(run) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint: the largest |tau| / envelope bound on its side, and its time (s)."""
+    use = np.where(run.tau >= 0, run.tau / np.maximum(run.upper, 1e-12),
+                   run.tau / np.minimum(run.lower, -1e-12))
+    k = np.argmax(use, axis=0)
+    return use[k, range(use.shape[1])], run.t[k]
+
+
+def _most_loaded(run, case: Case) -> dict:
+    frac, when = torque_use(run)
+    names = case.robot.motors.names
+    duration = float(run.t[-1])
+    loaded = frac >= LOADED * frac.max()  # a motor that barely works peaks anywhere
+    early = when <= BEGINNING * duration
+    ours = ", ".join(f"{n} {f:.2f} at {t:.2f} s" for n, f, t in zip(names, frac, when))
+    late = [f"{n} ({f:.2f}) peaks at {t:.2f} s" for n, f, t, e, w in
+            zip(names, frac, when, early, loaded) if w and not e]
+    return _row("the motors are most loaded (largest |tau| / limit) at the beginning of the motion",
+                "at the beginning (t ~ 0)", ours, bool(early[loaded].all()),
+                f"{'; '.join(late)}: after the first {BEGINNING:.0%} of the task")
+
+
+def _rest_at_ends(run, case: Case) -> dict:
+    ic = case.robot.ic
+    speed = np.abs(run.v[:, ic])
+    start, end, peak = speed[0].max(), speed[-1].max(), speed.max()
+    agree = max(start, end) <= AT_REST * peak
+    ours = (f"max |qdot| {start:.2e} rad/s at t = 0 and {end:.2e} rad/s at t = {run.t[-1]:.2f} s "
+            f"(peak {peak:.3f} rad/s)")
+    return _row("the joint velocities are zero at both ends", "zero at t = 0 and t = 10 s", ours,
+                agree, f"a joint still moves at an end (above {AT_REST:.0%} of the peak speed): "
+                "the closed loop lags the desired motion")
+
+
+def square_side(point) -> str:
+    """Which side of the paper's square the point lies nearest: upper, right, lower or left."""
+    x0, y0 = MOBILE_UPPER_LEFT
+    x, y = point[0], point[1]
+    d = {"upper": abs(y - y0), "right": abs(x - (x0 + MOBILE_SIDE)),
+         "lower": abs(y - (y0 - MOBILE_SIDE)), "left": abs(x - x0)}
+    return min(d, key=d.get)
+
+
+def _largest_error(run, case: Case) -> dict:
+    k = int(np.argmax(run.error))
+    t, side = float(run.t[k]), square_side(run.x_des[k])
+    near = np.abs(run.t - 4.0) <= NEAR_S
+    j = int(np.flatnonzero(near)[np.argmax(run.error[near])])
+    agree = abs(t - 4.0) <= NEAR_S and side == "upper"
+    ours = f"{run.error[k] * 1e3:.2f} mm at t = {t:.3f} s on the {side} side"
+    reason = (f"our largest error is {abs(t - 4.0):.2f} s from t = 4 s, on the {side} side"
+              f"{_when(run, case, k)}; near t = 4 s (+-{NEAR_S:g} s) it reaches "
+              f"{run.error[j] * 1e3:.2f} mm at t = {run.t[j]:.3f} s ({square_side(run.x_des[j])} "
+              "side)")
+    return _row("the largest tracking error occurs near t = 4 s, on the upper side of the square",
+                "near t = 4 s, upper side", ours, agree, reason)
+
+
+def _when(run, case: Case, k: int) -> str:
+    """What the desired motion does at sample k: the corner it follows, or its speed."""
+    task = next((name for name in MOBILE_TASKS if case.name.endswith(name)), "rest_to_rest")
+    path = mobile_path(task, blend=0.0)  # sharp corners: the speed is the law's dl/dt
+    corners, speeds = path.starts[1:], path.corner_speeds
+    after = run.t[k] - corners
+    i = int(np.argmin(np.where(after >= -0.1, after, np.inf)))
+    if -0.1 <= after[i] <= NEAR_S and speeds[i] > 0:
+        fastest = ", the fastest" if speeds[i] == speeds.max() else ""
+        return (f", {after[i]:.2f} s after the {task} timing reaches the corner at t = "
+                f"{corners[i]:.2f} s (dl/dt = {speeds[i]:.2f} m/s there{fastest})")
+    h = run.t[1] - run.t[0]
+    v = np.gradient(run.x_des[:, :2], h, axis=0)
+    a = np.gradient(v, h, axis=0)
+    return (f", while the {task} timing moves the tip at {np.linalg.norm(v[k]):.2f} m/s and "
+            f"{np.linalg.norm(a[k]):.2f} m/s^2")
+
+
+def _zmp_inside(run) -> dict:
+    if run.zmp_margin is None:
+        return _row("the ZMP stays inside the support polygon", "inside (stability guaranteed)",
+                    "not computed", False, "the run has no contacts")
+    j = int(np.argmin(run.zmp_margin))
+    m = float(run.zmp_margin[j])
+    return _row("the ZMP stays inside the support polygon", "inside (stability guaranteed)",
+                f"smallest margin {m * 1e3:.1f} mm at t = {run.t[j]:.3f} s", m > 0,
+                "the ZMP leaves the wheel/castor triangle")

@@ -188,6 +188,46 @@ def search_history(result, *, ax=None):
     return ax
 
 
+# Marker and colour of each binding constraint in :func:`weight_fit`.
+MARKERS = {"torque": ("o", "tab:red"), "tracking": ("s", "tab:blue"), "zmp": ("^", "tab:green"),
+           "orientation": ("v", "tab:orange"), "stability": ("x", "black")}
+
+
+def weight_fit(fit, points=(), *, target_label: str | None = None, ax=None):
+    """DLCC against the weight scale (log x axis) of a :class:`fit.WeightFit`: its evaluations
+    (and extra ``points``, e.g. from :func:`fit.sweep`), marked by the binding constraint; the
+    target (``target_label``: its legend entry) and the fitted scale with its bracket."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    ax = _axes(ax)
+    every = sorted([p for p in (*fit.curve, *points) if not p.reason], key=lambda p: p.scale)
+    ax.plot([p.scale for p in every], [p.dlcc for p in every], "-", color="0.6", lw=1, zorder=1)
+    for name in sorted({p.binding for p in every}):
+        marker, color = MARKERS.get(name, ("D", "tab:purple"))
+        sel = [p for p in every if p.binding == name]
+        ax.scatter([p.scale for p in sel], [p.dlcc for p in sel], marker=marker, color=color,
+                   label=label(f"bound by {name}"), zorder=2)
+    if fit.bracket is not None:
+        ax.axvspan(min(fit.bracket), max(fit.bracket), color="0.85", zorder=0,
+                   label=f"bracket {min(fit.bracket):.4g}-{max(fit.bracket):.4g}")
+    ax.axhline(fit.target, color="k", ls="--", lw=1, label=target_label or f"target: {fit.target:g} kg")
+    ax.axvline(fit.scale, color="k", ls=":", lw=1,
+               label=f"fit ({fit.status}): R x {fit.scale:.4g} -> {fit.dlcc:.3f} kg")
+    ax.set_xscale("log")
+    scales = [p.scale for p in every] + [fit.scale]
+    middle, half = np.sqrt(min(scales) * max(scales)), np.sqrt(max(scales) / min(scales))
+    half = max(1.15 * half, 1.6)  # at least a factor 2.56 wide, so that ticks fall inside
+    ax.set_xlim(middle / half, middle * half)
+    ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 1.5, 2.0, 3.0, 5.0, 7.0)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
+    ax.set(xlabel="weight scale (R / R_Bryson)", ylabel="DLCC (kg)",
+           title=label(f"{fit.case}: DLCC against the weight scale ({fit.searches} searches)"))
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
 def study_figures(rows: list[dict], axes: dict, out: Path, start=None) -> list[Path]:
     """A DLCC heat map over two offset axes, and DLCC against each swept axis (one line per value
     of the others). With ``start`` (the task's first point, m) the map is drawn where the task
