@@ -33,9 +33,10 @@ from .robot import load_robot
 from .sdre import ControllerSpec
 from .simulate import SimSettings, check_memory
 from .trajectory import TimingName, line, polygon, square, time_grid, timing_law, waypoints
+from .weights import ORIENTATION_TOLERANCE
 
 TaskKind = Literal["line", "polygon", "waypoints", "square", "joint"]
-CARTESIAN = ("orientation", "seed", "min_singular_value")
+CARTESIAN = ("orientation", "orientation_tolerance", "seed", "min_singular_value")
 TASK_KEYS = {  # besides kind, timing and base: the keys each kind of task reads
     "line": ("points", "duration", *CARTESIAN), "polygon": ("points", "duration", *CARTESIAN),
     "waypoints": ("points", "durations", *CARTESIAN), "joint": ("points", "durations"),
@@ -55,7 +56,8 @@ class BaseSection:
 
 @dataclass(frozen=True)
 class TaskSection:
-    """``[task]``: what the payload frame does (see examples/cases/ur5_line.toml)."""
+    """``[task]``: what the payload frame does (see examples/cases/ur5_line.toml);
+    ``orientation_tolerance`` (rad) weighs the joint errors when the orientation is held."""
 
     kind: TaskKind
     points: list[list[float]] | None = None
@@ -69,14 +71,17 @@ class TaskSection:
     clockwise: bool = True
     min_singular_value: float | None = None
     base: BaseSection | None = None
+    orientation_tolerance: float = ORIENTATION_TOLERANCE
 
 
 @dataclass(frozen=True)
 class ConstraintsSection:
-    """``[constraints]``: the allowed tracking error delta (m) and the floor-contact frames."""
+    """``[constraints]``: the allowed tracking error delta (m), the floor-contact frames and an
+    optional bound on the frame's orientation error ``delta_angle`` (rad)."""
 
     delta: float
     contacts: tuple[str, ...] = ()
+    delta_angle: float | None = None
 
 
 @dataclass(frozen=True)
@@ -280,7 +285,9 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
     duty = DutySection(**data.get("duty", {}))
     with _Where(source, "constraints"):
         case = Case(robot, desired, constraints.delta, spec, sim, base, constraints.contacts,
-                    payload, data.get("name", "case"), duty.dwell)
+                    payload, data.get("name", "case"), duty.dwell,
+                    orientation_tolerance=spec_data.orientation_tolerance,
+                    delta_angle=constraints.delta_angle)
     return CaseFile(case, SearchSettings(search.tol, search.max_mass, search.max_simulations),
                     data)
 

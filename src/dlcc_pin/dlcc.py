@@ -22,6 +22,7 @@ from .binding import Binding, Violation
 from .bounds import Bound, OpenLoop, static_bound
 from .constraints import (
     Check,
+    OrientationTracking,
     PositionLimit,
     SpeedLimit,
     Thermal,
@@ -40,7 +41,7 @@ from .robot import Robot
 from .sdc import SDCModel
 from .sdre import ControllerSpec, build_controller
 from .simulate import SimResult, SimSettings, simulate
-from .weights import bryson
+from .weights import ORIENTATION_TOLERANCE, bryson, holds_orientation
 
 MAX_PAYLOAD = 1e6  # kg: beyond any manipulator; larger masses are input errors
 
@@ -72,6 +73,10 @@ class Case:
     ``payload_spec`` is the payload's shape (centre of mass, size or inertia); the search varies
     its mass. ``dwell``: the rest (zero torque) after the motion in the duty cycle of the
     thermal constraint (which applies to joints with a rated torque).
+    ``orientation_tolerance`` (rad): weighs the joint errors of a task that holds or prescribes the
+    frame's orientation (Bryson's rule, :mod:`weights`); ``delta_angle`` (rad): an optional
+    constraint on the frame's orientation error (None: not constrained; eq. 23 stays the
+    position constraint).
     """
 
     robot: Robot
@@ -84,6 +89,8 @@ class Case:
     payload_spec: Payload = Payload(1.0)
     name: str = "case"
     dwell: float = 0.0
+    orientation_tolerance: float = ORIENTATION_TOLERANCE
+    delta_angle: float | None = None
 
     def __post_init__(self):
         for name, kind in (("robot", Robot), ("desired", DesiredTrajectory),
@@ -111,6 +118,14 @@ class Case:
         if not (np.isfinite(self.dwell) and self.dwell >= 0):
             raise SearchError(f"dwell must be a time >= 0 s, got {self.dwell}")
 
+        if not (np.isfinite(self.orientation_tolerance) and self.orientation_tolerance > 0):
+            raise SearchError("orientation_tolerance (task.orientation_tolerance in a case file) "
+                              f"must be a positive angle in rad, got {self.orientation_tolerance}")
+        if self.delta_angle is not None and not (np.isfinite(self.delta_angle)
+                                                 and self.delta_angle > 0):
+            raise SearchError(f"delta_angle must be a positive angle in rad (or None: no "
+                              f"orientation constraint), got {self.delta_angle}")
+
     @property
     def payload_com(self) -> tuple[float, float, float]:
         return tuple(self.payload_spec.com)
@@ -127,19 +142,25 @@ class Case:
             out.append(ZmpSupport())
         if np.isfinite(self.robot.motors.rated_torque).any():
             out.append(Thermal(self.robot.motors, float(self.desired.t[-1]), self.dwell))
+        if self.delta_angle:
+            out.append(OrientationTracking(self.delta_angle))
         return out
 
     def weights(self, robot: Robot):
         spec = self.controller
         if spec.Q is not None and spec.R is not None:
             return np.asarray(spec.Q, float), np.asarray(spec.R, float)
-        Q, R = bryson(robot, self.desired, self.delta, q_scale=spec.q_scale, r_scale=spec.r_scale)
+        angle_tol = self.orientation_tolerance if holds_orientation(self.desired) else None
+        Q, R = bryson(robot, self.desired, self.delta, q_scale=spec.q_scale, r_scale=spec.r_scale,
+                      angle_tol=angle_tol)
         return (Q if spec.Q is None else np.asarray(spec.Q, float),
                 R if spec.R is None else np.asarray(spec.R, float))
 
     def describe(self) -> dict:
         """The settings of this case, for records."""
         return {"case": self.name, "delta_m": self.delta, "controller": self.controller.as_dict(),
+                "orientation_tolerance_rad": self.orientation_tolerance,
+                "delta_angle_rad": self.delta_angle,
                 "sim": {"dt": self.sim.dt, "control_period": self.sim.control_period,
                         "saturate": self.sim.saturate},
                 "payload_com": list(self.payload_com), "dwell_s": self.dwell,
@@ -264,6 +285,7 @@ class DLCCResult:
             d = json.loads(Path(path).read_text())
             case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com",
                                       "dwell_s", "motors")}
+            case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad") if k in d}
             return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
                        [Violation(**v) for v in d["fails_above_with"]],
                        {k: Bound.from_dict(b) for k, b in d["bounds"].items()},
