@@ -307,6 +307,14 @@ base = "case.toml"
 """
 
 
+def test_study_figures_draw_any_axis_values(folder, capsys):
+    (folder / "case.toml").write_text(CASE)
+    (folder / "study.toml").write_text(STUDY + '"controller.kind" = ["lqr", "1"]\n')
+    assert main(["study", str(folder / "study.toml"), "--out", str(folder / "out"),
+                 "--workers", "1"]) == 0
+    assert len(list((folder / "out" / "grid" / "figures").glob("*.png"))) == 2
+
+
 def test_a_bad_point_is_an_error_row_and_the_study_goes_on(folder, capsys):
     (folder / "case.toml").write_text(CASE)
     (folder / "study.toml").write_text(STUDY + '"constraints.delta" = [0.02, "wide"]\n')

@@ -87,5 +87,5 @@ def study(study_path: str | Path, out: str | Path, workers: int | None = None,
     task = s.base["task"]
     points = task.get("points") or [task.get("upper_left")]
     start = points[0] if task.get("kind") != "joint" else None
-    study_figures(rows, s.axes, folder / "figures", start)
+    study_figures(rows, s.points(), s.axes, folder / "figures", start)
     return rows, folder

@@ -228,18 +228,22 @@ def weight_fit(fit, points=(), *, target_label: str | None = None, ax=None):
     return ax
 
 
-def study_figures(rows: list[dict], axes: dict, out: Path, start=None) -> list[Path]:
+def study_figures(rows: list[dict], points: list[dict], axes: dict, out: Path,
+                  start=None) -> list[Path]:
     """A DLCC heat map over two offset axes, and DLCC against each swept axis (one line per value
-    of the others). With ``start`` (the task's first point, m) the map is drawn where the task
-    starts, in the world, with the robot's base at the origin."""
+    of the others). ``rows`` are the study's rows for ``points`` (same order). With ``start``
+    (the task's first point, m) the map is drawn where the task starts, in the world, with the
+    robot's base at the origin."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = []
+    dlcc = [_value(row, "dlcc_kg") for row in rows]
     offsets = [a for a in axes if a.startswith("task.offset_")]
     if len(offsets) == 2:
-        files.append(save(_heat_map(rows, axes, *offsets, start), out / "dlcc_map.png"))
+        files.append(save(_heat_map(dlcc, points, axes, *offsets, start), out / "dlcc_map.png"))
     for axis in axes:
-        files.append(save(_against(rows, axes, axis), out / f"dlcc_vs_{axis.replace('.', '_')}.png"))
+        files.append(save(_against(dlcc, points, axes, axis),
+                          out / f"dlcc_vs_{axis.replace('.', '_')}.png"))
     return files
 
 
@@ -250,13 +254,12 @@ def _value(row, key):
         return np.nan
 
 
-def _heat_map(rows, axes, ax_x, ax_y, start=None):
-    ax = _axes(None)
+def _heat_map(dlcc, points, axes, ax_x, ax_y, start=None, *, ax=None):
+    ax = _axes(ax)
     xs, ys = axes[ax_x], axes[ax_y]
     grid = np.full((len(ys), len(xs)), np.nan)
-    for row in rows:
-        i, j = ys.index(_value(row, ax_y)), xs.index(_value(row, ax_x))
-        grid[i, j] = _value(row, "dlcc_kg")
+    for value, point in zip(dlcc, points):
+        grid[ys.index(point[ax_y]), xs.index(point[ax_x])] = value
     ix, iy = "xyz".index(ax_x[-1]), "xyz".index(ax_y[-1])
     x0, y0 = (start[ix], start[iy]) if start is not None else (0.0, 0.0)
     mesh = ax.pcolormesh(np.add(xs, x0), np.add(ys, y0), grid, shading="nearest", cmap="viridis")
@@ -271,29 +274,20 @@ def _heat_map(rows, axes, ax_x, ax_y, start=None):
     return ax
 
 
-def _against(rows, axes, axis):
-    ax = _axes(None)
+def _against(dlcc, points, axes, axis, *, ax=None):
+    ax = _axes(ax)
     others = [a for a in axes if a != axis]
     groups: dict[tuple, list] = {}
-    for row in rows:
-        groups.setdefault(tuple(row[a] for a in others), []).append(row)
-    for label, members in groups.items():
-        order = [axes[axis].index(_parse(m[axis])) for m in members]
-        members = [m for _, m in sorted(zip(order, members), key=lambda p: p[0])]
-        xs = [str(m[axis]) for m in members]
-        name = ", ".join(f"{a}={v}" for a, v in zip(others, label)) or "DLCC"
-        ax.plot(xs, [_value(m, "dlcc_kg") for m in members], "o-", label=name)
-    ax.set(xlabel=axis, ylabel="DLCC (kg)")
+    for value, point in zip(dlcc, points):
+        key = tuple(json.dumps(point[a], sort_keys=True) for a in others)
+        groups.setdefault(key, []).append((axes[axis].index(point[axis]), value))
+    ticks = [label(v if isinstance(v, str) else json.dumps(v)) for v in axes[axis]]
+    for key, members in groups.items():
+        members.sort()
+        name = ", ".join(f"{a}={v}" for a, v in zip(others, key)) or "DLCC"
+        ax.plot([i for i, _ in members], [v for _, v in members], "o-", label=label(name))
+    ax.set_xticks(range(len(ticks)), ticks)
+    ax.set(xlabel=label(axis), ylabel="DLCC (kg)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     return ax
-
-
-def _parse(cell):
-    """A CSV cell back to the axis value it was written from."""
-    for convert in (json.loads, float):
-        try:
-            return convert(cell)
-        except (TypeError, ValueError):
-            continue
-    return cell

@@ -105,46 +105,57 @@ class Robot:
         return replace(self, model=self.unloaded_model, payload=None)
 
     # ------------------------------------------------------------------------ dynamics
+    def _q(self, q, v=None):
+        """q (and v) as arrays of this model's sizes, or a TaskError saying which sizes."""
+        q = np.asarray(q, float)
+        if q.shape != (self.model.nq,) or (v is not None and np.shape(v) != (self.model.nv,)):
+            raise TaskError(f"{self.name} takes q of {self.model.nq} and v of {self.model.nv} "
+                            f"values, got {q.shape} and {np.shape(v) if v is not None else '-'}")
+        return q
+
     def mass_matrix(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
         """M(q), symmetric (kg, kg m, kg m^2)."""
-        return pin.crba(self.model, data or self.model.createData(), q).copy()
+        return pin.crba(self.model, data or self.model.createData(), self._q(q)).copy()
 
     def coriolis(self, q: np.ndarray, v: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
         """C(q, v) with dM/dt - 2C skew-symmetric."""
-        return pin.computeCoriolisMatrix(self.model, data or self.model.createData(), q, v).copy()
+        return pin.computeCoriolisMatrix(self.model, data or self.model.createData(),
+                                         self._q(q, v), v).copy()
 
     def gravity(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
         """g(q), generalized gravity (N, N m)."""
-        return pin.computeGeneralizedGravity(self.model, data or self.model.createData(), q).copy()
+        return pin.computeGeneralizedGravity(self.model, data or self.model.createData(),
+                                             self._q(q)).copy()
 
     def nonlinear_effects(self, q: np.ndarray, v: np.ndarray,
                           data: pin.Data | None = None) -> np.ndarray:
         """C(q, v) v + g(q)."""
-        return pin.nonLinearEffects(self.model, data or self.model.createData(), q, v).copy()
+        return pin.nonLinearEffects(self.model, data or self.model.createData(), self._q(q, v),
+                                    v).copy()
 
     def inverse_dynamics(self, q, v, a, data: pin.Data | None = None) -> np.ndarray:
         """tau = M(q) a + C(q, v) v + g(q) (RNEA)."""
-        return pin.rnea(self.model, data or self.model.createData(), q, v, a).copy()
+        return pin.rnea(self.model, data or self.model.createData(), self._q(q, v), v, a).copy()
 
     def frame_pose(self, q: np.ndarray, frame: str | None = None,
                    data: pin.Data | None = None) -> pin.SE3:
         """World placement of a frame (the payload frame by default)."""
         fid, data = self._frame(frame), data or self.model.createData()
-        pin.framesForwardKinematics(self.model, data, q)
+        pin.framesForwardKinematics(self.model, data, self._q(q))
         return pin.SE3(data.oMf[fid])
 
     def frame_jacobian(self, q: np.ndarray, frame: str | None = None,
                        data: pin.Data | None = None) -> np.ndarray:
         """6 x nv Jacobian [linear; angular] at the frame origin, in world-aligned axes."""
         fid = self._frame(frame)
-        J = pin.computeFrameJacobian(self.model, data or self.model.createData(), q, fid,
+        J = pin.computeFrameJacobian(self.model, data or self.model.createData(), self._q(q), fid,
                                      pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         return np.reshape(J, (6, self.model.nv)).copy()  # a 1-dof model comes back flat
 
     def body_placements(self, q: np.ndarray, data: pin.Data | None = None) -> list[pin.SE3]:
         """World placement of every joint body (index 0 is the universe)."""
         data = data or self.model.createData()
-        pin.forwardKinematics(self.model, data, q)
+        pin.forwardKinematics(self.model, data, self._q(q))
         return [pin.SE3(m) for m in data.oMi]
 
     def position_limits(self) -> list[tuple[str, int, float, float]]:

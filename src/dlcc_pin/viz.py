@@ -73,7 +73,10 @@ def _meshes(vis, robot: Robot):
     try:
         visual = pin.buildGeomFromUrdfString(robot.model, robot.urdf, pin.GeometryType.VISUAL,
                                              package_dirs=dirs)
-    except (ValueError, RuntimeError):
+    except (ValueError, RuntimeError) as exc:
+        warnings.warn(f"the visual meshes of {robot.name} cannot be loaded ({exc}); the "
+                      "playback draws a skeleton instead (give [robot] package_dirs)",
+                      stacklevel=2)
         return None
     if visual.ngeoms == 0:
         return None
