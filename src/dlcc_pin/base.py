@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .errors import TaskError
 from .trajectory import PiecewisePath
@@ -54,6 +53,8 @@ def base_motion(path: PiecewisePath, t: np.ndarray, L0: float, theta0: float = 0
         raise TaskError(f"a base path is planar (x, y); got {path.points.shape[1]} coordinates")
     if t[-1] > path.duration + 1e-9:
         raise TaskError(f"the base path lasts {path.duration} s, the task {t[-1]} s")
+
+    from scipy.integrate import solve_ivp  # 0.3 s to import: only the wheeled base pays it
 
     def rhs(time, theta):
         return heading_rate(theta, path(time)[1][0], L0)

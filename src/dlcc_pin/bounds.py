@@ -19,7 +19,6 @@ from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import brentq
 
 from .binding import Binding
 from .payload import Payload
@@ -113,6 +112,8 @@ class OpenLoop:
              max_mass: float) -> float | None:
         """Where the closed-loop margin of ``constraint``, measured at ``mass``, reaches zero if it
         differs from the open-loop one by a constant; None when that cannot be estimated."""
+        from scipy.optimize import brentq
+
         at = self.margin(constraint, mass)
         if at is None or not np.isfinite(closed_loop_margin):
             return None

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import blas, lapack
 
 from .base import BaseMotion
 from .errors import TaskError
@@ -97,41 +98,59 @@ def orientation_profile(task: Task, t: np.ndarray, R_hold: np.ndarray):
 
 
 def _pad(p: np.ndarray) -> np.ndarray:
-    """2-D points get z = 0 (compared only in x, y)."""
+    """Points (K, 2 or 3) as (K, 3): 2-D points get z = 0 (compared only in x, y)."""
     return np.pad(p, ((0, 0), (0, 3 - p.shape[1])))
 
 
 class _Solver:
-    """Newton pose solver and rate resolver on the controlled joints of one robot."""
+    """Newton pose solver and rate resolver on the controlled joints of one robot.
+
+    :meth:`state` runs one kinematic pass (placements and joint Jacobians together); the Newton
+    steps and the rates read it, so a converged sample costs three passes: the warm-started
+    guess, the check after one step (whose Jacobian the rates reuse), the velocity pass for
+    J_dot q_dot. Small solves go straight to LAPACK.
+    """
 
     def __init__(self, robot: Robot, rows: np.ndarray, frame_id: int):
         self.robot, self.model, self.data = robot, robot.model, robot.model.createData()
         self.rows, self.fid = rows, frame_id
         self.ic, self.ip = robot.ic, robot.ip
+        self.at = None  # the q of the last state
+
+    def state(self, q) -> None:
+        """Frame placement and Jacobian (world-aligned, 6 x nv) at q."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacement(self.model, self.data, self.fid)
+        self.pose = self.data.oMf[self.fid]
+        self.J = np.reshape(pin.getFrameJacobian(self.model, self.data, self.fid, WORLD),
+                            (6, self.model.nv))
+        self.at = q
 
     def error(self, q, p_des, R_des, rows=None) -> np.ndarray:
-        pin.framesForwardKinematics(self.model, self.data, q)
-        pose = self.data.oMf[self.fid]
+        """Task error at q against the position ``p_des`` (3,) and rotation ``R_des`` (or None)."""
+        self.state(q)
         err = np.zeros(6)
-        err[:3] = _pad(p_des[None])[0] - pose.translation
+        err[:3] = p_des - self.pose.translation
         if R_des is not None:
-            err[3:] = pin.log3(R_des @ pose.rotation.T)
+            err[3:] = pin.log3(R_des @ self.pose.rotation.T)
         return err[self.rows if rows is None else rows]
 
     def jacobian(self, q, rows=None) -> np.ndarray:
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, WORLD)
-        return np.reshape(J, (6, self.model.nv))[self.rows if rows is None else rows]
+        if self.at is not q:
+            self.state(q)
+        return self.J[self.rows if rows is None else rows]
 
     def newton(self, q, p_des, R_des, rows=None, iters=200, tol=1e-12):
         """Damped Newton on the controlled joints; (q, converged). ``rows``: task rows to solve."""
         rows = self.rows if rows is None else rows
         for _ in range(iters):
             err = self.error(q, p_des, R_des, rows)
-            if np.linalg.norm(err) < tol:
+            size = blas.dnrm2(err)
+            if size < tol:
                 return q, True
-            J = self.jacobian(q, rows)[:, self.ic]
-            damping = 1e-6 + 1e-2 * min(1.0, np.linalg.norm(err))
-            step = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(len(rows)), err)
+            J = self.J[rows][:, self.ic]
+            damping = 1e-6 + 1e-2 * min(1.0, size)
+            step = J.T @ _spd(J @ J.T + damping**2 * np.eye(len(rows)), err)
             step *= min(1.0, 0.3 / np.abs(step).max())  # at most 0.3 rad (or m) per step
             dq = np.zeros(self.model.nv)
             dq[self.ic] = step
@@ -142,20 +161,26 @@ class _Solver:
         """Controlled-joint velocity and acceleration for task rates xd, xdd (rows of 6)."""
         nv = self.model.nv
         J = self.jacobian(q)
-        Jc = J[:, self.ic]
-        sigma = np.linalg.svd(Jc, compute_uv=False).min()
+        Jc = np.ascontiguousarray(J[:, self.ic])
+        sigma = float(lapack.dgesdd(Jc, compute_uv=0)[1].min())
         if not sigma > 1e-12:  # exactly singular: no rates to solve for (the caller explains)
             return np.full(nv, np.nan), np.full(nv, np.nan), 0.0
+        lu, piv, _ = lapack.dgetrf(Jc)
         v = np.zeros(nv)
         v[self.ip] = v_base
-        v[self.ic] = np.linalg.solve(Jc, xd - J[:, self.ip] @ v_base)
+        v[self.ic] = lapack.dgetrs(lu, piv, xd - J[:, self.ip] @ v_base)[0]
         a0 = np.zeros(nv)
         a0[self.ip] = a_base
         pin.forwardKinematics(self.model, self.data, q, v, a0)
         drift = pin.getFrameClassicalAcceleration(self.model, self.data, self.fid, WORLD).vector
         a = a0.copy()
-        a[self.ic] = np.linalg.solve(Jc, xdd - drift[self.rows])
+        a[self.ic] = lapack.dgetrs(lu, piv, xdd - drift[self.rows])[0]
         return v, a, sigma
+
+
+def _spd(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with M x = b for a small symmetric positive definite M (LAPACK dposv)."""
+    return lapack.dposv(M, b)[1]
 
 
 def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
@@ -180,7 +205,7 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
             "joint-space path)" + (" — a redundant arm on a prescribed base is not supported"
                                    if redundant else ""))
     solver = _Solver(robot, rows, robot.frame_id)
-    p, pd, pdd = task.path(t)
+    p, pd, pdd = (_pad(x) for x in task.path(t))
     q = robot.neutral()
     base_q = task.base.q if task.base is not None else np.zeros((len(t), 0))
     q[robot.ip] = base_q[0] if len(robot.ip) else q[robot.ip]
@@ -199,21 +224,26 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
         return _finish(robot, t, Q, V, A, R_des, sigma, rows, task)
     N = len(t)
     Q, V, A = np.zeros((N, robot.model.nq)), np.zeros((N, robot.model.nv)), np.zeros((N, robot.model.nv))
-    sigma = np.inf
+    xd, xdd = np.hstack([pd, w_des])[:, rows], np.hstack([pdd, dw_des])[:, rows]
+    X, Rot = np.zeros((N, 3)), np.zeros((N, 3, 3))
+    sigma, predictor = np.inf, np.zeros(robot.model.nv)
     for k in range(N):
+        if k:  # warm start: the previous pose moved on by its velocity and acceleration
+            h = t[k] - t[k - 1]
+            predictor[robot.ic] = h * (V[k - 1, robot.ic] + 0.5 * h * A[k - 1, robot.ic])
+            q = pin.integrate(robot.model, q, predictor)
         if len(robot.ip):
             q[robot.ip] = base_q[k]
         q, ok = solver.newton(q, p[k], None if R_des is None else R_des[k])
         _check_reached(ok, t[k], p[k])
-        xd, xdd = np.concatenate([_pad(pd[k:k + 1])[0], w_des[k]]), np.concatenate(
-            [_pad(pdd[k:k + 1])[0], dw_des[k]])
         vb = task.base.v[k] if task.base is not None else np.zeros(0)
         ab = task.base.a[k] if task.base is not None else np.zeros(0)
-        v, a, s = solver.rates(q, vb, ab, xd[rows], xdd[rows])
+        X[k], Rot[k] = solver.pose.translation, solver.pose.rotation  # at the converged q
+        v, a, s = solver.rates(q, vb, ab, xd[k], xdd[k])
         _check_singular(s, task, t[k], p[k])
         sigma = min(sigma, s)
         Q[k], V[k], A[k] = q, v, a
-    return _finish(robot, t, Q, V, A, R_des, sigma, rows, task)
+    return _finish(robot, t, Q, V, A, R_des, sigma, rows, task, (X, Rot))
 
 
 def _check_singular(s: float, task: Task, time: float, point) -> None:
@@ -224,12 +254,16 @@ def _check_singular(s: float, task: Task, time: float, point) -> None:
                         "singularity; move the path, or give task.seed on another branch")
 
 
-def _finish(robot, t, Q, V, A, R_des, sigma, rows, task) -> DesiredTrajectory:
+def _finish(robot, t, Q, V, A, R_des, sigma, rows, task, poses=None) -> DesiredTrajectory:
+    """The desired trajectory, with the frame's positions (equal to the path to the solve
+    tolerance) and rotations (``poses``: those the solve ended at, else computed)."""
     _check_limits(robot, t, Q)
-    data = robot.model.createData()
-    poses = [robot.frame_pose(q, data=data) for q in Q]
-    x = np.array([pose.translation for pose in poses])  # equals the path to the solve tolerance
-    R = R_des if R_des is not None else np.array([pose.rotation for pose in poses])
+    if poses is None:
+        data = robot.model.createData()
+        placed = [robot.frame_pose(q, data=data) for q in Q]
+        poses = (np.array([p.translation for p in placed]), np.array([p.rotation for p in placed]))
+    x, rotations = poses
+    R = R_des if R_des is not None else rotations
     return DesiredTrajectory(t, Q, V, A, x, R, sigma, {"task_rows": rows.tolist()})
 
 
@@ -250,11 +284,11 @@ def _resolved_redundancy(solver: _Solver, task: Task, t: np.ndarray, q0: np.ndar
     rest = q0.copy()
 
     def targets(time):
-        p, pd, pdd = task.path(np.array([time]))
+        p, pd, pdd = (_pad(x) for x in task.path(np.array([time])))
         R, w, dw = orientation_profile(task, np.array([time]), R_hold if R_hold is not None
                                        else np.eye(3))
-        xd = np.concatenate([_pad(pd)[0], w[0]])[rows]
-        xdd = np.concatenate([_pad(pdd)[0], dw[0]])[rows]
+        xd = np.concatenate([pd[0], w[0]])[rows]
+        xdd = np.concatenate([pdd[0], dw[0]])[rows]
         return p[0], (R[0] if R_hold is not None else None), xd, xdd
 
     def accel(q, v, time):
@@ -300,7 +334,8 @@ def solve_position(robot: Robot, point, seed: np.ndarray, free: list[str]) -> np
     pinned = [n for n in robot.controlled if n not in free]
     reduced = Robot(robot.model, robot.name, robot.urdf, robot.payload_frame, tuple(free),
                     robot.prescribed + tuple(pinned), robot.motors, robot.source)
-    q, ok = _Solver(reduced, np.arange(3), robot.frame_id).newton(q, np.asarray(point, float), None)
+    q, ok = _Solver(reduced, np.arange(3), robot.frame_id).newton(
+        q, _pad(np.asarray(point, float)[None])[0], None)
     _check_reached(ok, 0.0, point)
     return _angles(robot, q)
 

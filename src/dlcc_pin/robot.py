@@ -163,7 +163,7 @@ class Robot:
         return position_limits(self.model, self.controlled)
 
     def _frame(self, frame: str | None) -> int:
-        return frame_index(self.model, frame or self.payload_frame)
+        return self.frame_id if frame is None else frame_index(self.model, frame)
 
     def neutral(self) -> np.ndarray:
         return pin.neutral(self.model)
@@ -339,8 +339,8 @@ def _rotor_parameters(model: pin.Model, source, path: Path | None) -> None:
     name = str(source)
     if path is None or name not in erd.ROBOTS:
         return
-    srdf = getattr(erd.ROBOTS[name](), "srdf_path", None)
-    if srdf and Path(srdf).exists() and "rotor_params" in Path(srdf).read_text():
+    srdf = urdf_file.example_robot_files(name)[2]
+    if srdf is not None and srdf.exists() and "rotor_params" in srdf.read_text():
         pin.loadRotorParameters(model, str(srdf), False)
 
 

@@ -77,17 +77,27 @@ def _decoded(raw: bytes, path: Path) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def _example_robot(name: str, dirs: list[Path]):
+def example_robot_files(name: str) -> tuple[Path, Path, Path | None]:
+    """(URDF, model folder, SRDF or None) of an example-robot-data robot, found from its loader's
+    class attributes (instantiating a loader builds the whole robot with its meshes: 0.3-0.7 s)."""
     import example_robot_data as erd
+    from example_robot_data.utils import getModelPath
 
     if name not in erd.ROBOTS:
         raise RobotFileError(f"'{name}' is neither a file nor an example-robot-data robot; "
                              f"known robots: {', '.join(sorted(erd.ROBOTS))}")
-    loader = erd.ROBOTS[name]()
-    path = Path(loader.df_path).resolve()
-    if path.suffix != ".urdf":
-        raise RobotFileError(f"example-robot-data '{name}' is described by {path.name}, not a URDF")
-    model_dir = Path(loader.model_path).resolve()
+    loader = erd.ROBOTS[name]
+    if not loader.urdf_filename:
+        raise RobotFileError(f"example-robot-data '{name}' is described by an SDF, not a URDF")
+    relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    model_dir = Path(loader.model_path or getModelPath(relative)).resolve()
+    srdf = (model_dir / loader.path / loader.srdf_subpath / loader.srdf_filename
+            if loader.srdf_filename else None)
+    return (model_dir / relative).resolve(), model_dir, srdf
+
+
+def _example_robot(name: str, dirs: list[Path]):
+    path, model_dir, _ = example_robot_files(name)
     return path.read_text(), path, dirs + [model_dir, model_dir.parent.parent]
 
 
