@@ -23,6 +23,7 @@ import pinocchio as pin
 from .binding import Binding
 from .payload import Payload
 from .robot import Robot, frame_index
+from .rootfind import root as bracketed_root
 from .zmp import along, inradius, polygon_edges, support_polygons
 
 
@@ -41,6 +42,25 @@ class Bound:
     def from_dict(cls, d: dict) -> Bound:
         return cls(d["kind"], float(d["mass"]), Binding(d["constraint"], d["joint"],
                                                         float(d["time"]), d.get("reason", "")))
+
+
+TERMS: dict = {}  # the last few payload_torques, by robot, motion and payload (studies reuse them)
+TERMS_KEPT = 8
+
+
+def cached_payload_torques(robot: Robot, payload: Payload, desired, moving: bool = True):
+    """:func:`payload_torques` along ``desired`` (at rest when not ``moving``), kept for the next
+    search on the same robot, motion and payload shape (the objects themselves are kept with the
+    result, so their identities stay valid)."""
+    key = (id(robot.model), id(desired), repr(payload.with_mass(1.0)), moving)
+    found = TERMS.get(key)
+    if found is None:
+        zeros = np.zeros_like(desired.v)
+        v, a = (desired.v, desired.a) if moving else (zeros, zeros)
+        found = TERMS[key] = (payload_torques(robot, payload, desired.q, v, a), robot, desired)
+        while len(TERMS) > TERMS_KEPT:
+            TERMS.pop(next(iter(TERMS)))
+    return found[0]
 
 
 def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.ndarray, np.ndarray]:
@@ -91,7 +111,7 @@ class OpenLoop:
         """Motor torques tau_0 and tau_1 (K, nc) along the desired motion: the inverse dynamics
         of :func:`payload_torques` plus, in tau_0, the joint friction at the desired speeds."""
         d = self.case.desired
-        tau0, tau1 = payload_torques(self.robot, self.case.payload(1.0), d.q, d.v, d.a)
+        tau0, tau1 = cached_payload_torques(self.robot, self.case.payload(1.0), d)
         motors = self.robot.motors
         if motors.has_friction:
             tau0 = tau0 + motors.friction(d.v[:, self.robot.ic],
@@ -112,8 +132,6 @@ class OpenLoop:
              max_mass: float) -> float | None:
         """Where the closed-loop margin of ``constraint``, measured at ``mass``, reaches zero if it
         differs from the open-loop one by a constant; None when that cannot be estimated."""
-        from scipy.optimize import brentq
-
         at = self.margin(constraint, mass)
         if at is None or not np.isfinite(closed_loop_margin):
             return None
@@ -123,13 +141,13 @@ class OpenLoop:
             return self.margin(constraint, m) + offset
 
         if closed_loop_margin < 0:
-            return brentq(shifted, 0.0, mass, xtol=1e-9) if shifted(0.0) > 0 else None
+            return bracketed_root(shifted, 0.0, mass, xtol=1e-9) if shifted(0.0) > 0 else None
         top = mass
         while shifted(top) >= 0:
             if top >= max_mass:
                 return None
             top = min(2 * top + 1.0, max_mass)
-        return brentq(shifted, mass, top, xtol=1e-9)
+        return bracketed_root(shifted, mass, top, xtol=1e-9)
 
 
 class TorqueMargin:
@@ -230,8 +248,7 @@ class ZmpMargin:
 def static_bound(case) -> Bound:
     """Largest payload held at rest at every pose of the path (gravity against the rest torque)."""
     d, robot = case.desired, case.robot
-    zeros = np.zeros((len(d.q), robot.model.nv))
-    tau0, tau1 = payload_torques(robot, case.payload(1.0), d.q, zeros, zeros)
+    tau0, tau1 = cached_payload_torques(robot, case.payload(1.0), d, moving=False)
     rest = robot.motors.torque_scale
     m, k, j = affine_bound(tau0, tau1, -rest + 0 * tau0, rest + 0 * tau0)
     return Bound("static", m, Binding("torque", robot.controlled[j], float(d.t[k])))

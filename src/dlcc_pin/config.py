@@ -12,6 +12,7 @@ anything runs, and every problem names the file, the key and the fix. See
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -260,9 +261,30 @@ def robot_from(data: dict, folder: Path, source=None):
         return load_robot(urdf, **r)
 
 
-def build(data: dict, folder: Path, source=None) -> CaseFile:
-    """Turn checked case-file data into a :class:`Case` (paths relative to ``folder``)."""
+MOTIONS: dict = {}  # recent (robot, settings, desired motion, base) by what determines them
+MOTIONS_KEPT = 4
+
+
+def motion(data: dict, folder: Path, source=None):
+    """(robot, simulation settings, task section, desired motion, base motion) of checked
+    case-file data. The last few are kept, keyed by the robot, task and simulation sections and
+    the robot file's size and time, so the points of a study that differ only in the controller,
+    the constraints or the payload solve their motion once."""
     source = source or folder
+    urdf = urdf_file(str(data["robot"]["urdf"]), Path(folder))
+    stamp = (urdf.stat().st_size, urdf.stat().st_mtime_ns) if urdf is not None and urdf.is_file() \
+        else None
+    key = json.dumps([data["robot"], data["task"], data.get("simulation", {}), str(folder), stamp],
+                     sort_keys=True, default=str)
+    found = MOTIONS.get(key)
+    if found is None:
+        found = MOTIONS[key] = _motion(data, folder, source)
+        while len(MOTIONS) > MOTIONS_KEPT:
+            MOTIONS.pop(next(iter(MOTIONS)))
+    return found
+
+
+def _motion(data: dict, folder: Path, source):
     robot = robot_from(data, folder, source)
     with _Where(source, "simulation"):
         sim = SimSettings(**data.get("simulation", {}))
@@ -275,6 +297,13 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
         task = _task(spec_data, base_data, path, robot, sim, source)
         desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
         base = _base(base_data, task.duration, sim.dt / 2) if task.base else None
+    return robot, sim, spec_data, desired, base
+
+
+def build(data: dict, folder: Path, source=None) -> CaseFile:
+    """Turn checked case-file data into a :class:`Case` (paths relative to ``folder``)."""
+    source = source or folder
+    robot, sim, spec_data, desired, base = motion(data, folder, source)
     with _Where(source, "controller"):
         spec = ControllerSpec(**data.get("controller", {}))
     with _Where(source, "search"):

@@ -322,7 +322,8 @@ class DLCCResult:
 
 
 def search(case: Case, tol: float = SearchSettings.tol, max_mass: float = SearchSettings.max_mass,
-           max_simulations: int = SearchSettings.max_simulations, progress=None) -> DLCCResult:
+           max_simulations: int = SearchSettings.max_simulations, progress=None,
+           start: float | None = None) -> DLCCResult:
     """The largest payload (kg) for which every constraint holds, to within ``tol``.
 
     Args:
@@ -332,8 +333,11 @@ def search(case: Case, tol: float = SearchSettings.tol, max_mass: float = Search
         max_simulations: hard cap on closed-loop runs.
         progress: optional object with ``trial(trial)`` after each run and ``step(t, duration)``
             as a run goes (either may be missing).
+        start: a payload to try first (kg), e.g. a similar case's DLCC; the open-loop bounds still
+            cap it.
     """
-    return _Search(case, SearchSettings(tol, max_mass, max_simulations), progress).result()
+    settings = SearchSettings(tol, max_mass, max_simulations)
+    return _Search(case, settings, progress).result(start)
 
 
 class _Search:
@@ -362,9 +366,11 @@ class _Search:
         return self.open_loop.root(trial.check.tightest, trial.mass, trial.check.margin,
                                    self.settings.max_mass)
 
-    def result(self) -> DLCCResult:
+    def result(self, start: float | None = None) -> DLCCResult:
         tol, max_mass = self.settings.tol, self.settings.max_mass
         guess = min(b.mass for name, b in self.bounds.items() if name != "static")
+        if start is not None and np.isfinite(start) and start > 0:
+            guess = min(guess, start)
         lo, hi = self.bracket(guess)
         if lo is None:  # infeasible without payload
             return self.record(hi, hi)

@@ -39,6 +39,8 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExe
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from . import config
 from .errors import CaseFileError, DlccError, ResultExists, StudyError
 from .provenance import finite
@@ -52,14 +54,39 @@ SCHEDULER_TIMEOUT = 10.0  # s
 MAX_POINTS = 100_000  # grid points in one study
 
 
+SIDE_EFFECTS = {  # axes that change more than their own key, unless the study holds the weights
+    "constraints.delta": "also scales Bryson's Q",
+    "motors.scale": "also scales Bryson's R",
+}
+
+
 @dataclass(frozen=True)
 class Study:
-    """A base case (raw case-file data and its absolute folder) and the axes to vary."""
+    """A base case (raw case-file data and its absolute folder) and the axes to vary.
+
+    ``hold_weights``: every point uses the base case's Q and R (Bryson's rule scales Q with delta
+    and R with the motors, so without it a ``constraints.delta`` or ``motors.scale`` axis changes
+    the controller too).
+    """
 
     base: dict
     folder: Path
     axes: dict
     name: str = "study"
+    hold_weights: bool = False
+
+    def label(self, axis: str) -> str:
+        """The table's column header of ``axis``: says when it changes more than its key."""
+        note = None if self.hold_weights else SIDE_EFFECTS.get(axis)
+        return f"{axis} ({note})" if note else axis
+
+    def weights(self) -> tuple[list, list] | None:
+        """The base case's Q and R when the study holds them, else None."""
+        if not self.hold_weights:
+            return None
+        case = config.build(self.base, self.folder).case
+        Q, R = case.weights(case.robot)
+        return Q.tolist(), R.tolist()
 
     def points(self) -> list[dict]:
         """Every grid point: {axis: value}."""
@@ -78,10 +105,12 @@ def read_study(path: str | Path) -> Study:
     """A study file: ``base = "case.toml"`` (relative to the study file), ``name``, ``[axes]``."""
     path = Path(path)
     data = config.read_toml(path, "study file")
-    unknown = set(data) - {"base", "name", "axes"}
+    unknown = set(data) - {"base", "name", "axes", "hold_weights"}
     if unknown:
         raise CaseFileError(f"{path}: unknown key '{sorted(unknown)[0]}'; valid keys: base, name, "
-                            "axes")
+                            "axes, hold_weights")
+    if not isinstance(data.get("hold_weights", False), bool):
+        raise CaseFileError(f"{path}: hold_weights must be true or false")
     if not isinstance(data.get("base"), str) or not isinstance(data.get("axes"), dict) or not (
             data["axes"]):
         raise CaseFileError(f"{path} needs base = \"case.toml\" (a string) and an [axes] table")
@@ -102,7 +131,7 @@ def read_study(path: str | Path) -> Study:
     if count > MAX_POINTS:
         raise CaseFileError(f"{path}: the axes make {count} grid points, more than "
                             f"{MAX_POINTS}; split the study or use fewer values")
-    return Study(base, base_path.parent, data["axes"], name)
+    return Study(base, base_path.parent, data["axes"], name, data.get("hold_weights", False))
 
 
 def _apply(data: dict, axis: str, value, folder: Path) -> None:
@@ -149,20 +178,30 @@ def case_key(data: dict, folder: Path) -> str:
     return digest.hexdigest()[:16]
 
 
-def run_point(data: dict, folder: str) -> dict:
-    """DLCC of one case; never raises (the row's status says what went wrong)."""
+def run_point(data: dict, folder: str, start: float | None = None, weights=None) -> dict:
+    """DLCC of one case; never raises (the row's status says what went wrong).
+
+    ``start``: a neighbour's DLCC to try first (kg); ``weights``: (Q, R) to use instead of
+    Bryson's rule for this point.
+    """
+    from dataclasses import replace
+
     from .dlcc import search
 
-    start = time.perf_counter()
+    began = time.perf_counter()
     try:
         cf = config.build(data, Path(folder))
-        result = search(cf.case, cf.tol, cf.max_mass, cf.search.max_simulations)
+        case = cf.case
+        if weights is not None:
+            Q, R = (np.asarray(w, float) for w in weights)
+            case = replace(case, controller=replace(case.controller, Q=Q, R=R))
+        result = search(case, cf.tol, cf.max_mass, cf.search.max_simulations, start=start)
         row = result.row() | {"status": "ok"}
     except DlccError as exc:
         row = error_row(f"error: {exc}")
     except Exception as exc:  # a bug must not end a study: the row names it
         row = error_row(f"error: internal {type(exc).__name__}: {exc}")
-    row["wall_s"] = time.perf_counter() - start
+    row["wall_s"] = time.perf_counter() - began
     return row
 
 
@@ -339,12 +378,14 @@ class Table:
         record = self.rows[key]
         return {"key": key, **{a: _cell(record["point"][a]) for a in self.axes}, **record["row"]}
 
-    def write_csv(self, keys: list[str]) -> None:
-        """results.csv: the rows of ``keys`` (those computed), in that order, replaced whole."""
+    def write_csv(self, keys: list[str], labels: dict | None = None) -> None:
+        """results.csv: the rows of ``keys`` (those computed), in that order, replaced whole;
+        ``labels``: column headers for the axes (default: their names)."""
         buffer = io.StringIO()
         writer = csv.DictWriter(buffer, fieldnames=["key", *self.axes, *OUTPUTS],
                                 extrasaction="ignore")
-        writer.writeheader()
+        writer.writerow({"key": "key", **{a: (labels or {}).get(a, a) for a in self.axes},
+                         **{o: o for o in OUTPUTS}})
         for key in keys:
             if key in self.rows:
                 writer.writerow(self.flat(key))
@@ -352,12 +393,18 @@ class Table:
 
 
 def run_study(study: Study, folder: str | Path, pool: Pool | None = None,
-              keep_failed: bool = False, progress: bool = False) -> list[dict]:
+              keep_failed: bool = False, progress: bool = False, reuse: bool = True) -> list[dict]:
     """Compute every grid point missing from the table in ``folder``, writing rows as they
-    finish. Returns the rows of the grid, in grid order (flat, as in results.csv)."""
+    finish. Returns the rows of the grid, in grid order (flat, as in results.csv).
+
+    With ``reuse`` each point's search starts from the DLCC of its nearest finished neighbour
+    on the grid (and a worker keeps the motions and open-loop terms its points share).
+    """
     from tqdm import tqdm
 
     table = Table(folder, list(study.axes))
+    labels = {a: study.label(a) for a in study.axes}
+    weights = study.weights()
     points = study.points()
     prepared = []
     for point in points:
@@ -373,35 +420,69 @@ def run_study(study: Study, folder: str | Path, pool: Pool | None = None,
     todo = [p for p in prepared if not table.done(p[0], keep_failed)]
     own = pool is None
     pool = pool or executor()
-    pending: dict[Future, tuple] = {}
-    queue = iter(todo)
+    # Two waves on a checkerboard of the grid: the second starts from its first-wave neighbours'
+    # DLCCs, which are all known by then, so the hints (and the rows) do not depend on the order
+    # the executor finishes points in.
+    waves = [todo] if not reuse else [[p for p in todo if _parity(p[1], study.axes) == w]
+                                      for w in (0, 1)]
     try:
         with tqdm(total=len(points), initial=len(points) - len(todo), desc=study.name,
                   unit="case", disable=not progress) as bar:
-            while True:
-                while len(pending) < pool.width:  # rows land while others still run
-                    item = next(queue, None)
-                    if item is None:
-                        break
-                    key, point, data, failure = item
-                    if failure is not None:
-                        table.add(key, point, error_row(failure) | {"wall_s": 0.0})
-                        bar.update()
-                        continue
-                    pending[pool.submit(run_point, data, str(study.folder))] = (key, point)
-                if not pending:
-                    break
-                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    key, point = pending.pop(future)
-                    table.add(key, point, future.result())
-                    table.write_csv(keys)
-                    bar.update()
+            for wave in waves:
+                hints = {p[0]: _neighbour(p[1], study.axes, table, prepared) if reuse else None
+                         for p in wave}
+                _run_wave(wave, hints, weights, study, table, pool, bar, keys, labels)
     finally:
         if own:
             pool.close()
-    table.write_csv(keys)
+    table.write_csv(keys, labels)
     return [table.flat(k) for k in keys]
+
+
+def _run_wave(wave, hints, weights, study, table, pool, bar, keys, labels) -> None:
+    """Run the points of ``wave`` on ``pool``, a bounded window at a time, rows landing as they
+    finish."""
+    pending: dict[Future, tuple] = {}
+    queue = iter(wave)
+    while True:
+        while len(pending) < pool.width:  # rows land while others still run
+            item = next(queue, None)
+            if item is None:
+                break
+            key, point, data, failure = item
+            if failure is not None:
+                table.add(key, point, error_row(failure) | {"wall_s": 0.0})
+                bar.update()
+                continue
+            pending[pool.submit(run_point, data, str(study.folder), hints[key],
+                                weights)] = (key, point)
+        if not pending:
+            return
+        finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+        for future in finished:
+            key, point = pending.pop(future)
+            table.add(key, point, future.result())
+            table.write_csv(keys, labels)
+            bar.update()
+
+
+def _parity(point: dict, axes: dict) -> int:
+    return sum(axes[a].index(point[a]) for a in axes) % 2
+
+
+def _neighbour(point: dict, axes: dict, table: Table, prepared: list) -> float | None:
+    """The DLCC of the finished point nearest to ``point`` on the grid (in axis steps; the first
+    in grid order among equals), if any."""
+    def steps(other: dict) -> int:
+        return sum(abs(axes[a].index(point[a]) - axes[a].index(other[a])) for a in axes)
+
+    best = None
+    for key, other, _, _ in prepared:
+        row = table.rows.get(key, {}).get("row")
+        finished = row and row.get("status") == "ok" and isinstance(row.get("dlcc_kg"), float)
+        if finished and (best is None or steps(other) < best[0]):
+            best = (steps(other), row["dlcc_kg"])
+    return None if best is None else best[1]
 
 
 def _cell(value):

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 from typing import Literal, get_args
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .errors import TaskError
+from .rootfind import root
 
 
 @dataclass(frozen=True)
@@ -216,11 +216,12 @@ def _ramp(d: np.ndarray, b: float):
 
 def _corner_fractions(law, lengths: np.ndarray) -> np.ndarray:
     """tau in [0, 1] at which an arc-length law reaches each corner (0 and 1 included)."""
+
     targets = np.cumsum(lengths)[:-1] / lengths.sum()
     s_end = float(law(np.array([1.0]))[0][0])
     if abs(s_end - 1.0) > 1e-12:
         raise TaskError(f"a perimeter timing law must end at s = 1, got {s_end}")
-    taus = [brentq(lambda tau, c=c: float(law(np.array([tau]))[0][0]) - c, 0.0, 1.0, xtol=1e-15)
+    taus = [root(lambda tau, c=c: float(law(np.array([tau]))[0][0]) - c, 0.0, 1.0, xtol=1e-15)
             for c in targets]
     return np.array([0.0, *taus, 1.0])
 

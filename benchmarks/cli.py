@@ -1,0 +1,127 @@
+"""Where the time of a `dlcc` command goes, against the DLCC search it exists to run.
+
+Usage: python benchmarks/cli.py   (writes benchmarks/results/cli.json)
+
+Each command runs in a fresh interpreter, twice: once plainly (its wall time, the number that
+counts), once with timers wrapped around its phases — the robot (URDF read and checked), the
+desired motion (inverse kinematics), the open-loop bounds, the search (its simulations), the
+figures and the writing of the result folder; what is left is imports and start-up. Also timed:
+`python -c "import dlcc_pin"` and `dlcc --help`, each less a bare `python -c pass` measured in
+the same run.
+
+Targets (issue 18): wall time <= 1.5 x search + 0.5 s; import <= 0.3 s; --help <= 0.5 s; the
+inverse kinematics <= 10 % of one simulation's time.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from common import table, write
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMANDS = {
+    "ur5_line": ["run", str(ROOT / "examples/cases/ur5_line.toml")],
+    "mobile_square": ["run", str(ROOT / "examples/cases/mobile_square.toml")],
+    "paper sixr": ["paper", "sixr", "--controller", "exact", "--no-variants"],
+    "paper mobile": ["paper", "mobile", "--controller", "exact", "--no-variants"],
+}
+PHASES = {  # phase: (module, attribute) whose calls are timed
+    "robot": ("dlcc_pin.config", "load_robot", "dlcc_pin.paper", "load_robot"),
+    "desired motion": ("dlcc_pin.config", "desired_trajectory", "dlcc_pin.paper",
+                       "desired_trajectory"),
+    "bounds": ("dlcc_pin.bounds", "OpenLoop.__init__", "static_bound"),
+    "search": ("dlcc_pin.dlcc", "_Search.result"),
+    "figures": ("dlcc_pin.jobs", "figures", "dlcc_pin.paper", "paper_figures"),
+    "writing": ("dlcc_pin.results", "write_run"),
+}
+INSTRUMENT = """
+import json, sys, time, importlib
+start = time.perf_counter()
+spent, runs = {}, []
+def timed(phase, owner, name):
+    inner = getattr(owner, name)
+    def wrapper(*args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return inner(*args, **kwargs)
+        finally:
+            spent[phase] = spent.get(phase, 0.0) + time.perf_counter() - t
+    setattr(owner, name, wrapper)
+for phase, spec in PHASES.items():
+    for module, attribute in zip(spec[::2], spec[1::2]):
+        owner = importlib.import_module(module)
+        *path, name = attribute.split(".")
+        for part in path:
+            owner = getattr(owner, part)
+        timed(phase, owner, name)
+import dlcc_pin.dlcc as d
+run = d.run
+def counted(*args, **kwargs):
+    runs.append(1)
+    return run(*args, **kwargs)
+d.run = counted
+from dlcc_pin.cli import main
+code = main(ARGV)
+spent["total"] = time.perf_counter() - start
+spent["simulations"] = len(runs)
+print("PHASES", json.dumps(spent))
+sys.exit(code)
+"""
+
+
+def wall(argv: list[str]) -> float:
+    start = time.perf_counter()
+    subprocess.run(argv, check=True, capture_output=True, cwd=tempfile.gettempdir())
+    return time.perf_counter() - start
+
+
+def measure(name: str, args: list[str]) -> dict:
+    with tempfile.TemporaryDirectory() as out:
+        argv = [*args, "--out", out, "--force"]
+        plain = wall([sys.executable, "-m", "dlcc_pin.cli", *argv])
+        script = INSTRUMENT.replace("PHASES.items()", f"{PHASES!r}.items()").replace(
+            "ARGV", repr(argv))
+        done = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True,
+                              text=True, cwd=tempfile.gettempdir())
+    spent = json.loads(done.stdout.split("PHASES", 1)[1])
+    phases = {p: spent.get(p, 0.0) for p in PHASES}
+    search = phases["search"]  # the search loop; its bounds are their own phase
+    row = {"command": name, "wall_s": plain, "search_s": search,
+           "simulations": spent["simulations"], **{f"{p}_s": v for p, v in phases.items()},
+           "imports_and_other_s": max(spent["total"] - sum(phases.values()), 0.0)}
+    row["target_s"] = 1.5 * search + 0.5
+    row["ik_share_of_a_simulation"] = phases["desired motion"] / (search / max(row["simulations"],
+                                                                                1))
+    return row
+
+
+def main():
+    bare = min(wall([sys.executable, "-c", "pass"]) for _ in range(5))
+    imports = min(wall([sys.executable, "-c", "import dlcc_pin"]) for _ in range(5)) - bare
+    help_ = min(wall([sys.executable, "-m", "dlcc_pin.cli", "--help"]) for _ in range(5)) - bare
+    rows = [measure(name, args) for name, args in COMMANDS.items()]
+    print(table(rows, ["command", "wall_s", "search_s", "simulations", "robot_s",
+                       "desired motion_s", "bounds_s", "figures_s", "writing_s",
+                       "imports_and_other_s", "target_s"]))
+    targets = [f"import dlcc_pin: {imports:.3f} s (target <= 0.3 s): "
+               f"{'met' if imports <= 0.3 else 'not met'}",
+               f"dlcc --help: {help_:.3f} s (target <= 0.5 s): {'met' if help_ <= 0.5 else 'not met'}"]
+    for r in rows:
+        targets.append(f"{r['command']}: wall {r['wall_s']:.2f} s against 1.5 x search "
+                       f"{r['search_s']:.2f} s + 0.5 s = {r['target_s']:.2f} s: "
+                       f"{'met' if r['wall_s'] <= r['target_s'] else 'not met'}")
+        targets.append(f"{r['command']}: inverse kinematics {r['ik_share_of_a_simulation']:.0%} of "
+                       f"one simulation (target <= 10 %): "
+                       f"{'met' if r['ik_share_of_a_simulation'] <= 0.1 else 'not met'}")
+    print("\n".join(targets))
+    print(f"wrote {write('cli', {'rows': rows, 'import_s': imports, 'help_s': help_, 'targets': targets})}")
+
+
+if __name__ == "__main__":
+    main()
