@@ -6,11 +6,15 @@ is  Acl^T X + X Acl + C = 0  (note the sign: C is on the left-hand side).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg as sla
 from scipy.linalg import blas, lapack
 
 from .errors import ControllerError
+
+gemm = blas.dgemm
 
 
 def check_weights(Q: np.ndarray, R: np.ndarray, n: int, m: int) -> None:
@@ -104,7 +108,7 @@ class SchurLyapunov:
 
 def _norm(M: np.ndarray) -> float:
     """Frobenius norm of a contiguous matrix (BLAS dnrm2: a fifth of numpy.linalg.norm's cost)."""
-    return blas.dnrm2(M.ravel())
+    return blas.dnrm2(M.ravel(order="K"))
 
 
 def _no_sort(re, im):
@@ -116,57 +120,218 @@ def lyapunov(Acl: np.ndarray, C: np.ndarray) -> np.ndarray:
     return SchurLyapunov(Acl).solve(C)
 
 
-class WarmCare:
-    """Fast CARE solves for a sequence of slowly varying (A, G): warm-started Newton-Kleinman.
+def _fortran(M: np.ndarray) -> tuple[np.ndarray, int]:
+    """(F-contiguous array, transpose flag) giving M to BLAS without a copy when M is contiguous."""
+    return (M.T, 1) if M.flags.c_contiguous else (M, 0)
 
-    Each call starts from the linear extrapolation of the last two solutions; each Newton step is
-    one Lyapunov solve (dgees + dtrsyl). After a step from X to X+ the residual is exactly
-    -(X+ - X) G (X+ - X), so the check costs two products, or none when its bound
-    ||X+ - X||^2 ||G|| (Frobenius) already passes. When it stays above ``tol`` (relative
-    to ||Q|| + ||X G X||, which is stricter than :func:`residual`) after ``max_steps``, or the
-    closed loop is not Hurwitz, the robust solve takes over and ``fallbacks`` counts it.
+
+class _DenseInverse:
+    """The inverse of the Lyapunov operator D -> Acl^T D + D Acl of one closed loop, on symmetric
+    matrices, as a dense (n^2, n^2) matrix: one solve is one matrix-vector product.
+
+    Built from the n (n + 1) / 2 square matrix of the operator restricted to symmetric D (its LU
+    inverse), with rows and columns duplicated so that it reads and writes whole n x n matrices.
+    Costs O(n^6) to build, O(n^4) to apply: for small n only (see ``DENSE_MAX``).
     """
 
-    def __init__(self, Q: np.ndarray, tol: float = 1e-10, max_steps: int = 4):
-        self.Q, self.tol, self.max_steps = Q, tol, max_steps
+    def __init__(self, n: int):
+        self.n = n
+        upper = np.triu_indices(n)
+        k = np.empty((n, n), dtype=np.intp)
+        k[upper] = k[upper[::-1]] = np.arange(len(upper[0]))
+        self.upper = upper[0] * n + upper[1]  # the upper triangle in a raveled n x n matrix
+        self.lower = upper[1] * n + upper[0]  # and its mirror image
+        self.upper_rows = self.upper[:, None]
+        self.diagonal = np.flatnonzero(upper[0] == upper[1])
+        self.sym = k.ravel()  # entry (i, j) of a raveled matrix -> its symmetric coordinate
+        self.half = np.where(np.eye(n, dtype=bool).ravel(), -1.0, -0.5)  # sign and duplication
+        self.eye = np.eye(n)
+        self.M: np.ndarray | None = None
+
+    def refresh(self, Acl: np.ndarray) -> bool:
+        n = self.n
+        L = np.einsum("mk,pl->klmp", Acl, self.eye) + np.einsum("km,pl->klmp", self.eye, Acl)
+        L = L.reshape(n * n, n * n)
+        Ls = L[self.upper_rows, self.upper] + L[self.upper_rows, self.lower]  # D_ij = D_ji
+        Ls[:, self.diagonal] *= 0.5
+        lu, piv, info = lapack.dgetrf(Ls, overwrite_a=1)
+        if info != 0:
+            return False
+        inv, info = lapack.dgetri(lu, piv, overwrite_lu=1)
+        if info != 0 or not np.all(np.isfinite(inv)):
+            return False
+        self.M = inv[self.sym][:, self.sym] * self.half
+        return True
+
+    def solve(self, C: np.ndarray) -> np.ndarray:
+        """D with Acl^T D + D Acl + C = 0 for a symmetric contiguous C (D exactly symmetric)."""
+        return (self.M @ C.ravel(order="K")).reshape(self.n, self.n)
+
+
+class _SchurInverse:
+    """The same solve by one real Schur decomposition of the closed loop (Bartels-Stewart)."""
+
+    def __init__(self, n: int):
+        self.T: np.ndarray | None = None
+
+    def refresh(self, Acl: np.ndarray) -> bool:
+        T, _, wr, _, Z, _, info = lapack.dgees(_no_sort, Acl)
+        if info != 0 or not np.all(np.isfinite(T)):
+            return False
+        self.T, self.Z = T, Z
+        return True
+
+    def solve(self, C: np.ndarray) -> np.ndarray:
+        Z = self.Z
+        Y, scale, info = lapack.dtrsyl(self.T, self.T, -(Z.T @ C @ Z), trana="T")
+        if scale != 1.0:
+            Y /= scale
+        D = Z @ Y @ Z.T
+        return (D + D.T) / 2
+
+
+DENSE_MAX = 16  # states up to which the dense inverse beats the Schur solve (O(n^4) vs O(n^3))
+_PREDICTORS = 4  # extrapolation orders 0 (the last X) to 3 (cubic)
+
+
+class WarmCare:
+    """Fast CARE solves for a sequence of (A, G): preconditioned Newton from a predicted X.
+
+    Each call:
+
+    1. predicts X by extrapolating the last solutions, with the order (0: the last X, 1: linear,
+       2: quadratic, 3: cubic) whose past predictions were best (a running mean of the log of
+       each order's prediction error, i.e. the next backward difference): cubic on a smooth
+       sequence, the last X when the states jump at random (extrapolating noise amplifies it);
+    2. computes the residual Res = XA + A^T X - XGX + Q exactly and stops as soon as
+       ||Res|| <= tol (||Q|| + ||XGX||) (Frobenius; stricter than :func:`residual`, whose
+       denominator also has 2 ||XA||);
+    3. otherwise corrects X by D with Acl0^T D + D Acl0 + Res = 0, where Acl0 is a closed loop
+       A - G X met earlier: a Newton step whose Jacobian is kept from an earlier state (the
+       chord method), so that no Schur decomposition is needed at this state. For n <=
+       ``DENSE_MAX`` the inverse of the Lyapunov operator of Acl0 is stored as a dense matrix
+       and a correction is one matrix-vector product; above, one real Schur form of Acl0 is
+       kept (dtrsyl). When a correction shrinks the residual by less than ``rate``, Acl0 is
+       taken at the current X (the next correction is then an exact Newton step).
+
+    Acceptance also needs a closed loop that is Hurwitz, certified without eigenvalues: with
+    W = Q + XGX - Res = -(Acl^T X + X Acl), X > 0 and W > 0 (both by a Cholesky factorization)
+    make x^T X x a Lyapunov function of A - G X. When the certificate does not apply (W or X
+    only semi-definite) the eigenvalues decide. When the residual is still above ``tol`` after
+    ``max_steps`` corrections, or a closed loop is not Hurwitz, the robust solve
+    (:func:`care_g`) takes over and ``fallbacks`` counts it.
+
+    Counters: ``steps`` (corrections), ``refreshes`` (closed loops inverted), ``fallbacks``;
+    ``last_residual`` is the relative residual of the last X (in the sense above).
+    """
+
+    def __init__(self, Q: np.ndarray, tol: float = 1e-10, max_steps: int = 12, *,
+                 rate: float = 0.25, dense: bool | None = None):
+        self.Q, self.tol, self.max_steps, self.rate = Q, tol, max_steps, rate
+        n = Q.shape[0]
         self.Q_norm = float(np.linalg.norm(Q))
-        self.X: np.ndarray | None = None
-        self.X_before: np.ndarray | None = None
-        self.fallbacks = 0
-        self.steps = 0
+        self.Q_half = np.asfortranarray(Q / 2)
+        self.Q_full = np.asfortranarray(Q)
+        dense = n <= DENSE_MAX if dense is None else dense
+        self.inverse = (_DenseInverse if dense else _SchurInverse)(n)
+        self.fallbacks = self.steps = self.refreshes = 0
         self.last_residual = np.nan
-
-    def __call__(self, A: np.ndarray, G: np.ndarray) -> np.ndarray:
-        if self.X is not None:
-            X = self.X if self.X_before is None else 2 * self.X - self.X_before
-            G_norm = _norm(G)
-            for _ in range(self.max_steps):
-                GX = G @ X
-                T, _, wr, _, Z, _, info = lapack.dgees(_no_sort, A - GX)
-                if info != 0 or wr.max() >= 0:
-                    break
-                XGX = X @ GX
-                Y, scale, _ = lapack.dtrsyl(T, T, -(Z.T @ (self.Q + XGX) @ Z), trana="T")
-                X_new = (Z @ Y) @ Z.T
-                if scale != 1.0:
-                    X_new /= scale
-                D = X_new - X
-                self.steps += 1
-                scale = self.Q_norm + _norm(XGX)
-                res = _norm(D) ** 2 * G_norm / scale  # >= ||D G D|| / scale: skip the products
-                if res > self.tol:
-                    res = _norm(D @ G @ D) / scale
-                X = X_new
-                if res <= self.tol:
-                    return self._accept((X + X.T) / 2, res)
-        if self.X is not None:
-            self.fallbacks += 1
-        X = care_g(A, G, self.Q, max(self.tol, 1e-8))
-        return self._accept(X, residual(X, A, G, self.Q))
-
-    def _accept(self, X: np.ndarray, res: float) -> np.ndarray:
-        self.X_before, self.X, self.last_residual = self.X, X, res
-        return X
+        self.reset()
 
     def reset(self) -> None:
-        self.X = self.X_before = None
+        """Forget the past solutions (the next call solves from scratch)."""
+        self.X: np.ndarray | None = None
+        self.differences: list[np.ndarray] = []  # backward differences of X, orders 1, 2, ...
+        self.scores = [0.0] * _PREDICTORS
+        self.ready = False  # an inverse operator of an earlier closed loop is stored
+        self._mean: float | None = None  # running mean of the corrections per call since then
+        self._least = 0.0  # its least value since then
+
+    def __call__(self, A: np.ndarray, G: np.ndarray) -> np.ndarray:
+        if self.X is not None and self.ready:
+            X = self._solve(A, G)
+            if X is not None:
+                return X
+            self.fallbacks += 1
+        X = care_g(A, G, self.Q, max(self.tol, 1e-8))
+        self.ready = self._refresh(A - G @ X)
+        self.differences = []  # a jump: extrapolating it would mislead the next predictions
+        return self._accept(X, _relative(X, A, G, self.Q, self.Q_norm))
+
+    def _solve(self, A, G) -> np.ndarray | None:
+        X = self._predict()
+        Af, ta = _fortran(A)
+        Gf, tg = _fortran(G)
+        previous, refreshes = np.inf, 2
+        for used in range(self.max_steps + 1):
+            Xf, tx = _fortran(X)
+            GX = gemm(1.0, Gf, Xf, trans_a=tg, trans_b=tx)
+            half_XGX = gemm(0.5, Xf, GX, trans_a=tx)
+            S = gemm(1.0, Xf, Af, 1.0, self.Q_half, trans_a=tx, trans_b=ta)  # XA + Q/2
+            S -= half_XGX
+            Res = S + S.T
+            res = _norm(Res) / (self.Q_norm + 2 * _norm(half_XGX))
+            if res <= self.tol:
+                if not self._stabilizing(X, Xf, half_XGX, Res, A, GX):
+                    return None
+                self._track(used, A, GX)
+                return self._accept(X, res)
+            if res > self.rate * previous:  # slow: take the current closed loop
+                if refreshes == 0 or not self._refresh(A - GX):
+                    return None
+                refreshes -= 1
+            previous = res
+            X = X + self.inverse.solve(Res)
+            self.steps += 1
+        return None
+
+    def _track(self, used: int, A, GX) -> None:
+        """Refresh the stored closed loop once it costs one correction per call more than at first.
+
+        (The corrections per call grow as the states drift away from where it was taken.)
+        """
+        if self._mean is None:
+            self._mean = self._least = float(used)
+            return
+        self._mean = 0.9 * self._mean + 0.1 * used
+        self._least = min(self._least, self._mean)
+        if self._mean > self._least + 1:
+            self._refresh(A - GX)
+
+    def _refresh(self, Acl: np.ndarray) -> bool:
+        self.refreshes += 1
+        self._mean = None
+        return self.inverse.refresh(Acl)
+
+    def _stabilizing(self, X, Xf, half_XGX, Res, A, GX) -> bool:
+        W = self.Q_full + 2 * half_XGX - Res  # = -(Acl^T X + X Acl)
+        if lapack.dpotrf(Xf)[1] == 0 and lapack.dpotrf(_fortran(W)[0])[1] == 0:
+            return True
+        return bool(np.linalg.eigvals(A - GX).real.max() < 0)
+
+    def _predict(self) -> np.ndarray:
+        known = min(len(self.differences), _PREDICTORS)  # orders with a score
+        order = min(range(known), key=self.scores.__getitem__) if known else 0
+        X = self.X
+        for D in self.differences[:order]:
+            X = X + D
+        return X
+
+    def _accept(self, X: np.ndarray, res: float) -> np.ndarray:
+        if self.X is not None:  # the prediction errors of each order, for the next choice
+            new = [X - self.X]
+            for D in self.differences[:_PREDICTORS - 1]:
+                new.append(new[-1] - D)
+            for order, D in enumerate(new):
+                error = math.log(_norm(D) + 1e-300)
+                self.scores[order] = 0.7 * self.scores[order] + 0.3 * error if (
+                    len(self.differences) > order) else error
+            self.differences = new
+        self.X, self.last_residual = X, res
+        return X
+
+
+def _relative(X, A, G, Q, Q_norm) -> float:
+    """||XA + A^T X - XGX + Q|| / (||Q|| + ||XGX||), WarmCare's measure (>= residual())."""
+    XA, XGX = X @ A, X @ G @ X
+    return float(np.linalg.norm(XA + XA.T - XGX + Q) / (Q_norm + np.linalg.norm(XGX)))
