@@ -1,9 +1,16 @@
 """Time per control step of each controller on the same states, in one run, against scipy's
 solve_continuous_are per step; and each one's gain error against the exact SDRE gain.
 
-Usage: python benchmarks/controllers.py   (writes benchmarks/results/controllers.json)
+Usage: OPENBLAS_NUM_THREADS=1 python benchmarks/controllers.py
+(writes benchmarks/results/controllers.json; the exact-SDRE targets are set for one BLAS thread,
+and the lines that report them say which threading the run had)
+
 States: 400 consecutive control steps (1 kHz) of each paper task with a 2 kg payload, off the
-desired state by a smooth tracking error (2 Hz sines, 1 mrad and 10 mrad/s amplitudes).
+desired state by a tracking error of 1 mrad and 10 mrad/s amplitudes, in two sequences:
+* smooth: 2 Hz sines (a random phase per state component);
+* non-smooth: the same amplitudes with an independent random phase at every step and
+  component, i.e. errors of the same distribution as the smooth ones but unrelated from one
+  step to the next (what a warm start cannot extrapolate).
 
 Two times per controller:
 * feedback: the feedback law alone, given what it reads (the SDC matrices A, B for the exact
@@ -18,7 +25,7 @@ from __future__ import annotations
 from functools import partial
 
 import numpy as np
-from common import interleaved_times, table, write
+from common import interleaved_times, machine, table, write
 
 from dlcc_pin import paper
 from dlcc_pin.riccati import residual
@@ -29,7 +36,13 @@ from dlcc_pin.weights import bryson
 SCIPY = "scipy CARE per step"
 
 
-def states(name: str, count: int = 400, seed: int = 0):
+SEQUENCES = {"smooth": "", "non-smooth": ", non-smooth errors"}  # sequence -> report key suffix
+EXACT = "exact SDRE (warm Newton-Kleinman)"
+TARGETS = {"smooth": 20.0, "non-smooth": 10.0}  # exact SDRE at n = 12 vs scipy, one BLAS thread
+MAX_RESIDUAL = 1e-8
+
+
+def states(name: str, count: int = 400, seed: int = 0, sequence: str = "smooth"):
     robot = getattr(paper, f"{name}_robot")().with_payload(2.0)
     desired = getattr(paper, f"{name}_desired")(robot, 1e-3)
     model = SDCModel(robot)
@@ -39,7 +52,10 @@ def states(name: str, count: int = 400, seed: int = 0):
     samples = []
     phase = rng.uniform(0, 2 * np.pi, model.n)
     for k in range(len(desired.t) // 4, len(desired.t) // 4 + count):
-        e = scale * np.sin(4 * np.pi * desired.t[k] + phase)
+        if sequence == "smooth":
+            e = scale * np.sin(4 * np.pi * desired.t[k] + phase)
+        else:  # the same distribution, independent at every step
+            e = scale * np.sin(rng.uniform(0, 2 * np.pi, model.n))
         q, v = model.perturbed(desired.q[k], desired.v[k], e)
         A, B = model.matrices(q, v, desired.q[k], desired.v[k], desired.a[k])
         samples.append({"k": k, "q": q, "v": v, "e": e, "A": A, "B": B})
@@ -66,7 +82,7 @@ def controllers(model, desired, Q, R) -> dict[str, Controller]:
     except ImportError:
         pass
     out |= {"frozen LQR": build_controller("lqr", model, desired, Q, R),
-            "exact SDRE (warm Newton-Kleinman)": build_controller("exact", model, desired, Q, R),
+            EXACT: build_controller("exact", model, desired, Q, R),
             "series along the trajectory, order 1": build_controller("series", model, desired, Q, R),
             "series along the trajectory, order 0": build_controller("series", model, desired, Q, R,
                                                                      order=0)}
@@ -107,8 +123,8 @@ def control_step(model, desired, ctrl, s):
                                                                          vd, ad))
 
 
-def case_rows(name: str) -> dict:
-    model, desired, Q, R, samples = states(name)
+def case_rows(name: str, sequence: str = "smooth") -> dict:
+    model, desired, Q, R, samples = states(name, sequence=sequence)
     scipy_ctrl = ExactSDRE(Q, R, solver="scipy")
     exact_K = [gain(scipy_ctrl, s)[0] for s in samples]
     ctrls = controllers(model, desired, Q, R)
@@ -129,19 +145,40 @@ def case_rows(name: str) -> dict:
         r["feedback_vs_scipy"] = base["feedback_us"] / r["feedback_us"]
         r["step_vs_lqr"] = r["step_us"] / lqr["step_us"]
         r["feedback_vs_lqr"] = r["feedback_us"] / lqr["feedback_us"]
-    print(f"\n{name}: n = {model.n} states, {len(samples)} consecutive 1 ms steps")
+    print(f"\n{name}: n = {model.n} states, {len(samples)} consecutive 1 ms steps, {sequence} "
+          f"tracking errors")
     print(table(rows, ["controller", "feedback_us", "step_us", "feedback_vs_scipy", "step_vs_lqr",
                        "feedback_vs_lqr", "gain_error", "max_residual"]))
-    return {"n": model.n, "steps": len(samples), "rows": rows}
+    exact = next(r for r in rows if r["controller"] == EXACT)
+    warm = ctrls[EXACT].warm
+    block = {"n": model.n, "steps": len(samples), "sequence": sequence, "rows": rows,
+             "exact_solver": {"corrections": warm.steps, "refreshes": warm.refreshes,
+                              "fallbacks": warm.fallbacks}}
+    if name == "sixr":  # the n = 12 target
+        ratio, res = exact["feedback_vs_scipy"], exact["max_residual"]
+        block["exact_target"] = {
+            "blas_threads": machine()["blas_threads"], "ratio_vs_scipy": ratio,
+            "target_ratio": TARGETS[sequence], "ratio_met": bool(ratio >= TARGETS[sequence]),
+            "max_residual": res, "target_residual": MAX_RESIDUAL,
+            "residual_met": bool(res <= MAX_RESIDUAL)}
+    return block
+
+
+def met(ok: bool) -> str:
+    return "met" if ok else "not met"
 
 
 def targets(report: dict) -> list[str]:
-    six = {r["controller"]: r for r in report["sixr"]["rows"]}
-    exact = six["exact SDRE (warm Newton-Kleinman)"]
-    lines = [f"exact SDRE at n = 12: {exact['feedback_vs_scipy']:.1f}x scipy's per-step CARE "
-             f"(target >= 15x), relative residual {exact['max_residual']:.1e} (target <= 1e-8)"]
-    for name, block in report.items():
-        rows = {r["controller"]: r for r in block["rows"]}
+    lines = []
+    for sequence, suffix in SEQUENCES.items():
+        t = report["sixr" + suffix]["exact_target"]
+        lines.append(f"exact SDRE at n = 12 (6R), {sequence} errors, BLAS threads: "
+                     f"{t['blas_threads']} (targets set for 1): {t['ratio_vs_scipy']:.1f}x scipy's "
+                     f"per-step CARE (target >= {t['target_ratio']:.0f}x): {met(t['ratio_met'])}; "
+                     f"largest relative residual {t['max_residual']:.1e} (target <= "
+                     f"{t['target_residual']:.0e}): {met(t['residual_met'])}")
+    for name in paper.CASES:
+        rows = {r["controller"]: r for r in report[name]["rows"]}
         series = rows["series along the trajectory, order 1"]
         lines.append(f"{name}: series control step {series['step_vs_lqr']:.2f}x the frozen-LQR step "
                      f"(target <= 1.5x); feedback law alone {series['feedback_vs_lqr']:.2f}x")
@@ -149,7 +186,8 @@ def targets(report: dict) -> list[str]:
 
 
 def main():
-    report = {name: case_rows(name) for name in paper.CASES}
+    report = {name + suffix: case_rows(name, sequence) for sequence, suffix in SEQUENCES.items()
+              for name in paper.CASES}
     lines = targets(report)
     print("\n" + "\n".join(lines))
     print(f"\nwrote {write('controllers', report | {'targets': lines})}")

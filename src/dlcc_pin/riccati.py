@@ -14,7 +14,7 @@ from scipy.linalg import blas, lapack
 
 from .errors import ControllerError
 
-gemm = blas.dgemm
+gemm, nrm2 = blas.dgemm, blas.dnrm2
 
 
 def check_weights(Q: np.ndarray, R: np.ndarray, n: int, m: int) -> None:
@@ -228,7 +228,7 @@ class WarmCare:
     def __init__(self, Q: np.ndarray, tol: float = 1e-10, max_steps: int = 12, *,
                  rate: float = 0.25, dense: bool | None = None):
         self.Q, self.tol, self.max_steps, self.rate = Q, tol, max_steps, rate
-        n = Q.shape[0]
+        self.n = n = Q.shape[0]
         self.Q_norm = float(np.linalg.norm(Q))
         self.Q_half = np.asfortranarray(Q / 2)
         self.Q_full = np.asfortranarray(Q)
@@ -241,8 +241,11 @@ class WarmCare:
     def reset(self) -> None:
         """Forget the past solutions (the next call solves from scratch)."""
         self.X: np.ndarray | None = None
-        self.differences: list[np.ndarray] = []  # backward differences of X, orders 1, 2, ...
-        self.scores = [0.0] * _PREDICTORS
+        # sums[k]: the backward differences of orders 1..k of X added up (sums[0] = 0), so that
+        # X + sums[k] extrapolates with order k; depth: how many orders have a score.
+        self.sums = [np.zeros((self.n, self.n))]
+        self.depth = 0
+        self.scores = [0.0] * _PREDICTORS  # running mean of log ||prediction error||, per order
         self.ready = False  # an inverse operator of an earlier closed loop is stored
         self._mean: float | None = None  # running mean of the corrections per call since then
         self._least = 0.0  # its least value since then
@@ -255,24 +258,34 @@ class WarmCare:
             self.fallbacks += 1
         X = care_g(A, G, self.Q, max(self.tol, 1e-8))
         self.ready = self._refresh(A - G @ X)
-        self.differences = []  # a jump: extrapolating it would mislead the next predictions
+        self.depth = 0  # a jump: extrapolating it would mislead the next predictions
         return self._accept(X, _relative(X, A, G, self.Q, self.Q_norm))
 
     def _solve(self, A, G) -> np.ndarray | None:
-        X = self._predict()
+        depth, X = self.depth, self.X
+        if depth > 1:
+            order = min(range(depth), key=self.scores.__getitem__)
+            if order:
+                X = X + self.sums[order]
         Af, ta = _fortran(A)
         Gf, tg = _fortran(G)
+        tol, Q_half, Q_norm, solve = self.tol, self.Q_half, self.Q_norm, self.inverse.solve
         previous, refreshes = np.inf, 2
         for used in range(self.max_steps + 1):
-            Xf, tx = _fortran(X)
+            Xf, tx = (X.T, 1) if X.flags.c_contiguous else (X, 0)
             GX = gemm(1.0, Gf, Xf, trans_a=tg, trans_b=tx)
             half_XGX = gemm(0.5, Xf, GX, trans_a=tx)
-            S = gemm(1.0, Xf, Af, 1.0, self.Q_half, trans_a=tx, trans_b=ta)  # XA + Q/2
+            S = gemm(1.0, Xf, Af, 1.0, Q_half, trans_a=tx, trans_b=ta)  # XA + Q/2
             S -= half_XGX
             Res = S + S.T
-            res = _norm(Res) / (self.Q_norm + 2 * _norm(half_XGX))
-            if res <= self.tol:
-                if not self._stabilizing(X, Xf, half_XGX, Res, A, GX):
+            res = nrm2(Res.ravel(order="K")) / (Q_norm + 2 * nrm2(half_XGX.ravel(order="K")))
+            if res <= tol:
+                # Stabilizing? X > 0 and W = -(Acl^T X + X Acl) > 0 (Lyapunov), else eigenvalues.
+                W = self.Q_full - Res
+                W += half_XGX
+                W += half_XGX
+                if not (lapack.dpotrf(Xf)[1] == 0 and lapack.dpotrf(W)[1] == 0
+                        or np.linalg.eigvals(A - GX).real.max() < 0):
                     return None
                 self._track(used, A, GX)
                 return self._accept(X, res)
@@ -281,7 +294,7 @@ class WarmCare:
                     return None
                 refreshes -= 1
             previous = res
-            X = X + self.inverse.solve(Res)
+            X = X + solve(Res)
             self.steps += 1
         return None
 
@@ -303,30 +316,22 @@ class WarmCare:
         self._mean = None
         return self.inverse.refresh(Acl)
 
-    def _stabilizing(self, X, Xf, half_XGX, Res, A, GX) -> bool:
-        W = self.Q_full + 2 * half_XGX - Res  # = -(Acl^T X + X Acl)
-        if lapack.dpotrf(Xf)[1] == 0 and lapack.dpotrf(_fortran(W)[0])[1] == 0:
-            return True
-        return bool(np.linalg.eigvals(A - GX).real.max() < 0)
-
-    def _predict(self) -> np.ndarray:
-        known = min(len(self.differences), _PREDICTORS)  # orders with a score
-        order = min(range(known), key=self.scores.__getitem__) if known else 0
-        X = self.X
-        for D in self.differences[:order]:
-            X = X + D
-        return X
-
     def _accept(self, X: np.ndarray, res: float) -> np.ndarray:
-        if self.X is not None:  # the prediction errors of each order, for the next choice
-            new = [X - self.X]
-            for D in self.differences[:_PREDICTORS - 1]:
-                new.append(new[-1] - D)
-            for order, D in enumerate(new):
-                error = math.log(_norm(D) + 1e-300)
-                self.scores[order] = 0.7 * self.scores[order] + 0.3 * error if (
-                    len(self.differences) > order) else error
-            self.differences = new
+        if self.X is not None:
+            # The backward difference of order p + 1 of X is the error of the prediction of
+            # order p: the log of its norm (floored at the accuracy of X) updates that score.
+            known, depth = self.depth, min(self.depth + 1, _PREDICTORS)
+            sums, scores = self.sums, self.scores
+            step = X - self.X
+            floor = (self.tol * nrm2(X.ravel(order="K"))) ** 2 + 1e-300
+            new_sums = [sums[0], step]
+            for order in range(depth):
+                error = step - sums[order] if order else step
+                if 0 < order < _PREDICTORS - 1:
+                    new_sums.append(new_sums[-1] + error)
+                log = 0.5 * math.log(nrm2(error.ravel(order="K")) ** 2 + floor)
+                scores[order] = 0.7 * scores[order] + 0.3 * log if order < known else log
+            self.sums, self.depth = new_sums, depth
         self.X, self.last_residual = X, res
         return X
 
