@@ -1,11 +1,18 @@
 """Riccati and Lyapunov kernels."""
 
+import re
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from dlcc_pin import load_robot
 from dlcc_pin.errors import ControllerError
-from dlcc_pin.riccati import WarmCare, care, check_weights, lyapunov, residual
+from dlcc_pin.ik import Task, desired_trajectory
+from dlcc_pin.riccati import WarmCare, care, care_g, check_solution, check_weights, lyapunov, residual
+from dlcc_pin.sdc import SDCModel
+from dlcc_pin.trajectory import time_grid, waypoints
+from dlcc_pin.weights import bryson
 
 
 def random_system(rng, n, m):
@@ -67,3 +74,81 @@ def test_unstabilizable_pair_names_the_state():
 def test_bad_weights(Q, R, msg):
     with pytest.raises(ControllerError, match=msg):
         check_weights(Q, R, 2, 1)
+
+
+def planar_chain(links: int, length: float = 0.3, mass: float = 1.0) -> str:
+    """URDF of ``links`` uniform rods in a vertical plane, revolute about y (as benchmarks/scaling)."""
+    parts = ['<robot name="chain"><link name="base"/>']
+    parent = "base"
+    for i in range(links):
+        inertia = mass * length**2 / 12
+        parts.append(f'<link name="l{i}"><inertial><origin xyz="{length / 2} 0 0"/>'
+                     f'<mass value="{mass}"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="{inertia}" '
+                     f'iyz="0" izz="{inertia}"/></inertial></link>')
+        xyz = "0 0 0" if i == 0 else f"{length} 0 0"
+        parts.append(f'<joint name="j{i}" type="revolute"><parent link="{parent}"/>'
+                     f'<child link="l{i}"/><origin xyz="{xyz}"/><axis xyz="0 1 0"/>'
+                     f'<limit lower="-3" upper="3" effort="{40.0 * (links - i)}" '
+                     'velocity="5"/></joint>')
+        parent = f"l{i}"
+    parts.append(f'<link name="tip"/><joint name="tip_fixed" type="fixed"><parent link="{parent}"/>'
+                 f'<child link="tip"/><origin xyz="{length} 0 0"/></joint></robot>')
+    return "".join(parts)
+
+
+def chain_at_rest(links: int):
+    """A, B, Q, R of a planar chain at rest at q = 0, Bryson weights for 1 cm at the tip."""
+    robot = load_robot(planar_chain(links), payload_frame="tip")
+    model = SDCModel(robot)
+    q = np.zeros(robot.model.nq)
+    desired = desired_trajectory(robot, Task(waypoints([q, q], [0.01]), joint_space=True),
+                                 time_grid(0.01, 1e-3))
+    Q, R = bryson(robot, desired, 0.01)
+    A, B = model.matrices(q, q, q, q, q)
+    return A, B, Q, R
+
+
+def test_care_accepts_a_20_link_chain_to_its_conditioning():
+    A, B, Q, R = chain_at_rest(20)  # n = 40; Newton stalls at a relative residual ~2e-7
+    G = B @ np.linalg.solve(R, B.T)
+    for X in (care(A, B, Q, R), care_g(A, G, Q)):
+        check = check_solution(X, A, G, Q)
+        assert check.ok, check.failures()
+        assert residual(X, A, G, Q) <= check.allowed
+        assert check.allowed > 1e-8  # the fixed tolerance of before refused it
+        assert np.linalg.eigvals(A - G @ X).real.max() < -1  # stabilizing, with a margin
+        ref = sla.solve_continuous_are(A, B, Q, R)
+        assert np.linalg.norm(X - ref) / np.linalg.norm(ref) < 1e-4
+
+
+def test_care_refuses_a_non_stabilizing_answer_of_scipy():
+    # A frictionless oscillator whose state costs nothing: u = 0 is optimal and does not
+    # stabilize; scipy returns X = 0.
+    A = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    assert np.allclose(sla.solve_continuous_are(A, B, np.zeros((2, 2)), np.eye(1)), 0)
+    with pytest.raises(ControllerError, match=r"not stabilizing: eigenvalue \+0\+1j"):
+        care(A, B, np.zeros((2, 2)), np.eye(1))
+
+
+def test_care_refuses_the_anti_stabilizing_solution(monkeypatch):
+    # x' = x + u, Q = R = 1: X^2 - 2 X - 1 = 0 has X = 1 + sqrt(2) (stabilizing) and
+    # X = 1 - sqrt(2), an exact solution whose closed loop is 1 - X = +sqrt(2).
+    A, B, Q, R = np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1))
+    assert care(A, B, Q, R)[0, 0] == pytest.approx(1 + np.sqrt(2))
+    monkeypatch.setattr(sla, "solve_continuous_are", lambda *args: np.array([[1 - np.sqrt(2)]]))
+    with pytest.raises(ControllerError, match=r"not stabilizing: eigenvalue \+1\.41"):
+        care(A, B, Q, R)
+
+
+def test_check_solution_names_an_inaccurate_solution(rng):
+    A, B, Q, R = random_system(rng, 8, 3)
+    G = B @ np.linalg.solve(R, B.T)
+    X = care(A, B, Q, R)
+    good = check_solution(X, A, G, Q)
+    assert good.ok and good.allowed == 1e-8 and good.kappa < 1e4
+    noise = rng.normal(size=X.shape)
+    bad = check_solution(X * (1 + 1e-4 * (noise + noise.T)), A, G, Q)
+    assert bad.stabilizing and not bad.accurate
+    assert re.fullmatch(r"relative residual \S+ > allowed 1\.0e-08 \(conditioning estimate \S+\)",
+                        bad.failures())

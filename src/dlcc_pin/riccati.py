@@ -1,5 +1,12 @@
 """Riccati and Lyapunov kernels: a robust CARE solve, residuals, and a fast warm-started solve.
 
+* :func:`care` / :func:`care_g`: scipy's solution, refined by Newton steps and accepted by
+  :func:`check_solution` (stabilizing, and a residual within what the problem's conditioning
+  allows); a refusal says which check failed and by how much.
+* :class:`WarmCare`: a sequence of CAREs (one per control step) by Newton steps whose Jacobian
+  is kept from an earlier state, from an extrapolated X; every X it returns has its residual
+  checked and a stabilizing closed loop.
+
 Conventions: the CARE is  X A + A^T X - X G X + Q = 0  with G = B R^-1 B^T; a Lyapunov equation
 is  Acl^T X + X Acl + C = 0  (note the sign: C is on the left-hand side).
 """
@@ -7,6 +14,7 @@ is  Acl^T X + X Acl + C = 0  (note the sign: C is on the left-hand side).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
@@ -55,28 +63,172 @@ def unstabilizable_states(A, B, tol: float = 1e-9) -> list[tuple[complex, int]]:
     return bad
 
 
+MAX_ALLOWED = 1e-5  # no relative residual above this is accepted, whatever the conditioning
+
+
+@dataclass
+class SolutionCheck:
+    """The two acceptance checks of a CARE solution X (see :func:`check_solution`)."""
+
+    residual: float  # relative residual, as residual()
+    allowed: float  # the residual it may have: max(tol, min(n^2 eps kappa, MAX_ALLOWED))
+    kappa: float  # conditioning estimate (see check_solution)
+    eigenvalue: complex  # the eigenvalue of A - G X with the largest real part
+    margin: float  # its real part must be below -margin
+
+    @property
+    def stabilizing(self) -> bool:
+        return bool(self.eigenvalue.real < -self.margin)
+
+    @property
+    def accurate(self) -> bool:
+        return bool(self.residual <= self.allowed)  # False for nan
+
+    @property
+    def ok(self) -> bool:
+        return self.stabilizing and self.accurate
+
+    def failures(self) -> str:
+        """Which checks fail, and by how much."""
+        out = []
+        if not self.stabilizing:
+            lam = self.eigenvalue
+            out.append(f"closed loop A - G X not stabilizing: eigenvalue {lam.real:+.3g}"
+                       f"{lam.imag:+.3g}j (a real part below {-self.margin:.1e} needed)")
+        if not self.accurate:
+            out.append(f"relative residual {self.residual:.1e} > allowed {self.allowed:.1e} "
+                       f"(conditioning estimate {self.kappa:.1e})")
+        return "; ".join(out)
+
+
+def check_solution(X, A, G, Q, tol: float = 1e-8) -> SolutionCheck:
+    """Is X the stabilizing solution, to the accuracy the problem allows? Two checks:
+
+    1. stabilizing: every eigenvalue of Acl = A - G X (computed on Acl balanced by a diagonal
+       similarity, Acl_b) has a real part below -n eps ||Acl_b||_F, the size of the
+       eigenvalues' own rounding (a real part closer to 0 than that is no stability margin);
+    2. accurate: residual(X) <= allowed = max(tol, min(c eps kappa, MAX_ALLOWED)), c = n^2, with
+
+           kappa = (2 ||Acl|| ||X|| + ||Q|| + ||X G X||) / (2 ||X A|| + ||X G X|| + ||Q||)
+
+       (Frobenius norms; kappa >= ~1). Why: X is refined by Newton steps, each the Lyapunov
+       equation Acl^T X+ + X+ Acl = -(Q + X G X) solved by a Schur decomposition of Acl, which
+       is backward stable: X+ solves it exactly for a closed loop off by E with
+       ||E|| <= p(n) eps ||Acl||, which leaves a CARE residual E^T X + X E plus the rounding of
+       Q + X G X, i.e. a relative residual (the denominator of residual()) of up to
+       p(n) eps kappa. So kappa is the conditioning of the residual test: how far the rounding
+       of the closed loop, at the scale ||Acl|| ||X||, exceeds the terms the relative residual
+       divides by. It is 1 to 100 for well-scaled problems and large when X and the closed loop
+       span many orders of magnitude (mass matrices of long chains: 2e6 for a 20-link planar
+       chain at rest, whose Newton iterates stall at relative residuals of 2e-7, balanced or
+       not); residuals below c eps kappa cannot be told from rounding. c = n^2 bounds p(n): the
+       worst-case bounds of the Schur decomposition and of the transformations and triangular
+       solve of the Bartels-Stewart method grow like n to n^2; on planar chains of 2 to 25
+       links (n = 4 to 50, kappa up to 4e6) the iterates stall at up to 0.4 n^2 eps kappa.
+       kappa is taken in the problem's coordinates: for a problem that is only badly scaled
+       (a diagonal similarity away from a well-conditioned one) it overestimates what the
+       balanced refinement reaches, hence the cap MAX_ALLOWED.
+    """
+    Acl_b = sla.matrix_balance(A - G @ X, permute=False)[0]
+    return _check(X, A, G, Q, tol, np.linalg.eigvals(Acl_b), float(np.linalg.norm(Acl_b)))
+
+
+def _check(X, A, G, Q, tol, eigenvalues, balanced_norm) -> SolutionCheck:
+    n = len(A)
+    eps = np.finfo(float).eps
+    XA, XGX = X @ A, X @ G @ X
+    norms = 2 * np.linalg.norm(XA) + np.linalg.norm(XGX) + np.linalg.norm(Q)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        res = float(np.linalg.norm(XA + XA.T - XGX + Q) / norms)
+        kappa = float((2 * np.linalg.norm(A - G @ X) * np.linalg.norm(X) + np.linalg.norm(Q)
+                       + np.linalg.norm(XGX)) / norms)
+    allowed = max(tol, min(n * n * eps * kappa, MAX_ALLOWED)) if np.isfinite(kappa) else tol
+    lam = np.asarray(eigenvalues)
+    worst = complex(lam[np.argmax(lam.real)]) if np.all(np.isfinite(lam)) else complex(np.nan)
+    return SolutionCheck(res, float(allowed), kappa, worst, float(n * eps * balanced_norm))
+
+
 def care(A, B, Q, R, tol: float = 1e-8) -> np.ndarray:
-    """Stabilizing solution of the CARE, checked. Raises ControllerError if there is none."""
-    try:
-        X = sla.solve_continuous_are(A, B, Q, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise ControllerError(_no_solution(A, B, str(exc))) from None
+    """Stabilizing solution of the CARE, checked. Raises ControllerError if there is none.
+
+    scipy's solution (Schur method on the Hamiltonian pencil), refined by up to three Newton
+    (Kleinman) steps while they help, is accepted when it passes :func:`check_solution` (tol
+    is the residual always allowed). When scipy's solver fails on (A, B, Q, R) (e.g. its
+    reordering of the pencil, on badly scaled B), the same equation with B R^-1 B^T = F F^T,
+    i.e. (A, F, Q, I), is tried. A refusal says which check failed and by how much, and names
+    the modes B cannot reach when (A, B) is not stabilizable.
+    """
     G = B @ np.linalg.solve(R, B.T)
-    res = residual(X, A, G, Q)
-    for _ in range(3):  # Newton polishing when scipy's Schur method is short of tol
-        if not np.isfinite(res) or res <= tol:
-            break
-        X = lyapunov(A - G @ X, Q + X @ G @ X)
-        res = residual(X, A, G, Q)
-    if not np.isfinite(res) or res > tol:
-        raise ControllerError(_no_solution(A, B, f"residual {res:.1e}"))
-    return (X + X.T) / 2
+    return _care(A, B, G, Q, tol, [("(A, B, Q, R)", lambda: sla.solve_continuous_are(A, B, Q, R)),
+                                  ("(A, F, Q, I)", lambda: _factored(A, G, Q))])
 
 
 def care_g(A, G, Q, tol: float = 1e-8) -> np.ndarray:
-    """CARE given G = B R^-1 B^T directly."""
+    """CARE given G = B R^-1 B^T directly (checked against this G)."""
     F = factor(G)
-    return care(A, F, Q, np.eye(F.shape[1]), tol)
+    return _care(A, F, G, Q, tol, [("(A, F, Q, I)", lambda: sla.solve_continuous_are(
+        A, F, Q, np.eye(F.shape[1])))])
+
+
+def _factored(A, G, Q):
+    F = factor(G)
+    return sla.solve_continuous_are(A, F, Q, np.eye(F.shape[1]))
+
+
+def _care(A, B, G, Q, tol, solvers) -> np.ndarray:
+    failures = []
+    for label, solver in solvers:  # the next one only when scipy's solver fails on this one
+        try:
+            X = solver()
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            failures.append(f"scipy's solver failed on {label}: {exc}")
+            continue
+        X, check = _refine(X, A, G, Q, tol)
+        if check.ok:
+            return X
+        failures.append(check.failures())
+        break
+    raise ControllerError(_no_solution(A, B, "; ".join(failures)))
+
+
+def _refine(X, A, G, Q, tol) -> tuple[np.ndarray, SolutionCheck]:
+    """Newton steps from X while its residual is above tol and halves; the best X found.
+
+    Each step solves the Lyapunov equation of the closed loop balanced by a diagonal similarity
+    D^-1 Acl D (for Y = D X+ D), whose Schur form also gives the eigenvalues for the check.
+    """
+    X = (X + X.T) / 2
+    best, previous = None, np.inf
+    for _ in range(4):
+        if not np.all(np.isfinite(X)):
+            break
+        Acl_b, (d, _) = sla.matrix_balance(A - G @ X, permute=False, separate=True)
+        T, _, wr, wi, Z, _, info = lapack.dgees(_no_sort, Acl_b)
+        lam = wr + 1j * wi if info == 0 else np.linalg.eigvals(Acl_b)
+        check = _check(X, A, G, Q, tol, lam, float(np.linalg.norm(Acl_b)))
+        if best is None or _better(check, best[1]):
+            best = X, check
+        if (check.residual <= tol and check.stabilizing or not check.stabilizing or info != 0
+                or not check.residual < 0.5 * previous):  # done, hopeless, or stalled
+            break
+        previous = check.residual
+        C = (Q + X @ G @ X) * np.outer(d, d)
+        Y, scale, info = lapack.dtrsyl(T, T, -(Z.T @ C @ Z), trana="T")
+        if info < 0:
+            break
+        X = (Z @ (Y / scale) @ Z.T) / np.outer(d, d)
+        X = (X + X.T) / 2
+    if best is None:  # not finite
+        nan = float("nan")
+        return X, SolutionCheck(nan, tol, nan, complex(nan), 0.0)
+    return best
+
+
+def _better(a: SolutionCheck, b: SolutionCheck) -> bool:
+    """a passes more checks than b, or as many with a smaller residual against its allowance."""
+    key = [(c.ok, c.stabilizing, -(c.residual / c.allowed) if np.isfinite(c.residual) else -np.inf)
+           for c in (a, b)]
+    return key[0] > key[1]
 
 
 def _no_solution(A, B, why: str) -> str:
@@ -84,8 +236,8 @@ def _no_solution(A, B, why: str) -> str:
     if bad:
         modes = ", ".join(f"eigenvalue {lam.real:+.3g}{lam.imag:+.3g}j (state {i})" for lam, i in bad)
         return (f"(A, B) is not stabilizable: the input cannot reach {modes}; check that every "
-                "controlled joint has an actuator and that M(q) is not singular")
-    return f"the Riccati equation has no stabilizing solution ({why}); check Q, R and (A, B)"
+                f"controlled joint has an actuator and that M(q) is not singular ({why})")
+    return f"no stabilizing solution of the Riccati equation found: {why}; check Q, R and (A, B)"
 
 
 class SchurLyapunov:
