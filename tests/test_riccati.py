@@ -44,11 +44,12 @@ def test_lyapunov_sign_and_transpose(rng):
     assert np.allclose(X, sla.solve_continuous_lyapunov(Acl.T, -C), atol=1e-10)
 
 
-def test_warm_start_matches_robust_solve_along_a_drift(rng):
+@pytest.mark.parametrize("dense", [True, False])
+def test_warm_start_matches_robust_solve_along_a_drift(rng, dense):
     A, B, Q, R = random_system(rng, 12, 6)
     dA = 0.02 * rng.normal(size=A.shape)
     G = B @ np.linalg.solve(R, B.T)
-    warm = WarmCare(Q, tol=1e-12)
+    warm = WarmCare(Q, tol=1e-12, dense=dense)
     for k in range(40):
         Ak = A + k * dA
         X = warm(Ak, G)
@@ -56,6 +57,27 @@ def test_warm_start_matches_robust_solve_along_a_drift(rng):
         assert np.linalg.norm(X - ref) / np.linalg.norm(ref) <= 1e-9
         assert warm.last_residual <= 1e-9
     assert warm.fallbacks == 0 and warm.steps >= 40
+
+
+@pytest.mark.parametrize("dense", [True, False])
+def test_warm_start_on_random_jumps_checks_every_step(rng, dense):
+    # Independent perturbations at every call (nothing to extrapolate), and a Q that weights
+    # one state only, so that the Cholesky certificate of stability may not apply.
+    A, B, Q, R = random_system(rng, 8, 3)
+    Q = np.diag([1.0] + [0.0] * 7)
+    G = B @ np.linalg.solve(R, B.T)
+    warm = WarmCare(Q, dense=dense)
+    for _ in range(30):
+        Ak = A + 0.01 * rng.normal(size=A.shape)
+        X = warm(Ak, G)
+        rel = np.linalg.norm(X @ Ak + Ak.T @ X - X @ G @ X + Q) / (
+            np.linalg.norm(Q) + np.linalg.norm(X @ G @ X))
+        assert rel <= 1e-10 and rel == pytest.approx(warm.last_residual, rel=1e-3, abs=1e-13)
+        assert np.linalg.eigvals(Ak - G @ X).real.max() < 0
+        assert np.allclose(X, care(Ak, B, Q, R), rtol=1e-7, atol=1e-9)
+    assert warm.fallbacks == 0
+    warm.reset()
+    assert np.allclose(warm(A, G), care(A, B, Q, R), rtol=1e-7, atol=1e-9)
 
 
 def test_unstabilizable_pair_names_the_state():
