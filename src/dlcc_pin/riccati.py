@@ -22,7 +22,7 @@ from scipy.linalg import blas, lapack
 
 from .errors import ControllerError
 
-gemm, nrm2 = blas.dgemm, blas.dnrm2
+gemm, nrm2, syr2k = blas.dgemm, blas.dnrm2, blas.dsyr2k
 
 
 def check_weights(Q: np.ndarray, R: np.ndarray, n: int, m: int) -> None:
@@ -250,7 +250,9 @@ class SchurLyapunov:
         self.T, self.Z = T, Z
 
     def solve(self, C: np.ndarray) -> np.ndarray:
+        """As _DenseInverse.solve (the upper triangle of C is read)."""
         Z = self.Z
+        C = np.triu(C) + np.triu(C, 1).T
         Y, scale, info = lapack.dtrsyl(self.T, self.T, -(Z.T @ C @ Z), trana="T")
         if info < 0:
             raise ControllerError(f"Sylvester solve failed (LAPACK info {info})")
@@ -282,7 +284,8 @@ class _DenseInverse:
     matrices, as a dense (n^2, n^2) matrix: one solve is one matrix-vector product.
 
     Built from the n (n + 1) / 2 square matrix of the operator restricted to symmetric D (its LU
-    inverse), with rows and columns duplicated so that it reads and writes whole n x n matrices.
+    inverse), with rows duplicated so that it writes whole n x n matrices and columns placed so
+    that it reads the upper triangle of a Fortran-ordered n x n matrix.
     Costs O(n^6) to build, O(n^4) to apply: for small n only (see ``DENSE_MAX``).
     """
 
@@ -296,7 +299,9 @@ class _DenseInverse:
         self.upper_rows = self.upper[:, None]
         self.diagonal = np.flatnonzero(upper[0] == upper[1])
         self.sym = k.ravel()  # entry (i, j) of a raveled matrix -> its symmetric coordinate
-        self.half = np.where(np.eye(n, dtype=bool).ravel(), -1.0, -0.5)  # sign and duplication
+        # entry k of a Fortran-raveled matrix is (k % n, k // n): read it (with the sign) when it
+        # is on or above the diagonal, i.e. where a C-raveled lower triangle would be
+        self.upper_f = -np.tril(np.ones((n, n))).ravel()
         self.eye = np.eye(n)
         self.M: np.ndarray | None = None
 
@@ -312,12 +317,13 @@ class _DenseInverse:
         inv, info = lapack.dgetri(lu, piv, overwrite_lu=1)
         if info != 0 or not np.all(np.isfinite(inv)):
             return False
-        self.M = inv[self.sym][:, self.sym] * self.half
+        self.M = inv[self.sym][:, self.sym] * self.upper_f
         return True
 
     def solve(self, C: np.ndarray) -> np.ndarray:
-        """D with Acl^T D + D Acl + C = 0 for a symmetric contiguous C (D exactly symmetric)."""
-        return (self.M @ C.ravel(order="K")).reshape(self.n, self.n)
+        """D with Acl^T D + D Acl + C = 0, C symmetric given by the upper triangle of a
+        Fortran-ordered array (the other triangle is not read); D is exactly symmetric."""
+        return (self.M @ C.ravel(order="F")).reshape(self.n, self.n)
 
 
 class _SchurInverse:
@@ -334,7 +340,9 @@ class _SchurInverse:
         return True
 
     def solve(self, C: np.ndarray) -> np.ndarray:
+        """As _DenseInverse.solve (the upper triangle of C is read)."""
         Z = self.Z
+        C = np.triu(C) + np.triu(C, 1).T
         Y, scale, info = lapack.dtrsyl(self.T, self.T, -(Z.T @ C @ Z), trana="T")
         if scale != 1.0:
             Y /= scale
@@ -382,7 +390,6 @@ class WarmCare:
         self.Q, self.tol, self.max_steps, self.rate = Q, tol, max_steps, rate
         self.n = n = Q.shape[0]
         self.Q_norm = float(np.linalg.norm(Q))
-        self.Q_half = np.asfortranarray(Q / 2)
         self.Q_full = np.asfortranarray(Q)
         dense = n <= DENSE_MAX if dense is None else dense
         self.inverse = (_DenseInverse if dense else _SchurInverse)(n)
@@ -419,23 +426,24 @@ class WarmCare:
             order = min(range(depth), key=self.scores.__getitem__)
             if order:
                 X = X + self.sums[order]
-        Af, ta = _fortran(A)
         Gf, tg = _fortran(G)
-        tol, Q_half, Q_norm, solve = self.tol, self.Q_half, self.Q_norm, self.inverse.solve
-        previous, refreshes = np.inf, 2
+        At = A.T if A.flags.c_contiguous else np.asfortranarray(A.T)  # F-ordered A^T
+        tol, Q_full, Q_norm, solve = self.tol, self.Q_full, self.Q_norm, self.inverse.solve
+        n, previous, refreshes = self.n, np.inf, 2
         for used in range(self.max_steps + 1):
-            Xf, tx = (X.T, 1) if X.flags.c_contiguous else (X, 0)
+            Xf, tx = (X.T, 1) if X.flags.c_contiguous else (X, 0)  # X is exactly symmetric
             GX = gemm(1.0, Gf, Xf, trans_a=tg, trans_b=tx)
-            half_XGX = gemm(0.5, Xf, GX, trans_a=tx)
-            S = gemm(1.0, Xf, Af, 1.0, Q_half, trans_a=tx, trans_b=ta)  # XA + Q/2
-            S -= half_XGX
-            Res = S + S.T
-            res = nrm2(Res.ravel(order="K")) / (Q_norm + 2 * nrm2(half_XGX.ravel(order="K")))
+            XGX = gemm(1.0, Xf, GX, trans_a=tx)
+            # the upper triangle of Res = X A + A^T X - X G X + Q (symmetric rank-2k update)
+            Res = syr2k(1.0, Xf, At, beta=-1.0, c=XGX)
+            Res += Q_full
+            flat = Res.ravel(order="F")
+            res = math.sqrt(max(2 * lapack.dlantr("F", Res) ** 2 - nrm2(flat, n, 0, n + 1) ** 2,
+                                0.0)) / (Q_norm + nrm2(XGX.ravel(order="F")))
             if res <= tol:
                 # Stabilizing? X > 0 and W = -(Acl^T X + X Acl) > 0 (Lyapunov), else eigenvalues.
-                W = self.Q_full - Res
-                W += half_XGX
-                W += half_XGX
+                W = Q_full + XGX
+                W -= Res  # the upper triangles, as dpotrf reads
                 if not (lapack.dpotrf(Xf)[1] == 0 and lapack.dpotrf(W)[1] == 0
                         or np.linalg.eigvals(A - GX).real.max() < 0):
                     return None
