@@ -129,8 +129,14 @@ def check_solution(X, A, G, Q, tol: float = 1e-8) -> SolutionCheck:
        (a diagonal similarity away from a well-conditioned one) it overestimates what the
        balanced refinement reaches, hence the cap MAX_ALLOWED.
     """
-    Acl_b = sla.matrix_balance(A - G @ X, permute=False)[0]
+    Acl_b = _balance(A - G @ X)[0]
     return _check(X, A, G, Q, tol, np.linalg.eigvals(Acl_b), float(np.linalg.norm(Acl_b)))
+
+
+def _balance(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(D^-1 M D, d) with D = diag(d) a diagonal scaling (powers of 2) balancing M (LAPACK)."""
+    Mb, _, _, d, info = lapack.dgebal(M, scale=1, permute=0)
+    return (Mb, d) if info == 0 else (M, np.ones(len(M)))
 
 
 def _check(X, A, G, Q, tol, eigenvalues, balanced_norm) -> SolutionCheck:
@@ -202,7 +208,7 @@ def _refine(X, A, G, Q, tol) -> tuple[np.ndarray, SolutionCheck]:
     for _ in range(4):
         if not np.all(np.isfinite(X)):
             break
-        Acl_b, (d, _) = sla.matrix_balance(A - G @ X, permute=False, separate=True)
+        Acl_b, d = _balance(A - G @ X)
         T, _, wr, wi, Z, _, info = lapack.dgees(_no_sort, Acl_b)
         lam = wr + 1j * wi if info == 0 else np.linalg.eigvals(Acl_b)
         check = _check(X, A, G, Q, tol, lam, float(np.linalg.norm(Acl_b)))
@@ -281,49 +287,54 @@ def _fortran(M: np.ndarray) -> tuple[np.ndarray, int]:
 
 class _DenseInverse:
     """The inverse of the Lyapunov operator D -> Acl^T D + D Acl of one closed loop, on symmetric
-    matrices, as a dense (n^2, n^2) matrix: one solve is one matrix-vector product.
+    matrices, as a dense n (n + 1) / 2 square matrix: one solve is one matrix-vector product.
 
-    Built from the n (n + 1) / 2 square matrix of the operator restricted to symmetric D (its LU
-    inverse), with rows duplicated so that it writes whole n x n matrices and columns placed so
-    that it reads the upper triangle of a Fortran-ordered n x n matrix.
-    Costs O(n^6) to build, O(n^4) to apply: for small n only (see ``DENSE_MAX``).
+    In the coordinates d_s = D_mp, s = (m <= p), the operator's matrix has the entries
+    (Acl^T E + E Acl)_kl for E = e_m e_p^T + e_p e_m^T (e_m e_m^T when m = p), four Kronecker
+    delta patterns of Acl's entries gathered into place; it is inverted by LU. Costs O(n^6) to
+    build, O(n^4) to apply: for small n only (see ``DENSE_MAX``).
     """
 
     def __init__(self, n: int):
         self.n = n
-        upper = np.triu_indices(n)
-        k = np.empty((n, n), dtype=np.intp)
-        k[upper] = k[upper[::-1]] = np.arange(len(upper[0]))
-        self.upper = upper[0] * n + upper[1]  # the upper triangle in a raveled n x n matrix
-        self.lower = upper[1] * n + upper[0]  # and its mirror image
-        self.upper_rows = self.upper[:, None]
-        self.diagonal = np.flatnonzero(upper[0] == upper[1])
-        self.sym = k.ravel()  # entry (i, j) of a raveled matrix -> its symmetric coordinate
-        # entry k of a Fortran-raveled matrix is (k % n, k // n): read it (with the sign) when it
-        # is on or above the diagonal, i.e. where a C-raveled lower triangle would be
-        self.upper_f = -np.tril(np.ones((n, n))).ravel()
-        self.eye = np.eye(n)
+        first, second = np.triu_indices(n)  # rows (k, l), columns (m, p): k <= l
+        size = len(first)
+        where = np.empty((n, n), dtype=np.intp)
+        where[first, second] = where[second, first] = np.arange(size)
+        self.sym = where.ravel()  # entry (i, j) of a C-raveled matrix -> its coordinate
+        self.upper_f = first + second * n  # coordinate s -> entry (m, p) of a Fortran-raveled matrix
+        K, L = first[:, None], second[:, None]
+        M, P = first[None, :], second[None, :]
+        off = M < P
+        self.terms = []  # (positions in the operator's raveled matrix, entries of raveled Acl)
+        for pattern, i, j in (((P == L), M, K),  # (Acl^T e_m e_p^T)_kl = Acl_mk [p = l]
+                              ((K == M), P, L),  # (e_m e_p^T Acl)_kl = Acl_pl [k = m]
+                              ((M == L) & off, P, K),  # the mirror e_p e_m^T, when m < p
+                              ((K == P) & off, M, L)):
+            rows, cols = np.nonzero(np.broadcast_to(pattern, (size, size)))
+            i, j = np.broadcast_to(i, (size, size)), np.broadcast_to(j, (size, size))
+            self.terms.append((rows * size + cols, i[rows, cols] * n + j[rows, cols]))
+        self.size = size
         self.M: np.ndarray | None = None
 
     def refresh(self, Acl: np.ndarray) -> bool:
-        n = self.n
-        L = np.einsum("mk,pl->klmp", Acl, self.eye) + np.einsum("km,pl->klmp", self.eye, Acl)
-        L = L.reshape(n * n, n * n)
-        Ls = L[self.upper_rows, self.upper] + L[self.upper_rows, self.lower]  # D_ij = D_ji
-        Ls[:, self.diagonal] *= 0.5
-        lu, piv, info = lapack.dgetrf(Ls, overwrite_a=1)
+        L = np.zeros(self.size * self.size)
+        entries = np.ascontiguousarray(Acl).ravel()
+        for positions, taken in self.terms:  # no repeated position within one pattern
+            L[positions] += entries[taken]
+        lu, piv, info = lapack.dgetrf(L.reshape(self.size, self.size), overwrite_a=1)
         if info != 0:
             return False
         inv, info = lapack.dgetri(lu, piv, overwrite_lu=1)
         if info != 0 or not np.all(np.isfinite(inv)):
             return False
-        self.M = inv[self.sym][:, self.sym] * self.upper_f
+        self.M = np.negative(inv, out=inv)
         return True
 
     def solve(self, C: np.ndarray) -> np.ndarray:
         """D with Acl^T D + D Acl + C = 0, C symmetric given by the upper triangle of a
         Fortran-ordered array (the other triangle is not read); D is exactly symmetric."""
-        return (self.M @ C.ravel(order="F")).reshape(self.n, self.n)
+        return (self.M @ C.ravel(order="F")[self.upper_f])[self.sym].reshape(self.n, self.n)
 
 
 class _SchurInverse:
@@ -336,22 +347,24 @@ class _SchurInverse:
         T, _, wr, _, Z, _, info = lapack.dgees(_no_sort, Acl)
         if info != 0 or not np.all(np.isfinite(T)):
             return False
-        self.T, self.Z = T, Z
+        self.T, self.Z, self.hurwitz = T, Z, bool(wr.max() < 0)
         return True
 
     def solve(self, C: np.ndarray) -> np.ndarray:
         """As _DenseInverse.solve (the upper triangle of C is read)."""
         Z = self.Z
-        C = np.triu(C) + np.triu(C, 1).T
-        Y, scale, info = lapack.dtrsyl(self.T, self.T, -(Z.T @ C @ Z), trana="T")
-        if scale != 1.0:
-            Y /= scale
-        D = Z @ Y @ Z.T
-        return (D + D.T) / 2
+        ZCZ = gemm(-1.0, Z, blas.dsymm(1.0, C, Z), trans_a=1)  # -Z^T C Z
+        Y, scale, info = lapack.dtrsyl(self.T, self.T, ZCZ, trana="T", overwrite_c=1)
+        D = gemm(1.0 if scale == 1.0 else 1.0 / scale, gemm(1.0, Z, Y), Z, trans_b=1)
+        D += D.T
+        D *= 0.5
+        return D
 
 
 DENSE_MAX = 16  # states up to which the dense inverse beats the Schur solve (O(n^4) vs O(n^3))
 _PREDICTORS = 4  # extrapolation orders 0 (the last X) to 3 (cubic)
+_NEWTON_STEPS = 8  # exact Newton steps per call at most
+_NEWTON_RATE = 1e-2  # once in Newton steps, a new Schur form unless the residual fell this much
 
 
 class WarmCare:
@@ -371,8 +384,13 @@ class WarmCare:
        chord method), so that no Schur decomposition is needed at this state. For n <=
        ``DENSE_MAX`` the inverse of the Lyapunov operator of Acl0 is stored as a dense matrix
        and a correction is one matrix-vector product; above, one real Schur form of Acl0 is
-       kept (dtrsyl). When a correction shrinks the residual by less than ``rate``, Acl0 is
-       taken at the current X (the next correction is then an exact Newton step).
+       kept (dtrsyl);
+    4. when a correction shrinks the residual by less than ``rate``, or the predicted X is far
+       off (relative residual above ``jump``), the next corrections are exact Newton-Kleinman
+       steps (a real Schur form of the current closed loop, which must be Hurwitz; a new one
+       unless the residual fell by 100), and the stored inverse is taken again at the accepted
+       X; it is also taken again once it costs one correction per call more than just after it
+       was taken (the states drift away).
 
     Acceptance also needs a closed loop that is Hurwitz, certified without eigenvalues: with
     W = Q + XGX - Res = -(Acl^T X + X Acl), X > 0 and W > 0 (both by a Cholesky factorization)
@@ -381,18 +399,19 @@ class WarmCare:
     ``max_steps`` corrections, or a closed loop is not Hurwitz, the robust solve
     (:func:`care_g`) takes over and ``fallbacks`` counts it.
 
-    Counters: ``steps`` (corrections), ``refreshes`` (closed loops inverted), ``fallbacks``;
+    Counters: ``steps`` (corrections), ``refreshes`` (stored inverses taken), ``fallbacks``;
     ``last_residual`` is the relative residual of the last X (in the sense above).
     """
 
     def __init__(self, Q: np.ndarray, tol: float = 1e-10, max_steps: int = 12, *,
-                 rate: float = 0.25, dense: bool | None = None):
-        self.Q, self.tol, self.max_steps, self.rate = Q, tol, max_steps, rate
+                 rate: float = 0.25, jump: float = 0.1, dense: bool | None = None):
+        self.Q, self.tol, self.max_steps, self.rate, self.jump = Q, tol, max_steps, rate, jump
         self.n = n = Q.shape[0]
         self.Q_norm = float(np.linalg.norm(Q))
         self.Q_full = np.asfortranarray(Q)
         dense = n <= DENSE_MAX if dense is None else dense
         self.inverse = (_DenseInverse if dense else _SchurInverse)(n)
+        self.newton = _SchurInverse(n)  # Schur form of the current closed loop, in a call
         self.fallbacks = self.steps = self.refreshes = 0
         self.last_residual = np.nan
         self.reset()
@@ -429,7 +448,7 @@ class WarmCare:
         Gf, tg = _fortran(G)
         At = A.T if A.flags.c_contiguous else np.asfortranarray(A.T)  # F-ordered A^T
         tol, Q_full, Q_norm, solve = self.tol, self.Q_full, self.Q_norm, self.inverse.solve
-        n, previous, refreshes = self.n, np.inf, 2
+        n, previous, newton, far = self.n, self.jump / self.rate, 0, False
         for used in range(self.max_steps + 1):
             Xf, tx = (X.T, 1) if X.flags.c_contiguous else (X, 0)  # X is exactly symmetric
             GX = gemm(1.0, Gf, Xf, trans_a=tg, trans_b=tx)
@@ -447,12 +466,22 @@ class WarmCare:
                 if not (lapack.dpotrf(Xf)[1] == 0 and lapack.dpotrf(W)[1] == 0
                         or np.linalg.eigvals(A - GX).real.max() < 0):
                     return None
-                self._track(used, A, GX)
+                if newton:  # the stored inverse is stale here
+                    self._refresh(A - GX)
+                    if far:  # a jump: extrapolating it would mislead the next predictions
+                        self.depth = 0
+                else:
+                    self._track(used, A, GX)
                 return self._accept(X, res)
-            if res > self.rate * previous:  # slow: take the current closed loop
-                if refreshes == 0 or not self._refresh(A - GX):
+            if res > (_NEWTON_RATE if newton else self.rate) * previous:
+                # slow: a Newton step (Schur form of this closed loop)
+                far = far or used == 0
+                newton += 1
+                if newton > _NEWTON_STEPS or not self.newton.refresh(A - GX):
                     return None
-                refreshes -= 1
+                if not self.newton.hurwitz:  # Newton-Kleinman needs a stabilizing X
+                    return None
+                solve = self.newton.solve
             previous = res
             X = X + solve(Res)
             self.steps += 1
