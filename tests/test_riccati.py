@@ -118,16 +118,17 @@ def planar_chain(links: int, length: float = 0.3, mass: float = 1.0) -> str:
     return "".join(parts)
 
 
-def chain_at_rest(links: int):
-    """A, B, Q, R of a planar chain at rest at q = 0, Bryson weights for 1 cm at the tip."""
+def chain_at_rest(links: int, poses=(0.0,)):
+    """A, B (per pose: every joint at that angle, at rest), Q, R of a planar chain, Bryson
+    weights for 1 cm at the tip (at q = 0)."""
     robot = load_robot(planar_chain(links), payload_frame="tip")
     model = SDCModel(robot)
     q = np.zeros(robot.model.nq)
     desired = desired_trajectory(robot, Task(waypoints([q, q], [0.01]), joint_space=True),
                                  time_grid(0.01, 1e-3))
     Q, R = bryson(robot, desired, 0.01)
-    A, B = model.matrices(q, q, q, q, q)
-    return A, B, Q, R
+    AB = [model.matrices(q + angle, q, q + angle, q, q) for angle in poses]
+    return (*AB[0], Q, R) if len(poses) == 1 else (AB, Q, R)
 
 
 def test_care_accepts_a_20_link_chain_to_its_conditioning():
@@ -174,3 +175,15 @@ def test_check_solution_names_an_inaccurate_solution(rng):
     assert bad.stabilizing and not bad.accurate
     assert re.fullmatch(r"relative residual \S+ > allowed 1\.0e-08 \(conditioning estimate \S+\)",
                         bad.failures())
+
+
+def test_warm_start_on_a_20_link_chain_stops_at_what_rounding_allows():
+    # Its residual cannot reach WarmCare's 1e-10: the corrections stall near 1e-7 and X is
+    # accepted there (no fallback), within check_solution's allowance.
+    AB, Q, R = chain_at_rest(20, poses=np.linspace(0, 2e-3, 6))
+    warm = WarmCare(Q)
+    for A, B in AB:
+        G = B @ np.linalg.solve(R, B.T)
+        check = check_solution(warm(A, G), A, G, Q)
+        assert check.ok, check.failures()
+    assert warm.fallbacks == 0

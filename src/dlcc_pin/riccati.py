@@ -378,7 +378,9 @@ class WarmCare:
        sequence, the last X when the states jump at random (extrapolating noise amplifies it);
     2. computes the residual Res = XA + A^T X - XGX + Q exactly and stops as soon as
        ||Res|| <= tol (||Q|| + ||XGX||) (Frobenius; stricter than :func:`residual`, whose
-       denominator also has 2 ||XA||);
+       denominator also has 2 ||XA||), or when the corrections stall at a residual that
+       rounding alone may leave (the allowance of :func:`check_solution`, in this measure:
+       ill-conditioned problems such as long chains, whose residual cannot reach ``tol``);
     3. otherwise corrects X by D with Acl0^T D + D Acl0 + Res = 0, where Acl0 is a closed loop
        A - G X met earlier: a Newton step whose Jacobian is kept from an earlier state (the
        chord method), so that no Schur decomposition is needed at this state. For n <=
@@ -457,9 +459,11 @@ class WarmCare:
             Res = syr2k(1.0, Xf, At, beta=-1.0, c=XGX)
             Res += Q_full
             flat = Res.ravel(order="F")
+            scale = Q_norm + nrm2(XGX.ravel(order="F"))
             res = math.sqrt(max(2 * lapack.dlantr("F", Res) ** 2 - nrm2(flat, n, 0, n + 1) ** 2,
-                                0.0)) / (Q_norm + nrm2(XGX.ravel(order="F")))
-            if res <= tol:
+                                0.0)) / scale
+            slow = res > tol and res > (_NEWTON_RATE if newton else self.rate) * previous
+            if res <= tol or slow and used and res <= self._rounding(X, A, GX, scale):
                 # Stabilizing? X > 0 and W = -(Acl^T X + X Acl) > 0 (Lyapunov), else eigenvalues.
                 W = Q_full + XGX
                 W -= Res  # the upper triangles, as dpotrf reads
@@ -473,8 +477,7 @@ class WarmCare:
                 else:
                     self._track(used, A, GX)
                 return self._accept(X, res)
-            if res > (_NEWTON_RATE if newton else self.rate) * previous:
-                # slow: a Newton step (Schur form of this closed loop)
+            if slow:  # a Newton step (Schur form of this closed loop)
                 far = far or used == 0
                 newton += 1
                 if newton > _NEWTON_STEPS or not self.newton.refresh(A - GX):
@@ -486,6 +489,14 @@ class WarmCare:
             X = X + solve(Res)
             self.steps += 1
         return None
+
+    def _rounding(self, X, A, GX, scale) -> float:
+        """The residual (in the sense of ``tol``) rounding alone may leave: as in
+        :func:`check_solution`, n^2 eps (2 ||Acl|| ||X|| + ||Q|| + ||XGX||) / (||Q|| + ||XGX||),
+        at most ``MAX_ALLOWED``. The corrections stalled: is this why?"""
+        eps = np.finfo(float).eps
+        rounding = 2 * _norm(A - GX) * _norm(X) / scale + 1
+        return min(self.n * self.n * eps * rounding, MAX_ALLOWED)
 
     def _track(self, used: int, A, GX) -> None:
         """Refresh the stored closed loop once it costs one correction per call more than at first.
