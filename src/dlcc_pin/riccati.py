@@ -463,7 +463,8 @@ class WarmCare:
             res = math.sqrt(max(2 * lapack.dlantr("F", Res) ** 2 - nrm2(flat, n, 0, n + 1) ** 2,
                                 0.0)) / scale
             slow = res > tol and res > (_NEWTON_RATE if newton else self.rate) * previous
-            if res <= tol or slow and used and res <= self._rounding(X, A, GX, scale):
+            stalled = used and res > 0.5 * previous  # not even halved
+            if res <= tol or slow and stalled and res <= self._rounding(X, A, GX, scale):
                 # Stabilizing? X > 0 and W = -(Acl^T X + X Acl) > 0 (Lyapunov), else eigenvalues.
                 W = Q_full + XGX
                 W -= Res  # the upper triangles, as dpotrf reads
