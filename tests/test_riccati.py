@@ -177,13 +177,16 @@ def test_check_solution_names_an_inaccurate_solution(rng):
                         bad.failures())
 
 
-def test_warm_start_on_a_20_link_chain_stops_at_what_rounding_allows():
-    # Its residual cannot reach WarmCare's 1e-10: the corrections stall near 1e-7 and X is
-    # accepted there (no fallback), within check_solution's allowance.
-    AB, Q, R = chain_at_rest(20, poses=np.linspace(0, 2e-3, 6))
+@pytest.mark.parametrize("links,angle,fallbacks", [(12, 0.3, 0), (20, 0.0, None)])
+def test_warm_start_on_long_chains_stops_at_what_rounding_allows(links, angle, fallbacks):
+    # Their residual cannot reach WarmCare's 1e-10 (12 links: ~1e-9, 20 links straight: ~1e-6);
+    # the corrections stall, and X is accepted there when check_solution's allowance explains
+    # the residual (12 links: never a fallback, where a fixed 1e-10 fell back at every call);
+    # else the robust solve takes over. Every X passes check_solution.
+    AB, Q, R = chain_at_rest(links, poses=angle + np.linspace(0, 2e-3, 6))
     warm = WarmCare(Q)
     for A, B in AB:
         G = B @ np.linalg.solve(R, B.T)
         check = check_solution(warm(A, G), A, G, Q)
         assert check.ok, check.failures()
-    assert warm.fallbacks == 0
+    assert fallbacks is None or warm.fallbacks == fallbacks

@@ -463,8 +463,10 @@ class WarmCare:
             res = math.sqrt(max(2 * lapack.dlantr("F", Res) ** 2 - nrm2(flat, n, 0, n + 1) ** 2,
                                 0.0)) / scale
             slow = res > tol and res > (_NEWTON_RATE if newton else self.rate) * previous
-            stalled = used and res > 0.5 * previous  # not even halved
-            if res <= tol or slow and stalled and res <= self._rounding(X, A, GX, scale):
+            # stalled: the last correction did not even halve the residual; when rounding may
+            # explain that residual, better cannot be expected
+            if res <= tol or (used and res > 0.5 * previous and res <= MAX_ALLOWED
+                              and self._rounding(X, A, GX, XGX, res * scale)):
                 # Stabilizing? X > 0 and W = -(Acl^T X + X Acl) > 0 (Lyapunov), else eigenvalues.
                 W = Q_full + XGX
                 W -= Res  # the upper triangles, as dpotrf reads
@@ -491,13 +493,15 @@ class WarmCare:
             self.steps += 1
         return None
 
-    def _rounding(self, X, A, GX, scale) -> float:
-        """The residual (in the sense of ``tol``) rounding alone may leave: as in
-        :func:`check_solution`, n^2 eps (2 ||Acl|| ||X|| + ||Q|| + ||XGX||) / (||Q|| + ||XGX||),
-        at most ``MAX_ALLOWED``. The corrections stalled: is this why?"""
+    def _rounding(self, X, A, GX, XGX, res_norm) -> bool:
+        """Is the residual (of norm res_norm) within what rounding alone may leave, i.e.
+        :func:`check_solution`'s allowance n^2 eps kappa (at most ``MAX_ALLOWED``) for
+        :func:`residual`? (For ill-conditioned problems such as long chains, whose residual
+        cannot reach ``tol``.)"""
+        norms = 2 * _norm(X @ A) + _norm(XGX) + self.Q_norm
+        kappa = (2 * _norm(A - GX) * _norm(X) + self.Q_norm + _norm(XGX)) / norms
         eps = np.finfo(float).eps
-        rounding = 2 * _norm(A - GX) * _norm(X) / scale + 1
-        return min(self.n * self.n * eps * rounding, MAX_ALLOWED)
+        return res_norm / norms <= min(self.n * self.n * eps * kappa, MAX_ALLOWED)
 
     def _track(self, used: int, A, GX) -> None:
         """Refresh the stored closed loop once it costs one correction per call more than at first.
