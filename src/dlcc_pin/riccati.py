@@ -119,12 +119,16 @@ def check_solution(X, A, G, Q, tol: float = 1e-8) -> SolutionCheck:
        p(n) eps kappa. So kappa is the conditioning of the residual test: how far the rounding
        of the closed loop, at the scale ||Acl|| ||X||, exceeds the terms the relative residual
        divides by. It is 1 to 100 for well-scaled problems and large when X and the closed loop
-       span many orders of magnitude (mass matrices of long chains: 2e6 for a 20-link planar
-       chain at rest, whose Newton iterates stall at relative residuals of 2e-7, balanced or
-       not); residuals below c eps kappa cannot be told from rounding. c = n^2 bounds p(n): the
-       worst-case bounds of the Schur decomposition and of the transformations and triangular
-       solve of the Bartels-Stewart method grow like n to n^2; on planar chains of 2 to 25
-       links (n = 4 to 50, kappa up to 4e6) the iterates stall at up to 0.4 n^2 eps kappa.
+       span many orders of magnitude (mass matrices of long chains: 5e6 for a straight 20-link
+       planar chain, whose Newton iterates stall at relative residuals of 2e-7 to 7e-6,
+       balanced or not); residuals below c eps kappa cannot be told from rounding. c = n^2
+       bounds p(n): the worst-case bounds of the Schur decomposition and of the transformations
+       and triangular solve of the Bartels-Stewart method grow like n to n^2. Calibration, on
+       planar chains of 2 to 25 links (n = 4 to 50, kappa up to 1e7) in 6 poses: the X that
+       :func:`care` keeps (the best of scipy's and up to three Newton iterates) is within
+       0.2 n^2 eps kappa; further iterates wander up to ~7 n^2 eps kappa (a Newton step at the
+       rounding level adds its own forward error), which is why :func:`care` keeps the best
+       and :class:`WarmCare` hands over to it when its iterates stall above the allowance.
        kappa is taken in the problem's coordinates: for a problem that is only badly scaled
        (a diagonal similarity away from a well-conditioned one) it overestimates what the
        balanced refinement reaches, hence the cap MAX_ALLOWED.
@@ -378,9 +382,10 @@ class WarmCare:
        sequence, the last X when the states jump at random (extrapolating noise amplifies it);
     2. computes the residual Res = XA + A^T X - XGX + Q exactly and stops as soon as
        ||Res|| <= tol (||Q|| + ||XGX||) (Frobenius; stricter than :func:`residual`, whose
-       denominator also has 2 ||XA||), or when the corrections stall at a residual that
-       rounding alone may leave (the allowance of :func:`check_solution`, in this measure:
-       ill-conditioned problems such as long chains, whose residual cannot reach ``tol``);
+       denominator also has 2 ||XA||), or when a correction does not halve a residual that
+       rounding alone may leave (:func:`residual` within the allowance of
+       :func:`check_solution`: ill-conditioned problems such as long chains, whose residual
+       cannot reach ``tol``);
     3. otherwise corrects X by D with Acl0^T D + D Acl0 + Res = 0, where Acl0 is a closed loop
        A - G X met earlier: a Newton step whose Jacobian is kept from an earlier state (the
        chord method), so that no Schur decomposition is needed at this state. For n <=
