@@ -260,9 +260,7 @@ class SchurLyapunov:
         self.T, self.Z = T, Z
 
     def solve(self, C: np.ndarray) -> np.ndarray:
-        """As _DenseInverse.solve (the upper triangle of C is read)."""
         Z = self.Z
-        C = np.triu(C) + np.triu(C, 1).T
         Y, scale, info = lapack.dtrsyl(self.T, self.T, -(Z.T @ C @ Z), trana="T")
         if info < 0:
             raise ControllerError(f"Sylvester solve failed (LAPACK info {info})")
