@@ -32,6 +32,40 @@ def one_link_urdf(m=2.0, L=0.5, stall=20.0, speed=1e6):
     return ONE_LINK.format(m=m, L=L, lc=lc, i=m * L**2 / 12 + 1e-4, stall=stall, speed=speed)
 
 
+ONE_LINK_CASE = """
+name = "one_link"
+[robot]
+urdf = "one_link.urdf"
+payload_frame = "tip"
+[task]
+kind = "joint"
+points = [[0.0], [-0.01]]
+durations = [1.0]
+[constraints]
+delta = 0.02
+[simulation]
+dt = 2e-3
+control_period = 2e-3
+[search]
+tol = 0.05
+"""  # a case file of the one-link arm (write one_link_urdf() beside it as one_link.urdf)
+
+
+@pytest.fixture(scope="module")
+def one_link_lift():
+    """The one-link arm lifting 0.5 rad in 1 s without feedforward: tracking-bound (its DLCC falls
+    as R grows) above R x ~1.5, bound by the stall torque (about 2.1 kg, flat) below; its frame's
+    orientation error is the joint error."""
+    from dlcc_pin import Case, ControllerSpec, SimSettings, Task, desired_trajectory, load_robot
+    from dlcc_pin.trajectory import waypoints
+
+    robot = load_robot(one_link_urdf(2.0, 0.5, 20.0), payload_frame="tip")
+    desired = desired_trajectory(robot, Task(waypoints([[0.0], [-0.5]], [1.0]), joint_space=True),
+                                 time_grid(1.0, 5e-3))
+    return Case(robot, desired, 0.01, ControllerSpec(kind="exact", feedforward="none"),
+                SimSettings(5e-3, 5e-3), name="one_link")
+
+
 @pytest.fixture(scope="session")
 def sixr():
     return paper.sixr_robot()

@@ -4,33 +4,16 @@ paper's other observations."""
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
-from conftest import one_link_urdf
 
-from dlcc_pin import load_robot
 from dlcc_pin.binding import Binding
-from dlcc_pin.dlcc import Case, ControllerSpec, DLCCResult, Trial
+from dlcc_pin.dlcc import DLCCResult, Trial
 from dlcc_pin.fit import FitPoint, fit_weight_scale, scaled
-from dlcc_pin.ik import Task, desired_trajectory
 from dlcc_pin.paper import predictions, square_side
 from dlcc_pin.plots import weight_fit
-from dlcc_pin.simulate import SimSettings
-from dlcc_pin.trajectory import time_grid, waypoints
 
 
-@pytest.fixture(scope="module")
-def one_link():
-    """Lifts 0.5 rad in 1 s without feedforward: tracking-bound (DLCC falls as R grows) above
-    R x ~1.5, bound by the stall torque (about 2.1 kg, flat) below."""
-    robot = load_robot(one_link_urdf(2.0, 0.5, 20.0), payload_frame="tip")
-    t = time_grid(1.0, 5e-3)
-    desired = desired_trajectory(robot, Task(waypoints([[0.0], [-0.5]], [1.0]), joint_space=True),
-                                 t)
-    return Case(robot, desired, 0.01, ControllerSpec(kind="exact", feedforward="none"),
-                SimSettings(5e-3, 5e-3), name="one_link")
-
-
-def test_fit_reproduces_a_target_within_the_search_tolerance(one_link):
-    fit = fit_weight_scale(one_link, 1.0, tol=0.02)
+def test_fit_reproduces_a_target_within_the_search_tolerance(one_link_lift):
+    fit = fit_weight_scale(one_link_lift, 1.0, tol=0.02)
     assert fit.status == "converged" and abs(fit.dlcc - 1.0) <= 0.02
     assert fit.result is not None and fit.result.dlcc == fit.dlcc
     assert fit.result.binding.constraint == "tracking"
@@ -40,7 +23,7 @@ def test_fit_reproduces_a_target_within_the_search_tolerance(one_link):
     for p in fit.curve:
         assert isinstance(p, FitPoint) and isinstance(p.dlcc, float) and isinstance(p.binding, str)
     # the fitted scale is what the case's controller gets
-    assert scaled(one_link, fit.scale).controller.r_scale == pytest.approx(fit.scale)
+    assert scaled(one_link_lift, fit.scale).controller.r_scale == pytest.approx(fit.scale)
     record = fit.as_dict()
     assert record["binding"]["constraint"] == "tracking" and len(record["curve"]) == fit.searches
     fig, ax = plt.subplots()
@@ -49,9 +32,9 @@ def test_fit_reproduces_a_target_within_the_search_tolerance(one_link):
     plt.close(fig)
 
 
-def test_a_warm_started_fit_is_verified_by_a_bracket(one_link):
-    cold = fit_weight_scale(one_link, 1.0, tol=0.02)
-    warm = fit_weight_scale(one_link, 1.0, tol=0.02, scale0=cold.scale, factor=1.05,
+def test_a_warm_started_fit_is_verified_by_a_bracket(one_link_lift):
+    cold = fit_weight_scale(one_link_lift, 1.0, tol=0.02)
+    warm = fit_weight_scale(one_link_lift, 1.0, tol=0.02, scale0=cold.scale, factor=1.05,
                             require_bracket=True)
     assert warm.status == "converged" and abs(warm.dlcc - 1.0) <= 0.02
     assert warm.curve[0].scale == cold.scale and 2 <= warm.searches <= 4
@@ -59,13 +42,13 @@ def test_a_warm_started_fit_is_verified_by_a_bracket(one_link):
     assert above <= warm.scale <= below
     dlcc = {p.scale: p.dlcc for p in warm.curve}
     assert dlcc[above] >= 1.0 >= dlcc[below]
-    off = fit_weight_scale(one_link, 1.0, tol=0.02, scale0=4 * cold.scale, factor=1.05,
+    off = fit_weight_scale(one_link_lift, 1.0, tol=0.02, scale0=4 * cold.scale, factor=1.05,
                            require_bracket=True)  # a stale warm start still converges
     assert off.status == "converged" and abs(off.dlcc - 1.0) <= 0.02 and off.bracket is not None
 
 
-def test_fit_says_when_the_target_is_above_the_flat_part(one_link):
-    fit = fit_weight_scale(one_link, 3.0, tol=0.05)
+def test_fit_says_when_the_target_is_above_the_flat_part(one_link_lift):
+    fit = fit_weight_scale(one_link_lift, 3.0, tol=0.05)
     assert fit.status == "unreachable" and fit.bracket is None
     assert "stops growing" in fit.message and "torque" in fit.message
     assert fit.dlcc < 3.0 and all(p.scale <= 1.0 for p in fit.curve)

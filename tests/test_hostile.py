@@ -10,27 +10,11 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import one_link_urdf
+from conftest import ONE_LINK_CASE, one_link_urdf
 
 from dlcc_pin.cli import main
 
-CASE = """
-name = "one_link"
-[robot]
-urdf = "one_link.urdf"
-payload_frame = "tip"
-[task]
-kind = "joint"
-points = [[0.0], [-0.01]]
-durations = [1.0]
-[constraints]
-delta = 0.02
-[simulation]
-dt = 2e-3
-control_period = 2e-3
-[search]
-tol = 0.5
-"""
+CASE = ONE_LINK_CASE.replace("tol = 0.05", "tol = 0.5")
 LINE = CASE.replace('kind = "joint"\npoints = [[0.0], [-0.01]]\ndurations = [1.0]',
                     'kind = "line"\npoints = [[0.5, 0.0, 0.0], [0.49, 0.0, -0.05]]\n'
                     'duration = 1.0\norientation = "free"')

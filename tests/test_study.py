@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import one_link_urdf
+from conftest import ONE_LINK_CASE, one_link_urdf
 
 from dlcc_pin import config
 from dlcc_pin.dlcc import run
@@ -16,23 +16,7 @@ from dlcc_pin.errors import DlccError
 from dlcc_pin.sizing import size_motors
 from dlcc_pin.study import executor, read_study, run_study
 
-CASE = """
-name = "one_link"
-[robot]
-urdf = "one_link.urdf"
-payload_frame = "tip"
-[task]
-kind = "joint"
-points = [[0.0], [-0.01]]
-durations = [1.0]
-[constraints]
-delta = 0.02
-[simulation]
-dt = 2e-3
-control_period = 2e-3
-[search]
-tol = 0.05
-"""
+CASE = ONE_LINK_CASE
 STUDY = """
 name = "grid"
 base = "case.toml"

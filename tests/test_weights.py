@@ -8,13 +8,11 @@ import pinocchio as pin
 import pytest
 from conftest import one_link_urdf
 
-from dlcc_pin import config, load_robot
+from dlcc_pin import config
 from dlcc_pin.dlcc import Case, run, search
 from dlcc_pin.errors import CaseFileError, SearchError
-from dlcc_pin.ik import Task, desired_trajectory
 from dlcc_pin.sdre import ControllerSpec
 from dlcc_pin.simulate import SimSettings, rotation_angle
-from dlcc_pin.trajectory import time_grid, waypoints
 from dlcc_pin.weights import LEVER_FLOOR, ORIENTATION_TOLERANCE, bryson, holds_orientation, jacobian_levers
 
 
@@ -64,24 +62,13 @@ def test_a_held_orientation_run_reports_its_largest_angle_error(sixr, sixr_desir
     assert "orientation error" in result.summary() and "orientation" not in trial.check.margins
 
 
-@pytest.fixture(scope="module")
-def one_link():
-    """A joint-space lift of 0.5 rad in 1 s: the frame's orientation error is the joint error."""
-    robot = load_robot(one_link_urdf(2.0, 0.5, 20.0), payload_frame="tip")
-    t = time_grid(1.0, 5e-3)
-    desired = desired_trajectory(robot, Task(waypoints([[0.0], [-0.5]], [1.0]), joint_space=True),
-                                 t)
-    return Case(robot, desired, 0.01, ControllerSpec(kind="exact", feedforward="none"),
-                SimSettings(5e-3, 5e-3), name="one_link")
-
-
-def test_delta_angle_binds_when_set_tight(one_link):
-    free = search(one_link, tol=0.05)  # bound by the stall torque, about 2.1 kg
+def test_delta_angle_binds_when_set_tight(one_link_lift):
+    free = search(one_link_lift, tol=0.05)  # bound by the stall torque, about 2.1 kg
     run_free = free.at_dlcc.result  # one link: the frame turns by the joint error, tip 0.5 m out
     chord = 2 * 0.5 * np.sin(run_free.angle_error / 2)
     assert np.allclose(run_free.error, chord, rtol=1e-9, atol=1e-14)
     # 0.01 rad is 5 mm at the tip, half of delta: the orientation binds first
-    tight = search(replace(one_link, delta_angle=0.01), tol=0.05)
+    tight = search(replace(one_link_lift, delta_angle=0.01), tol=0.05)
     assert free.binding.constraint == "torque" and "orientation" not in free.margins
     assert tight.binding.constraint == "orientation" and tight.margins["orientation"] >= 0
     assert 0 < tight.dlcc < free.dlcc
@@ -89,9 +76,9 @@ def test_delta_angle_binds_when_set_tight(one_link):
     assert tight.next_failure and tight.next_failure[0].constraint == "orientation"
     assert tight.next_failure[0].unit == "rad"
     with pytest.raises(SearchError, match="delta_angle"):
-        replace(one_link, delta_angle=-1.0)
+        replace(one_link_lift, delta_angle=-1.0)
     with pytest.raises(SearchError, match="orientation_tolerance"):
-        replace(one_link, orientation_tolerance=0.0)
+        replace(one_link_lift, orientation_tolerance=0.0)
 
 
 def test_case_files_take_the_orientation_keys(tmp_path):
