@@ -14,7 +14,7 @@ import numpy as np
 from .base import base_motion
 from .dlcc import Case, DLCCResult, search
 from .errors import DlccError, SearchError, TaskError
-from .fit import fit_weight_scale, scaled
+from .fit import fit_weight_scale, scaled, sweep
 from .ik import DesiredTrajectory, Task, desired_trajectory, solve_position
 from .provenance import dumps
 from .results import ResultWriter, commit_member, write_run, write_text
@@ -156,6 +156,9 @@ AS_WRITTEN = "none"  # the feedforward of the paper-faithful runs
 # brackets the crossing and reports its own scale, so a stale value costs searches, not
 # correctness.
 FITTED_SCALE = {"sixr": 1.845, "mobile": 4.64}
+# The curve around the fit drawn with it: scales relative to the fitted one, searched with the
+# series SDRE (it finds the exact SDRE's DLCC on these cases at a fifth of the cost) to 0.05 kg.
+CURVE, CURVE_TOL = (0.3, 0.6, 0.8, 1.25, 1.6, 3.0), 0.05
 WARM_FACTOR = 1.05  # first bracketing step from the warm start (a factor on the scale)
 # The variants, each a result folder of its own next to the paper-faithful ones:
 # name -> (what it is, feedforward, R scale: a number or "fitted", mobile task timing).
@@ -253,7 +256,12 @@ def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: floa
     run_at_dlcc = fit.result.at_dlcc.result
     figures = paper_figures(name, run_at_dlcc, faithful.robot, faithful.delta, folder / "figures",
                             faithful.desired)
-    figures.append(plots.save(plots.weight_fit(fit, target_label=f"paper: {target:g} kg"),
+    _say(progress, f"{name}: the DLCC against the weight scale, R x {fit.scale:.3g} times "
+                   f"{', '.join(f'{f:g}' for f in CURVE)} (series SDRE, tol {CURVE_TOL} kg)")
+    curve = sweep(replace(base, controller=replace(base.controller, kind="series")),
+                  [fit.scale * f for f in CURVE], CURVE_TOL)
+    summary["weight_curve"] = [p.as_dict() for p in curve]
+    figures.append(plots.save(plots.weight_fit(fit, curve, target_label=f"paper: {target:g} kg"),
                               folder / "figures" / "weight_fit.png"))
     summary["figures"] = [str(f.relative_to(folder)) for f in figures]
     summary["variants"] = {}

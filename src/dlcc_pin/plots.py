@@ -207,6 +207,10 @@ def weight_fit(fit, points=(), *, target_label: str | None = None, ax=None):
         sel = [p for p in every if p.binding == name]
         ax.scatter([p.scale for p in sel], [p.dlcc for p in sel], marker=marker, color=color,
                    label=label(f"bound by {name}"), zorder=2)
+    failed = [p for p in points if p.reason]
+    if failed:  # e.g. gains too fast for the control period
+        ax.scatter([p.scale for p in failed], [0.0] * len(failed), marker="x", color="0.4",
+                   label="cannot run (see summary.json)", zorder=2)
     if fit.bracket is not None:
         ax.axvspan(min(fit.bracket), max(fit.bracket), color="0.85", zorder=0,
                    label=f"bracket {min(fit.bracket):.4g}-{max(fit.bracket):.4g}")
@@ -214,7 +218,7 @@ def weight_fit(fit, points=(), *, target_label: str | None = None, ax=None):
     ax.axvline(fit.scale, color="k", ls=":", lw=1,
                label=f"fit ({fit.status}): R x {fit.scale:.4g} -> {fit.dlcc:.3f} kg")
     ax.set_xscale("log")
-    scales = [p.scale for p in every] + [fit.scale]
+    scales = [p.scale for p in every + failed] + [fit.scale]
     middle, half = np.sqrt(min(scales) * max(scales)), np.sqrt(max(scales) / min(scales))
     half = max(1.15 * half, 1.6)  # at least a factor 2.56 wide, so that ticks fall inside
     ax.set_xlim(middle / half, middle * half)
@@ -222,7 +226,8 @@ def weight_fit(fit, points=(), *, target_label: str | None = None, ax=None):
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
     ax.set(xlabel="weight scale (R / R_Bryson)", ylabel="DLCC (kg)",
-           title=label(f"{fit.case}: DLCC against the weight scale ({fit.searches} searches)"))
+           title=label(f"{fit.case}: DLCC against the weight scale (fit: {fit.searches} searches"
+                       + (f", curve: {len(points)})" if points else ")")))
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return ax
