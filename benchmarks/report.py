@@ -76,10 +76,36 @@ def scaling(data) -> list[str]:
     return lines + [""]
 
 
+def cli(data) -> list[str]:
+    lines = ["Where a command's time goes, against the search it exists to run (fresh interpreter "
+             "each; `benchmarks/cli.py`):", "",
+             "| command | wall (s) | search (s) | simulations | robot | desired motion | bounds | "
+             "figures | writing | imports and other | target (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['command']} | {r['wall_s']:.2f} | {r['search_s']:.2f} | "
+                     f"{r['simulations']} | {r['robot_s']:.2f} | {r['desired motion_s']:.2f} | "
+                     f"{r['bounds_s']:.2f} | {r['figures_s']:.2f} | {r['writing_s']:.2f} | "
+                     f"{r['imports_and_other_s']:.2f} | {r['target_s']:.2f} |")
+    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+
+
+def study(data) -> list[str]:
+    lines = ["Studies with and without reusing what their points share, one worker, in the same "
+             "run (`benchmarks/study.py`):", "",
+             "| study | mode | points | simulations per point | wall (s) | outside simulations | "
+             "speed-up |", "|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['study']} | {r['mode']} | {r['points']} | "
+                     f"{r['simulations_per_point']:.2f} | {r['wall_s']:.1f} | "
+                     f"{r['outside_simulations']:.0%} | {r['speedup']:.2f}x |")
+    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+
+
 def main():
     parts, machine = [], None
     for name, render in (("controllers", controllers), ("simulation", simulation),
-                         ("dlcc", dlcc), ("scaling", scaling)):
+                         ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study)):
         data = load(name)
         if data:
             machine = machine or data["machine"]
