@@ -166,9 +166,9 @@ def test_payload_never_changes_the_users_model(sixr):
 
 
 def test_motors_read_from_urdf_and_overridden(sixr):
-    assert list(sixr.motors.stall_torque) == [114.0, 98.0, 382.2, 19.0, 40.4, 40.4]
+    assert list(sixr.motors.torque_scale) == [114.0, 98.0, 382.2, 19.0, 40.4, 40.4]
     custom = load_robot("sixr", motors={"joint4": (25.0, 10.0)})
-    assert custom.motors.stall_torque[3] == 25.0 and custom.motors.no_load_speed[3] == 10.0
+    assert custom.motors.torque_scale[3] == 25.0 and custom.motors.speed_limit[3] == 10.0
     low, high = sixr.motors.bounds(np.array([0.66, 0, 0, 0, 0, 0]))
     assert high[0] == pytest.approx(57.0) and low[0] == pytest.approx(-171.0)
 
@@ -180,7 +180,7 @@ def test_mobile_controlled_and_prescribed_joints(mobile):
 
 def test_example_robot_data_loads():
     ur5 = load_robot("ur5", payload_frame="tool0")
-    assert ur5.model.nv == 6 and ur5.motors.stall_torque[0] == 150.0
+    assert ur5.model.nv == 6 and ur5.motors.torque_scale[0] == 150.0
 
 
 # ------------------------------------------------------------------------------------ bad input

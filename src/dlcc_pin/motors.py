@@ -311,15 +311,6 @@ class Motors:
         (``inertia``: each joint's diagonal of M, armature included)."""
         return np.maximum(1e-3, dt * self.coulomb / np.maximum(inertia, 1e-12))
 
-    @property
-    def stall_torque(self) -> np.ndarray:
-        """The torque at rest (N m): the stall torque of a DC line, a box's effort, a peak."""
-        return self.torque_scale
-
-    @property
-    def no_load_speed(self) -> np.ndarray:
-        return self.speed_limit
-
     def scaled(self, factors: Mapping[str, float]) -> Motors:
         return Motors(self.names, tuple(s.scaled(factors.get(n, 1.0))
                                         for n, s in zip(self.names, self.specs)))

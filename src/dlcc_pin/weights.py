@@ -71,5 +71,5 @@ def bryson(robot: Robot, desired: DesiredTrajectory, delta: float, settle_time: 
     e_q = joint_tolerances(robot, desired, delta, angle_tol)
     rate_weight = np.zeros_like(e_q) if settle_time is None else (settle_time / e_q) ** 2
     Q = q_scale * np.diag(np.concatenate([1 / e_q**2, rate_weight]))
-    R = r_scale * np.diag(1 / robot.motors.stall_torque**2)
+    R = r_scale * np.diag(1 / robot.motors.torque_scale**2)
     return Q, R
