@@ -147,7 +147,19 @@ def _parser() -> argparse.ArgumentParser:
 
     plot = sub.add_parser("plot", help="redraw the figures of a saved result folder")
     plot.add_argument("result", type=Path, help="a folder written by `dlcc run` or `dlcc paper`")
+    plot.add_argument("--figures", choices=["basic", "all"], default="basic",
+                      help="basic: the core set; all: also the margins along the run, joint "
+                      "errors, the search, the arm at eight instants (default basic)")
     plot.set_defaults(func=_plot)
+
+    report = sub.add_parser("report", help="write report.html of a saved result folder (a "
+                            "collection: each member's and an index page)")
+    report.add_argument("result", type=Path, help="a folder written by `dlcc run` or `dlcc paper`")
+    report.add_argument("--no-playback", action="store_true",
+                        help="leave the meshcat playback out (a smaller page)")
+    report.add_argument("--fps", type=_positive_int, default=25,
+                        help="playback frames per second (default 25)")
+    report.set_defaults(func=_report)
 
     play = sub.add_parser("play", help="write a self-contained HTML playback of a saved result")
     play.add_argument("result", type=Path, help="a folder written by `dlcc run` or `dlcc paper`")
@@ -169,6 +181,11 @@ def _output_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true",
                         help="replace an existing result folder (only one this tool wrote)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument("--figures", choices=["none", "basic", "all"], default="basic",
+                        help="basic: the core figures and report.html; all: also the margins "
+                        "along the run, joint errors, the search, the arm at eight instants; "
+                        "none: no figures, no report (fastest; `dlcc plot` / `dlcc report` make "
+                        "them later) (default basic)")
 
 
 def _paper(args) -> int:
@@ -183,7 +200,7 @@ def _paper(args) -> int:
                         "lqr, separated by commas")
     summaries = paper.reproduce_all(cases, args.out, kinds, args.force, dt=args.dt,
                                     control_period=args.dt, tol=args.tol, progress=_Progress(),
-                                    variants=not args.no_variants)
+                                    variants=not args.no_variants, figures=args.figures)
     if args.json:
         print(json.dumps(summaries, indent=2, default=jsonable))
     else:
@@ -254,7 +271,8 @@ def _run(args) -> int:
         overrides.setdefault("search", {})["tol"] = args.tol
     if args.payload_max is not None:
         overrides.setdefault("search", {})["max_mass"] = args.payload_max
-    result, folder = run_case(args.case, args.out, overrides, args.force, _Progress())
+    result, folder = run_case(args.case, args.out, overrides, args.force, _Progress(),
+                              figures=args.figures)
     if args.json:
         print(json.dumps(result.as_dict(), indent=2, default=float))
     else:
@@ -303,7 +321,14 @@ def _robots(args) -> int:
 def _plot(args) -> int:
     from .jobs import replot
 
-    print(f"figures in {replot(args.result)}")
+    print(f"figures in {replot(args.result, args.figures)}")
+    return EXIT_OK
+
+
+def _report(args) -> int:
+    from .jobs import report
+
+    print(f"wrote {report(args.result, not args.no_playback, args.fps)} (open it in a browser)")
     return EXIT_OK
 
 

@@ -5,20 +5,35 @@ from __future__ import annotations
 
 import json
 import shutil
+import zipfile
 from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
 
 from . import config, results
+from .errors import DlccError
+
+FIGURES = ("none", "basic", "all")
+
+
+def check_figures(level: str) -> str:
+    if level not in FIGURES:
+        raise DlccError(f"--figures {level!r}: give one of {', '.join(FIGURES)}")
+    return level
 
 
 def run_case(case_path: str | Path, out: str | Path, overrides: dict | None = None,
-             force: bool = False, progress=None):
+             force: bool = False, progress=None, figures: str = "basic"):
     """DLCC of a case file, written atomically to ``out/<name>`` (case file, overrides, robot,
-    record, the run at the DLCC, figures). The output folder is checked before anything runs.
+    record, the run at the DLCC and its desired motion, and with ``figures`` basic or all the
+    figures and ``report.html``). The output folder is checked before anything runs.
 
     Returns (DLCCResult, the result folder).
     """
     from .dlcc import search
 
+    check_figures(figures)
     case_path = Path(case_path)
     data = config.load_toml(case_path)  # the name, checked, before the output folder is made
     name = (overrides or {}).get("name", data.get("name", "case"))
@@ -29,45 +44,102 @@ def run_case(case_path: str | Path, out: str | Path, overrides: dict | None = No
         result = search(case, s.tol, s.max_mass, s.max_simulations, progress=progress)
         shutil.copyfile(case_path, writer.folder / "case.toml")
         (writer.folder / "overrides.json").write_text(json.dumps(overrides or {}, indent=2))
-        results.write_run(writer.folder, case.robot, result, case.delta)
-        if result.at_dlcc is not None and result.at_dlcc.result is not None:
-            figures(writer.folder / "figures", results.read(writer.folder, writing=True))
+        write_member(writer.folder, case, result, figures)
         return result, writer.commit()
 
 
-def figures(out: Path, saved) -> list[Path]:
-    """The run figures of a saved result into ``out``."""
+def write_member(folder: Path, case, result, figures: str = "basic") -> None:
+    """A result's files into ``folder`` (being written): robot, record, the run at the DLCC,
+    its desired motion, and with ``figures`` basic or all its figures and ``report.html``
+    (the report's figures drawn once: into figures/ with ``all``, else only in the page)."""
+    results.write_run(folder, case.robot, result, case.delta)
+    write_desired(folder, case.desired)
+    if figures == "none" or result.at_dlcc is None or result.at_dlcc.result is None:
+        return
+    saved = results.read(folder, writing=True)
+    draw(folder / "figures", saved, figures)
+    from . import report
+
+    report.write(folder, writing=True)
+
+
+def write_desired(folder: Path, desired) -> Path:
+    """``desired.npz``: the desired motion (t, q, v, a) the figures draw against."""
+    path = Path(folder) / "desired.npz"
+    np.savez_compressed(path, t=desired.t, q=desired.q, v=desired.v, a=desired.a)
+    return path
+
+
+def read_desired(folder: Path):
+    """The desired motion of a result folder (t, q, v, a), or None when it holds none."""
+    path = Path(folder) / "desired.npz"
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path) as z:
+            return SimpleNamespace(**{k: z[k] for k in ("t", "q", "v", "a")})
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None
+
+
+def draw(out: Path, saved, level: str = "basic") -> list[Path]:
+    """The figures of a saved result into ``out`` (:func:`plots.run_figures`)."""
     import matplotlib
 
     matplotlib.use("Agg")
-    from .plots import run_figures
+    from .plots import header, run_figures
+    from .report import timeline
 
-    return run_figures(saved.run, saved.robot, saved.delta, out)
+    return run_figures(saved.run, saved.robot, saved.delta, out,
+                       desired=read_desired(saved.folder), title=header(saved.record, saved.run),
+                       binding=saved.record.binding, level=level, record=saved.record,
+                       margins=timeline(saved) if level == "all" else None)
 
 
-def replot(folder: str | Path) -> Path:
-    """Redraw the figures of a result folder (replaced whole)."""
+def figures(out: Path, saved, level: str = "basic") -> list[Path]:
+    """The run figures of a saved result into ``out`` (the older name of :func:`draw`)."""
+    return draw(out, saved, level)
+
+
+def _saved_with_run(folder):
     saved = results.read(folder)
     if saved.run is None:
         raise results.ResultFolderError(f"{saved.folder} has no run to plot (no payload was "
                                         "feasible)")
-    return results.replace_folder(saved.folder / "figures", lambda work: figures(work, saved))
+    return saved
+
+
+def replot(folder: str | Path, level: str = "basic") -> Path:
+    """Redraw the figures of a result folder (replaced whole); a collection's primary."""
+    saved = _saved_with_run(folder)
+    check_figures(level)
+    return results.replace_folder(saved.folder / "figures",
+                                  lambda work: draw(work, saved, level))
 
 
 def replay(folder: str | Path, fps: int = 25, live: bool = False) -> Path:
     """Write ``playback.html`` (a self-contained meshcat page) of a result folder; with ``live``
     also serve it until Ctrl-C."""
+    from .report import headline
     from .viz import playback_html, serve
 
-    saved = results.read(folder)
-    if saved.run is None:
-        raise results.ResultFolderError(f"{saved.folder} has no run to play")
+    saved = _saved_with_run(folder)
     page = saved.folder / "playback.html"
-    html = playback_html(saved.robot, saved.run, fps=fps)
+    html = playback_html(saved.robot, saved.run, fps=fps, headline=headline(saved))
     results.write_text(page, html)
     if live:
         serve(saved.robot, saved.run, fps=fps)
     return page
+
+
+def report(folder: str | Path, playback: bool = True, fps: int = 25) -> Path:
+    """Write ``report.html`` of a result folder, or of a collection (each member's and an index
+    page); returns the page."""
+    from . import report as page
+
+    folder = Path(folder)
+    results.read(folder)  # a result folder, complete, of this format
+    return page.write(folder, playback, fps)
 
 
 def study(study_path: str | Path, out: str | Path, workers: int | None = None,

@@ -17,7 +17,7 @@ from .errors import DlccError, SearchError, TaskError
 from .fit import fit_weight_scale, scaled
 from .ik import DesiredTrajectory, Task, desired_trajectory, solve_position
 from .provenance import dumps
-from .results import ResultWriter, commit_member, write_run, write_text
+from .results import ResultWriter, commit_member, write_text
 from .robot import Robot, load_robot
 from .sdre import ControllerSpec
 from .simulate import SimSettings
@@ -179,10 +179,15 @@ def member_name(kind: str) -> str:
 
 def reproduce_all(names, out: Path, controllers=("exact", "series"), force: bool = False,
                   dt: float = 1e-3, control_period: float = 1e-3, tol: float = 0.01,
-                  progress=None, variants: bool = True) -> dict:
+                  progress=None, variants: bool = True, figures: str = "basic") -> dict:
     """:func:`reproduce` for each case, each written atomically as a result collection
     ``out/<case>`` whose primary result is the paper-faithful run with ``controllers[0]`` (all
-    output folders are checked before the first simulation)."""
+    output folders are checked before the first simulation). ``figures``: none, basic or all
+    (:func:`jobs.run_case`); with basic or all each collection gets an index ``report.html``."""
+    from . import report
+    from .jobs import check_figures
+
+    check_figures(figures)
     controllers = tuple(controllers)
     if not controllers:
         raise SearchError("give at least one controller (exact, series, lqr)")
@@ -192,7 +197,10 @@ def reproduce_all(names, out: Path, controllers=("exact", "series"), force: bool
         summaries = {}
         for name, writer in writers.items():
             summaries[name] = reproduce(name, writer.folder, controllers, dt, control_period, tol,
-                                        progress, variants)
+                                        progress, variants, figures)
+            if figures != "none":
+                report.write_index(writer.folder, primary=member_name(controllers[0]),
+                                   rewrite_members=False)
             writer.commit(primary=member_name(controllers[0]))
     return summaries
 
@@ -204,7 +212,7 @@ def _say(progress, text: str) -> None:
 
 def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: float = 1e-3,
               control_period: float = 1e-3, tol: float = 0.01, progress=None,
-              variants: bool = True) -> dict:
+              variants: bool = True, figures: str = "basic") -> dict:
     """The paper's case ``name`` as written, with its variants, into ``folder``.
 
     1. The weight scale: :func:`fit.fit_weight_scale` of eq. 20 without feedforward with
@@ -219,7 +227,9 @@ def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: floa
        ``controllers[0]``, each its own result folder with its figures.
 
     ``summary.json`` holds it all: ``paper_faithful``, ``weight_fit`` (every evaluation),
-    ``results`` (per paper-faithful member), ``predictions``, ``variants``.
+    ``results`` (per paper-faithful member), ``predictions``, ``variants``. ``figures``: none
+    (no figures, no reports), basic or all (each member's figures and report.html, as
+    :func:`jobs.write_member` writes them; the paper's figures with basic or all).
     """
     from . import plots
 
@@ -246,16 +256,20 @@ def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: floa
     for k, (c, result) in results.items():
         member = member_name(k)
         _write_member(folder, member, c, result, f"as written: eq. 20 without feedforward, R = "
-                      f"{fit.scale:.4g} x Bryson's R (fitted), {k} controller")
+                      f"{fit.scale:.4g} x Bryson's R (fitted), {k} controller", figures)
         summary["results"][member] = result_summary(result, result.at_dlcc.result) | {
             "controller": k, "weight_scale": fit.scale, "feedforward": AS_WRITTEN}
     summary["predictions"] = predictions(faithful, fit.result)
     run_at_dlcc = fit.result.at_dlcc.result
-    figures = paper_figures(name, run_at_dlcc, faithful.robot, faithful.delta, folder / "figures",
-                            faithful.desired)
-    figures.append(plots.save(plots.weight_fit(fit, target_label=f"paper: {target:g} kg"),
-                              folder / "figures" / "weight_fit.png"))
-    summary["figures"] = [str(f.relative_to(folder)) for f in figures]
+    files = []
+    if figures != "none":
+        title = plots.header(fit.result, run_at_dlcc, f"{name}, as written")
+        files = paper_figures(name, run_at_dlcc, faithful.robot, faithful.delta,
+                              folder / "figures", faithful.desired, title=title,
+                              binding=fit.result.binding)
+        files.append(plots.save(plots.weight_fit(fit, target_label=f"paper: {target:g} kg"),
+                                folder / "figures" / "weight_fit.png"))
+    summary["figures"] = [str(f.relative_to(folder)) for f in files]
     summary["variants"] = {}
     for variant in CASE_VARIANTS[name] if variants else ():
         what, feedforward, r_scale, timing = VARIANTS[variant]
@@ -265,7 +279,7 @@ def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: floa
                                                        base.robot, task=timing)
         c = replace(c, controller=replace(c.controller, feedforward=feedforward, r_scale=r_scale))
         result = _searched(c, tol, progress, f"{name} variant {variant}")
-        _write_member(folder, variant, c, result, what)
+        _write_member(folder, variant, c, result, what, figures)
         entry = {"description": what, "controller": kind, "feedforward": feedforward,
                  "weight_scale": r_scale, "task": timing, "folder": variant}
         if result.at_dlcc is not None and result.at_dlcc.result is not None:
@@ -288,18 +302,14 @@ def _searched(c: Case, tol: float, progress, what: str):
     return result
 
 
-def _write_member(folder: Path, member: str, c: Case, result, what: str) -> Path:
-    """One result folder of the collection: the run's records and its figures, read back from
-    the folder as ``dlcc plot`` reads it."""
-    from .plots import run_figures
-    from .results import read
+def _write_member(folder: Path, member: str, c: Case, result, what: str,
+                  figures: str = "basic") -> Path:
+    """One result folder of the collection: the run's records, its figures and report.html,
+    read back from the folder as ``dlcc plot`` and ``dlcc report`` read it."""
+    from .jobs import write_member
 
-    def fill(f: Path) -> None:
-        write_run(f, c.robot, result, c.delta)
-        saved = read(f, writing=True)
-        run_figures(saved.run, saved.robot, saved.delta, f / "figures")
-
-    return commit_member(folder, member, fill, description=what)
+    return commit_member(folder, member, lambda f: write_member(f, c, result, figures),
+                         description=what)
 
 
 def _faithful(fit, kind: str) -> dict:
@@ -371,8 +381,10 @@ SIXR_PAIRS = (("joint1", "joint2"), ("joint3", "joint4"), ("joint5", "joint6"))
 
 
 def paper_figures(name: str, run, robot: Robot, delta: float, out: Path,
-                  desired=None) -> list[Path]:
-    """Every figure the paper shows for case ``name``, numbered as in the paper, into ``out``."""
+                  desired=None, *, title: str | None = None, binding=None) -> list[Path]:
+    """Every figure the paper shows for case ``name``, numbered as in the paper, into ``out``;
+    ``title`` on each, ``binding`` (where the DLCC binds) marked on the torques. Torques are in
+    N m as in the paper, one axis per joint (each on its own envelope's scale)."""
     from . import plots
 
     out = Path(out)
@@ -380,25 +392,30 @@ def paper_figures(name: str, run, robot: Robot, delta: float, out: Path,
     joints = list(robot.controlled)
     files = []
     if name == "mobile":
-        draw = {"path": lambda: plots.path_xy(run, base_xy=run.q[:, :2]),
-                "error": lambda: plots.tracking_error(run, delta),
-                "q": lambda: plots.joint_signal(run, robot, "q", joints, desired),
-                "v": lambda: plots.joint_signal(run, robot, "v", joints, desired),
-                "zmp": lambda: plots.zmp_path(run, run.q[:, :3]),
-                "torque": lambda: plots.torques(run, robot, joints)}
+        draw = {"path": lambda: plots.path_xy(run, base_xy=run.q[:, :2], title=title),
+                "error": lambda: plots.tracking_error(run, delta, title=title),
+                "q": lambda: plots.joint_signal(run, robot, "q", joints, desired, title=title),
+                "v": lambda: plots.joint_signal(run, robot, "v", joints, desired, title=title),
+                "zmp": lambda: plots.zmp_path(run, run.q[:, :3], title=title),
+                "torque": lambda: plots.torques(run, robot, joints, normalized=False,
+                                                binding=binding, title=title)}
         for number, stem, what in MOBILE_FIGURES:
             files.append(plots.save(draw[what](), out / f"fig{number:02d}_{stem}.png"))
         return files
     for n, pair in enumerate(SIXR_PAIRS):
         tag = f"joints_{pair[0][-1]}_{pair[1][-1]}"
-        files.append(plots.save(plots.joint_signal(run, robot, "v", pair, desired),
+        files.append(plots.save(plots.joint_signal(run, robot, "v", pair, desired, title=title),
                                 out / f"fig{10 + n}_velocities_{tag}.png"))
-        files.append(plots.save(plots.joint_signal(run, robot, "q", pair, desired),
+        files.append(plots.save(plots.joint_signal(run, robot, "q", pair, desired, title=title),
                                 out / f"fig{13 + n}_angles_{tag}.png"))
-        files.append(plots.save(plots.torques(run, robot, pair), out / f"fig{16 + n}_torques_{tag}.png"))
-    files.append(plots.save(plots.configurations_3d(run, robot), out / "fig19_configuration.png"))
-    files.append(plots.save(plots.path_3d(run), out / "fig20_path.png"))
-    files.append(plots.save(plots.tracking_error(run, delta), out / "fig21_tracking_error.png"))
+        files.append(plots.save(plots.torques(run, robot, pair, normalized=False,
+                                              binding=binding, title=title),
+                                out / f"fig{16 + n}_torques_{tag}.png"))
+    files.append(plots.save(plots.configurations_3d(run, robot, title=title),
+                            out / "fig19_configuration.png"))
+    files.append(plots.save(plots.path(run, delta=delta, title=title), out / "fig20_path.png"))
+    files.append(plots.save(plots.tracking_error(run, delta, title=title),
+                            out / "fig21_tracking_error.png"))
     return sorted(files)
 
 
