@@ -168,9 +168,14 @@ def _parser() -> argparse.ArgumentParser:
                       help="also serve it on a live meshcat server until Ctrl-C")
     play.set_defaults(func=_play)
 
-    info = sub.add_parser("info", help="load a robot and print what the toolkit reads from it")
-    info.add_argument("robot", help="URDF path, models/urdf name or example-robot-data name")
-    info.add_argument("--frame", default="ee", help="payload frame (default ee)")
+    info = sub.add_parser("info", help="describe a robot: joints, limits, motors, frames, mass, "
+                          "the payload frame's pose and the reach")
+    info.add_argument("robot", help="a URDF path, a models/urdf name (sixr, mobile_2link), an "
+                      "example-robot-data name (see `dlcc robots`) or a case file (its robot)")
+    info.add_argument("--frame", help="payload frame (default: the case's, else tool0, ee, or the "
+                      "last frame of the last moving link)")
+    info.add_argument("--q", help="comma-separated controlled-joint values (rad or m): also print "
+                      "the payload frame's pose there (a case file: default its task.seed)")
     info.set_defaults(func=_info)
     return parser
 
@@ -340,9 +345,32 @@ def _play(args) -> int:
 
 
 def _info(args) -> int:
-    from .robot import load_robot
+    from . import config
+    from .robot import describe
 
-    print(load_robot(args.robot, payload_frame=args.frame).summary())
+    q = None
+    if args.q is not None:
+        try:
+            q = [float(x) for x in args.q.replace(" ", "").split(",") if x]
+        except ValueError:
+            raise DlccError(f"--q {args.q!r}: give comma-separated numbers, one per controlled "
+                            "joint (rad or m)") from None
+    source, options, frame, label = args.robot, {}, args.frame, "--q"
+    path = Path(args.robot)
+    if path.suffix == ".toml":
+        data = config.load_toml(path)
+        options = dict(data["robot"])
+        urdf = options.pop("urdf")
+        found = config.urdf_file(urdf, path.parent)
+        source = str(found) if found is not None else urdf
+        if "package_dirs" in options:
+            options["package_dirs"] = [path.parent / d for d in options["package_dirs"]]
+        frame = frame or options.pop("payload_frame", None)
+        options.pop("payload_frame", None)
+        seed = data.get("task", {}).get("seed")
+        if q is None and seed is not None:
+            q, label = seed, "task.seed"
+    print(describe(source, payload_frame=frame, q=q, q_label=label, **options))
     return EXIT_OK
 
 
