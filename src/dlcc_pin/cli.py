@@ -140,6 +140,11 @@ def _parser() -> argparse.ArgumentParser:
     size.add_argument("case", type=Path, help="a TOML case file")
     size.add_argument("--payload", type=float, required=True, help="target payload, kg")
     size.add_argument("--joints", help="comma-separated joints to scale (default: all)")
+    size.add_argument("--out", type=_folder, default=Path("out"),
+                      help="output folder (default out): writes out/<case name>_size/size.json")
+    size.add_argument("--force", action="store_true",
+                      help="replace an existing result folder (only one this tool wrote)")
+    size.add_argument("--json", action="store_true", help="print the record as JSON")
     size.set_defaults(func=_size)
 
     robots = sub.add_parser("robots", help="list the example-robot-data robots usable by name")
@@ -251,6 +256,24 @@ class _Progress:
         print(f"  fit: R x {point.scale:.4g} -> {what} [{point.simulations} simulations, "
               f"{point.seconds:.1f} s]", file=sys.stderr, flush=True)
 
+    def sized(self, scale: float, trial, seconds: float, whole: bool = False) -> None:
+        """One run of a motor sizing is done (``whole``: the run at the found size, to its end,
+        that says what binds there)."""
+        self._close()
+        self.count += 1
+        verdict = "holds" if trial.feasible else f"fails ({trial.check.binding})"
+        if whole:
+            verdict += f", binding {trial.check.binding}, margin {trial.check.margin:.3g}"
+        print(f"  run {self.count}: torque x {scale:.4f} {verdict} [{seconds:.1f} s]"
+              + (" (the whole run at the found size)" if whole else ""),
+              file=sys.stderr, flush=True)
+        self.started = self.last_line = time.perf_counter()
+
+    def _close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
     def trial(self, trial) -> None:
         if self.bar is not None:
             self.bar.close()
@@ -297,17 +320,28 @@ def _study(args) -> int:
 
 
 def _size(args) -> int:
-    from . import config
-    from .sizing import size_motors
+    from .jobs import size_case
+    from .provenance import jsonable
 
-    data = config.load_toml(args.case)
-    joints = args.joints.split(",") if args.joints else None
-    result = size_motors(data, args.case.parent, args.payload, joints)
-    print(f"torque limits x {result['scale']:.4f} carry {args.payload} kg "
-          f"({result['simulations']} simulations):")
-    for name, spec in result["motors"].items():
-        fields = ", ".join(f"{k} {v:g}" for k, v in spec.items() if isinstance(v, float))
-        print(f"  {name:<24} {spec['envelope']}: {fields}")
+    joints = [j.strip() for j in args.joints.split(",") if j.strip()] if args.joints else None
+    record, folder = size_case(args.case, args.out, args.payload, joints, args.force, _Progress())
+    if args.json:
+        print(json.dumps(record, indent=2, default=jsonable))
+        return EXIT_OK
+    b = record["binding"]
+    where = f" on {b['joint']}" if b["joint"] else ""
+    print(f"torque limits x {record['scale']:.4f} of {', '.join(record['joints'])} carry "
+          f"{args.payload} kg ({record['simulations']} simulations) -> {folder}")
+    print(f"  at that size: bound by {b['constraint']}{where} at t = {b['time']:.3f} s, margin "
+          f"{b['margin']:.3g}" + ("" if record["feasible"] else " (the whole run fails: the "
+                                  "factor is within the bisection's tolerance of the limit)"))
+    from .robot import ENVELOPE_FIELDS
+
+    for name, spec in record["motors"].items():
+        keys = (*ENVELOPE_FIELDS[spec["envelope"]], "rated_torque")
+        fields = ", ".join(f"{k} {spec[k]:.4g}" for k in keys if spec.get(k) is not None)
+        print(f"  {name:<24} {spec['envelope']}: {fields}" + ("" if name in record["joints"]
+                                                            else " (not scaled)"))
     return EXIT_OK
 
 

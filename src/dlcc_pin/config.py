@@ -36,7 +36,7 @@ from .trajectory import TimingName, line, polygon, square, time_grid, timing_law
 from .weights import ORIENTATION_TOLERANCE
 
 TaskKind = Literal["line", "polygon", "waypoints", "square", "joint"]
-CARTESIAN = ("orientation", "orientation_tolerance", "seed", "min_singular_value")
+CARTESIAN = ("orientation", "orientation_tolerance", "seed", "min_singular_value", "relative")
 TASK_KEYS = {  # besides kind, timing and base: the keys each kind of task reads
     "line": ("points", "duration", *CARTESIAN), "polygon": ("points", "duration", *CARTESIAN),
     "waypoints": ("points", "durations", *CARTESIAN), "joint": ("points", "durations"),
@@ -57,7 +57,9 @@ class BaseSection:
 @dataclass(frozen=True)
 class TaskSection:
     """``[task]``: what the payload frame does (see examples/cases/ur5_line.toml);
-    ``orientation_tolerance`` (rad) weighs the joint errors when the orientation is held."""
+    ``orientation_tolerance`` (rad) weighs the joint errors when the orientation is held;
+    ``relative``: ``points`` (or a square's ``upper_left``) are offsets (m) from the payload
+    frame's position at ``seed`` (which it then needs)."""
 
     kind: TaskKind
     points: list[list[float]] | None = None
@@ -72,6 +74,7 @@ class TaskSection:
     min_singular_value: float | None = None
     base: BaseSection | None = None
     orientation_tolerance: float = ORIENTATION_TOLERANCE
+    relative: bool = False
 
 
 @dataclass(frozen=True)
@@ -269,6 +272,8 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
     spec_data = TaskSection(**{**data["task"], "base": None})
     base_data = BaseSection(**data["task"]["base"]) if "base" in data["task"] else None
     with _Where(source, "task"):
+        if spec_data.relative:
+            spec_data = absolute(spec_data, base_data, robot, source)
         path = _path(spec_data, source)
         _unused_keys(spec_data, source)
         check_memory(robot, path.duration, sim)
@@ -334,6 +339,45 @@ def _path(t: TaskSection, source):
         return polygon(t.points, t.duration, law)
     need("durations")
     return waypoints(t.points, t.durations, law)
+
+
+def start_position(robot, seed, base: BaseSection | None = None) -> np.ndarray:
+    """The payload frame's world position (m) at the controlled joints' ``seed``, with a
+    prescribed base at its first pose."""
+    q = robot.configuration(np.asarray(seed, float))
+    if base is not None and len(robot.prescribed):
+        start = [*base.points[0][:2], base.theta0]
+        for name, value in zip(robot.prescribed, start):
+            q[robot.model.idx_qs[robot.model.getJointId(name)]] = value
+    return robot.frame_pose(q).translation.copy()
+
+
+def absolute(t: TaskSection, b: BaseSection | None, robot, source) -> TaskSection:
+    """A relative task (``task.relative = true``) with its ``points`` or ``upper_left`` made
+    absolute: offsets from the payload frame's position at ``task.seed``."""
+    if t.seed is None:
+        raise CaseFileError(f"{source}: task.relative = true needs task.seed: the joint values "
+                            "where the offsets start (one per controlled joint: "
+                            f"{', '.join(robot.controlled)}; `dlcc info` prints the frame's pose "
+                            "at --q)")
+    if len(t.seed) != len(robot.controlled):
+        raise CaseFileError(f"{source}: task.seed has {len(t.seed)} values; give one per "
+                            f"controlled joint ({len(robot.controlled)}: "
+                            f"{', '.join(robot.controlled)})")
+    start = start_position(robot, t.seed, b)
+    if t.kind == "square":
+        if t.upper_left is None:
+            return t
+        return dataclasses.replace(t, upper_left=tuple(float(x) for x in np.add(
+            t.upper_left, start[:2])))
+    if t.points is None:
+        return t
+    dims = {len(p) for p in t.points}
+    if not dims <= {2, 3}:
+        raise CaseFileError(f"{source}: relative task.points are offsets of 2 (x, y) or 3 "
+                            f"(x, y, z) coordinates, got {sorted(dims)}")
+    return dataclasses.replace(t, points=[[float(x) for x in np.add(p, start[:len(p)])]
+                                          for p in t.points])
 
 
 def _unused_keys(t: TaskSection, source) -> None:

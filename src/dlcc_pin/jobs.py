@@ -142,6 +142,29 @@ def report(folder: str | Path, playback: bool = True, fps: int = 25) -> Path:
     return page.write(folder, playback, fps)
 
 
+def size_case(case_path: str | Path, out: str | Path, payload: float, joints=None,
+              force: bool = False, progress=None, name: str | None = None):
+    """The smallest stall-torque factor carrying ``payload`` (:func:`sizing.size_motors`),
+    written atomically to ``out/<case name>_size``: ``size.json`` (factor, joints, simulations,
+    the motors it gives, what binds at that size and its margin), the case file, the resized
+    robot and the verifying run at that size (``run.npz``). Returns (record, folder)."""
+    from .provenance import dumps
+    from .sizing import size_motors
+
+    case_path = Path(case_path)
+    data = config.load_toml(case_path)
+    with results.ResultWriter(out, name or f"{data.get('name', 'case')}_size", force,
+                              kind="size") as writer:
+        record = size_motors(data, case_path.parent, payload, joints, progress=progress)
+        trial, case = record.pop("_trial"), record.pop("_case")
+        shutil.copyfile(case_path, writer.folder / "case.toml")
+        results.write_robot(writer.folder, case.robot)
+        if trial.result is not None:
+            trial.result.save(writer.folder / "run")
+        results.write_text(writer.folder / "size.json", dumps(record))
+        return record, writer.commit()
+
+
 def study(study_path: str | Path, out: str | Path, workers: int | None = None,
           scheduler: str | None = None, keep_failed: bool = False, progress: bool = False):
     """A study file's table and figures in ``out/<study name>``; returns (rows, folder)."""
