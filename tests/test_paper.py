@@ -110,3 +110,21 @@ def test_cli_refuses_to_overwrite(tmp_path, capsys):
     (tmp_path / "sixr").mkdir()
     assert main(["paper", "sixr", "--out", str(tmp_path)]) == 3
     assert "--force" in capsys.readouterr().err
+
+
+def test_plot_play_and_report_of_a_collection_and_a_member(reproduced, capsys):
+    name, folder, summary = reproduced
+    index = folder / "report.html"
+    assert index.exists()  # written by `dlcc paper`
+    text = index.read_text()
+    assert "as_written_lqr/report.html" in text and "paper" in text
+    for member in ("as_written_lqr", *summary["variants"]):
+        page = (folder / member / "report.html").read_text()
+        assert "DLCC = " in page and "viewer.handle_command_bytearray" in page
+    assert main(["report", str(folder), "--no-playback"]) == 0  # a collection: index + members
+    assert main(["report", str(folder / "as_written_lqr")]) == 0
+    assert main(["play", str(folder)]) == 0  # the primary
+    assert (folder / "as_written_lqr" / "playback.html").exists()
+    assert main(["plot", str(folder / "as_written_lqr"), "--figures", "all"]) == 0
+    assert (folder / "as_written_lqr" / "figures" / "margins.png").exists()
+    capsys.readouterr()

@@ -273,6 +273,7 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
     base_data = BaseSection(**data["task"]["base"]) if "base" in data["task"] else None
     with _Where(source, "task"):
         if spec_data.relative:
+            _unused_keys(spec_data, source)  # relative applies to this kind
             spec_data = absolute(spec_data, base_data, robot, source)
         path = _path(spec_data, source)
         _unused_keys(spec_data, source)

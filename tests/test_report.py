@@ -1,0 +1,297 @@
+"""What a person reads: `dlcc info` on any robot, relative tasks, self-contained result folders
+(plot, play, report from anywhere), the figures levels, the report page in headless Chromium,
+the margins along the run, motor sizing's record."""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import one_link_urdf
+
+from dlcc_pin import config, report, results
+from dlcc_pin.cli import main
+from dlcc_pin.errors import CaseFileError
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = ROOT / "examples" / "cases"
+UR5 = (CASES / "ur5_line.toml").read_text()
+UR5_POINTS = "points = [[0.6257, 0.1092, 0.2899], [0.6257, 0.3092, 0.1899]]"
+ONE_LINK = """
+name = "one_link"
+[robot]
+urdf = "robot/one_link.urdf"
+payload_frame = "tip"
+[task]
+kind = "joint"
+points = [[0.0], [-0.3]]
+durations = [0.6]
+[constraints]
+delta = 0.02
+[simulation]
+dt = 2e-3
+control_period = 2e-3
+[search]
+tol = 0.5
+"""
+
+
+def chromium():
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def need_chromium():
+    browser = chromium()
+    if browser is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI must install Chromium (see .ci/run)")
+        pytest.skip("no Chromium on this machine")
+    return browser
+
+
+def browse(browser, page: Path, profile: Path, *what, size="1280,900"):
+    flags = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+             "--no-first-run", "--disable-background-networking", "--disable-sync",
+             "--disable-component-update", f"--user-data-dir={profile}", f"--window-size={size}",
+             "--virtual-time-budget=6000", *what, page.as_uri()]
+    return subprocess.run(flags, check=True, capture_output=True, timeout=180, text=True)
+
+
+# ======================================================================================= info
+
+ROBOTS = sorted({re.search(r'^urdf = "([^"]+)"', (CASES / c).read_text(), re.M).group(1)
+                 for c in os.listdir(CASES) if c.endswith(".toml")} | {"sixr", "mobile_2link"})
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_info_describes_every_example_robot_with_no_flags(robot, capsys):
+    assert main(["info", robot]) == 0
+    out = capsys.readouterr().out
+    for text in ("payload frame '", "joints:", "moving mass", "frames on moving links",
+                 "at the neutral configuration", "reach from"):
+        assert text in out, text
+    reach = float(re.search(r"reach from \S+ axis: ([0-9.]+) m", out).group(1))
+    bound = float(re.search(r"is ([0-9.]+) m long, a bound", out).group(1))
+    assert 0 < reach <= bound + 1e-9
+
+
+def test_info_of_a_case_file_uses_its_robot_frame_and_seed(capsys):
+    assert main(["info", str(CASES / "ur5_line.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "payload frame 'tool0': given" in out
+    # the seed's pose is the line's first point: what a relative task starts from
+    assert "at task.seed [0, -1.2, 1.5, -1.9, -1.57, 0]: position [0.6257, 0.1092, 0.2899]" in out
+
+
+def test_info_on_the_mobile_robot_shows_its_base_as_prescribed(capsys):
+    assert main(["info", "mobile_2link"]) == 0
+    out = capsys.readouterr().out
+    assert "2 controlled joints" in out and "x_f, y_f, theta_0: no motor data" in out
+    for joint in ("x_f", "y_f", "theta_0"):
+        assert re.search(rf"{joint}\s+\w+\s+prescribed", out)
+    assert "reach from theta_1's axis: 1.0000 m" in out  # two 0.5 m links
+
+
+def test_info_chooses_a_frame_and_says_so_and_takes_q(capsys):
+    assert main(["info", "panda"]) == 0
+    out = capsys.readouterr().out
+    assert "payload frame 'panda_hand_tcp'" in out and "locked at" in out  # mimic gripper
+    assert "outside the range of panda_joint4" in out  # the neutral pose is not reachable
+    assert main(["info", "ur5", "--q", "0,-1.2,1.5,-1.9,-1.57,0"]) == 0
+    assert "at --q [0, -1.2, 1.5, -1.9, -1.57, 0]: position [0.6257, 0.1092, 0.2899]" in \
+        capsys.readouterr().out
+    assert main(["info", "ur5", "--q", "0,1"]) == 2
+    assert "6 finite controlled-joint values" in capsys.readouterr().err
+
+
+# ============================================================================= relative tasks
+
+
+def test_a_relative_line_is_its_absolute_twin(tmp_path):
+    relative = UR5.replace(UR5_POINTS, "points = [[0, 0, 0], [0, 0.2, -0.1]]\nrelative = true")
+    (tmp_path / "relative.toml").write_text(relative)
+    rel = config.read(tmp_path / "relative.toml").case
+    start = config.start_position(rel.robot, [0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+    points = [start.tolist(), (start + [0, 0.2, -0.1]).tolist()]
+    (tmp_path / "absolute.toml").write_text(UR5.replace(UR5_POINTS, f"points = {points}"))
+    ab = config.read(tmp_path / "absolute.toml").case
+    for key in ("t", "q", "v", "a", "x_task", "rotation"):
+        assert np.allclose(getattr(rel.desired, key), getattr(ab.desired, key), atol=1e-12), key
+    assert np.allclose(rel.desired.x_task[0], start, atol=1e-9)
+    assert np.allclose(start, [0.6257, 0.1092, 0.2899], atol=1e-4)  # the README's start
+
+
+def test_a_relative_task_needs_its_seed_and_a_cartesian_kind(tmp_path):
+    no_seed = UR5.replace(UR5_POINTS, "points = [[0, 0, 0], [0, 0.2, 0]]\nrelative = true")
+    no_seed = re.sub(r"^seed = .*$", "", no_seed, flags=re.M)
+    (tmp_path / "a.toml").write_text(no_seed)
+    with pytest.raises(CaseFileError, match="task.relative = true needs task.seed"):
+        config.read(tmp_path / "a.toml")
+    joint = (CASES / "panda_joint.toml").read_text().replace('kind = "joint"',
+                                                             'kind = "joint"\nrelative = true')
+    (tmp_path / "b.toml").write_text(joint)
+    with pytest.raises(CaseFileError, match="task.relative does not apply to a 'joint' task"):
+        config.read(tmp_path / "b.toml")
+
+
+def test_a_relative_square_starts_at_the_seed(tmp_path):
+    text = (CASES / "mobile_square.toml").read_text()
+    corner = re.search(r"^upper_left = .*$", text, re.M).group(0)
+    rel = text.replace(corner, "upper_left = [0.0, 0.0]\nrelative = true")
+    (tmp_path / "square.toml").write_text(rel)
+    case = config.read(tmp_path / "square.toml").case
+    data = config.load_toml(tmp_path / "square.toml")
+    base = config.BaseSection(**data["task"]["base"])
+    start = config.start_position(case.robot, data["task"]["seed"], base)
+    assert np.allclose(case.desired.x_task[0, :2], start[:2], atol=1e-9)
+
+
+# ================================================================ result folders from anywhere
+
+
+@pytest.fixture(scope="module")
+def one_link_result(tmp_path_factory):
+    """A case whose URDF is a relative path, run from its own folder; the result elsewhere."""
+    root = tmp_path_factory.mktemp("relative")
+    (root / "cases" / "robot").mkdir(parents=True)
+    (root / "cases" / "robot" / "one_link.urdf").write_text(one_link_urdf())
+    (root / "cases" / "case.toml").write_text(ONE_LINK)
+    here = os.getcwd()
+    os.chdir(root / "cases")
+    try:
+        assert main(["run", "case.toml", "--out", "../out", "--figures", "all"]) == 0
+    finally:
+        os.chdir(here)
+    return root / "out" / "one_link"
+
+
+def test_plot_play_and_report_work_from_another_folder(one_link_result, tmp_path, monkeypatch,
+                                                       capsys):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    target = os.path.relpath(one_link_result, elsewhere)
+    shutil.rmtree(one_link_result / "figures")
+    assert main(["plot", target, "--figures", "all"]) == 0
+    names = {p.name for p in (one_link_result / "figures").glob("*.png")}
+    assert {"path.png", "torques.png", "margins.png", "joint_errors.png", "search.png",
+            "configurations.png"} <= names
+    assert main(["play", target]) == 0
+    assert main(["report", target]) == 0
+    capsys.readouterr()
+    page = (one_link_result / "report.html").read_text()
+    assert "DLCC = " in page and "<iframe" in page and "http://" not in page.replace(
+        "http://www.w3.org", "")
+    # the URDF is checked on use: a changed copy is refused
+    urdf = one_link_result / "robot.urdf"
+    original = urdf.read_text()
+    urdf.write_text(original + "\n<!-- edited -->")
+    try:
+        assert main(["report", target]) == 2
+        assert "sha256 differs" in capsys.readouterr().err
+    finally:
+        urdf.write_text(original)
+
+
+def test_figures_levels(tmp_path):
+    case = tmp_path / "c"
+    (case / "robot").mkdir(parents=True)
+    (case / "robot" / "one_link.urdf").write_text(one_link_urdf())
+    (case / "case.toml").write_text(ONE_LINK)
+    assert main(["run", str(case / "case.toml"), "--out", str(tmp_path / "n"), "--figures",
+                 "none"]) == 0
+    folder = tmp_path / "n" / "one_link"
+    assert not (folder / "figures").exists() and not (folder / "report.html").exists()
+    assert results.read(folder).run is not None
+    assert main(["run", str(case / "case.toml"), "--out", str(tmp_path / "b")]) == 0
+    folder = tmp_path / "b" / "one_link"
+    assert sorted(p.name for p in (folder / "figures").glob("*.png")) == [
+        "angles.png", "path.png", "torques.png", "tracking_error.png", "velocities.png"]
+    assert 'id="fig-margins"' in (folder / "report.html").read_text()  # drawn once, in the page
+
+
+def test_the_margins_along_the_run_end_at_the_records_margins(one_link_result):
+    saved = results.read(one_link_result)
+    series = report.timeline(saved)
+    assert set(series) == set(saved.record.margins)
+    for name, (t, margin) in series.items():
+        assert len(t) == len(margin) == len(saved.run.t)
+        assert margin.min() == pytest.approx(saved.record.margins[name], abs=1e-9), name
+
+
+# ================================================================================ the report
+
+
+def test_report_renders_in_headless_chromium(tmp_path):
+    browser = need_chromium()
+    out = tmp_path / "out"
+    assert main(["run", str(CASES / "double_pendulum.toml"), "--out", str(out), "--tol",
+                 "0.5"]) == 0
+    folder = out / "double_pendulum"
+    page = folder / "report.html"
+    record = json.loads((folder / "dlcc.json").read_text())
+    dlcc = f"DLCC = {record['dlcc_kg']:.3f} kg"
+    # where the playback sits, written into the page by a script, read back with --dump-dom
+    probe = tmp_path / "probe.html"
+    probe.write_text(page.read_text().replace("</body>", (
+        "<script>window.addEventListener('load', () => { const r = document.querySelector("
+        "'iframe.playback').getBoundingClientRect(); document.body.setAttribute('data-rect', "
+        "[r.left, r.top, r.width, r.height].join(',')); });</script></body>")))
+    dom = browse(browser, probe, tmp_path / "p1", "--dump-dom").stdout
+    assert dlcc in dom and "bound by" in dom
+    left, top, width, height = (float(x) for x in re.search(r'data-rect="([^"]+)"', dom)
+                                .group(1).split(","))
+    shot = tmp_path / "shot.png"
+    browse(browser, probe, tmp_path / "p2", f"--screenshot={shot}")
+    import matplotlib.image as mpimg
+
+    image = mpimg.imread(shot)[..., :3]
+    assert np.std(image) > 0.05  # not blank
+    view = image[int(top):int(top + height), int(left):int(left + width)]
+    assert view.size and np.std(view) > 0.02  # the playback drew something
+    # robot pixels: dark, or strongly coloured, against the light background
+    lum = view.mean(axis=2)
+    colour = view.max(axis=2) - view.min(axis=2)
+    robot = (lum < 0.45) | (colour > 0.3)
+    robot[:40, -260:] = False  # meshcat's "Open Controls" button
+    robot[-40:, :] = False  # the heads-up line
+    rows, cols = np.flatnonzero(robot.any(axis=1)), np.flatnonzero(robot.any(axis=0))
+    assert len(rows) and len(cols)
+    box = (rows[-1] - rows[0] + 1) * (cols[-1] - cols[0] + 1)
+    assert box > 0.15 * robot.size, f"the robot covers {box / robot.size:.0%} of the playback"
+
+
+def test_report_page_has_the_verdict_first_and_is_self_contained(one_link_result):
+    text = (one_link_result / "report.html").read_text()
+    assert text.index("DLCC = ") < text.index("Margins at the DLCC") < text.index("Figures") \
+        < text.index("The case") < text.index("Provenance")
+    assert "src=\"http" not in text and "src='http" not in text
+    assert text.count("data:image/png;base64,") >= 9
+    assert "viewer.handle_command_bytearray" in text  # the playback's scene inline
+
+
+# ================================================================================ motor sizing
+
+
+def test_size_writes_its_record_and_says_what_binds(tmp_path, capsys):
+    case = tmp_path / "c"
+    (case / "robot").mkdir(parents=True)
+    (case / "robot" / "one_link.urdf").write_text(one_link_urdf())
+    (case / "case.toml").write_text(ONE_LINK)
+    assert main(["size", str(case / "case.toml"), "--payload", "4", "--out",
+                 str(tmp_path / "out")]) == 0
+    captured = capsys.readouterr()
+    assert "at that size: bound by" in captured.out
+    lines = [ln for ln in captured.err.splitlines() if ln.strip().startswith("run ")]
+    record = json.loads((tmp_path / "out" / "one_link_size" / "size.json").read_text())
+    assert len(lines) == record["simulations"] and "the whole run at the found size" in lines[-1]
+    assert record["joints"] == ["shoulder"] and record["target_kg"] == 4.0
+    assert record["binding"]["constraint"] in record["margins"]
+    assert record["binding"]["margin"] == pytest.approx(min(record["margins"].values()))
+    assert (tmp_path / "out" / "one_link_size" / "run.npz").exists()
+    assert main(["size", str(case / "case.toml"), "--payload", "4", "--out",
+                 str(tmp_path / "out")]) == 3  # not replaced without --force
