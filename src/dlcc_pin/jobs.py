@@ -87,13 +87,23 @@ def draw(out: Path, saved, level: str = "basic") -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .plots import header, run_figures
+    from .plots import run_figures
     from .report import timeline
 
     return run_figures(saved.run, saved.robot, saved.delta, out,
-                       desired=read_desired(saved.folder), title=header(saved.record, saved.run),
+                       desired=read_desired(saved.folder), title=title(saved),
                        binding=saved.record.binding, level=level, record=saved.record,
                        margins=timeline(saved) if level == "all" else None)
+
+
+def title(saved) -> str:
+    """The figures' title of a saved result: its case (and the folder, when a collection's member
+    is named otherwise), controller, payload, DLCC."""
+    from .plots import header
+    from .report import shown_name
+
+    name, folder = saved.record.case.get("case", saved.folder.name), shown_name(saved.folder)
+    return header(saved.record, saved.run, name if folder == name else f"{name} ({folder})")
 
 
 def figures(out: Path, saved, level: str = "basic") -> list[Path]:

@@ -60,7 +60,7 @@ def header(record=None, run: SimResult | None = None, case: str | None = None) -
         b = record.binding
         where = f" on {label(b.joint)}" if b.joint else ""
         first += (f"  |  DLCC {record.dlcc:.3f} kg, bound by {b.constraint}{where} at "
-                  f"t = {b.time:.3g} s")
+                  f"t = {b.time:.3f} s")
     return first + (f"\n{ctrl}" if ctrl else "")
 
 
@@ -165,6 +165,8 @@ def joint_signal(result: SimResult, robot: Robot, kind: str, joints, desired=Non
         view = _span(lo, hi, 0.02 if kind == "q" else 0.02)
         note = ""
         limits = _limits(robot, kind, name)
+        if limits is None and kind == "q":
+            note = "  (continuous: no range)"
         if limits is not None:
             near = (view[1] - view[0]) * 0.6  # a limit this close to the motion is drawn
             shown = [x for x in limits if lo - near <= x <= hi + near]
@@ -178,7 +180,7 @@ def joint_signal(result: SimResult, robot: Robot, kind: str, joints, desired=Non
             if hidden:
                 span = (f"+-{limits[1]:.3g}" if np.isclose(-limits[0], limits[1]) else
                         f"{limits[0]:.3g}..{limits[1]:.3g}")
-                note = f"  (limits {span}, {gap:.2g} away)"
+                note = f"  (limits {span}, {gap:.3g} away)"
         a.set_ylim(*view)
         a.set_title(label(name) + note, fontsize=8, loc="left")
         a.set_ylabel(unit, fontsize=8)
@@ -284,10 +286,19 @@ def tracking_error(result: SimResult, delta: float, *, title: str | None = None,
     ax = _axes(ax)
     if own:
         ax.get_figure().set_size_inches(WIDTH, 3.4)
-    _delta_axis(ax, result.t, 1e3 * result.error, 1e3 * delta)
+    error = 1e3 * result.error
+    _delta_axis(ax, result.t, error, 1e3 * delta)
     ax.lines[-1].set_label(ax.lines[-1].get_label() + " s")
     ax.set(xlabel="time (s)", ylabel="tracking error (mm)")
     ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    if own and error.max() < 0.3 * 1e3 * delta and error.max() > 0:
+        # the error is small against delta: the same curve on its own scale, in the empty top
+        inset = ax.inset_axes((0.1, 0.28, 0.55, 0.5))
+        inset.plot(result.t, error, color="C0", lw=1.0)
+        inset.set_ylim(0, 1.1 * error.max())
+        inset.set_title("the same error on its own scale (mm)", fontsize=7, loc="left")
+        inset.tick_params(labelsize=6.5)
+        inset.grid(True, alpha=0.3)
     if own:
         _title(ax.get_figure(), title)
     return ax
@@ -323,10 +334,12 @@ def _planar(result: SimResult) -> bool:
     return bool(np.ptp(result.x_des[:, 2]) < 1e-9)
 
 
-def path(result: SimResult, *, delta: float | None = None, title: str | None = None, ax=None):
+def path(result: SimResult, *, delta: float | None = None, title: str | None = None,
+         base_xy=None, ax=None):
     """The end-effector path in true scale (in the floor plane when the task is planar, else in
     space), and beside it the tracking error along the path (mm against the desired path's
-    length, with delta): a 0.2 mm error on a 0.2 m line is drawn as what it is."""
+    length, with delta): a 0.2 mm error on a 0.2 m line is drawn as what it is. ``base_xy``:
+    a wheeled base's point F, drawn in the floor plane."""
     if ax is not None:
         return path_xy(result, ax=ax) if _planar(result) else path_3d(result, ax=ax)
     fig = plt.figure(figsize=(WIDTH, 3.9))
@@ -334,6 +347,8 @@ def path(result: SimResult, *, delta: float | None = None, title: str | None = N
     if _planar(result):
         left.plot(result.x_des[:, 0], result.x_des[:, 1], **DESIRED)
         left.plot(result.x[:, 0], result.x[:, 1], color="C0")
+        if base_xy is not None:
+            left.plot(base_xy[:, 0], base_xy[:, 1], color="0.55", lw=1.0)
         left.set(xlabel="x (m)", ylabel="y (m)", aspect="equal")
         left.grid(True, alpha=0.3)
     else:
@@ -365,6 +380,9 @@ def path(result: SimResult, *, delta: float | None = None, title: str | None = N
     if delta:
         handles.append(right.lines[1])
         labels.append(f"delta = {1e3 * delta:g} mm")
+    if base_xy is not None and _planar(result):
+        handles.append(plt.Line2D([], [], color="0.55", lw=1.0))
+        labels.append("base point F")
     _legend_below(fig, handles, labels, ncol=5)
     _title(fig, title)
     return np.array([left, right])
@@ -527,6 +545,11 @@ def save(ax, path: Path, dpi: int = 100) -> Path:
 BASIC = ("path", "tracking_error", "angles", "velocities", "torques", "zmp")
 
 
+def _base_xy(result: SimResult, robot: Robot):
+    """The path of a planar prescribed base's point F (x, y), or None."""
+    return result.q[:, robot.ip][:, :2] if len(robot.ip) == 3 else None
+
+
 def run_figures(result: SimResult, robot: Robot, delta: float, out: Path, *, desired=None,
                 title: str | None = None, binding=None, level: str = "basic", record=None,
                 margins: dict | None = None) -> list[Path]:
@@ -538,7 +561,8 @@ def run_figures(result: SimResult, robot: Robot, delta: float, out: Path, *, des
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     joints = list(robot.controlled)
-    files = [save(path(result, delta=delta, title=title), out / "path.png"),
+    files = [save(path(result, delta=delta, title=title, base_xy=_base_xy(result, robot)),
+                  out / "path.png"),
              save(tracking_error(result, delta, title=title), out / "tracking_error.png"),
              save(joint_signal(result, robot, "q", joints, desired, title=title),
                   out / "angles.png"),
@@ -603,6 +627,7 @@ def weight_fit(fit, points=(), *, target_label: str | None = None, ax=None):
     target (``target_label``: its legend entry) and the fitted scale with its bracket."""
     from matplotlib.ticker import FuncFormatter, LogLocator
 
+    own = ax is None
     ax = _axes(ax)
     every = sorted([p for p in (*fit.curve, *points) if not p.reason], key=lambda p: p.scale)
     ax.plot([p.scale for p in every], [p.dlcc for p in every], "-", color="0.6", lw=1, zorder=1)
@@ -628,7 +653,9 @@ def weight_fit(fit, points=(), *, target_label: str | None = None, ax=None):
     ax.set(xlabel="weight scale (R / R_Bryson)", ylabel="DLCC (kg)",
            title=label(f"{fit.case}: DLCC against the weight scale ({fit.searches} searches)"))
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    if own:
+        ax.get_figure().set_size_inches(WIDTH, 4.0)
     return ax
 
 

@@ -124,6 +124,15 @@ pre { background: #f6f6f6; padding: 8px; overflow-x: auto; font-size: 12px; }
 """
 
 
+def shown_name(folder: Path) -> str:
+    """A result folder's name as it will be once written (a work folder ``.NAME.tmp-XXXX``
+    becomes ``NAME``)."""
+    name = Path(folder).name
+    if name.startswith(".") and ".tmp-" in name:
+        return name[1:].rsplit(".tmp-", 1)[0]
+    return name
+
+
 def _e(x) -> str:
     return html.escape(str(x), quote=True)
 
@@ -273,10 +282,10 @@ def _provenance(saved) -> str:
 
 def page(saved, playback: bool = True, fps: int = 25) -> str:
     """The report page of a saved result (:func:`results.read`) as HTML text."""
-    from .plots import header
+    from .jobs import title as title_of
 
     series = timeline(saved)
-    title = header(saved.record, saved.run)
+    title = title_of(saved)
     figures_dir = saved.folder / "figures"
     files = _figures(figures_dir) if figures_dir.is_dir() else []
     figs = [_figure(_png(f), f.stem) for f in files]
@@ -297,7 +306,7 @@ def page(saved, playback: bool = True, fps: int = 25) -> str:
     if saved.run is not None:
         stats = f"<p class='muted'>the run at the DLCC: {_e(saved.run.summary())}</p>"
     body = f"""
-<h1>{_e(name)} <span class="muted">{_e(saved.folder.name)}</span></h1>
+<h1>{_e(name)} <span class="muted">{_e(shown_name(saved.folder))}</span></h1>
 <div class="muted">{_e(title).replace(chr(10), '<br>')}</div>
 <div class="top">
 <div class="verdict">{_verdict(saved, series)}{stats}</div>
@@ -309,8 +318,8 @@ def page(saved, playback: bool = True, fps: int = 25) -> str:
 {_settings(saved)}
 <h2>Provenance</h2>
 {_provenance(saved)}
-<p class="muted">written by dlcc report on {time.strftime('%Y-%m-%d %H:%M:%S')}; regenerate with
-<code>dlcc report {_e(saved.folder)}</code></p>
+<p class="muted">written on {time.strftime('%Y-%m-%d %H:%M:%S')}; <code>dlcc report</code> on this
+folder writes it again</p>
 """
     return _html(f"DLCC {saved.record.dlcc:.3f} kg - {name}", body)
 
@@ -364,7 +373,8 @@ def index_page(folder: Path, rows: list) -> str:
     summary = {}
     with contextlib.suppress(OSError, ValueError):
         summary = json.loads((folder / "summary.json").read_text())
-    parts = [f"<h1>{_e(folder.name)} <span class='muted'>a collection of results</span></h1>"]
+    parts = [f"<h1>{_e(shown_name(folder))} <span class='muted'>a collection of results</span>"
+             "</h1>"]
     paper = summary.get("paper")
     faithful = summary.get("paper_faithful")
     if paper and faithful:
@@ -387,4 +397,4 @@ def index_page(folder: Path, rows: list) -> str:
         parts.append("<h2>Figures</h2><div class='figs'>" + "".join(
             f'<figure><img alt="{_e(f.stem)}" src="{_png(f)}"><figcaption>{_e(f.name)}'
             "</figcaption></figure>" for f in files) + "</div>")
-    return _html(f"{folder.name}: results", "\n".join(parts))
+    return _html(f"{shown_name(folder)}: results", "\n".join(parts))
