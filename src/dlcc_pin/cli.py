@@ -140,6 +140,11 @@ def _parser() -> argparse.ArgumentParser:
     size.add_argument("case", type=Path, help="a TOML case file")
     size.add_argument("--payload", type=float, required=True, help="target payload, kg")
     size.add_argument("--joints", help="comma-separated joints to scale (default: all)")
+    size.add_argument("--out", type=_folder, default=Path("out"),
+                      help="output folder (default out): writes out/<case name>_size/size.json")
+    size.add_argument("--force", action="store_true",
+                      help="replace an existing result folder (only one this tool wrote)")
+    size.add_argument("--json", action="store_true", help="print the record as JSON")
     size.set_defaults(func=_size)
 
     robots = sub.add_parser("robots", help="list the example-robot-data robots usable by name")
@@ -147,7 +152,19 @@ def _parser() -> argparse.ArgumentParser:
 
     plot = sub.add_parser("plot", help="redraw the figures of a saved result folder")
     plot.add_argument("result", type=Path, help="a folder written by `dlcc run` or `dlcc paper`")
+    plot.add_argument("--figures", choices=["basic", "all"], default="basic",
+                      help="basic: the core set; all: also the margins along the run, joint "
+                      "errors, the search, the arm at eight instants (default basic)")
     plot.set_defaults(func=_plot)
+
+    report = sub.add_parser("report", help="write report.html of a saved result folder (a "
+                            "collection: each member's and an index page)")
+    report.add_argument("result", type=Path, help="a folder written by `dlcc run` or `dlcc paper`")
+    report.add_argument("--no-playback", action="store_true",
+                        help="leave the meshcat playback out (a smaller page)")
+    report.add_argument("--fps", type=_positive_int, default=25,
+                        help="playback frames per second (default 25)")
+    report.set_defaults(func=_report)
 
     play = sub.add_parser("play", help="write a self-contained HTML playback of a saved result")
     play.add_argument("result", type=Path, help="a folder written by `dlcc run` or `dlcc paper`")
@@ -156,9 +173,14 @@ def _parser() -> argparse.ArgumentParser:
                       help="also serve it on a live meshcat server until Ctrl-C")
     play.set_defaults(func=_play)
 
-    info = sub.add_parser("info", help="load a robot and print what the toolkit reads from it")
-    info.add_argument("robot", help="URDF path, models/urdf name or example-robot-data name")
-    info.add_argument("--frame", default="ee", help="payload frame (default ee)")
+    info = sub.add_parser("info", help="describe a robot: joints, limits, motors, frames, mass, "
+                          "the payload frame's pose and the reach")
+    info.add_argument("robot", help="a URDF path, a models/urdf name (sixr, mobile_2link), an "
+                      "example-robot-data name (see `dlcc robots`) or a case file (its robot)")
+    info.add_argument("--frame", help="payload frame (default: the case's, else tool0, ee, or the "
+                      "last frame of the last moving link)")
+    info.add_argument("--q", help="comma-separated controlled-joint values (rad or m): also print "
+                      "the payload frame's pose there (a case file: default its task.seed)")
     info.set_defaults(func=_info)
     return parser
 
@@ -169,6 +191,11 @@ def _output_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true",
                         help="replace an existing result folder (only one this tool wrote)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument("--figures", choices=["none", "basic", "all"], default="basic",
+                        help="basic: the core figures and report.html; all: also the margins "
+                        "along the run, joint errors, the search, the arm at eight instants; "
+                        "none: no figures, no report (fastest; `dlcc plot` / `dlcc report` make "
+                        "them later) (default basic)")
 
 
 def _paper(args) -> int:
@@ -183,7 +210,7 @@ def _paper(args) -> int:
                         "lqr, separated by commas")
     summaries = paper.reproduce_all(cases, args.out, kinds, args.force, dt=args.dt,
                                     control_period=args.dt, tol=args.tol, progress=_Progress(),
-                                    variants=not args.no_variants)
+                                    variants=not args.no_variants, figures=args.figures)
     if args.json:
         print(json.dumps(summaries, indent=2, default=jsonable))
     else:
@@ -229,6 +256,24 @@ class _Progress:
         print(f"  fit: R x {point.scale:.4g} -> {what} [{point.simulations} simulations, "
               f"{point.seconds:.1f} s]", file=sys.stderr, flush=True)
 
+    def sized(self, scale: float, trial, seconds: float, whole: bool = False) -> None:
+        """One run of a motor sizing is done (``whole``: the run at the found size, to its end,
+        that says what binds there)."""
+        self._close()
+        self.count += 1
+        verdict = "holds" if trial.feasible else f"fails ({trial.check.binding})"
+        if whole:
+            verdict += f", binding {trial.check.binding}, margin {trial.check.margin:.3g}"
+        print(f"  run {self.count}: torque x {scale:.4f} {verdict} [{seconds:.1f} s]"
+              + (" (the whole run at the found size)" if whole else ""),
+              file=sys.stderr, flush=True)
+        self.started = self.last_line = time.perf_counter()
+
+    def _close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
     def trial(self, trial) -> None:
         if self.bar is not None:
             self.bar.close()
@@ -254,7 +299,8 @@ def _run(args) -> int:
         overrides.setdefault("search", {})["tol"] = args.tol
     if args.payload_max is not None:
         overrides.setdefault("search", {})["max_mass"] = args.payload_max
-    result, folder = run_case(args.case, args.out, overrides, args.force, _Progress())
+    result, folder = run_case(args.case, args.out, overrides, args.force, _Progress(),
+                              figures=args.figures)
     if args.json:
         print(json.dumps(result.as_dict(), indent=2, default=float))
     else:
@@ -274,17 +320,28 @@ def _study(args) -> int:
 
 
 def _size(args) -> int:
-    from . import config
-    from .sizing import size_motors
+    from .jobs import size_case
+    from .provenance import jsonable
 
-    data = config.load_toml(args.case)
-    joints = args.joints.split(",") if args.joints else None
-    result = size_motors(data, args.case.parent, args.payload, joints)
-    print(f"torque limits x {result['scale']:.4f} carry {args.payload} kg "
-          f"({result['simulations']} simulations):")
-    for name, spec in result["motors"].items():
-        fields = ", ".join(f"{k} {v:g}" for k, v in spec.items() if isinstance(v, float))
-        print(f"  {name:<24} {spec['envelope']}: {fields}")
+    joints = [j.strip() for j in args.joints.split(",") if j.strip()] if args.joints else None
+    record, folder = size_case(args.case, args.out, args.payload, joints, args.force, _Progress())
+    if args.json:
+        print(json.dumps(record, indent=2, default=jsonable))
+        return EXIT_OK
+    b = record["binding"]
+    where = f" on {b['joint']}" if b["joint"] else ""
+    print(f"torque limits x {record['scale']:.4f} of {', '.join(record['joints'])} carry "
+          f"{args.payload} kg ({record['simulations']} simulations) -> {folder}")
+    print(f"  at that size: bound by {b['constraint']}{where} at t = {b['time']:.3f} s, margin "
+          f"{b['margin']:.3g}" + ("" if record["feasible"] else " (the whole run fails: the "
+                                  "factor is within the bisection's tolerance of the limit)"))
+    from .robot import ENVELOPE_FIELDS
+
+    for name, spec in record["motors"].items():
+        keys = (*ENVELOPE_FIELDS[spec["envelope"]], "rated_torque")
+        fields = ", ".join(f"{k} {spec[k]:.4g}" for k in keys if spec.get(k) is not None)
+        print(f"  {name:<24} {spec['envelope']}: {fields}" + ("" if name in record["joints"]
+                                                            else " (not scaled)"))
     return EXIT_OK
 
 
@@ -303,7 +360,14 @@ def _robots(args) -> int:
 def _plot(args) -> int:
     from .jobs import replot
 
-    print(f"figures in {replot(args.result)}")
+    print(f"figures in {replot(args.result, args.figures)}")
+    return EXIT_OK
+
+
+def _report(args) -> int:
+    from .jobs import report
+
+    print(f"wrote {report(args.result, not args.no_playback, args.fps)} (open it in a browser)")
     return EXIT_OK
 
 
@@ -315,9 +379,32 @@ def _play(args) -> int:
 
 
 def _info(args) -> int:
-    from .robot import load_robot
+    from . import config
+    from .robot import describe
 
-    print(load_robot(args.robot, payload_frame=args.frame).summary())
+    q = None
+    if args.q is not None:
+        try:
+            q = [float(x) for x in args.q.replace(" ", "").split(",") if x]
+        except ValueError:
+            raise DlccError(f"--q {args.q!r}: give comma-separated numbers, one per controlled "
+                            "joint (rad or m)") from None
+    source, options, frame, label = args.robot, {}, args.frame, "--q"
+    path = Path(args.robot)
+    if path.suffix == ".toml":
+        data = config.load_toml(path)
+        options = dict(data["robot"])
+        urdf = options.pop("urdf")
+        found = config.urdf_file(urdf, path.parent)
+        source = str(found) if found is not None else urdf
+        if "package_dirs" in options:
+            options["package_dirs"] = [path.parent / d for d in options["package_dirs"]]
+        frame = frame or options.pop("payload_frame", None)
+        options.pop("payload_frame", None)
+        seed = data.get("task", {}).get("seed")
+        if q is None and seed is not None:
+            q, label = seed, "task.seed"
+    print(describe(source, payload_frame=frame, q=q, q_label=label, **options))
     return EXIT_OK
 
 
