@@ -31,7 +31,7 @@ from .payload import Payload, Shape
 from .robot import load_robot
 from .sdre import ControllerSpec
 from .simulate import SimSettings, check_memory
-from .trajectory import TimingName, line, polygon, square, time_grid, timing_law, waypoints
+from .trajectory import SplinePath, TimingName, line, polygon, square, time_grid, timing_law, waypoints
 
 TaskKind = Literal["line", "polygon", "waypoints", "square", "joint"]
 
@@ -287,7 +287,10 @@ def _path(t: TaskSection, source):
             if getattr(t, key) is None:
                 raise CaseFileError(f"{source}: a '{t.kind}' task needs task.{key}")
 
-    law = timing_law(t.timing)
+    if t.timing == "spline" and t.kind != "joint":
+        raise CaseFileError(f"{source}: task.timing = 'spline' is for joint tasks (kind = "
+                            f"'joint'), not '{t.kind}'; use quintic or trapezoid")
+    law = None if t.timing == "spline" else timing_law(t.timing)
     if t.kind == "square":
         need("upper_left", "duration")
         return square(t.upper_left, t.side, t.duration, t.clockwise, law)
@@ -306,6 +309,8 @@ def _path(t: TaskSection, source):
         need("duration")
         return polygon(t.points, t.duration, law)
     need("durations")
+    if t.timing == "spline":  # one quintic spline through the joint points (dlcc optimize writes it)
+        return SplinePath(t.points, t.durations)
     return waypoints(t.points, t.durations, law)
 
 

@@ -99,7 +99,7 @@ class OutAndBack:
 
 
 TIMING_LAWS = {"quintic": Quintic, "trapezoid": Trapezoid}
-TimingName = Literal["quintic", "trapezoid"]
+TimingName = Literal["quintic", "trapezoid", "spline"]  # spline: joint tasks only (SplinePath)
 PathTiming = Literal["per_segment", "perimeter"]
 
 
@@ -201,6 +201,55 @@ class PiecewisePath:
         if self.timing == "per_segment":
             return np.zeros(len(self.durations) - 1)
         return np.linalg.norm(self(self.starts[1:])[1], axis=1)
+
+
+@dataclass(frozen=True)
+class SplinePath:
+    """One quintic spline through ``points`` at the times 0, cumsum(``durations``), at rest at
+    both ends (zero velocity and acceleration): C4, with simple knots at the inner points. Two
+    points give the quintic rest-to-rest law; a quintic spline with knots at (a subset of) these
+    times is reproduced exactly (``dlcc optimize`` writes its motion so).
+
+    Attributes:
+        points: (k+1, d) positions (rad for a joint path) passed at those times.
+        durations: (k,) time between consecutive points (s).
+    """
+
+    points: np.ndarray
+    durations: np.ndarray
+
+    def __post_init__(self):
+        from scipy.interpolate import make_interp_spline
+
+        points = np.atleast_2d(np.asarray(self.points, float))
+        durations = np.atleast_1d(np.asarray(self.durations, float))
+        if points.shape[0] < 2 or not np.isfinite(points).all():
+            raise TaskError("a spline path needs at least two points of finite numbers")
+        if durations.shape != (points.shape[0] - 1,) or not np.all(np.isfinite(durations)) \
+                or np.any(durations <= 0):
+            raise TaskError(f"{points.shape[0] - 1} segments need as many positive durations, "
+                            f"got {durations.tolist()} s")
+        rest = [(1, np.zeros(points.shape[1])), (2, np.zeros(points.shape[1]))]
+        times = np.r_[0.0, np.cumsum(durations)]
+        spline = make_interp_spline(times, points, k=5, bc_type=(rest, rest))
+        object.__setattr__(self, "points", points)
+        object.__setattr__(self, "durations", durations)
+        object.__setattr__(self, "_splines", (spline, spline.derivative(1), spline.derivative(2)))
+
+    @property
+    def duration(self) -> float:
+        return float(self.durations.sum())
+
+    @property
+    def starts(self) -> np.ndarray:
+        return np.concatenate([[0.0], np.cumsum(self.durations)[:-1]])
+
+    def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity, acceleration at times ``t`` (s), held at rest outside the path."""
+        t = np.atleast_1d(np.asarray(t, float))
+        inside = ((t >= 0) & (t <= self.duration))[:, None]
+        q, v, a = (s(np.clip(t, 0.0, self.duration)) for s in self._splines)
+        return q, np.where(inside, v, 0.0), np.where(inside, a, 0.0)
 
 
 def _ramp(d: np.ndarray, b: float):
