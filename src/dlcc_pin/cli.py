@@ -102,6 +102,20 @@ def _parser() -> argparse.ArgumentParser:
     size.add_argument("--joints", help="comma-separated joints to scale (default: all)")
     size.set_defaults(func=_size)
 
+    optimize = sub.add_parser("optimize", help="the motion between a case's end points that "
+                              "carries the most, and its closed-loop DLCC against the case's own")
+    optimize.add_argument("case", type=Path, help="a TOML case file (fixed base, no contacts)")
+    _output_options(optimize)
+    optimize.add_argument("--intervals", type=_positive_int, default=8,
+                          help="spline intervals of the motion (default 8: 7 coefficients a joint)")
+    optimize.add_argument("--samples", type=_positive_int,
+                          help="collocation samples to begin with (default 16 per interval + 1)")
+    optimize.add_argument("--duration", type=float, help="time of the motion, s (override)")
+    optimize.add_argument("--max-iter", type=_positive_int, default=300,
+                          help="SLSQP iterations per solve (default 300)")
+    optimize.add_argument("--tol", type=float, help="closed-loop search tolerance, kg (override)")
+    optimize.set_defaults(func=_optimize)
+
     robots = sub.add_parser("robots", help="list the example-robot-data robots usable by name")
     robots.set_defaults(func=_robots)
 
@@ -227,6 +241,18 @@ def _size(args) -> int:
     for name, spec in result["motors"].items():
         fields = ", ".join(f"{k} {v:g}" for k, v in spec.items() if isinstance(v, float))
         print(f"  {name:<24} {spec['envelope']}: {fields}")
+    return EXIT_OK
+
+
+def _optimize(args) -> int:
+    from .optimize import optimize_case
+
+    result, folder = optimize_case(args.case, args.out, args.force, args.intervals, args.samples,
+                                   args.tol, args.max_iter, args.duration, _Progress())
+    if args.json:
+        print(json.dumps(result.as_dict(), indent=2, default=float))
+    else:
+        print(f"{result.summary()}\n-> {folder}")
     return EXIT_OK
 
 

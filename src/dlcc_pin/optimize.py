@@ -265,26 +265,40 @@ def compare(case: Case, intervals: int = 8, samples: int | None = None, tol: flo
 
 def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, intervals: int = 8,
                   samples: int | None = None, tol: float | None = None, max_iter: int = 300,
-                  progress=None) -> tuple[Comparison, Path]:
-    """``dlcc optimize``: :func:`compare` on a case file, written atomically to
-    ``out/<name>_optimized`` (a collection: ``optimized/`` and ``own/`` result folders, the
-    optimized motion as the case file ``optimized.toml``, ``optimize.json``, ``figures/``).
+                  duration: float | None = None, progress=None) -> tuple[Comparison, Path]:
+    """``dlcc optimize``: :func:`compare` on a case file (its motion's time ``duration`` s when
+    given), written atomically to ``out/<name>_optimized``: a collection of the result folders
+    ``optimized/`` (the primary one, which ``dlcc plot`` and ``dlcc play`` show) and ``own/``,
+    the optimized motion as the case file ``optimized.toml``, the record ``optimize.json`` and
+    ``figures/`` (joint paths, torque use). The output folder is checked before anything runs.
 
     Returns (the comparison, the result folder).
     """
     from . import config, results
+    from .errors import CaseFileError
     from .jobs import figures
 
     case_path = Path(case_path)
     data = config.load_toml(case_path)
     name = f"{data.get('name', 'case')}_optimized"
+    overrides = {}
+    if duration is not None:
+        if not (np.isfinite(duration) and duration > 0):
+            raise CaseFileError(f"--duration must be a positive time in s, got {duration}")
+        task = data["task"]
+        if task.get("durations") is not None and task["kind"] in ("joint", "waypoints"):
+            total = sum(task["durations"])
+            overrides["task"] = {"durations": [d * duration / total for d in task["durations"]]}
+        else:
+            overrides["task"] = {"duration": duration}
     with results.ResultWriter(out, name, force, kind="collection") as writer:
-        case_file = config.read(case_path)
+        case_file = config.read(case_path, overrides)
         s = case_file.search
         result = compare(case_file.case, intervals, samples, tol if tol is not None else s.tol,
                          s.max_mass, s.max_simulations, max_iter, progress)
         folder = writer.folder
         shutil.copyfile(case_path, folder / "case.toml")
+        (folder / "overrides.json").write_text(json.dumps(overrides, indent=2))
         text = optimized_case_file(config.read_toml(case_path, "case file"), case_path.parent,
                                    result.optimum.path, name)
         results.write_text(folder / "optimized.toml", text)
