@@ -50,8 +50,9 @@ def closed_form_capacity(q, a):
 
 @pytest.fixture(scope="module")
 def one_link():
+    """The swing and its optimum over the quintic plus two bumps (phase 1: the most payload)."""
     case = swing()
-    return case, optimize_motion(case, intervals=3)
+    return case, optimize_motion(case, intervals=3, least_effort=False)
 
 
 def test_gradients_equal_finite_differences():
@@ -130,7 +131,10 @@ def test_optimum_is_first_order_optimal_with_the_torque_active(one_link):
 def test_closed_loop_at_the_optimum_is_its_open_loop_value_when_tracking_is_tight(one_link):
     """Inverse-dynamics feedforward on a known payload: the feedback has almost nothing to do, so
     the closed-loop DLCC of the optimum is its open-loop bound within the search tolerance."""
-    case, opt = one_link
+    case, most = one_link
+    opt = optimize_motion(case, intervals=3)  # and the least effort that keeps it
+    assert opt.record["least_effort"]["used"]
+    assert opt.mass == pytest.approx(most.mass, rel=2e-4)
     moved = opt.case(case)
     bound = open_loop_capacity(moved).mass
     result = search(moved, tol=0.02)
@@ -150,7 +154,7 @@ def test_ur5_line_optimized_carries_at_least_its_straight_line():
     end = tr.pack(np.zeros((tr.n, tr.nb)), 0.0)
     tau0, tau1 = tr.torques(end)
     hold = (-150.0 - tau0[-1, 1]) / tau1[-1, 1]  # the shoulder lift (effort 150 N m) at rest
-    assert opt.mass == pytest.approx(hold, rel=1e-5)
+    assert opt.mass == pytest.approx(hold, rel=2e-4)  # phase 2 keeps (1 - 1e-4) of it
     assert opt.record["optimality"]["by_kind"]["torque_peak"]["multiplier_sum"] > 0
 
 

@@ -113,6 +113,9 @@ def _parser() -> argparse.ArgumentParser:
     optimize.add_argument("--duration", type=float, help="time of the motion, s (override)")
     optimize.add_argument("--max-iter", type=_positive_int, default=300,
                           help="SLSQP iterations per solve (default 300)")
+    optimize.add_argument("--reserve", type=float, default=0.0,
+                          help="share of every torque and speed limit the motion leaves for the "
+                          "feedback (default 0: the whole envelope)")
     optimize.add_argument("--tol", type=float, help="closed-loop search tolerance, kg (override)")
     optimize.set_defaults(func=_optimize)
 
@@ -248,7 +251,8 @@ def _optimize(args) -> int:
     from .optimize import optimize_case
 
     result, folder = optimize_case(args.case, args.out, args.force, args.intervals, args.samples,
-                                   args.tol, args.max_iter, args.duration, _Progress())
+                                   args.tol, args.max_iter, args.duration, args.reserve,
+                                   _Progress())
     if args.json:
         print(json.dumps(result.as_dict(), indent=2, default=float))
     else:

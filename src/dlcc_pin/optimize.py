@@ -82,12 +82,18 @@ def open_loop_capacity(case: Case) -> Bound:
 
 def optimize_motion(case: Case, intervals: int = 8, samples: int | None = None,
                     max_iter: int = 300, ftol: float = 1e-10, max_mass: float = 1000.0,
-                    refinements: int = 4) -> Optimum:
+                    refinements: int = 4, reserve: float = 0.0,
+                    least_effort: bool = True) -> Optimum:
     """Solve the program of ``case`` (module docstring) with SLSQP, refining the collocation.
 
-    After each solve the motion is checked on the case's own time grid; where a row fails there
-    (between collocation samples), those times join the samples and the program is solved again
-    from where it stopped, up to ``refinements`` times.
+    Phase 1 maximizes m. After each solve the motion is checked on the case's own time grid;
+    where a row fails there (between collocation samples), those times join the samples and the
+    program is solved again from where it stopped, up to ``refinements`` times. When the payload
+    is set by a few instants (a hold at an end pose, one peak), many motions carry it and SLSQP
+    stops at any of them, often one that rides the limits elsewhere too; phase 2
+    (``least_effort``) then keeps the payload (m >= (1 - 1e-4) m*) and takes, among those
+    motions, the one of least mean squared torque and speed use (:meth:`Transcription.effort`),
+    refined the same way: it leaves headroom for the feedback wherever the payload allows.
 
     Args:
         case: the case; its desired motion gives the end configurations and the duration.
@@ -95,21 +101,83 @@ def optimize_motion(case: Case, intervals: int = 8, samples: int | None = None,
         samples: collocation samples to begin with (default 16 per interval, + 1).
         max_iter, ftol: SLSQP's iteration cap per solve and its tolerance on the objective.
         max_mass: the payload's upper bound (kg).
+        reserve: the share of the torque and speed limits the motion leaves for the feedback
+            (:class:`transcription.Transcription`); the open-loop bound of the result is still
+            on the whole envelope.
+        least_effort: run phase 2.
     """
     d = case.desired
-    tr = Transcription(case, intervals, samples if samples is not None else 16 * intervals + 1)
-    fine = Transcription(case, intervals, d.t - d.t[0])  # the check: the case's own grid
+    tr = Transcription(case, intervals, samples if samples is not None else 16 * intervals + 1,
+                       reserve)
+    fine = Transcription(case, intervals, d.t - d.t[0], reserve)  # the check: the case's grid
     starts = {"quintic": np.zeros((tr.n, tr.nb)),
               "own motion": tr.motion.fit(d.t - d.t[0], d.q)}
     masses = {name: fine.largest_mass(C, max_mass) for name, C in starts.items()}
     name = max(masses, key=masses.get)
-    C, began, rounds = starts[name], time.perf_counter(), []
-    for _ in range(refinements + 1):
+    began = time.perf_counter()
+
+    def most(tr, C):
         scale = max(tr.largest_mass(C, max_mass), 1.0)  # objective -m / scale: of order one
-        solution = _slsqp(tr, tr.pack(C, tr.largest_mass(C, max_mass)), scale, max_mass,
-                          max_iter, ftol)
+        gradient = np.zeros(tr.size)
+        gradient[-1] = -1.0 / scale
+        return _slsqp(tr, tr.pack(C, tr.largest_mass(C, max_mass)), lambda x: -x[-1] / scale,
+                      lambda x: gradient, (0.0, max_mass), max_iter, ftol), scale
+
+    tr, (solution, scale), rounds = _refined(case, tr, fine, starts[name], most, refinements,
+                                             max_mass)
+    C = tr.unpack(solution.x)[0]
+    record = {
+        "solver": "scipy SLSQP", "status": rounds[-1]["status"], "message": rounds[-1]["message"],
+        "success": rounds[-1]["status"] == 0,
+        "iterations": sum(r["iterations"] for r in rounds),
+        "function_evaluations": sum(r["function_evaluations"] for r in rounds),
+        "variables": tr.size, "constraint_rows": int(len(tr.kinds())),
+        "collocation_samples": len(tr.t), "check_samples": len(fine.t), "intervals": intervals,
+        "reserve": reserve, "rounds": rounds, "solver_mass_kg": float(solution.x[-1]),
+        "max_violation": float(max(0.0, -tr.constraints(solution.x).min())),
+        "optimality": first_order(tr, solution.x, getattr(solution, "multipliers", None), scale),
+    }
+    mass = fine.largest_mass(C, max_mass)
+    if least_effort and mass > 0:
+        keep = (1 - 1e-4) * mass
+
+        def least(tr, C):
+            return _slsqp(tr, tr.pack(C, keep), lambda x: tr.effort(x)[0],
+                          lambda x: tr.effort(x)[1], (keep, keep), max_iter, ftol), None
+
+        effort = fine.effort(fine.pack(C, keep))[0]
+        tr2, (polished, _), rounds2 = _refined(case, tr, fine, C, least, refinements, max_mass,
+                                               keep)
+        C2 = tr2.unpack(polished.x)[0]
+        mass2 = fine.largest_mass(C2, max_mass)
+        record["least_effort"] = {
+            "status": rounds2[-1]["status"], "message": rounds2[-1]["message"],
+            "iterations": sum(r["iterations"] for r in rounds2), "rounds": rounds2,
+            "kept_mass_kg": keep, "effort_before": effort,
+            "effort_after": fine.effort(fine.pack(C2, keep))[0], "used": mass2 >= keep}
+        if mass2 >= keep:
+            tr, C, mass = tr2, C2, mass2
+    record["wall_s"] = time.perf_counter() - began
+    if mass < masses[name]:  # a solver that ends worse than it began: keep the start
+        C, mass = starts[name], masses[name]
+        record["kept_start"] = True
+    x = tr.pack(C, min(mass, tr.largest_mass(C, max_mass)))
+    return Optimum(tr, x, mass, {"from": name, "mass_kg": masses[name], "candidates_kg": masses},
+                   spline_path(tr, x), record)
+
+
+def _refined(case, tr: Transcription, fine: Transcription, C, solve, refinements: int,
+             max_mass: float, mass: float | None = None):
+    """``solve(tr, C)`` -> (scipy result, extra), then the check on ``fine`` at the result's
+    mass (or ``mass``); failing samples join the collocation, up to ``refinements`` times.
+    Returns (the last program, the last (result, extra), one record per round)."""
+    rounds = []
+    for _ in range(refinements + 1):
+        out = solve(tr, C)
+        solution = out[0]
         C = tr.unpack(solution.x)[0]
-        g = fine.constraints(fine.pack(C, min(float(solution.x[-1]), tr.largest_mass(C, max_mass))))
+        m = mass if mass is not None else min(float(solution.x[-1]), tr.largest_mass(C, max_mass))
+        g = fine.constraints(fine.pack(C, m))
         failing = np.unique(fine.row_samples[(g < FEASIBLE) & (fine.row_samples >= 0)])
         rounds.append({"samples": len(tr.t), "status": int(solution.status),
                        "message": str(solution.message), "iterations": int(solution.nit),
@@ -117,36 +185,15 @@ def optimize_motion(case: Case, intervals: int = 8, samples: int | None = None,
                        "solver_mass_kg": float(solution.x[-1]),
                        "failing_check_samples": int(len(failing))})
         if not len(failing) or len(rounds) > refinements:
-            break  # the last solve's program is tr
-        tr = Transcription(case, intervals, np.r_[tr.t, fine.t[failing]])
-    wall = time.perf_counter() - began
-    mass = fine.largest_mass(C, max_mass)
-    x = tr.pack(C, min(mass, tr.largest_mass(C, max_mass)))
-    if mass < masses[name]:  # a solver that ends worse than it began: keep the start
-        C, mass = starts[name], masses[name]
-        x = tr.pack(C, mass)
-    g, at_solver = tr.constraints(x), tr.constraints(solution.x)
-    record = {
-        "solver": "scipy SLSQP", "status": rounds[-1]["status"], "message": rounds[-1]["message"],
-        "success": rounds[-1]["status"] == 0,
-        "iterations": sum(r["iterations"] for r in rounds),
-        "function_evaluations": sum(r["function_evaluations"] for r in rounds),
-        "wall_s": wall, "variables": tr.size, "constraint_rows": int(len(g)),
-        "collocation_samples": len(tr.t), "check_samples": len(fine.t), "intervals": intervals,
-        "rounds": rounds, "solver_mass_kg": rounds[-1]["solver_mass_kg"],
-        "max_violation": float(max(0.0, -at_solver.min())),
-        "optimality": first_order(tr, solution.x, getattr(solution, "multipliers", None), scale),
-    }
-    return Optimum(tr, x, mass, {"from": name, "mass_kg": masses[name], "candidates_kg": masses},
-                   spline_path(tr, x), record)
+            return tr, out, rounds
+        tr = Transcription(case, tr.motion.intervals, np.r_[tr.t, fine.t[failing]], tr.reserve)
+    return tr, out, rounds
 
 
-def _slsqp(tr: Transcription, x0: np.ndarray, scale: float, max_mass: float, max_iter: int,
+def _slsqp(tr: Transcription, x0: np.ndarray, objective, gradient, mass_bounds, max_iter: int,
            ftol: float):
-    gradient = np.zeros(tr.size)
-    gradient[-1] = -1.0 / scale
-    return minimize(lambda x: -x[-1] / scale, x0, jac=lambda x: gradient, method="SLSQP",
-                    bounds=[(None, None)] * (tr.size - 1) + [(0.0, max_mass)],
+    return minimize(objective, x0, jac=gradient, method="SLSQP",
+                    bounds=[(None, None)] * (tr.size - 1) + [mass_bounds],
                     constraints=[{"type": "ineq", "fun": tr.constraints, "jac": tr.jacobian}],
                     options={"maxiter": max_iter, "ftol": ftol})
 
@@ -238,19 +285,22 @@ class Comparison:
             f"  closed loop ({cl['controller']}, +- {cl['tol_kg']} kg): {cl['optimized_kg']:.3f} kg,"
             f" bound by {b} (own motion {cl['own_kg']:.3f} kg: {cl['gained_kg']:+.3f} kg; "
             f"{cl['optimized_below_open_loop_kg']:.3f} kg below its open-loop bound)",
-            f"  {s['solver']}: {s['message']} after {s['iterations']} iterations, "
-            f"{s['wall_s']:.1f} s; stationarity {s['optimality']['stationarity_nnls']:.1e}, "
+            f"  {s['solver']}: {s['message']} after {s['iterations']} iterations"
+            + (f" (+ {s['least_effort']['iterations']} for the least effort)"
+               if s.get("least_effort", {}).get("used") else "")
+            + f", {s['wall_s']:.1f} s; stationarity {s['optimality']['stationarity_nnls']:.1e}, "
             f"largest violation {s['max_violation']:.1e}",
         ])
 
 
 def compare(case: Case, intervals: int = 8, samples: int | None = None, tol: float = 0.01,
             max_mass: float = 1000.0, max_simulations: int = 30, max_iter: int = 300,
-            progress=None) -> Comparison:
-    """Optimize the motion of ``case``, then the open-loop bound and the closed-loop DLCC of the
-    optimized motion and of the case's own."""
+            reserve: float = 0.0, progress=None) -> Comparison:
+    """Optimize the motion of ``case`` (:func:`optimize_motion`), then the open-loop bound and
+    the closed-loop DLCC of the optimized motion and of the case's own."""
     began = time.perf_counter()
-    optimum = optimize_motion(case, intervals, samples, max_iter, max_mass=max_mass)
+    optimum = optimize_motion(case, intervals, samples, max_iter, max_mass=max_mass,
+                              reserve=reserve)
     optimized = optimum.case(case)
     wall = {"optimize": time.perf_counter() - began}
     own_bound, opt_bound = open_loop_capacity(case), open_loop_capacity(optimized)
@@ -265,12 +315,14 @@ def compare(case: Case, intervals: int = 8, samples: int | None = None, tol: flo
 
 def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, intervals: int = 8,
                   samples: int | None = None, tol: float | None = None, max_iter: int = 300,
-                  duration: float | None = None, progress=None) -> tuple[Comparison, Path]:
+                  duration: float | None = None, reserve: float = 0.0,
+                  progress=None) -> tuple[Comparison, Path]:
     """``dlcc optimize``: :func:`compare` on a case file (its motion's time ``duration`` s when
-    given), written atomically to ``out/<name>_optimized``: a collection of the result folders
-    ``optimized/`` (the primary one, which ``dlcc plot`` and ``dlcc play`` show) and ``own/``,
-    the optimized motion as the case file ``optimized.toml``, the record ``optimize.json`` and
-    ``figures/`` (joint paths, torque use). The output folder is checked before anything runs.
+    given; ``reserve``: :func:`optimize_motion`), written atomically to ``out/<name>_optimized``:
+    a collection of the result folders ``optimized/`` (the primary one, which ``dlcc plot`` and
+    ``dlcc play`` show) and ``own/``, the optimized motion as the case file ``optimized.toml``,
+    the record ``optimize.json`` and ``figures/`` (joint paths, torque use). The output folder
+    is checked before anything runs.
 
     Returns (the comparison, the result folder).
     """
@@ -295,7 +347,7 @@ def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, i
         case_file = config.read(case_path, overrides)
         s = case_file.search
         result = compare(case_file.case, intervals, samples, tol if tol is not None else s.tol,
-                         s.max_mass, s.max_simulations, max_iter, progress)
+                         s.max_mass, s.max_simulations, max_iter, reserve, progress)
         folder = writer.folder
         shutil.copyfile(case_path, folder / "case.toml")
         (folder / "overrides.json").write_text(json.dumps(overrides, indent=2))

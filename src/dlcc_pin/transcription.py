@@ -123,9 +123,16 @@ class Transcription:
             motion's first and last configurations are the end points, its length the duration.
         intervals: B-spline intervals of the bumps (``intervals - 1`` coefficients per joint).
         samples: collocation times (s), or a count of evenly spaced ones (default 24 per interval).
+        reserve: the share of every torque and speed limit the motion leaves for the feedback:
+            the torque rows ask for a margin of ``reserve`` rest torques, the speed rows for
+            ``reserve`` speed limits (0: the whole envelope, as the open-loop bound).
     """
 
-    def __init__(self, case, intervals: int = 8, samples: int | np.ndarray | None = None):
+    def __init__(self, case, intervals: int = 8, samples: int | np.ndarray | None = None,
+                 reserve: float = 0.0):
+        if not (np.isfinite(reserve) and 0 <= reserve < 1):
+            raise TaskError(f"the reserve is a share of the limits in [0, 1), got {reserve}")
+        self.reserve = float(reserve)
         robot = case.robot
         model = robot.model
         if len(robot.ip) or model.nq != model.nv or len(robot.ic) != model.nv:
@@ -266,9 +273,17 @@ class Transcription:
                 dheat = 2 * np.einsum("i,ij,ijx->jx", w, tau[:, j], dtau[:, j])
                 values.append(1 - heat / limit)
                 rows.append(-dheat / limit[:, None])
-        out = (np.concatenate(values) - BACKOFF, np.vstack(rows) if jacobian else None)
+        out = (np.concatenate(values) - BACKOFF - self.reserve * self._reserved,
+               np.vstack(rows) if jacobian else None)
         self._cache = (key, out)
         return out
+
+    @cached_property
+    def _reserved(self) -> np.ndarray:
+        """1 on the torque and speed rows (those the reserve applies to), else 0."""
+        kinds = self.kinds()
+        return np.array([k.endswith(("torque_peak", "torque_line")) or k == "speed"
+                         for k in kinds], float)
 
     @cached_property
     def row_samples(self) -> np.ndarray:
@@ -281,6 +296,19 @@ class Transcription:
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         return self.evaluate(x)[1]
+
+    def effort(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """The mean squared use of the torque and speed limits over the motion at the mass of
+        ``x``: (1/T) integral of sum_j (tau_j / rest torque_j)^2 + (w_j / speed limit_j)^2 dt
+        (trapezoidal rule on the samples), and its gradient with respect to x."""
+        q, v, a = self.trajectory(x)
+        tau, dtau = self._torques(q, v, a, float(x[-1]))
+        B1, T, w = self.basis[1], self.motion.duration, self.weights
+        use, speed = tau / self.scale, v / self.speed_limit
+        value = float((w[:, None] * (use**2 + speed**2)).sum() / T)
+        grad = 2 * np.einsum("i,ij,ijx->x", w, use / self.scale, dtau) / T
+        grad[:-1] += 2 * np.einsum("i,ij,ik->jk", w, speed / self.speed_limit, B1).ravel() / T
+        return value, grad
 
     def torques(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Motor torques tau_0 (no payload, friction in) and tau_1 (per kg) at the samples."""
