@@ -13,7 +13,7 @@ from dlcc_pin import Case, ControllerSpec, SimSettings, Task, config, desired_tr
 from dlcc_pin.cli import main
 from dlcc_pin.dlcc import search
 from dlcc_pin.errors import CaseFileError
-from dlcc_pin.optimize import open_loop_capacity, optimize_motion, toml_text
+from dlcc_pin.optimize import moved, open_loop_capacity, optimize_motion, toml_text
 from dlcc_pin.payload import Payload
 from dlcc_pin.robot import GRAVITY
 from dlcc_pin.trajectory import SplinePath, time_grid, waypoints
@@ -180,7 +180,9 @@ def test_optimize_command_writes_a_task_that_dlcc_run_reproduces(tmp_path, capsy
     written = config.read(folder / "optimized.toml").case
     tr_case = swing()
     opt = optimize_motion(tr_case, intervals=3)
-    assert np.abs(written.desired.q - opt.case(tr_case).desired.q).max() < 1e-9
+    chosen = opt.candidates[record["chosen"]]
+    assert set(record["candidates"]) == {"most payload", "least effort"}
+    assert np.abs(written.desired.q - moved(tr_case, chosen).desired.q).max() < 1e-9
     assert main(["run", str(folder / "optimized.toml"), "--out", str(tmp_path / "rerun")]) == 0
     rerun = json.loads((tmp_path / "rerun" / "swing_optimized" / "dlcc.json").read_text())
     first = json.loads((folder / "optimized" / "dlcc.json").read_text())

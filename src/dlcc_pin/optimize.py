@@ -51,8 +51,11 @@ class Optimum:
         mass: the payload the motion carries on the collocation samples (kg), never above the
             solver's and with every row met there.
         start: which start the solver took (``quintic`` or ``own motion``) and its payload.
-        path: the motion as a :class:`trajectory.SplinePath` (exactly the optimized motion).
+        path: the motion as a :class:`trajectory.SplinePath` (exactly the optimized motion):
+            the least-effort one when phase 2 ran, else the most-payload one.
         record: solver status, iterations, evaluations, first-order optimality, wall time.
+        candidates: the motions of both phases by name (``most payload``, ``least effort``),
+            which :func:`compare` verifies in closed loop.
     """
 
     transcription: Transcription
@@ -61,6 +64,7 @@ class Optimum:
     start: dict
     path: SplinePath
     record: dict
+    candidates: dict = field(default_factory=dict)
 
     def case(self, case: Case) -> Case:
         """``case`` with this motion as its desired motion (on the case's own time grid)."""
@@ -138,6 +142,7 @@ def optimize_motion(case: Case, intervals: int = 8, samples: int | None = None,
         "optimality": first_order(tr, solution.x, getattr(solution, "multipliers", None), scale),
     }
     mass = fine.largest_mass(C, max_mass)
+    candidates = {"most payload": spline_path(tr, tr.pack(C, mass))}
     if least_effort and mass > 0:
         keep = (1 - 1e-4) * mass
 
@@ -157,13 +162,15 @@ def optimize_motion(case: Case, intervals: int = 8, samples: int | None = None,
             "effort_after": fine.effort(fine.pack(C2, keep))[0], "used": mass2 >= keep}
         if mass2 >= keep:
             tr, C, mass = tr2, C2, mass2
+            candidates["least effort"] = spline_path(tr, tr.pack(C, mass))
     record["wall_s"] = time.perf_counter() - began
     if mass < masses[name]:  # a solver that ends worse than it began: keep the start
         C, mass = starts[name], masses[name]
         record["kept_start"] = True
+        candidates = {"start": spline_path(tr, tr.pack(C, mass))}
     x = tr.pack(C, min(mass, tr.largest_mass(C, max_mass)))
     return Optimum(tr, x, mass, {"from": name, "mass_kg": masses[name], "candidates_kg": masses},
-                   spline_path(tr, x), record)
+                   spline_path(tr, x), record, candidates)
 
 
 def _refined(case, tr: Transcription, fine: Transcription, C, solve, refinements: int,
@@ -248,6 +255,9 @@ class Comparison:
     own_dlcc: DLCCResult
     optimized_dlcc: DLCCResult
     wall_s: dict = field(default_factory=dict)
+    path: SplinePath | None = None  # the chosen candidate's motion
+    chosen: str = ""
+    candidates: dict = field(default_factory=dict)  # name -> its open- and closed-loop payloads
 
     def as_dict(self) -> dict:
         o, own = self.optimized_dlcc, self.own_dlcc
@@ -257,8 +267,9 @@ class Comparison:
                                           self.optimum.transcription.motion.qf.tolist()],
                        "duration_s": self.optimum.transcription.motion.duration,
                        "intervals": self.optimum.transcription.motion.intervals,
-                       "written_points": len(self.optimum.path.points)},
+                       "written_points": len(self.path.points)},
             "program_mass_kg": self.optimum.mass,
+            "chosen": self.chosen, "candidates": self.candidates,
             "start": self.optimum.start,
             "open_loop": {"own_kg": self.own_open_loop.mass,
                           "own_binding": self.own_open_loop.as_dict(),
@@ -285,6 +296,9 @@ class Comparison:
             f"  closed loop ({cl['controller']}, +- {cl['tol_kg']} kg): {cl['optimized_kg']:.3f} kg,"
             f" bound by {b} (own motion {cl['own_kg']:.3f} kg: {cl['gained_kg']:+.3f} kg; "
             f"{cl['optimized_below_open_loop_kg']:.3f} kg below its open-loop bound)",
+            "  candidates in closed loop: " + ", ".join(
+                f"{n} {v['closed_loop_kg']:.3f} kg" for n, v in d["candidates"].items())
+            + f" (kept: {d['chosen']})",
             f"  {s['solver']}: {s['message']} after {s['iterations']} iterations"
             + (f" (+ {s['least_effort']['iterations']} for the least effort)"
                if s.get("least_effort", {}).get("used") else "")
@@ -296,21 +310,30 @@ class Comparison:
 def compare(case: Case, intervals: int = 8, samples: int | None = None, tol: float = 0.01,
             max_mass: float = 1000.0, max_simulations: int = 30, max_iter: int = 300,
             reserve: float = 0.0, progress=None) -> Comparison:
-    """Optimize the motion of ``case`` (:func:`optimize_motion`), then the open-loop bound and
-    the closed-loop DLCC of the optimized motion and of the case's own."""
+    """Optimize the motion of ``case`` (:func:`optimize_motion`), verify each of its candidate
+    motions (most payload, least effort) in closed loop and keep the one with the larger DLCC
+    (then the larger open-loop bound); the same two numbers for the case's own motion."""
     began = time.perf_counter()
     optimum = optimize_motion(case, intervals, samples, max_iter, max_mass=max_mass,
                               reserve=reserve)
-    optimized = optimum.case(case)
     wall = {"optimize": time.perf_counter() - began}
-    own_bound, opt_bound = open_loop_capacity(case), open_loop_capacity(optimized)
     began = time.perf_counter()
-    own = search(case, tol, max_mass, max_simulations, progress=progress)
+    own_bound, own = open_loop_capacity(case), search(case, tol, max_mass, max_simulations,
+                                                      progress=progress)
     wall["own_search"] = time.perf_counter() - began
     began = time.perf_counter()
-    opt = search(optimized, tol, max_mass, max_simulations, progress=progress)
-    wall["optimized_search"] = time.perf_counter() - began
-    return Comparison(optimum, case, optimized, own_bound, opt_bound, own, opt, wall)
+    verified, table = {}, {}
+    for name, path in optimum.candidates.items():
+        c = moved(case, path)
+        bound, result = open_loop_capacity(c), search(c, tol, max_mass, max_simulations,
+                                                      progress=progress)
+        verified[name] = (c, bound, result, path)
+        table[name] = {"open_loop_kg": bound.mass, "closed_loop_kg": result.dlcc,
+                       "binding": result.binding.as_dict()}
+    wall["optimized_searches"] = time.perf_counter() - began
+    chosen = max(verified, key=lambda n: (verified[n][2].dlcc, verified[n][1].mass))
+    c, bound, result, path = verified[chosen]
+    return Comparison(optimum, case, c, own_bound, bound, own, result, wall, path, chosen, table)
 
 
 def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, intervals: int = 8,
@@ -352,7 +375,7 @@ def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, i
         shutil.copyfile(case_path, folder / "case.toml")
         (folder / "overrides.json").write_text(json.dumps(overrides, indent=2))
         text = optimized_case_file(config.read_toml(case_path, "case file"), case_path.parent,
-                                   result.optimum.path, name)
+                                   result.path, name)
         results.write_text(folder / "optimized.toml", text)
         for member, c, r in (("optimized", result.optimized, result.optimized_dlcc),
                              ("own", result.own, result.own_dlcc)):
