@@ -11,9 +11,10 @@ Pinocchio's RNEA derivatives). It is solved with scipy's SLSQP:
   joint; SLSQP's sequential least-squares QP on a BFGS Lagrangian Hessian takes the exact
   constraint Jacobian and returns the multipliers, so first-order optimality is checked;
 * it is already a dependency (scipy): nothing more to install on a clean machine. CasADi's Ipopt
-  would need the dynamics in CasADi's graph (Pinocchio's CasADi bindings are not in the ``pin``
-  wheel) or callbacks with a quasi-Newton Hessian anyway; Crocoddyl's solvers are for unconstrained
-  or box-constrained optimal control, not for a max-payload program with path inequalities.
+  would need the dynamics in CasADi's graph (``pinocchio.casadi`` is not in the ``pin`` 4.1.0
+  wheel) or numpy callbacks with a quasi-Newton Hessian, which is what SLSQP does already;
+  Crocoddyl's DDP-family solvers bound the controls but take no free parameter such as m with
+  path inequalities on it (whether a Crocoddyl wheel installs beside ``pin`` 4.1 was not checked).
 
 The program is not convex; SLSQP starts from the better (by the payload it carries) of the
 joint-space quintic and the least-squares fit of the case's own motion, and the result is never
