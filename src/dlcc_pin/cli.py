@@ -147,6 +147,23 @@ def _parser() -> argparse.ArgumentParser:
     size.add_argument("--json", action="store_true", help="print the record as JSON")
     size.set_defaults(func=_size)
 
+    optimize = sub.add_parser("optimize", help="the motion between a case's end points that "
+                              "carries the most, and its closed-loop DLCC against the case's own")
+    optimize.add_argument("case", type=Path, help="a TOML case file (fixed base, no contacts)")
+    _output_options(optimize)
+    optimize.add_argument("--intervals", type=_positive_int, default=8,
+                          help="spline intervals of the motion (default 8: 7 coefficients a joint)")
+    optimize.add_argument("--samples", type=_positive_int,
+                          help="collocation samples to begin with (default 16 per interval + 1)")
+    optimize.add_argument("--duration", type=float, help="time of the motion, s (override)")
+    optimize.add_argument("--max-iter", type=_positive_int, default=300,
+                          help="SLSQP iterations per solve (default 300)")
+    optimize.add_argument("--reserve", type=float, default=0.0,
+                          help="share of every torque and speed limit the motion leaves for the "
+                          "feedback (default 0: the whole envelope)")
+    optimize.add_argument("--tol", type=float, help="closed-loop search tolerance, kg (override)")
+    optimize.set_defaults(func=_optimize)
+
     robots = sub.add_parser("robots", help="list the example-robot-data robots usable by name")
     robots.set_defaults(func=_robots)
 
@@ -342,6 +359,19 @@ def _size(args) -> int:
         fields = ", ".join(f"{k} {spec[k]:.4g}" for k in keys if spec.get(k) is not None)
         print(f"  {name:<24} {spec['envelope']}: {fields}" + ("" if name in record["joints"]
                                                             else " (not scaled)"))
+    return EXIT_OK
+
+
+def _optimize(args) -> int:
+    from .optimize import optimize_case
+
+    result, folder = optimize_case(args.case, args.out, args.force, args.intervals, args.samples,
+                                   args.tol, args.max_iter, args.duration, args.reserve,
+                                   _Progress())
+    if args.json:
+        print(json.dumps(result.as_dict(), indent=2, default=float))
+    else:
+        print(f"{result.summary()}\n-> {folder}")
     return EXIT_OK
 
 

@@ -233,21 +233,22 @@ class Motors:
         return tuple(s.envelope for s in self.specs)
 
     @cached_property
-    def _lines(self) -> np.ndarray:
-        """(peak T_p, intercept T_s, slope k) per joint (see the class docstring)."""
+    def lines(self) -> np.ndarray:
+        """(peak T_p, intercept T_s, slope k) per joint (see the class docstring): the pieces
+        of every envelope, upper(w) = min(T_p, T_s - k w)."""
         return np.array([_line(s) for s in self.specs], float).reshape(-1, 3)
 
     @property
     def _peak(self) -> np.ndarray:
-        return self._lines[:, 0]
+        return self.lines[:, 0]
 
     @property
     def _intercept(self) -> np.ndarray:
-        return self._lines[:, 1]
+        return self.lines[:, 1]
 
     @property
     def _slope(self) -> np.ndarray:  # N m per rad/s
-        return self._lines[:, 2]
+        return self.lines[:, 2]
 
     @cached_property
     def _span(self) -> np.ndarray:  # twice the intercept: upper - lower of the line
