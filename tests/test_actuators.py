@@ -329,3 +329,18 @@ dwell = 1.0
     expected = (math.sqrt(2) * 20.0 / GRAVITY - M_LINK * L / 2) / L  # held 1 s of a 2 s cycle
     assert OpenLoop(case, case.constraints()).bounds()["thermal"].mass == pytest.approx(
         expected, rel=1e-9)
+
+
+def test_thermal_applies_only_to_joints_with_a_rated_torque():
+    robot = load_robot("ur5", payload_frame="tool0", motors={"wrist_3_joint": {
+        "envelope": "box", "effort": 28.0, "velocity": 3.2, "rated_torque": 10.0}})
+    t = time_grid(0.5, 5e-3)
+    start = [0.0, -1.2, 1.5, -1.9, -1.57, 0.0]
+    desired = desired_trajectory(robot, Task(waypoints([start, start[:5] + [0.3]], [0.5]),
+                                             joint_space=True), t)
+    case = Case(robot, desired, 0.01, sim=SimSettings(5e-3, 5e-3))
+    thermal = next(c for c in case.constraints() if c.name == "thermal")
+    margin = OpenLoop(case, case.constraints()).margins["thermal"].margin(2.0)
+    assert np.isfinite(margin) and 0 < margin < 1  # the five joints without a rating are free
+    verdict = thermal.verdict(run(case, 2.0).result)
+    assert np.isfinite(verdict.margin) and verdict.where.joint == "wrist_3_joint"

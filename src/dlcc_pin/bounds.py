@@ -201,7 +201,8 @@ class ThermalMargin:
         return np.sqrt(np.maximum(self.a + 2 * self.b * mass + self.c * mass**2, 0) / self.cycle)
 
     def margin(self, mass: float) -> float:
-        return float(((self.rated - self.rms(mass)) / self.rated).min())
+        rated = np.isfinite(self.rated)  # joints without a rated torque are free
+        return float(((self.rated[rated] - self.rms(mass)[rated]) / self.rated[rated]).min())
 
     def bound(self) -> Bound:
         """Largest m >= 0 with c m^2 + 2 b m + a <= rated^2 cycle on every joint."""

@@ -211,7 +211,9 @@ class Thermal:
         heat = np.cumsum(np.vstack([np.zeros(run.tau.shape[1]), 0.5 * np.diff(run.t)[:, None]
                                     * (run.tau[1:] ** 2 + run.tau[:-1] ** 2)]), axis=0)
         rms = np.sqrt(heat[-1] / (run.t[-1] - run.t[0] + self.dwell))
-        margins = (self.rated - rms) / self.rated
+        rated = np.isfinite(self.rated)  # joints without a rated torque are free
+        margins = np.full(len(rms), np.inf)
+        margins[rated] = (self.rated[rated] - rms[rated]) / self.rated[rated]
         j = int(np.argmin(margins))
         end = float(run.t[-1])
         violations = []

@@ -215,7 +215,8 @@ def check_link_inertias(root: ET.Element, mode: str = "error") -> list[str]:
     """Each link's inertia is a rigid body's: principal moments >= 0, triangle inequality.
 
     ``mode="error"`` raises InertiaError at the first that is not; ``"warn"`` returns a note per
-    such link (principal moments must still be >= 0 for M(q) to be positive definite).
+    such link (published models carry round-off and negligible links that break the rules; the
+    Cholesky solves on M(q) still refuse a mass matrix that is not positive definite).
     """
     notes = []
     for link in root.findall("link"):
@@ -228,15 +229,15 @@ def check_link_inertias(root: ET.Element, mode: str = "error") -> list[str]:
         inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         eig = np.linalg.eigvalsh(inertia)
         tol = 1e-12 * max(1.0, abs(eig).max())
-        negative = eig.min() < -tol
-        if negative or any(2 * e > eig.sum() + tol for e in eig):
+        if eig.min() < -tol or any(2 * e > eig.sum() + tol for e in eig):
             text = (f"link '{link.get('name')}': inertia with principal moments "
                     f"{np.round(eig, 6).tolist()} kg m^2 is not a rigid body's (must be >= 0 and "
                     "obey the triangle inequality)")
-            if mode != "warn" or negative:
-                raise InertiaError(f"{text}; fix its <inertia>" + (
-                    "" if negative else " or load with inertia_check = \"warn\" to keep it"))
-            notes.append(f"{text}; kept (inertia_check = \"warn\")")
+            if mode != "warn":
+                raise InertiaError(f"{text}; fix its <inertia> or load with inertia_check = "
+                                   "\"warn\" to keep it")
+            notes.append(f"{text}; kept (inertia_check = \"warn\"; a mass matrix that is not "
+                         "positive definite is still refused where it occurs)")
     return notes
 
 
