@@ -27,7 +27,11 @@ from common import table, write
 ROOT = Path(__file__).resolve().parents[1]
 COMMANDS = {
     "ur5_line": ["run", str(ROOT / "examples/cases/ur5_line.toml")],
+    "ur5_line --figures none": ["run", str(ROOT / "examples/cases/ur5_line.toml"), "--figures",
+                                "none"],
     "mobile_square": ["run", str(ROOT / "examples/cases/mobile_square.toml")],
+    "mobile_square --figures none": ["run", str(ROOT / "examples/cases/mobile_square.toml"),
+                                     "--figures", "none"],
     "paper sixr": ["paper", "sixr", "--controller", "exact", "--no-variants"],
     "paper mobile": ["paper", "mobile", "--controller", "exact", "--no-variants"],
 }
@@ -37,8 +41,8 @@ PHASES = {  # phase: (module, attribute) whose calls are timed
                        "desired_trajectory"),
     "bounds": ("dlcc_pin.bounds", "OpenLoop.__init__", "static_bound"),
     "search": ("dlcc_pin.dlcc", "_Search.result"),
-    "figures": ("dlcc_pin.jobs", "figures", "dlcc_pin.paper", "paper_figures"),
-    "writing": ("dlcc_pin.results", "write_run"),
+    "figures": ("dlcc_pin.jobs", "write_member", "dlcc_pin.paper", "paper_figures"),
+    "writing": ("dlcc_pin.results", "write_run"),  # inside write_member: counted there too
 }
 INSTRUMENT = """
 import json, sys, time, importlib

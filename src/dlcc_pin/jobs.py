@@ -3,7 +3,9 @@ table, a result folder into figures or a playback page."""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import shutil
 import zipfile
 from pathlib import Path
@@ -57,10 +59,41 @@ def write_member(folder: Path, case, result, figures: str = "basic") -> None:
     if figures == "none" or result.at_dlcc is None or result.at_dlcc.result is None:
         return
     saved = results.read(folder, writing=True)
-    draw(folder / "figures", saved, figures)
     from . import report
 
-    report.write(folder, writing=True)
+    with in_parallel(lambda: draw(folder / "figures", saved, figures)):  # the figures, while
+        played = report.playback_page(saved)  # this process records the playback
+    report.write(folder, writing=True, played=played)
+
+
+@contextlib.contextmanager
+def in_parallel(work):
+    """Run ``work()`` in a forked process while the body runs; wait for it at the end. Where
+    fork is not available, or the child fails, ``work()`` runs here (so its error shows)."""
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods() or (os.cpu_count() or 1) < 2:
+        yield
+        work()
+        return
+    child = multiprocessing.get_context("fork").Process(target=_exit_after, args=(work,))
+    child.start()
+    try:
+        yield
+    finally:
+        child.join()
+    if child.exitcode != 0:
+        work()
+
+
+def _exit_after(work) -> None:
+    """In a forked child: do the work and leave at once (no atexit handlers of the parent)."""
+    code = 1
+    try:
+        work()
+        code = 0
+    finally:
+        os._exit(code)
 
 
 def write_desired(folder: Path, desired) -> Path:

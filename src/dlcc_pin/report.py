@@ -280,8 +280,16 @@ def _provenance(saved) -> str:
     return _table(["", ""], rows)
 
 
-def page(saved, playback: bool = True, fps: int = 25) -> str:
-    """The report page of a saved result (:func:`results.read`) as HTML text."""
+def playback_page(saved, fps: int = 25) -> str:
+    """The playback of a saved result's run as a page to embed (:func:`viz.playback_html`)."""
+    from .viz import playback_html
+
+    return playback_html(saved.robot, saved.run, fps=fps, headline=headline(saved))
+
+
+def page(saved, playback: bool = True, fps: int = 25, played: str | None = None) -> str:
+    """The report page of a saved result (:func:`results.read`) as HTML text; ``played``: its
+    playback page when already recorded (:func:`playback_page`)."""
     from .jobs import title as title_of
 
     series = timeline(saved)
@@ -296,9 +304,9 @@ def page(saved, playback: bool = True, fps: int = 25) -> str:
         figs.insert(0, _figure(_axes_png(margins_figure(saved, title)), "margins"))
     play = ""
     if playback and saved.run is not None:
-        from .viz import embed, playback_html
+        from .viz import embed
 
-        play = embed(playback_html(saved.robot, saved.run, fps=fps, headline=headline(saved)))
+        play = embed(played or playback_page(saved, fps))
     elif playback:
         play = "<p class='muted'>no run to play: no payload was feasible</p>"
     name = saved.record.case.get("case", saved.folder.name)
@@ -329,16 +337,17 @@ def _html(title: str, body: str) -> str:
             f"<style>{CSS}</style></head><body>{body}</body></html>\n")
 
 
-def write(folder: str | Path, playback: bool = True, fps: int = 25, writing: bool = False) -> Path:
+def write(folder: str | Path, playback: bool = True, fps: int = 25, writing: bool = False,
+          played: str | None = None) -> Path:
     """Write ``report.html`` into a result folder (a collection: each member's and an index);
     returns the page written (the index for a collection). ``writing``: the folder is a work
-    folder still being written."""
+    folder still being written; ``played``: its playback page, already recorded."""
     folder = Path(folder)
     marker = results._marker(folder) or {}
     if marker.get("kind") == "collection":
         return write_index(folder, playback, fps)
     saved = results.read(folder, writing=writing)
-    return results.write_text(folder / "report.html", page(saved, playback, fps))
+    return results.write_text(folder / "report.html", page(saved, playback, fps, played))
 
 
 def members(folder: Path) -> list[Path]:
