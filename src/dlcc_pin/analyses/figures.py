@@ -1,0 +1,162 @@
+"""Figures of the analyses: the load chart and payload against duration. Each function takes
+``ax=`` (keyword-only, last), returns the axes and never calls ``plt.show()``."""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.colors import ListedColormap
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator
+
+from ..plots import label
+
+# region colours of the load chart (light, so that the contour lines read on them), and marker and
+# colour of each binding constraint on the payload-duration figure
+REGION_COLOURS = ("#cfe2f3", "#fce5cd", "#d9ead3", "#ead1dc", "#fff2cc", "#d0e0e3", "#f4cccc",
+                  "#d9d2e9", "#e6e6e6", "#c9daf8")
+MARKERS = {"torque": "o", "tracking": "s", "zmp": "^", "orientation": "v", "speed": "D",
+           "thermal": "P", "position": "X", "stability": "x"}
+
+
+def _axes(ax, size=(6.4, 4.2)):
+    if ax is not None:
+        return ax
+    return plt.figure(figsize=size).add_subplot()
+
+
+def _offset_label(letter: str, up: bool) -> str:
+    kind = {"z": "axial", "x": "radial"}.get(letter)
+    name = f"{kind} offset ({letter} in the payload frame)" if kind else (
+        f"offset along the payload frame's {letter}")
+    return f"{name} (mm)"
+
+
+def load_chart(result, *, ax=None):
+    """The load chart of a :class:`chart.ChartResult` in datasheet style: lines of equal
+    capacity (kg) over the centre-of-mass offsets (mm), regions shaded by the binding constraint
+    (and joint), the payload frame's origin and the case file's centre of mass marked."""
+    ax = _axes(ax, (7.0, 6.2))
+    up, across = result.axes
+    Y, X = (1e3 * np.asarray(v) for v in result.values)
+    dlcc = np.ma.masked_invalid(result.dlcc)
+    bindings = result.bindings()
+    names = sorted({b for b in bindings.flat if b}, key=lambda b: -np.sum(bindings == b))
+    index = np.full(bindings.shape, np.nan)
+    for n, name in enumerate(names):
+        index[bindings == name] = n
+    colours = [REGION_COLOURS[n % len(REGION_COLOURS)] for n in range(max(len(names), 1))]
+    ax.pcolormesh(X, Y, np.ma.masked_invalid(index), shading="nearest",
+                  cmap=ListedColormap(colours), vmin=-0.5, vmax=len(colours) - 0.5, zorder=0)
+    handles = [Patch(facecolor=c, edgecolor="0.6", label=label(f"bound by {n}"))
+               for n, c in zip(names, colours)]
+    finite = dlcc.compressed()
+    if finite.size and np.ptp(finite) > 0 and min(dlcc.shape) >= 2:
+        levels = MaxNLocator(nbins=9, steps=[1, 2, 2.5, 5, 10]).tick_values(finite.min(),
+                                                                           finite.max())
+        levels = levels[(levels > finite.min()) & (levels < finite.max())]
+        if len(levels):
+            lines = ax.contour(X, Y, dlcc, levels=levels, colors="k", linewidths=1.1, zorder=2)
+            ax.clabel(lines, fmt=lambda v: f"{v:g} kg", fontsize=8, inline=True)
+            handles.append(Line2D([], [], color="k", lw=1.1, label="capacity (closed loop)"))
+            open_loop = np.ma.masked_invalid(result.grid("open_loop_kg"))
+            if open_loop.count() == open_loop.size and np.abs(open_loop - dlcc).max() > 0.01 * (
+                    finite.max()):
+                ax.contour(X, Y, open_loop, levels=levels, colors="0.45", linewidths=0.8,
+                           linestyles="--", zorder=1)
+                handles.append(Line2D([], [], color="0.45", lw=0.8, ls="--",
+                                      label="open-loop torque bound (perfect tracking)"))
+    xx, yy = np.meshgrid(X, Y)
+    ok = ~np.ma.getmaskarray(dlcc)
+    ax.plot(xx[ok], yy[ok], ".", color="0.35", ms=2.5, zorder=3)
+    if (~ok).any():
+        ax.plot(xx[~ok], yy[~ok], "x", color="tab:red", ms=6, zorder=3)
+        handles.append(Line2D([], [], ls="", marker="x", color="tab:red", label="point failed"))
+    if X.min() <= 0 <= X.max() and Y.min() <= 0 <= Y.max():
+        ax.plot([0], [0], "+", color="k", ms=14, mew=1.6, zorder=4)
+        handles.append(Line2D([], [], ls="", marker="+", color="k", ms=10, mew=1.6,
+                              label="payload frame origin"))
+    com = 1e3 * np.asarray(result.com)
+    cx, cy = com["xyz".index(across)], com["xyz".index(up)]
+    if np.any(com) and X.min() <= cx <= X.max() and Y.min() <= cy <= Y.max():
+        ax.plot([cx], [cy], "*", color="tab:red", ms=12, mec="k", zorder=4)
+        handles.append(Line2D([], [], ls="", marker="*", color="tab:red", mec="k", ms=10,
+                              label="the case file's centre of mass"))
+    ax.set(xlabel=_offset_label(across, False), ylabel=_offset_label(up, True), aspect="equal")
+    ny, nx = dlcc.shape
+    title = (f"{result.case}: capacity over the payload's centre of mass\n"
+             f"closed-loop DLCC, {ny} x {nx} points, {result.simulations} simulations; "
+             f"payload: {_shape(result.payload)}")
+    ax.set_title(label(title), fontsize=10)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2,
+              fontsize=8, frameon=False)
+    return ax
+
+
+def _shape(payload: dict) -> str:
+    shape = payload.get("shape", "point")
+    if payload.get("inertia") is not None:
+        return "given inertia"
+    if shape == "box":
+        return "box " + " x ".join(f"{1e3 * s:g}" for s in payload.get("size", ())) + " mm"
+    if shape == "cylinder":
+        return f"cylinder r {1e3 * payload['radius']:g} mm, length {1e3 * payload['length']:g} mm"
+    if shape == "sphere":
+        return f"sphere r {1e3 * payload['radius']:g} mm"
+    return "point mass"
+
+
+def payload_duration(result, *, ax=None):
+    """Payload against duration of a :class:`pareto.ParetoResult`: the closed-loop DLCC at each
+    duration marked by its binding constraint, the closed-form open-loop bound, the case file's
+    own point and, when asked for, the shortest duration of a payload."""
+    ax = _axes(ax, (7.0, 4.8))
+    curve = result.curve
+    T, m = np.asarray(curve["durations_s"]), np.asarray(curve["mass_kg"], float)
+    ax.plot(T, m, color="0.55", lw=1.4, label="open loop (perfect tracking), closed form",
+            zorder=1)
+    rows = [r for r in result.rows if r["status"] == "ok" and math.isfinite(r["dlcc_kg"])]
+    ts = np.array([r["duration_s"] for r in rows])
+    ms = np.array([r["dlcc_kg"] for r in rows])
+    ax.fill_between(ts, 0, ms, color="tab:blue", alpha=0.08, lw=0, zorder=0)
+    ax.plot(ts, ms, "-", color="tab:blue", lw=1.2, zorder=2)
+    groups: dict = {}
+    for r in rows:
+        where = f"{r['binding']} on {r['joint']}" if r["joint"] else r["binding"]
+        groups.setdefault(where, []).append(r)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for n, (where, members) in enumerate(sorted(groups.items())):
+        ax.scatter([r["duration_s"] for r in members], [r["dlcc_kg"] for r in members],
+                   marker=MARKERS.get(members[0]["binding"], "o"), s=42, zorder=3,
+                   color=colours[n % len(colours)], edgecolor="k", linewidth=0.5,
+                   label=label(f"DLCC, bound by {where}"))
+    own = result.own
+    if own is not None and own["status"] == "ok":
+        ax.plot([own["duration_s"]], [own["dlcc_kg"]], "o", ms=15, mfc="none", mec="k", mew=1.4,
+                zorder=4, label=f"the case file: {own['duration_s']:g} s, {own['dlcc_kg']:.2f} kg")
+    s = result.shortest
+    if s is not None:
+        ax.axhline(s.payload, color="tab:red", ls="--", lw=0.9, zorder=1)
+        if math.isfinite(s.duration):
+            ax.plot([s.duration], [s.payload], "*", ms=15, color="tab:red", mec="k", zorder=5,
+                    label=f"shortest for {s.payload:g} kg: {s.duration:.3f} s "
+                    f"({s.simulations} simulations)")
+        if math.isfinite(s.open_loop.duration):
+            ax.plot([s.open_loop.duration], [s.payload], "D", ms=7, mfc="white", mec="tab:red",
+                    zorder=5, label=f"open-loop shortest: {s.open_loop.duration:.3f} s")
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 3.0, 5.0)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
+    top = max([*ms, *(m[np.isfinite(m)]), s.payload if s is not None else 0.0], default=1.0)
+    ax.set_ylim(0, 1.08 * top)
+    ax.set_xlim(T.min(), T.max())
+    ax.set(xlabel="duration of the motion (s, log scale)", ylabel="payload (kg)")
+    ax.set_title(label(f"{result.case}: payload against duration along the same path "
+                       f"({result.simulations} simulations)"), fontsize=10)
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(fontsize=7.5, loc="lower right")
+    return ax

@@ -1,0 +1,491 @@
+"""Payload against cycle time: the DLCC of the same path at other durations, and the shortest
+duration that carries a given payload.
+
+The DLCC per duration runs through the study engine (:mod:`dlcc_pin.study`: resumable, local
+processes or Dask) with the task's timing scaled (:func:`timescale.scaled_data`: every segment
+time, and a prescribed base's, times the same factor; durations on the control period's grid).
+
+The shortest duration for a payload is a search on the duration, like the mass search of
+:func:`dlcc_pin.dlcc.search`: the first run is at the open-loop (closed-form) shortest duration
+(:meth:`timescale.TimeScaling.duration_bound`); the second where the open-loop margin of the
+binding constraint, shifted to match the first run's closed-loop margin, reaches zero; then a
+safeguarded regula falsi on the smallest normalized margin against (T0 / T)^2 (in which a
+torque margin is affine when the envelope does not depend on speed) aims each run just past the
+estimated root, until the feasible and infeasible durations are within ``tol_time``. A run whose
+failure would close the bracket stops at its first violation.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import config, results
+from ..binding import Binding
+from ..errors import DlccError, SearchError
+from ..provenance import dumps, provenance
+from ..rootfind import root as bracketed_root
+from ..study import Study, executor, run_study
+from .timescale import DurationBound, TimeScaling, scaled_data, snap, task_duration
+
+AXIS = "task.duration"
+MIN_FRACTION, MAX_FACTOR = 0.02, 20.0  # the duration search stays within [0.02, 20] x T0
+
+
+@dataclass(frozen=True)
+class DurationStudy(Study):
+    """A study over the task's duration: the axis ``task.duration`` (s) scales the whole timing
+    of the path (every segment, and a prescribed base's path) to each value."""
+
+    def label(self, axis: str) -> str:
+        return f"{axis} (s; the path's whole timing scaled to it)" if axis == AXIS else axis
+
+    def case_data(self, point: dict) -> dict:
+        data = scaled_data(self.base, float(point[AXIS]))
+        return config.checked(data, f"pareto point {point}")
+
+
+# ================================================================================ the search
+
+
+@dataclass
+class DurationTrial:
+    """One closed-loop run of the payload at a duration."""
+
+    duration: float
+    trial: object  # dlcc.Trial
+
+    @property
+    def feasible(self) -> bool:
+        return self.trial.feasible
+
+    @property
+    def margin(self) -> float:
+        return self.trial.check.margin
+
+    def as_dict(self) -> dict:
+        t = self.trial
+        return {"duration_s": self.duration, "feasible": t.feasible, "margin": t.check.margin,
+                "binding": t.check.tightest, "where": t.check.binding.as_dict(),
+                "status": t.result.status if t.result else "diverged"}
+
+
+@dataclass
+class ShortestDuration:
+    """The shortest duration (s) that carries ``payload`` kg along the path, within ``tol``.
+
+    Attributes:
+        duration: the shortest feasible duration found (inf: none up to 20 x the case's own).
+        infeasible_below: the longest infeasible duration tried (duration - infeasible_below <=
+            tol), or 0 when every duration down to the search's floor held.
+        binding: where the tightest constraint binds on the run at ``duration``.
+        next_failure: the violations of the run at ``infeasible_below``.
+        open_loop: the closed-form shortest duration with perfect tracking.
+        simulations, history: the closed-loop runs.
+        reason: why there is no feasible duration, when there is none.
+    """
+
+    payload: float
+    duration: float
+    infeasible_below: float
+    tol: float
+    binding: Binding
+    next_failure: list
+    open_loop: DurationBound
+    simulations: int
+    history: list
+    reason: str = ""
+
+    def as_dict(self) -> dict:
+        return {"payload_kg": self.payload, "duration_s": self.duration,
+                "infeasible_below_s": self.infeasible_below, "tol_s": self.tol,
+                "binding": self.binding.as_dict(),
+                "fails_below_with": [v.as_dict() for v in self.next_failure],
+                "open_loop": self.open_loop.as_dict(), "simulations": self.simulations,
+                "history": self.history, "reason": self.reason}
+
+    def summary(self) -> str:
+        ol = self.open_loop
+        if not math.isfinite(self.duration):
+            return (f"{self.payload:g} kg: no duration carries it ({self.reason}); open-loop "
+                    f"bound {ol.duration:.3f} s; {self.simulations} simulations")
+        return (f"{self.payload:g} kg: shortest duration {self.duration:.3f} s (fails at "
+                f"{self.infeasible_below:.3f} s), bound by {self.binding}; open-loop shortest "
+                f"{ol.duration:.3f} s ({ol.binding.constraint} on {ol.binding.joint or '-'}); "
+                f"{self.simulations} simulations")
+
+
+def shortest_duration(data: dict, folder: str | Path, payload: float, tol_time: float = 0.01,
+                      max_simulations: int = 30, progress=None) -> ShortestDuration:
+    """The shortest duration of the case's path (checked case-file ``data``, paths relative to
+    ``folder``) at which ``payload`` kg meets every constraint under closed-loop control, to
+    within ``tol_time`` s (at least the control period: durations lie on its grid).
+
+    ``progress``: optional object with ``stage(text)`` after each run and ``step(t, duration)``
+    as a run goes.
+    """
+    return _DurationSearch(data, Path(folder), payload, tol_time, max_simulations,
+                           progress).result()
+
+
+class _DurationSearch:
+    def __init__(self, data, folder, payload, tol, max_simulations, progress):
+        if not (isinstance(payload, int | float) and math.isfinite(payload) and payload >= 0):
+            raise SearchError(f"payload must be a mass >= 0 kg, got {payload!r}")
+        self.data, self.folder, self.payload, self.progress = data, folder, float(payload), progress
+        self.case0 = config.build(data, folder).case
+        self.T0 = task_duration(data)
+        self.step = self.case0.sim.control_period
+        if not (math.isfinite(tol) and tol >= self.step - 1e-12):
+            raise SearchError(f"the duration tolerance must be at least the control period "
+                              f"({self.step:g} s: durations lie on its grid), got {tol}")
+        self.tol, self.max_simulations = float(tol), max_simulations
+        self.scaling = TimeScaling(self.case0)
+        self.n_min = max(int(math.ceil(MIN_FRACTION * self.T0 / self.step)), 2)
+        self.n_max = max(int(MAX_FACTOR * self.T0 / self.step), self.n_min + 1)
+        self.trials: list[DurationTrial] = []
+
+    def duration(self, n: int) -> float:
+        return n * self.step
+
+    def evaluate(self, n: int, closing: bool = False) -> DurationTrial:
+        from ..dlcc import run
+
+        if len(self.trials) >= self.max_simulations:
+            raise SearchError(f"no convergence within {self.max_simulations} simulations; raise "
+                              "the limit or the duration tolerance")
+        T = self.duration(n)
+        data = config.checked(scaled_data(self.data, T), f"duration {T:g} s")
+        case = config.build(data, self.folder).case
+        trial = run(case, self.payload, first_violation=closing,
+                    progress=getattr(self.progress, "step", None))
+        found = DurationTrial(T, trial)
+        self.trials.append(found)
+        if hasattr(self.progress, "stage"):
+            verdict = "holds" if trial.feasible else f"fails ({trial.check.binding})"
+            self.progress.stage(f"  run {len(self.trials)}: {T:.3f} s {verdict}")
+        return found
+
+    def u(self, T: float) -> float:
+        return (self.T0 / T) ** 2
+
+    def from_u(self, u: float) -> float:
+        return self.T0 / math.sqrt(u) if u > 0 else math.inf
+
+    def aim(self, trial: DurationTrial) -> float | None:
+        """The duration where the open-loop margin of the trial's binding constraint, shifted to
+        its closed-loop margin, reaches zero; None when that cannot be estimated."""
+        check = trial.trial.check
+        name, r1 = check.tightest, self.T0 / trial.duration
+        at = self.scaling.margin(name, self.payload, r1)
+        if at is None or not math.isfinite(check.margin):
+            return None
+        offset = check.margin - at
+
+        def shifted(r):
+            return self.scaling.margin(name, self.payload, r) + offset
+
+        if check.margin < 0:  # slower: a smaller ratio
+            return self.T0 / bracketed_root(shifted, 0.0, r1, xtol=1e-12) if shifted(0.0) > 0 \
+                else None
+        top, r_max = r1, self.T0 / self.duration(self.n_min)
+        while shifted(top) >= 0:
+            if top >= r_max:
+                return None
+            top = min(2 * top, r_max)
+        return self.T0 / bracketed_root(shifted, r1, top, xtol=1e-12)
+
+    def result(self) -> ShortestDuration:
+        ol = self.scaling.duration_bound(self.payload)
+        if not math.isfinite(ol.duration):
+            return self.record(None, None, ol, f"with perfect tracking {self.payload:g} kg "
+                               f"already fails at rest: {ol.binding}")
+        n1 = min(max(round(snap(ol.duration, self.step, up=True) / self.step), self.n_min),
+                 self.n_max)
+        lo, hi = self.bracket(n1)
+        if hi is None:
+            return self.record(lo, None, ol, f"still infeasible at {lo.duration:.3f} s "
+                               f"({MAX_FACTOR:g} x the case's duration)")
+        if lo is not None:
+            while hi.duration - lo.duration > self.tol + 1e-12:
+                n = self.between(lo, hi)
+                if n is None:
+                    break
+                trial = self.evaluate(n, closing=hi.duration - self.duration(n) <= self.tol + 1e-12)
+                lo, hi = (lo, trial) if trial.feasible else (trial, hi)
+        return self.record(lo, hi, ol)
+
+    def bracket(self, n1: int):
+        """(infeasible trial, feasible trial) around the shortest duration, from ``n1`` control
+        periods: down from a feasible run, up from an infeasible one, first to the open-loop
+        model's prediction, then doubling steps (secant once two runs sit on one side).
+        (None, trial) when it holds down to the floor; (trial, None) when it fails up to the
+        ceiling."""
+        first = self.evaluate(n1)
+        sign = -1 if first.feasible else 1
+        step = max(0.02 * first.duration, 2 * self.tol)
+        last, previous = first, None
+        predicted = self.aim(first)
+        while True:
+            x = last.duration + sign * step
+            ahead = predicted is not None and (predicted - first.duration) * sign > -0.05 * self.tol
+            if previous is None and ahead:
+                x = predicted + sign * 0.45 * self.tol
+            elif previous is not None and last.margin != previous.margin:
+                root = self.from_u(_secant(self.u(previous.duration), self.u(last.duration),
+                                           previous.margin, last.margin))
+                if math.isfinite(root) and (root - last.duration) * sign > 0:
+                    x = root + sign * step
+            n = round(x / self.step)
+            n_last = round(last.duration / self.step)
+            n = n_last + sign * max(sign * (n - n_last), 1)  # at least one period onwards
+            if sign < 0 and n <= self.n_min:
+                floor = self.evaluate(self.n_min, closing=True)
+                return (floor, last) if not floor.feasible else (None, floor)
+            if sign > 0 and n_last >= self.n_max:
+                return last, None
+            n = min(n, self.n_max)
+            trial = self.evaluate(n, closing=sign < 0 and last.duration - self.duration(n)
+                                  <= self.tol + 1e-12)
+            if trial.feasible != last.feasible:
+                return (trial, last) if last.feasible else (last, trial)
+            previous, last, step = last, trial, 2 * step
+
+    def between(self, lo: DurationTrial, hi: DurationTrial) -> int | None:
+        """The next duration (control periods) inside (lo, hi): just past the secant root in
+        (T0 / T)^2, where a run landing on the expected side closes the bracket."""
+        n_lo, n_hi = round(lo.duration / self.step), round(hi.duration / self.step)
+        if n_hi - n_lo < 2:
+            return None
+        root = self.from_u(_secant(self.u(hi.duration), self.u(lo.duration), hi.margin,
+                                   lo.margin))
+        if not math.isfinite(root):
+            root = (lo.duration + hi.duration) / 2
+        x = _aim(root, lo.duration, hi.duration, self.tol)
+        return min(max(round(x / self.step), n_lo + 1), n_hi - 1)
+
+    def record(self, lo, hi, ol, reason: str = "") -> ShortestDuration:
+        if hi is None:
+            where = lo.trial.check.binding if lo is not None else ol.binding
+            return ShortestDuration(self.payload, math.inf, lo.duration if lo else math.inf,
+                                    self.tol, Binding(where.constraint, where.joint, where.time,
+                                                      reason), [], ol, len(self.trials),
+                                    [t.as_dict() for t in self.trials], reason)
+        return ShortestDuration(
+            self.payload, hi.duration, lo.duration if lo is not None else 0.0, self.tol,
+            hi.trial.check.binding, list(lo.trial.check.violations) if lo is not None else [],
+            ol, len(self.trials), [t.as_dict() for t in self.trials])
+
+
+def _secant(a, b, fa, fb) -> float:
+    if not (math.isfinite(fa) and math.isfinite(fb)) or fa == fb:
+        return (a + b) / 2
+    return a - fa * (b - a) / (fb - fa)
+
+
+def _aim(root: float, lo: float, hi: float, tol: float) -> float:
+    """Where to run next inside (lo infeasible, hi feasible): just past the estimated root,
+    towards the farther end, where a run that lands on the expected side closes the bracket."""
+    if hi - root < root - lo:  # nearer the feasible end: expect infeasible just below the root
+        x = root - 0.45 * tol
+        if hi - root <= 0.95 * tol:
+            x = max(x, hi - 0.95 * tol)
+    else:  # expect feasible just above it
+        x = root + 0.45 * tol
+        if root - lo <= 0.95 * tol:
+            x = min(x, lo + 0.95 * tol)
+    return min(max(x, lo + 0.05 * tol), hi - 0.05 * tol)
+
+
+# ============================================================================ the analysis
+
+
+@dataclass
+class ParetoResult:
+    """Payload against duration along one path: the DLCC at each duration (rows), the
+    closed-form open-loop curve, the case file's own point and the shortest duration of a
+    payload (or None)."""
+
+    case: str
+    duration: float  # the case file's own duration (s)
+    rows: list  # per duration: duration_s, scale, dlcc_kg, binding, joint, time_s, ...
+    curve: dict  # the open-loop payload bound: durations_s, mass_kg, binding
+    shortest: ShortestDuration | None
+    simulations: int
+    wall_s: float
+    payload: dict = field(default_factory=dict)  # the payload's shape
+    provenance: dict = field(default_factory=dict)
+    table: str = ""  # the study table's results.csv
+
+    @property
+    def own(self) -> dict | None:
+        """The row of the case file's own duration."""
+        return next((r for r in self.rows if abs(r["duration_s"] - self.duration) < 1e-9), None)
+
+    def as_dict(self) -> dict:
+        return {"case": self.case, "duration_s": self.duration, "payload": self.payload,
+                "durations": self.rows, "own": self.own, "open_loop_curve": self.curve,
+                "shortest": self.shortest.as_dict() if self.shortest else None,
+                "simulations": self.simulations, "wall_s": self.wall_s, "table": self.table,
+                "provenance": self.provenance}
+
+    def summary(self) -> str:
+        lines = [f"{self.case}: payload against duration, {len(self.rows)} durations, "
+                 f"{self.simulations} simulations, {self.wall_s:.0f} s"]
+        for r in self.rows:
+            mark = "  <- the case file" if r is self.own else ""
+            if r["status"] != "ok":
+                lines.append(f"  {r['duration_s']:8.3f} s (x {r['scale']:.3g}): {r['status']}")
+                continue
+            where = f" on {r['joint']}" if r["joint"] else ""
+            lines.append(f"  {r['duration_s']:8.3f} s (x {r['scale']:.3g}): DLCC "
+                         f"{r['dlcc_kg']:.3f} kg, {r['binding']}{where} (open loop "
+                         f"{r['open_loop_bound_kg']:.3f} kg; {r['simulations']} simulations)"
+                         + mark)
+        if self.shortest is not None:
+            lines.append("  " + self.shortest.summary())
+        return "\n".join(lines)
+
+    def save(self, folder: str | Path) -> list[Path]:
+        """``pareto.json`` and ``figures/pareto.png`` in ``folder``."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from ..plots import save
+
+        folder = Path(folder)
+        (folder / "figures").mkdir(parents=True, exist_ok=True)
+        record = results.write_text(folder / "pareto.json", dumps(self.as_dict()))
+        return [record, save(self.plot(), folder / "figures" / "pareto.png")]
+
+    def plot(self, what: str = "pareto", *, ax=None):
+        """``pareto``: payload against duration (:func:`figures.payload_duration`)."""
+        from .figures import payload_duration
+
+        if what != "pareto":
+            raise ValueError(f"ParetoResult.plot draws 'pareto', not {what!r}")
+        return payload_duration(self, ax=ax)
+
+
+def default_durations(scaling: TimeScaling, step: float, count: int = 8) -> list[float]:
+    """Durations from just above the empty arm's open-loop shortest (closed form) to twice the
+    case's own, evenly spaced in log, and the case's own."""
+    T0 = scaling.T0
+    fastest = scaling.duration_bound(0.0).duration
+    lo = max(1.1 * fastest, 0.05 * T0, 10 * step) if math.isfinite(fastest) else T0
+    hi = max(2 * T0, 1.5 * lo)
+    return sorted({snap(T, step) for T in np.geomspace(lo, hi, count)} | {T0})
+
+
+def pareto(data: dict, folder: str | Path, table: str | Path, durations: list[float],
+           payload: float | None = None, tol_time: float = 0.01, pool=None,
+           keep_failed: bool = False, progress=None, bar: bool = False) -> ParetoResult:
+    """Payload against duration for checked case-file ``data`` (paths relative to ``folder``):
+    the DLCC at each of ``durations`` (s; snapped to the control period) through a study whose
+    table lives in ``table``, the closed-form open-loop curve, and with ``payload`` the shortest
+    duration that carries it (tolerance ``tol_time`` s). ``progress``: as for
+    :func:`shortest_duration`; ``bar``: a progress bar over the durations."""
+    began = time.perf_counter()
+    folder = Path(folder)
+    case = config.build(data, folder).case
+    T0, step = task_duration(data), case.sim.control_period
+    scaling = TimeScaling(case)
+    if payload is not None and not (math.isfinite(tol_time) and tol_time >= step - 1e-12):
+        raise SearchError(f"the duration tolerance must be at least the control period "
+                          f"({step:g} s: durations lie on its grid), got {tol_time}")
+    values = sorted({snap(float(T), step) for T in durations} | {T0})
+    if values[0] <= 0:
+        raise DlccError("durations must be positive")
+    study = DurationStudy(data, folder, {AXIS: values}, name=f"{data.get('name', 'case')}_pareto")
+    rows = run_study(study, table, pool, keep_failed=keep_failed, progress=bar)
+    out = []
+    for T, row in zip(values, rows):
+        bound = scaling.mass_bound(T)
+        out.append({"duration_s": T, "scale": T / T0, "dlcc_kg": _number(row["dlcc_kg"]),
+                    "binding": row["binding"], "joint": row["joint"],
+                    "time_s": _number(row["time_s"]), "open_loop_kg": _number(row["open_loop_kg"]),
+                    "open_loop_bound_kg": bound.mass, "open_loop_binding": bound.binding.as_dict(),
+                    "simulations": int(row["simulations"] or 0), "status": row["status"]})
+    lo, hi = min(values) * 0.8, max(values) * 1.1
+    fastest = scaling.duration_bound(0.0).duration
+    if math.isfinite(fastest):
+        lo = max(min(lo, fastest * 0.98), fastest * 0.9)
+    grid = np.geomspace(lo, hi, 240)
+    bounds = [scaling.mass_bound(T) for T in grid]
+    curve = {"durations_s": grid.tolist(), "mass_kg": [b.mass for b in bounds],
+             "binding": [f"{b.binding.constraint} {b.binding.joint}".strip() for b in bounds]}
+    shortest = None
+    if payload is not None:
+        shortest = shortest_duration(data, folder, payload, tol_time, progress=progress)
+    sims = sum(r["simulations"] for r in out) + (shortest.simulations if shortest else 0)
+    return ParetoResult(data.get("name", "case"), T0, out, curve, shortest, sims,
+                        time.perf_counter() - began, dict(data.get("payload", {})),
+                        provenance(case.robot), str(Path(table) / "results.csv"))
+
+
+def _number(value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def parse_scales(scales: str | list[float] | None = None,
+                 scale_range: str | None = None) -> list[float] | None:
+    """Time scales from '0.5,0.75,1' or a range 'lo:hi:n' (n evenly spaced, ends included);
+    None when neither is given."""
+    if scales is not None and scale_range is not None:
+        raise DlccError("give --scales or --range, not both")
+    if isinstance(scales, str):
+        try:
+            scales = [float(x) for x in scales.split(",") if x.strip()]
+        except ValueError:
+            raise DlccError(f"--scales {scales!r}: give factors on the case's duration "
+                            "separated by commas, e.g. 0.5,0.75,1,1.5") from None
+    if scale_range is not None:
+        try:
+            lo, hi, n = scale_range.split(":")
+            lo, hi, n = float(lo), float(hi), int(n)
+        except ValueError:
+            raise DlccError(f"--range {scale_range!r}: give lo:hi:n (factors on the case's "
+                            "duration and how many), e.g. 0.5:2:7") from None
+        if not (0 < lo < hi and 2 <= n <= 1000):
+            raise DlccError(f"--range {scale_range!r}: needs 0 < lo < hi and 2 <= n <= 1000")
+        scales = np.linspace(lo, hi, n).tolist()
+    return scales
+
+
+def pareto_case(case_path: str | Path, out: str | Path,
+                scales: str | list[float] | None = None, payload: float | None = None,
+                tol_time: float = 0.01, workers: int | None = None, scheduler: str | None = None,
+                keep_failed: bool = False, progress=None, bar: bool = False,
+                scale_range: str | None = None) -> tuple[ParetoResult, Path]:
+    """``dlcc pareto``: a case file's payload against duration in ``out/<name>_pareto`` (the
+    study table results.csv, pareto.json, figures/pareto.png). ``scales``: factors on the case's
+    duration (default: from the closed form, :func:`default_durations`); ``payload``: also find
+    its shortest duration. ``scale_range``: 'lo:hi:n' instead of ``scales``
+    (:func:`parse_scales`)."""
+    case_path = Path(case_path)
+    scales = parse_scales(scales, scale_range)
+    data = config.load_toml(case_path)
+    name = results.check_name(f"{data.get('name', 'case')}_pareto")
+    results.check_out(Path(out))
+    folder = Path(out) / name
+    T0 = task_duration(data)
+    if scales is not None:
+        bad = [s for s in scales if not (math.isfinite(s) and s > 0)]
+        if bad or not scales:
+            raise DlccError(f"time scales must be positive numbers, got {scales}")
+        durations = [s * T0 for s in scales]
+    else:
+        case = config.build(data, case_path.parent).case
+        durations = default_durations(TimeScaling(case), case.sim.control_period)
+    with executor(workers, scheduler) as pool:
+        result = pareto(data, case_path.parent, folder, durations, payload, tol_time, pool,
+                        keep_failed, progress, bar)
+    result.save(folder)
+    return result, folder
