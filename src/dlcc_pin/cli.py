@@ -136,6 +136,40 @@ def _parser() -> argparse.ArgumentParser:
                        help="do not retry the points that failed before")
     study.set_defaults(func=_study)
 
+    chart = sub.add_parser("chart", help="load chart: the DLCC over a grid of the payload's "
+                           "centre-of-mass offsets (resumable)")
+    chart.add_argument("case", type=Path, help="a TOML case file")
+    chart.add_argument("--out", type=_folder, default=Path("out"), help="output folder (default out)")
+    chart.add_argument("--axes", default="axial,radial", help="two payload-frame axes, the first "
+                       "drawn up: axial (z), radial (x), x, y, z (default axial,radial)")
+    chart.add_argument("--grid", type=_positive_int, help="points per axis (default 9)")
+    chart.add_argument("--range", help="offsets in m, lo:hi for both axes or lo:hi,lo:hi (up, "
+                       "across); default from the robot's reach")
+    chart.add_argument("--workers", type=_positive_int,
+                       help="local processes (default: all cores; 1: serial)")
+    chart.add_argument("--scheduler", type=_text, help="a Dask scheduler address")
+    chart.add_argument("--keep-failed", action="store_true",
+                       help="do not retry the points that failed before")
+    chart.set_defaults(func=_chart)
+
+    pareto = sub.add_parser("pareto", help="payload against duration along the same path, and "
+                            "the shortest duration for a payload")
+    pareto.add_argument("case", type=Path, help="a TOML case file")
+    pareto.add_argument("--out", type=_folder, default=Path("out"), help="output folder (default out)")
+    pareto.add_argument("--scales", help="factors on the case's duration, e.g. 0.5,0.75,1,1.5 "
+                        "(default: from the closed-form bound up to 2)")
+    pareto.add_argument("--range", help="lo:hi:n factors instead of --scales")
+    pareto.add_argument("--payload", type=float, help="also find the shortest duration for this "
+                        "payload, kg")
+    pareto.add_argument("--tol-time", type=float, default=0.01,
+                        help="duration tolerance of that search, s (default 0.01)")
+    pareto.add_argument("--workers", type=_positive_int,
+                        help="local processes (default: all cores; 1: serial)")
+    pareto.add_argument("--scheduler", type=_text, help="a Dask scheduler address")
+    pareto.add_argument("--keep-failed", action="store_true",
+                        help="do not retry the durations that failed before")
+    pareto.set_defaults(func=_pareto)
+
     size = sub.add_parser("size", help="smallest stall-torque scale that carries a payload")
     size.add_argument("case", type=Path, help="a TOML case file")
     size.add_argument("--payload", type=float, required=True, help="target payload, kg")
@@ -270,6 +304,26 @@ def _study(args) -> int:
     failed = [r for r in rows if r["status"] != "ok"]
     print(f"{folder.name}: {len(rows)} cases in {folder / 'results.csv'}" + (
         f", {len(failed)} failed (see the status column)" if failed else ""))
+    return EXIT_OK
+
+
+def _chart(args) -> int:
+    from .analyses.chart import chart_case
+
+    result, folder = chart_case(args.case, args.out, args.axes, args.grid, args.range,
+                                args.workers, args.scheduler, args.keep_failed,
+                                progress=sys.stderr.isatty())
+    print(f"{result.summary()} -> {folder}")
+    return EXIT_OK
+
+
+def _pareto(args) -> int:
+    from .analyses.pareto import pareto_case
+
+    result, folder = pareto_case(args.case, args.out, args.scales, args.payload, args.tol_time,
+                                 args.workers, args.scheduler, args.keep_failed, _Progress(),
+                                 bar=sys.stderr.isatty(), scale_range=args.range)
+    print(f"{result.summary()}\n-> {folder}")
     return EXIT_OK
 
 
