@@ -137,9 +137,10 @@ class ChartResult:
     payload: dict
     sizing: dict
     simulations: int
-    wall_s: float
+    wall_s: float  # this call (a resumed chart computes only its missing points)
     provenance: dict = field(default_factory=dict)
     table: str = ""
+    frame: dict = field(default_factory=dict)  # each payload-frame axis in the world at t = 0
 
     def grid(self, column: str) -> np.ndarray:
         """A numeric column of the rows as a (len(up), len(across)) array (NaN where missing)."""
@@ -193,11 +194,16 @@ class ChartResult:
         return {"case": self.case, "axes": {"up": self.axes[0], "across": self.axes[1]},
                 "offsets_m": {self.axes[0]: self.values[0], self.axes[1]: self.values[1]},
                 "case_com_m": self.com, "payload": self.payload, "grid_sizing": self.sizing,
+                "payload_frame_axes_in_world_at_start": self.frame,
                 "dlcc_kg": self.dlcc.tolist(), "open_loop_kg": self.grid("open_loop_kg").tolist(),
                 "binding": bindings.tolist(), "binding_points": counts,
                 "extremes": self.extremes(), "at_origin_kg": self.at_origin(), "failed": failed,
-                "simulations": self.simulations, "wall_s": self.wall_s, "table": self.table,
-                "provenance": self.provenance}
+                "simulations": self.simulations, "search_s": self.search_s(),
+                "wall_s": self.wall_s, "table": self.table, "provenance": self.provenance}
+
+    def search_s(self) -> float:
+        """The searches' own time summed over the grid (s), whenever they ran."""
+        return float(np.nansum(self.grid("wall_s")))
 
     def summary(self) -> str:
         d = self.dlcc
@@ -214,7 +220,8 @@ class ChartResult:
                 f"{self.axes[1]} (across) offsets, {shape} points: {np.nanmin(d):.3f} to "
                 f"{np.nanmax(d):.3f} kg" + (f" ({origin:.3f} kg at the origin)"
                                             if origin is not None else "")
-                + f"; bound by {bound}; {self.simulations} simulations, {self.wall_s:.0f} s")
+                + f"; bound by {bound}; {self.simulations} simulations ({self.search_s():.0f} s "
+                f"of searches), {self.wall_s:.0f} s wall")
 
     def save(self, folder: str | Path) -> list[Path]:
         """``chart.json`` and ``figures/chart.png`` in ``folder``."""
@@ -255,10 +262,12 @@ def chart(data: dict, folder: str | Path, table: str | Path, axes: tuple[str, st
     rows = run_study(study, table, pool, keep_failed=keep_failed, progress=progress)
     case = config.build(data, folder).case
     sims = sum(int(r["simulations"]) for r in rows if str(r.get("simulations", "")).isdigit())
+    start = case.desired.rotation[0]
+    frame = {a: [round(float(c), 6) for c in start[:, "xyz".index(a)]] for a in "xyz"}
     return ChartResult(data.get("name", "case"), tuple(axes), (list(values[0]), list(values[1])),
                        rows, list(case.payload_com), dict(data.get("payload", {})), sizing or {},
                        sims, time.perf_counter() - began, provenance(case.robot),
-                       str(Path(table) / "results.csv"))
+                       str(Path(table) / "results.csv"), frame)
 
 
 def chart_case(case_path: str | Path, out: str | Path, axes: str = "axial,radial",

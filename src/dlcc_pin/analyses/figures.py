@@ -28,20 +28,27 @@ def _axes(ax, size=(6.4, 4.2)):
     return plt.figure(figsize=size).add_subplot()
 
 
-def _offset_label(letter: str, up: bool) -> str:
+def _offset_label(letter: str, frame: dict) -> str:
     kind = {"z": "axial", "x": "radial"}.get(letter)
-    name = f"{kind} offset ({letter} in the payload frame)" if kind else (
-        f"offset along the payload frame's {letter}")
-    return f"{name} (mm)"
+    name = f"{kind} offset {letter}" if kind else f"offset along the payload frame's {letter}"
+    where = ""
+    if letter in frame:  # where +letter points in the world at the start of the motion
+        axis = np.asarray(frame[letter], float)
+        k = int(np.argmax(np.abs(axis)))
+        where = (f"; +{letter} along world {'-' if axis[k] < 0 else '+'}{'xyz'[k]} at the start"
+                 if abs(axis[k]) > 0.95 else
+                 f"; +{letter} along world ({', '.join(f'{c:.2f}' for c in axis)}) at the start")
+    return f"{name} (mm{where})"
 
 
 def load_chart(result, *, ax=None):
     """The load chart of a :class:`chart.ChartResult` in datasheet style: lines of equal
     capacity (kg) over the centre-of-mass offsets (mm), regions shaded by the binding constraint
     (and joint), the payload frame's origin and the case file's centre of mass marked."""
-    ax = _axes(ax, (7.0, 6.2))
     up, across = result.axes
     Y, X = (1e3 * np.asarray(v) for v in result.values)
+    ratio = np.ptp(Y) / max(np.ptp(X), 1e-9)
+    ax = _axes(ax, (7.0, float(np.clip(5.6 * ratio + 2.4, 3.8, 8.5))))
     dlcc = np.ma.masked_invalid(result.dlcc)
     bindings = result.bindings()
     names = sorted({b for b in bindings.flat if b}, key=lambda b: -np.sum(bindings == b))
@@ -63,12 +70,15 @@ def load_chart(result, *, ax=None):
             ax.clabel(lines, fmt=lambda v: f"{v:g} kg", fontsize=8, inline=True)
             handles.append(Line2D([], [], color="k", lw=1.1, label="capacity (closed loop)"))
             open_loop = np.ma.masked_invalid(result.grid("open_loop_kg"))
-            if open_loop.count() == open_loop.size and np.abs(open_loop - dlcc).max() > 0.01 * (
-                    finite.max()):
+            gap = float(np.max(np.abs(open_loop - dlcc) / np.maximum(open_loop, 1e-9)))
+            if open_loop.count() == open_loop.size and gap > 0.01:
                 ax.contour(X, Y, open_loop, levels=levels, colors="0.45", linewidths=0.8,
                            linestyles="--", zorder=1)
                 handles.append(Line2D([], [], color="0.45", lw=0.8, ls="--",
                                       label="open-loop torque bound (perfect tracking)"))
+            elif open_loop.count():
+                handles.append(Line2D([], [], ls="", label=f"open-loop torque bound: within "
+                                      f"{max(gap, 1e-4):.1%} (not drawn)"))
     xx, yy = np.meshgrid(X, Y)
     ok = ~np.ma.getmaskarray(dlcc)
     ax.plot(xx[ok], yy[ok], ".", color="0.35", ms=2.5, zorder=3)
@@ -85,7 +95,8 @@ def load_chart(result, *, ax=None):
         ax.plot([cx], [cy], "*", color="tab:red", ms=12, mec="k", zorder=4)
         handles.append(Line2D([], [], ls="", marker="*", color="tab:red", mec="k", ms=10,
                               label="the case file's centre of mass"))
-    ax.set(xlabel=_offset_label(across, False), ylabel=_offset_label(up, True), aspect="equal")
+    ax.set(xlabel=_offset_label(across, result.frame), ylabel=_offset_label(up, result.frame),
+           aspect="equal")
     ny, nx = dlcc.shape
     title = (f"{result.case}: capacity over the payload's centre of mass\n"
              f"closed-loop DLCC, {ny} x {nx} points, {result.simulations} simulations; "
@@ -118,6 +129,13 @@ def payload_duration(result, *, ax=None):
     T, m = np.asarray(curve["durations_s"]), np.asarray(curve["mass_kg"], float)
     ax.plot(T, m, color="0.55", lw=1.4, label="open loop (perfect tracking), closed form",
             zorder=1)
+    kinds = curve["binding"]
+    changes = [k for k in range(1, len(kinds)) if kinds[k] != kinds[k - 1] and m[k] > 0]
+    for k in changes:  # where the open-loop bound passes from one constraint (or joint) to another
+        ax.plot([T[k]], [m[k]], "|", color="0.35", ms=9, mew=1.2, zorder=2)
+        ax.annotate(label(f"open loop bound by {kinds[k - 1]} (faster)\nthen by {kinds[k]} (slower)"),
+                    (T[k], m[k]), xytext=(7, -3), textcoords="offset points", fontsize=7,
+                    color="0.3", ha="left", va="top")
     rows = [r for r in result.rows if r["status"] == "ok" and math.isfinite(r["dlcc_kg"])]
     ts = np.array([r["duration_s"] for r in rows])
     ms = np.array([r["dlcc_kg"] for r in rows])
@@ -154,7 +172,9 @@ def payload_duration(result, *, ax=None):
     top = max([*ms, *(m[np.isfinite(m)]), s.payload if s is not None else 0.0], default=1.0)
     ax.set_ylim(0, 1.08 * top)
     ax.set_xlim(T.min(), T.max())
-    ax.set(xlabel="duration of the motion (s, log scale)", ylabel="payload (kg)")
+    dwell = getattr(result, "dwell", 0.0)
+    cycle = f"; the cycle adds {dwell:g} s of dwell" if dwell else ""
+    ax.set(xlabel=f"duration of the motion (s, log scale{cycle})", ylabel="payload (kg)")
     ax.set_title(label(f"{result.case}: payload against duration along the same path "
                        f"({result.simulations} simulations)"), fontsize=10)
     ax.grid(True, which="major", alpha=0.3)

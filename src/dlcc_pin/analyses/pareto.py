@@ -320,6 +320,7 @@ class ParetoResult:
     payload: dict = field(default_factory=dict)  # the payload's shape
     provenance: dict = field(default_factory=dict)
     table: str = ""  # the study table's results.csv
+    dwell: float = 0.0  # s at rest after the motion in the thermal duty cycle (not scaled)
 
     @property
     def own(self) -> dict | None:
@@ -327,7 +328,8 @@ class ParetoResult:
         return next((r for r in self.rows if abs(r["duration_s"] - self.duration) < 1e-9), None)
 
     def as_dict(self) -> dict:
-        return {"case": self.case, "duration_s": self.duration, "payload": self.payload,
+        return {"case": self.case, "duration_s": self.duration, "dwell_s": self.dwell,
+                "payload": self.payload,
                 "durations": self.rows, "own": self.own, "open_loop_curve": self.curve,
                 "shortest": self.shortest.as_dict() if self.shortest else None,
                 "simulations": self.simulations, "wall_s": self.wall_s, "table": self.table,
@@ -371,14 +373,14 @@ class ParetoResult:
         return payload_duration(self, ax=ax)
 
 
-def default_durations(scaling: TimeScaling, step: float, count: int = 8) -> list[float]:
-    """Durations from just above the empty arm's open-loop shortest (closed form) to twice the
-    case's own, evenly spaced in log, and the case's own."""
+def default_durations(scaling: TimeScaling, step: float, count: int = 10) -> list[float]:
+    """``count`` durations: from just above the empty arm's open-loop shortest (closed form) up
+    to the case's own, evenly spaced in log, then 1.4 and 2 times the case's own."""
     T0 = scaling.T0
     fastest = scaling.duration_bound(0.0).duration
     lo = max(1.1 * fastest, 0.05 * T0, 10 * step) if math.isfinite(fastest) else T0
-    hi = max(2 * T0, 1.5 * lo)
-    return sorted({snap(T, step) for T in np.geomspace(lo, hi, count)} | {T0})
+    below = np.geomspace(lo, T0, count - 2) if lo < T0 else [T0]
+    return sorted({snap(T, step) for T in (*below, 1.4 * T0, 2 * T0)})
 
 
 def pareto(data: dict, folder: str | Path, table: str | Path, durations: list[float],
@@ -401,7 +403,9 @@ def pareto(data: dict, folder: str | Path, table: str | Path, durations: list[fl
     if values[0] <= 0:
         raise DlccError("durations must be positive")
     study = DurationStudy(data, folder, {AXIS: values}, name=f"{data.get('name', 'case')}_pareto")
-    rows = run_study(study, table, pool, keep_failed=keep_failed, progress=bar)
+    # each duration's search starts from its own open-loop bound: along this axis the DLCC of a
+    # neighbouring duration is a worse first guess than that (the study engine's reuse hint)
+    rows = run_study(study, table, pool, keep_failed=keep_failed, progress=bar, reuse=False)
     out = []
     for T, row in zip(values, rows):
         bound = scaling.mass_bound(T)
@@ -417,14 +421,15 @@ def pareto(data: dict, folder: str | Path, table: str | Path, durations: list[fl
     grid = np.geomspace(lo, hi, 240)
     bounds = [scaling.mass_bound(T) for T in grid]
     curve = {"durations_s": grid.tolist(), "mass_kg": [b.mass for b in bounds],
-             "binding": [f"{b.binding.constraint} {b.binding.joint}".strip() for b in bounds]}
+             "binding": [f"{b.binding.constraint} on {b.binding.joint}" if b.binding.joint
+                         else b.binding.constraint for b in bounds]}
     shortest = None
     if payload is not None:
         shortest = shortest_duration(data, folder, payload, tol_time, progress=progress)
     sims = sum(r["simulations"] for r in out) + (shortest.simulations if shortest else 0)
     return ParetoResult(data.get("name", "case"), T0, out, curve, shortest, sims,
                         time.perf_counter() - began, dict(data.get("payload", {})),
-                        provenance(case.robot), str(Path(table) / "results.csv"))
+                        provenance(case.robot), str(Path(table) / "results.csv"), case.dwell)
 
 
 def _number(value) -> float:
