@@ -85,6 +85,26 @@ def test_payload_bound_for_a_duration_equals_the_bound_of_the_path_re_solved_at_
     assert isinstance(next(c for c in case.constraints() if c.name == "thermal"), Thermal)
 
 
+def test_time_scaling_carries_a_prescribed_base_and_the_zmp():
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parents[1] / "examples" / "cases"
+    data = config.load_toml(folder / "mobile_square.toml")
+    data["simulation"] = {"dt": 0.02, "control_period": 0.02}
+    case = config.build(data, folder).case
+    scaling = TimeScaling(case)
+    direct = OpenLoop(case, case.constraints()).bounds()
+    assert scaling.mass_bound(12.0).mass == pytest.approx(direct["zmp"].mass, rel=1e-12)
+    assert scaling.margin("zmp", 3.0, 1.0) == pytest.approx(
+        OpenLoop(case, case.constraints()).margin("zmp", 3.0), rel=1e-12)
+    for T in (9.6, 14.4):  # the arm and the base re-solved at T (other samples of the path)
+        at = config.build(config.checked(scaled_data(data, T), "test"), folder).case
+        bounds = OpenLoop(at, at.constraints()).bounds()
+        found = scaling.mass_bound(T)
+        assert found.binding.constraint == "zmp"
+        assert found.mass == pytest.approx(bounds["zmp"].mass, rel=1e-4)
+
+
 def test_first_root_of_each_kind_of_quadratic():
     A = np.array([1.0, -1.0, -1.0, 0.0, 0.0, 1.0, 2.0, 1.0])
     B = np.array([0.0, 3.0, -1.0, 2.0, -1.0, 1.0, 0.0, -1.0])
