@@ -142,7 +142,7 @@ def _parser() -> argparse.ArgumentParser:
     chart.add_argument("--out", type=_folder, default=Path("out"), help="output folder (default out)")
     chart.add_argument("--axes", default="axial,radial", help="two payload-frame axes, the first "
                        "drawn up: axial (z), radial (x), x, y, z (default axial,radial)")
-    chart.add_argument("--grid", type=_positive_int, help="points per axis (default 9)")
+    chart.add_argument("--grid", type=_positive_int, help="points per axis (default 11)")
     chart.add_argument("--range", help="offsets in m, lo:hi for both axes or lo:hi,lo:hi (up, "
                        "across); default from the robot's reach")
     chart.add_argument("--workers", type=_positive_int,

@@ -11,7 +11,7 @@ results.csv, local processes or Dask); each point's search starts from the open-
 
 The default grid: the axial offset (along the payload frame's z) from 0 to E and the radial one
 (along x) from -E to E, E a fifth of the robot's reach rounded up to a round number (the reach:
-the lengths of the links from the first controlled joint to the payload frame, summed), 9
+the lengths of the links from the first controlled joint to the payload frame, summed), 11
 points each.
 """
 
@@ -33,7 +33,7 @@ from ..study import Study, executor, run_study
 
 ALIASES = {"axial": "z", "radial": "x", "x": "x", "y": "y", "z": "z"}
 REACH_FRACTION = 0.2
-GRID = 9
+GRID = 11
 MAX_GRID = 101
 
 
