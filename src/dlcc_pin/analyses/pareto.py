@@ -125,8 +125,7 @@ def shortest_duration(data: dict, folder: str | Path, payload: float, tol_time: 
     ``folder``) at which ``payload`` kg meets every constraint under closed-loop control, to
     within ``tol_time`` s (at least the control period: durations lie on its grid).
 
-    ``progress``: optional object with ``stage(text)`` after each run and ``step(t, duration)``
-    as a run goes.
+    ``progress``: optional object with ``stage(text)``, called with a line after each run.
     """
     return _DurationSearch(data, Path(folder), payload, tol_time, max_simulations,
                            progress).result()
@@ -161,8 +160,7 @@ class _DurationSearch:
         T = self.duration(n)
         data = config.checked(scaled_data(self.data, T), f"duration {T:g} s")
         case = config.build(data, self.folder).case
-        trial = run(case, self.payload, first_violation=closing,
-                    progress=getattr(self.progress, "step", None))
+        trial = run(case, self.payload, first_violation=closing)
         found = DurationTrial(T, trial)
         self.trials.append(found)
         if hasattr(self.progress, "stage"):
@@ -190,14 +188,17 @@ class _DurationSearch:
             return self.scaling.margin(name, self.payload, r) + offset
 
         if check.margin < 0:  # slower: a smaller ratio
-            return self.T0 / bracketed_root(shifted, 0.0, r1, xtol=1e-12) if shifted(0.0) > 0 \
-                else None
-        top, r_max = r1, self.T0 / self.duration(self.n_min)
-        while shifted(top) >= 0:
-            if top >= r_max:
+            if not shifted(0.0) > 0:
                 return None
-            top = min(2 * top, r_max)
-        return self.T0 / bracketed_root(shifted, r1, top, xtol=1e-12)
+            r = bracketed_root(shifted, 0.0, r1, xtol=1e-12)
+        else:
+            top, r_max = r1, self.T0 / self.duration(self.n_min)
+            while shifted(top) >= 0:
+                if top >= r_max:
+                    return None
+                top = min(2 * top, r_max)
+            r = bracketed_root(shifted, r1, top, xtol=1e-12)
+        return self.T0 / r if r > 0 else None
 
     def result(self) -> ShortestDuration:
         ol = self.scaling.duration_bound(self.payload)
