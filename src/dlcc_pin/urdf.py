@@ -44,8 +44,8 @@ def read_source(source, package_dirs) -> tuple[str, Path | None, list[Path]]:
     shipped = models_dir() / f"{text}.urdf"
     if not path.suffix and shipped.exists():
         path = shipped
-    elif not path.exists() and not path.suffix:
-        return _example_robot(text, dirs)
+    elif not path.is_file() and not path.suffix and len(path.parts) == 1:
+        return _example_robot(text, dirs)  # a name (a folder of that name beside it is not it)
     if not path.exists():
         raise RobotFileError(f"URDF file '{path}' not found; give an existing .urdf path, a URDF "
                              "string, or an example-robot-data name (see `dlcc robots`)")
