@@ -89,7 +89,8 @@ def test_series_controller_stabilizes_along_the_mobile_task(mobile, mobile_desir
 def test_bad_controller_requests(sixr, sixr_desired_2ms):
     model = SDCModel(sixr)
     Q, R = bryson(sixr, sixr_desired_2ms, 0.02)
-    with pytest.raises(ControllerError, match='kind must be one of "exact", "series", "lqr", got .pid.'):
+    with pytest.raises(ControllerError, match='kind must be one of "exact", "series", "lqr", '
+                                              '"computed_torque", "pd_gravity", got .pid.'):
         build_controller(ControllerSpec(kind="pid"), model, sixr_desired_2ms, Q, R)
     with pytest.raises(ControllerError, match="12 x 12"):
         build_controller(ControllerSpec(kind="exact"), model, sixr_desired_2ms, Q[:6, :6], R)

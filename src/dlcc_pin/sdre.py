@@ -12,6 +12,24 @@
   (1 anchor is the paper's method), falling back to the exact solve, counted, when the relative
   Riccati residual of the series' X exceeds ``max_residual``.
 
+Two classical laws beside them, for comparisons (:mod:`analyses.compare`), both on the
+controller's model (the payload it believes in, its friction) and with gains from one rule:
+
+* ``computed_torque``: u = M^(q) (a_d - Kp e_q - Kd e_v) + h^(q, v), the textbook form (not
+  "inverse dynamics at the desired state plus PD": that is ``lqr`` with ``feedforward =
+  "inverse_dynamics"``, a constant state feedback being a multivariable PD). With an exact model
+  the error obeys e_ddot = -Kp e_q - Kd e_v exactly, so it isolates what the model's knowledge buys.
+* ``pd_gravity``: u = g^(q) - Kp' e_q - Kd' e_v with constant torque gains (gravity compensated at
+  the measured pose, as in Takegaki and Arimoto).
+
+The gain rule (:func:`matched_gains`): the closed loop of the SDRE at the start of the task,
+A0 - B0 K0 with K0 = R^-1 B0^T X0 the LQR at x_d(0) with the case's Q and R, is
+[[0, I], [-Kp, -Kd]] in joint-acceleration terms; computed torque takes exactly these Kp, Kd and
+PD + gravity the torque gains Kp' = M^(q_d(0)) Kp, Kd' = M^(q_d(0)) Kd. So at t = 0 (at rest,
+exact model) both laws have the SDRE's closed-loop matrix: the same poles, the same bandwidth and
+damping per mode, the same weights. One knob scales every law's gains alike: ``r_scale``
+(R = r_scale x Bryson's R), through the LQR they are matched to.
+
 The simulation calls :meth:`Controller.feedback` with the control index k, the error and a
 function giving the SDC matrices, which only the controllers that need them evaluate.
 """
@@ -23,6 +41,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+import pinocchio as pin
 import scipy.linalg as sla
 
 from .errors import ControllerError
@@ -33,7 +52,9 @@ from .sdc import Feedforward, SDCModel
 from .series import SeriesSolution, first_order_gain
 from .split import Split, compact_split, exact_split, recentred
 
-Kind = Literal["exact", "series", "lqr"]
+Kind = Literal["exact", "series", "lqr", "computed_torque", "pd_gravity"]
+# The model terms each classical law carries itself: its feedforward is fixed by the law.
+LAW_FEEDFORWARD = {"computed_torque": "inverse_dynamics", "pd_gravity": "gravity"}
 Expansion = Literal["trajectory", "split"]
 SplitKind = Literal["exact", "compact"]
 CareSolver = Literal["newton", "scipy"]
@@ -44,10 +65,13 @@ class ControllerSpec:
     """How to build the controller for each payload (every option and its default).
 
     Attributes:
-        kind: ``exact`` (a Riccati solve every step), ``series`` (power series) or ``lqr``
-            (frozen gains).
+        kind: ``exact`` (a Riccati solve every step), ``series`` (power series), ``lqr``
+            (frozen gains), ``computed_torque`` or ``pd_gravity`` (the classical laws, gains
+            matched to the SDRE's closed loop at t = 0: see the module docstring).
         feedforward: ``gravity``, ``inverse_dynamics`` or ``none`` (eq. 20 as written), at the
-            desired state, on the controller's model.
+            desired state, on the controller's model. The classical laws carry their own
+            (LAW_FEEDFORWARD: computed torque ``inverse_dynamics``, PD + gravity ``gravity``):
+            the default is replaced by it, another value is refused.
         knows_payload: the controller's model includes the payload.
         payload_error: the controller's model has the payload's mass times (1 + this): 0.2 is
             +20 % (only with ``knows_payload``).
@@ -87,6 +111,13 @@ class ControllerSpec:
 
     def __post_init__(self):
         check_types(self, ControllerError, skip=("Q", "R"))
+        law = LAW_FEEDFORWARD.get(self.kind)
+        if law is not None and self.feedforward != law:
+            if self.feedforward != ControllerSpec.feedforward:
+                raise ControllerError(f"kind = {self.kind} carries its own model terms "
+                                      f"(feedforward = {law}); leave feedforward out or set it "
+                                      f"to {law}, got {self.feedforward}")
+            object.__setattr__(self, "feedforward", law)
         for name in ("q_scale", "r_scale"):
             value = getattr(self, name)
             if not 1e-12 <= value <= 1e12:
@@ -326,6 +357,121 @@ class TrajectorySeries(Controller):
                                      "anchor_spacing_s": self.stride * float(self.t[1] - self.t[0])}
 
 
+def matched_gains(model: SDCModel, desired: DesiredTrajectory, Q, R) -> dict:
+    """The classical laws' gains from the SDRE's closed loop at the start of the task.
+
+    K0 = R^-1 B0^T X0 is the LQR at x_d(0) (the exact SDRE's first gain); its closed loop
+    A0 - B0 K0 is [[0, I], [-Kp, -Kd]] in joint-acceleration terms (B0 = [0; M^-1]). Returns Kp,
+    Kd (1/s^2, 1/s per joint: full matrices, so the poles are exactly the LQR's), the torque
+    gains Kp' = M0 Kp, Kd' = M0 Kd (N m per rad, N m s per rad) at M0 = M^(q_d(0)), and the
+    closed-loop poles (rad/s).
+    """
+    qd, vd, ad = desired.q[0], desired.v[0], desired.a[0]
+    A0, B0 = model.matrices(qd, vd, qd, vd, ad)
+    X0 = care(A0, B0, Q, R)
+    Acl = A0 - B0 @ (np.linalg.solve(R, B0.T) @ X0)
+    nc = model.nc
+    Kp, Kd = -Acl[nc:, :nc], -Acl[nc:, nc:]
+    M0 = pin.crba(model.model, model.data, qd)[model.block]
+    M0 = np.triu(M0) + np.triu(M0, 1).T
+    return {"Kp": Kp, "Kd": Kd, "Kp_torque": M0 @ Kp, "Kd_torque": M0 @ Kd,
+            "poles": np.linalg.eigvals(Acl)}
+
+
+class _ClassicalLaw(Controller):
+    """A law that reads the measured state: u = law(x) - law(x_d), added to the feedforward
+    law(x_d) on the controller's model (the simulation records that as tau_ff), so the torque is
+    law(x) whatever the split."""
+
+    rule = ("gains matched to the SDRE's closed loop at t = 0: A0 - B0 K0 = [[0, I], [-Kp, -Kd]] "
+            "(K0 the LQR at x_d(0) with the case's Q, R)")
+
+    def __init__(self, model: SDCModel, desired: DesiredTrajectory, Q, R, diagnose=False):
+        super().__init__(Q, R, diagnose)
+        self.model, self.desired = model, desired
+        self.ic, self.nc = model.ic, model.nc
+        self.gains = matched_gains(model, desired, self.Q, self.R)
+        self.fastest = float(np.abs(self.gains["poles"]).max())
+        self.reference = np.array([self.law_at_desired(k) for k in range(len(desired.t))])
+
+    def law_at_desired(self, k: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def law(self, k: int, q, v, e) -> np.ndarray:
+        raise NotImplementedError
+
+    def feedback(self, k, e, matrices):
+        d = self.desired
+        q, v = self.model.perturbed(d.q[k], d.v[k], e)
+        u = self.law(k, q, v, e) - self.reference[k]
+        if not np.all(np.isfinite(u)):
+            raise ControllerError(f"{self.name}: the control is not finite (e = {e})")
+        return u
+
+    def control(self, e, A, B):
+        raise ControllerError(f"{self.name} needs the control step: call feedback()")
+
+    def riccati(self, A, B, G):
+        raise ControllerError(f"{self.name} solves no Riccati equation")
+
+    def fastest_mode(self, A, B):
+        return self.fastest
+
+    def check_grid(self, t):
+        if len(t) != len(self.desired.t) or not np.allclose(t, self.desired.t, rtol=0, atol=1e-9):
+            raise ControllerError(f"this {self.name} law was built on another desired motion or "
+                                  "control period: build it on the one you simulate")
+
+    def settings(self):
+        poles = self.gains["poles"]
+        return super().settings() | {
+            "gain_rule": self.rule, "Kp_diag": np.diag(self.gains["Kp"]).tolist(),
+            "Kd_diag": np.diag(self.gains["Kd"]).tolist(),
+            "pole_frequencies_rad_s": np.sort(np.abs(poles)).tolist(),
+            "pole_damping": (-poles.real / np.abs(poles))[np.argsort(np.abs(poles))].tolist()}
+
+
+class ComputedTorque(_ClassicalLaw):
+    """u = M^(q) (a_d - Kp e_q - Kd e_v) + h^(q, v): one RNEA at the measured state with the
+    commanded acceleration (a prescribed base keeps its own)."""
+
+    name = "computed_torque"
+
+    def law_at_desired(self, k):
+        d, m = self.desired, self.model
+        return pin.rnea(m.model, m.data, d.q[k], d.v[k], d.a[k])[self.ic].copy()
+
+    def law(self, k, q, v, e):
+        m, nc = self.model, self.nc
+        a = self.desired.a[k].copy()
+        a[self.ic] -= self.gains["Kp"] @ e[:nc] + self.gains["Kd"] @ e[nc:]
+        return pin.rnea(m.model, m.data, q, v, a)[self.ic]
+
+    def settings(self):
+        return super().settings() | {"law": "M(q) (a_d - Kp e_q - Kd e_v) + h(q, v)"}
+
+
+class PDGravity(_ClassicalLaw):
+    """u = g^(q) - Kp' e_q - Kd' e_v, constant torque gains Kp' = M0 Kp, Kd' = M0 Kd."""
+
+    name = "pd_gravity"
+
+    def law_at_desired(self, k):
+        m = self.model
+        return pin.computeGeneralizedGravity(m.model, m.data, self.desired.q[k])[self.ic].copy()
+
+    def law(self, k, q, v, e):
+        m, nc = self.model, self.nc
+        g = pin.computeGeneralizedGravity(m.model, m.data, q)[self.ic]
+        return g - self.gains["Kp_torque"] @ e[:nc] - self.gains["Kd_torque"] @ e[nc:]
+
+    def settings(self):
+        return super().settings() | {
+            "law": "g(q) - Kp' e_q - Kd' e_v, Kp' = M(q_d(0)) Kp, Kd' = M(q_d(0)) Kd",
+            "Kp_torque_diag": np.diag(self.gains["Kp_torque"]).tolist(),
+            "Kd_torque_diag": np.diag(self.gains["Kd_torque"]).tolist()}
+
+
 def _anchor_gains(model: SDCModel, desired: DesiredTrajectory, Q, Rinv, anchors, step):
     """K0 (a, m, n) and K1 (a, m, n, n) at the anchor samples, by central differences in e."""
     warm = WarmCare(Q)
@@ -379,6 +525,10 @@ def build_controller(spec: ControllerSpec, model: SDCModel, desired: DesiredTraj
     check_weights(Q, R, model.n, model.nc)
     if spec.kind == "exact":
         return ExactSDRE(Q, R, spec.solver, diagnose)
+    if spec.kind == "computed_torque":
+        return ComputedTorque(model, desired, Q, R, diagnose)
+    if spec.kind == "pd_gravity":
+        return PDGravity(model, desired, Q, R, diagnose)
     if spec.kind == "series" and spec.expansion == "trajectory":
         return TrajectorySeries(model, desired, Q, R, spec.order, spec.spacing, diagnose=diagnose)
     As, Bs, Gs = sample_matrices(model, desired, R, count=max(60, 8 * spec.anchors))
