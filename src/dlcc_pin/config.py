@@ -317,7 +317,8 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
                     payload, data.get("name", "case"), duty.dwell,
                     orientation_tolerance=spec_data.orientation_tolerance,
                     delta_angle=constraints.delta_angle)
-    return CaseFile(case, SearchSettings(search.tol, search.max_mass, search.max_simulations),
+    return CaseFile(case, SearchSettings(search.tol, search.max_mass, search.max_simulations,
+                                         search.sensitivities),
                     data)
 
 

@@ -6,14 +6,18 @@ run's closed-loop margin, reaches zero, then steps on a safeguarded regula falsi
 normalized constraint margin until the feasible and infeasible payloads are within ``tol``.
 A run whose failure would close the bracket stops at its first violation (it is only asked
 whether it fails), so its margin and the sizes in ``fails_above_with`` cover the part it ran.
+
+After the search, the record gets the DLCC's sensitivities (:mod:`sensitivity`): to each motor's
+torque, to delta and to the task's duration, and the ranking of the joints to upgrade first.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -44,16 +48,22 @@ from .simulate import SimResult, SimSettings, simulate
 from .weights import ORIENTATION_TOLERANCE, bryson, holds_orientation
 
 MAX_PAYLOAD = 1e6  # kg: beyond any manipulator; larger masses are input errors
+# What the record's sensitivities cost (:mod:`sensitivity`): ``closed_form`` (no simulation:
+# those that follow from the open-loop structure, the others left out with the reason), ``full``
+# (also those that need closed-loop runs: four, or 2 + 2 per joint with saturation), ``off``.
+SensitivityMode = Literal["closed_form", "full", "off"]
 
 
 @dataclass(frozen=True)
 class SearchSettings:
     """How far the DLCC search goes: final bracket width ``tol`` (kg), the largest payload it
-    tries ``max_mass`` (kg), and a hard cap on closed-loop runs."""
+    tries ``max_mass`` (kg), a hard cap on closed-loop runs, and which sensitivities the record
+    gets (``sensitivities``: SensitivityMode)."""
 
     tol: float = 0.01
     max_mass: float = 1000.0
     max_simulations: int = 30
+    sensitivities: SensitivityMode = "closed_form"
 
     def __post_init__(self):
         check_types(self, SearchError)
@@ -77,6 +87,9 @@ class Case:
     frame's orientation (Bryson's rule, :mod:`weights`); ``delta_angle`` (rad): an optional
     constraint on the frame's orientation error (None: not constrained; eq. 23 stays the
     position constraint).
+    ``plant``: the robot as built when it differs from ``robot``, the robot the controller
+    models and the constraints are stated on (other link masses and inertias, other friction:
+    :mod:`analyses.robust`); same joints and motor limits. None: the model is exact.
     """
 
     robot: Robot
@@ -91,6 +104,7 @@ class Case:
     dwell: float = 0.0
     orientation_tolerance: float = ORIENTATION_TOLERANCE
     delta_angle: float | None = None
+    plant: Robot | None = None
 
     def __post_init__(self):
         for name, kind in (("robot", Robot), ("desired", DesiredTrajectory),
@@ -100,7 +114,13 @@ class Case:
                 raise SearchError(f"Case {name} must be a {kind.__name__}, got "
                                   f"{type(getattr(self, name)).__name__}")
         check_types(self, SearchError, skip=("robot", "desired", "controller", "sim", "base",
-                                             "payload_spec"))
+                                             "payload_spec", "plant"))
+        if self.plant is not None and not (
+                isinstance(self.plant, Robot) and self.plant.controlled == self.robot.controlled
+                and self.plant.model.nq == self.robot.model.nq
+                and self.plant.payload_frame == self.robot.payload_frame):
+            raise SearchError("Case plant must be a Robot with the same joints and payload frame as "
+                              "the case's robot (a perturbed copy of it)")
         if self.desired.q.shape[1:] != (self.robot.model.nq,):
             raise SearchError(f"the desired motion has {self.desired.q.shape[1]} coordinates per "
                               f"sample, {self.robot.name} has nq = {self.robot.model.nq}: solve it "
@@ -146,6 +166,12 @@ class Case:
             out.append(OrientationTracking(self.delta_angle))
         return out
 
+    @property
+    def truth(self) -> Case:
+        """This case with the plant as the robot (itself when the model is exact): what perfect
+        tracking of the real robot needs (the open-loop bounds)."""
+        return self if self.plant is None else replace(self, robot=self.plant, plant=None)
+
     def weights(self, robot: Robot):
         spec = self.controller
         if spec.Q is not None and spec.R is not None:
@@ -165,7 +191,8 @@ class Case:
                         "saturate": self.sim.saturate},
                 "payload_com": list(self.payload_com), "dwell_s": self.dwell,
                 "motors": {n: m.as_dict() for n, m in zip(self.robot.motors.names,
-                                                          self.robot.motors.specs)}}
+                                                          self.robot.motors.specs)}} | (
+            {} if self.plant is None else {"plant": "differs from the controller's model"})
 
 
 @dataclass
@@ -196,13 +223,13 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
     """
     if not (isinstance(mass, int | float) and 0 <= mass <= MAX_PAYLOAD):
         raise SearchError(f"payload mass must be between 0 and {MAX_PAYLOAD:g} kg, got {mass!r}")
-    plant = case.robot.with_payload(case.payload(mass))
+    plant = (case.plant or case.robot).with_payload(case.payload(mass))
     spec = case.controller
     model_robot = case.robot
     if spec.knows_payload:
         believed = mass * (1 + spec.payload_error)
-        model_robot = plant if spec.payload_error == 0 else case.robot.with_payload(
-            case.payload(believed))
+        exact = spec.payload_error == 0 and case.plant is None
+        model_robot = plant if exact else case.robot.with_payload(case.payload(believed))
     friction = case.robot.friction_smoothing(case.sim.dt) if spec.compensate_friction else None
     model = SDCModel(model_robot, spec.feedforward, spec.nodes, friction)
     Q, R = case.weights(model_robot)
@@ -238,6 +265,8 @@ class DLCCResult:
         history: every run (mass, feasible, margin, binding constraint, status).
         at_dlcc: the trial at the DLCC (with its run) when it was computed here.
         case: the settings that produced it; provenance: robot file hash, versions.
+        sensitivities: dDLCC/d each motor's torque, delta and the duration, and the joints to
+            upgrade first (:func:`sensitivity.analyse`); None when not computed.
     """
 
     dlcc: float
@@ -251,6 +280,7 @@ class DLCCResult:
     at_dlcc: Trial | None = field(repr=False, default=None)
     case: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
+    sensitivities: dict | None = None
 
     @property
     def open_loop(self) -> Bound:
@@ -271,7 +301,7 @@ class DLCCResult:
                 "fails_above_with": [v.as_dict() for v in self.next_failure],
                 "bounds": {name: b.as_dict() for name, b in self.bounds.items()},
                 "simulations": self.simulations, "history": self.history, **self.case,
-                "provenance": self.provenance}
+                "provenance": self.provenance, "sensitivities": self.sensitivities}
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
@@ -285,11 +315,13 @@ class DLCCResult:
             d = json.loads(Path(path).read_text())
             case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com",
                                       "dwell_s", "motors")}
-            case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad") if k in d}
+            case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad", "plant")
+                     if k in d}
             return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
                        [Violation(**v) for v in d["fails_above_with"]],
                        {k: Bound.from_dict(b) for k, b in d["bounds"].items()},
-                       d["simulations"], d["history"], None, case, d["provenance"])
+                       d["simulations"], d["history"], None, case, d["provenance"],
+                       d.get("sensitivities"))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ResultFolderError(f"{path} is not a DLCC record of this version ({exc!r})") from None
 
@@ -302,6 +334,10 @@ class DLCCResult:
                  + f", static {self.static.mass:.3f} kg; {self.simulations} simulations"]
         if b.reason:
             lines.append(f"  infeasible even without payload: {b.reason}")
+        if self.sensitivities:
+            from .sensitivity import summary_lines
+
+            lines += summary_lines(self.sensitivities)
         return "\n".join(lines)
 
     def row(self) -> dict:
@@ -323,7 +359,8 @@ class DLCCResult:
 
 def search(case: Case, tol: float = SearchSettings.tol, max_mass: float = SearchSettings.max_mass,
            max_simulations: int = SearchSettings.max_simulations, progress=None,
-           start: float | None = None) -> DLCCResult:
+           start: float | None = None,
+           sensitivities: SensitivityMode = SearchSettings.sensitivities) -> DLCCResult:
     """The largest payload (kg) for which every constraint holds, to within ``tol``.
 
     Args:
@@ -335,9 +372,17 @@ def search(case: Case, tol: float = SearchSettings.tol, max_mass: float = Search
             as a run goes (either may be missing).
         start: a payload to try first (kg), e.g. a similar case's DLCC; the open-loop bounds still
             cap it.
+        sensitivities: which sensitivities the record gets (SensitivityMode; ``full`` costs
+            closed-loop runs after the search, counted apart from ``simulations``).
     """
-    settings = SearchSettings(tol, max_mass, max_simulations)
-    return _Search(case, settings, progress).result(start)
+    settings = SearchSettings(tol, max_mass, max_simulations, sensitivities)
+    searcher = _Search(case, settings, progress)
+    result = searcher.result(start)
+    if settings.sensitivities != "off":
+        from .sensitivity import analyse
+
+        result.sensitivities = analyse(case, result, searcher.open_loop, settings.sensitivities)
+    return result
 
 
 class _Search:
@@ -346,8 +391,9 @@ class _Search:
     def __init__(self, case: Case, settings: SearchSettings, progress=None):
         self.case, self.settings, self.progress = case, settings, progress
         self.trials: list[Trial] = []
-        self.open_loop = OpenLoop(case, case.constraints())
-        self.bounds = self.open_loop.bounds() | {"static": static_bound(case)}
+        truth = case.truth  # perfect tracking of the robot as built
+        self.open_loop = OpenLoop(truth, truth.constraints())
+        self.bounds = self.open_loop.bounds() | {"static": static_bound(truth)}
 
     def evaluate(self, mass: float, closing: bool = False) -> Trial:
         """Run ``mass``; ``closing``: a failure would end the search, so stop at the first one."""

@@ -26,7 +26,8 @@ def run_case(case_path: str | Path, out: str | Path, overrides: dict | None = No
         case_file = config.read(case_path, overrides)
         case = case_file.case
         s = case_file.search
-        result = search(case, s.tol, s.max_mass, s.max_simulations, progress=progress)
+        result = search(case, s.tol, s.max_mass, s.max_simulations, progress=progress,
+                        sensitivities=s.sensitivities)
         shutil.copyfile(case_path, writer.folder / "case.toml")
         (writer.folder / "overrides.json").write_text(json.dumps(overrides or {}, indent=2))
         results.write_run(writer.folder, case.robot, result, case.delta)
