@@ -1,4 +1,11 @@
-"""Motor sizing: the smallest factor on the stall torques that carries a given payload."""
+"""Motor sizing: the smallest factor on the stall torques that carries a given payload.
+
+It aims before it searches: one complete run at the target payload with the motors as given
+says, per joint, the factor on its torque limits that would just hold that run's torques
+(:func:`sensitivity.required_scales`, the same open-loop structure as the DLCC's "upgrade this
+joint first" ranking). The joints above 1 are the ones that bind (``joints="binding"`` sizes only
+those), the largest of their factors is the first guess, and the bracket is built around it.
+"""
 
 from __future__ import annotations
 
@@ -6,27 +13,43 @@ import copy
 from collections.abc import Iterable
 from pathlib import Path
 
+import numpy as np
+
 from . import config
 from .errors import DlccError, JointNotFound
 
+BINDING = "binding"  # joints= keyword: size only the joints that bind at the target payload
+
 
 def size_motors(case_data: dict, folder: str | Path, target_mass: float,
-                joints: Iterable[str] | None = None, rel_tol: float = 1e-3,
+                joints: Iterable[str] | str | None = None, rel_tol: float = 1e-3,
                 max_scale: float = 100.0) -> dict:
-    """Smallest factor on the stall torques (of ``joints``, default all) carrying ``target_mass``.
+    """Smallest factor on the stall torques (of ``joints``, default all; ``"binding"``: those
+    that bind at the target) carrying ``target_mass``.
 
-    Feasibility grows with the factor, so this bisects on it (relative tolerance ``rel_tol``).
-    Returns the scale, the motors it gives, and the simulations used.
+    Feasibility grows with the factor: from the aimed guess (module docstring) the bracket
+    steps out by 0.5 %, doubling, then bisects (relative tolerance ``rel_tol``). Returns the
+    scale, the motors it gives, the simulations used and the aim.
     """
     from .dlcc import run
+    from .sensitivity import required_scales
 
     folder = Path(folder)
     motors = config.robot_from(case_data, folder).motors
-    chosen = list(joints or motors.names)
+    aim_case = config.build(case_data, folder).case
+    first = run(aim_case, target_mass)  # complete: its torques give the aim
+    need = (required_scales(first.result, motors, aim_case.dwell) if first.result is not None
+            else None)
+    binding = ([] if need is None else [n for n, x in zip(motors.names, need) if x > 1]
+               or [motors.names[int(np.argmax(need))]])
+    if isinstance(joints, str):
+        joints = [joints]
+    chosen = binding if joints is not None and list(joints) == [BINDING] and (
+        BINDING not in motors.names) else list(joints or motors.names)
     for name in chosen:
         if name not in motors.names:
             raise JointNotFound(name, list(motors.names))
-    runs = 0
+    runs = 1
 
     def table(scale: float) -> dict:
         return {n: spec.scaled(scale if n in chosen else 1.0).as_dict()
@@ -40,13 +63,39 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
         cf = config.build(data, folder)
         return run(cf.case, target_mass, first_violation=True).feasible  # only asks whether it fails
 
-    lo, hi = 0.0, 1.0
-    while not feasible(hi):
-        lo, hi = hi, 2 * hi
-        if hi > max_scale:
-            raise DlccError(f"{target_mass} kg is not carried even with {max_scale}x the stall "
-                            "torque: another constraint (tracking, ZMP) binds")
+    index = [motors.names.index(n) for n in chosen]
+    guess = float(max(need[index])) if need is not None and np.isfinite(need[index]).all() else 1.0
+    guess = min(max(guess, 1e-3), max_scale)
+    lo, hi = _bracket(feasible, guess, first.feasible, max_scale, target_mass)
     while hi - lo > rel_tol * hi:
         mid = (lo + hi) / 2
         lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
-    return {"scale": hi, "joints": chosen, "simulations": runs, "motors": table(hi)}
+    aim = {"guess": guess, "binding": binding, "required_scales": None if need is None else
+           dict(zip(motors.names, need.tolist()))}
+    return {"scale": hi, "joints": chosen, "simulations": runs, "motors": table(hi), "aim": aim}
+
+
+def _bracket(feasible, guess: float, at_one: bool, max_scale: float, target_mass: float):
+    """(infeasible or 0, feasible) factors around ``guess``: 0.5 % steps out from it, doubling
+    (``at_one``: the feasibility at 1, already known)."""
+    def test(x):
+        return at_one if x == 1.0 else feasible(x)
+
+    step = 0.005
+    x = min(guess * (1 + step / 2), max_scale)
+    if test(x):
+        hi, lo = x, x / (1 + step)
+        while lo > 1e-6 and test(lo):
+            hi, step = lo, 2 * step
+            lo = hi / (1 + step)
+        return (lo if lo > 1e-6 else 0.0), hi
+    lo = x
+    while True:
+        if lo >= max_scale:
+            raise DlccError(f"{target_mass} kg is not carried even with {max_scale}x the stall "
+                            "torque: another constraint (tracking, ZMP) binds, or a joint that "
+                            "is not scaled")
+        hi = min(lo * (1 + step), max_scale)
+        if test(hi):
+            return lo, hi
+        lo, step = hi, 2 * step
