@@ -117,12 +117,15 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="DLCC of any robot and task described by a case file")
     run.add_argument("case", type=Path, help="a TOML case file (see examples/cases/)")
     _output_options(run)
-    run.add_argument("--controller", choices=["exact", "series", "lqr"], help="override")
+    run.add_argument("--controller", help="override controller.kind: exact, series, lqr, "
+                     "computed_torque, pd_gravity")
     run.add_argument("--order", type=int, help="series order (override)")
     run.add_argument("--expansion", choices=["trajectory", "split"],
                      help="series: about the desired trajectory, or the paper's split (override)")
     run.add_argument("--tol", type=float, help="search tolerance, kg (override)")
     run.add_argument("--payload-max", type=float, help="largest payload tried, kg (override)")
+    run.add_argument("--sensitivities", action="store_true", help="also the sensitivities that "
+                     "need closed-loop runs (search.sensitivities = \"full\": 4 more runs)")
     run.set_defaults(func=_run)
 
     study = sub.add_parser("study", help="many DLCCs over a grid of case variations (resumable)")
@@ -139,8 +142,20 @@ def _parser() -> argparse.ArgumentParser:
     size = sub.add_parser("size", help="smallest stall-torque scale that carries a payload")
     size.add_argument("case", type=Path, help="a TOML case file")
     size.add_argument("--payload", type=float, required=True, help="target payload, kg")
-    size.add_argument("--joints", help="comma-separated joints to scale (default: all)")
+    size.add_argument("--joints", help="comma-separated joints to scale (default: all), or "
+                      "'binding': those that bind at the target payload")
     size.set_defaults(func=_size)
+
+    compare = sub.add_parser("compare", help="DLCC of one case under each controller (SDREs, "
+                             "frozen LQR, computed torque, PD + gravity), same limits")
+    compare.add_argument("case", type=Path, help="a TOML case file")
+    _output_options(compare)
+    compare.add_argument("--controllers", help="comma-separated kinds (default: exact, series, "
+                         "lqr, computed_torque, pd_gravity)")
+    compare.add_argument("--tune", action="store_true", help="first set each controller's R "
+                         "scale for its largest DLCC (about 11 searches each)")
+    compare.add_argument("--tol", type=float, help="search tolerance, kg (override)")
+    compare.set_defaults(func=_compare)
 
     robots = sub.add_parser("robots", help="list the example-robot-data robots usable by name")
     robots.set_defaults(func=_robots)
@@ -254,6 +269,8 @@ def _run(args) -> int:
         overrides.setdefault("search", {})["tol"] = args.tol
     if args.payload_max is not None:
         overrides.setdefault("search", {})["max_mass"] = args.payload_max
+    if args.sensitivities:
+        overrides.setdefault("search", {})["sensitivities"] = "full"
     result, folder = run_case(args.case, args.out, overrides, args.force, _Progress())
     if args.json:
         print(json.dumps(result.as_dict(), indent=2, default=float))
@@ -280,11 +297,27 @@ def _size(args) -> int:
     data = config.load_toml(args.case)
     joints = args.joints.split(",") if args.joints else None
     result = size_motors(data, args.case.parent, args.payload, joints)
-    print(f"torque limits x {result['scale']:.4f} carry {args.payload} kg "
-          f"({result['simulations']} simulations):")
+    print(f"torque limits x {result['scale']:.4f} on {', '.join(result['joints'])} carry "
+          f"{args.payload} kg ({result['simulations']} simulations; aimed at x "
+          f"{result['aim']['guess']:.4f}, binding at the target: "
+          f"{', '.join(result['aim']['binding'])}):")
     for name, spec in result["motors"].items():
         fields = ", ".join(f"{k} {v:g}" for k, v in spec.items() if isinstance(v, float))
         print(f"  {name:<24} {spec['envelope']}: {fields}")
+    return EXIT_OK
+
+
+def _compare(args) -> int:
+    from .analyses.compare import KINDS, compare_case_file
+
+    kinds = tuple(k.strip() for k in args.controllers.split(",") if k.strip()) \
+        if args.controllers else KINDS
+    comparison, folder = compare_case_file(args.case, args.out, kinds, args.force, args.tune,
+                                           args.tol, _Progress())
+    if args.json:
+        print(json.dumps(comparison.as_dict(), indent=2, default=float))
+    else:
+        print(f"{comparison.table()}\n-> {folder}")
     return EXIT_OK
 
 
