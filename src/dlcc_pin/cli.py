@@ -157,6 +157,25 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("--tol", type=float, help="search tolerance, kg (override)")
     compare.set_defaults(func=_compare)
 
+    robust = sub.add_parser("robust", help="worst-case DLCC over a box of model errors, with the "
+                            "nominal one")
+    robust.add_argument("case", type=Path, help="a TOML case file")
+    _output_options(robust)
+    robust.add_argument("--payload", type=float, default=20.0, help="+- %% error of the payload "
+                        "mass the controller believes (default 20)")
+    robust.add_argument("--links", type=float, default=10.0, help="+- %% on every link's mass "
+                        "and inertia in the robot as built (default 10)")
+    robust.add_argument("--friction", type=float, default=30.0, help="+- %% on every joint's "
+                        "friction in the robot as built (default 30)")
+    robust.add_argument("--samples", type=int, default=8, help="random points inside the box "
+                        "besides its corners (default 8)")
+    robust.add_argument("--seed", type=int, default=0, help="of the samples (default 0)")
+    robust.add_argument("--workers", type=_positive_int,
+                        help="local processes (default: all cores; 1: serial)")
+    robust.add_argument("--scheduler", type=_text, help="a Dask scheduler address")
+    robust.add_argument("--tol", type=float, help="search tolerance, kg (override)")
+    robust.set_defaults(func=_robust)
+
     robots = sub.add_parser("robots", help="list the example-robot-data robots usable by name")
     robots.set_defaults(func=_robots)
 
@@ -318,6 +337,20 @@ def _compare(args) -> int:
         print(json.dumps(comparison.as_dict(), indent=2, default=float))
     else:
         print(f"{comparison.table()}\n-> {folder}")
+    return EXIT_OK
+
+
+def _robust(args) -> int:
+    from .analyses.robust import Uncertainty, robust_case_file
+
+    box = Uncertainty(args.payload / 100, args.links / 100, args.friction / 100, args.samples,
+                      args.seed)
+    outcome, folder = robust_case_file(args.case, args.out, box, args.force, args.workers,
+                                       args.scheduler, args.tol)
+    if args.json:
+        print(json.dumps(outcome.as_dict(), indent=2, default=float))
+    else:
+        print(f"{outcome.summary()}\n-> {folder}")
     return EXIT_OK
 
 

@@ -1,0 +1,340 @@
+"""A capacity that holds under model error: the worst DLCC over a stated box of uncertainty.
+
+The box (:class:`Uncertainty`), each as a fraction of the nominal value:
+
+* ``payload``: the payload's mass the controller believes is off by up to +-x (its model carries
+  m (1 + e), e in [-x, x], on top of the case's own ``payload_error``; only when the controller
+  models the payload at all);
+* ``links``: every link's mass and rotational inertia (about its centre of mass, which stays
+  where it is: a change of density) off by up to +-y, in the robot as built, while the
+  controller keeps the nominal model;
+* ``friction``: every joint's viscous and Coulomb friction off by up to +-z in the robot as
+  built (the controller's compensation, when on, keeps the nominal values).
+
+The points: the nominal one, the corners of the box (all links by one common factor: 2^k corners
+for the k dimensions that change anything), and ``samples`` points drawn uniformly inside it with
+an independent factor per link (seeded, reproducible). Each point is an ordinary DLCC search of
+the case with the perturbed plant (:attr:`dlcc.Case.plant`) and controller model, started from
+the nominal DLCC. The robust DLCC is the smallest over the points: the worst of the points
+tried, which bounds the box's true worst from above (a corner is the worst of a box only for a
+monotone effect; the samples look inside). A box of zero gives the nominal point alone, so the
+robust DLCC then is the nominal one. Points run through the study engine's executors
+(:func:`study.executor`: in this process, local processes or a Dask cluster).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import itertools
+import math
+import shutil
+import time
+from concurrent.futures import as_completed
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..dlcc import Case, search
+from ..errors import DlccError
+from ..motors import Motors
+from ..provenance import dumps
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """The box, as fractions (0.1 = +-10 %), and how many points to draw inside it."""
+
+    payload: float = 0.0
+    links: float = 0.0
+    friction: float = 0.0
+    samples: int = 8
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ("payload", "links", "friction"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0 <= value < 1):
+                raise DlccError(f"the {name} uncertainty must be a fraction in [0, 1) (0.1 for "
+                                f"+-10 %), got {value}")
+        if not (isinstance(self.samples, int) and 0 <= self.samples <= 10_000):
+            raise DlccError(f"samples must be a whole number in 0..10000, got {self.samples}")
+
+    def describe(self) -> str:
+        return (f"payload known to the controller within +-{self.payload:.0%}, link masses and "
+                f"inertias +-{self.links:.0%}, friction +-{self.friction:.0%}; corners plus "
+                f"{self.samples} samples (seed {self.seed})")
+
+
+@dataclass(frozen=True)
+class Point:
+    """One model error: the controller's payload error, the factor on each link (mass and
+    inertia), the factor on every joint's friction."""
+
+    name: str
+    payload_error: float
+    link_factors: tuple[float, ...]
+    friction_factor: float
+
+    def key(self) -> tuple:
+        return (round(self.payload_error, 12), tuple(round(f, 12) for f in self.link_factors),
+                round(self.friction_factor, 12))
+
+
+def points(box: Uncertainty, links: int, active: dict | None = None) -> list[Point]:
+    """The nominal point, the corners, the samples (module docstring); ``active``: which of
+    payload, links, friction change anything here (the others are held at nominal)."""
+    active = active or {"payload": True, "links": True, "friction": True}
+    half = {k: getattr(box, k) if active.get(k, True) else 0.0
+            for k in ("payload", "links", "friction")}
+    out = [Point("nominal", 0.0, (1.0,) * links, 1.0)]
+    dims = [k for k, v in half.items() if v > 0]
+    for n, signs in enumerate(itertools.product((-1.0, 1.0), repeat=len(dims))):
+        s = dict(zip(dims, signs))
+        out.append(Point(f"corner {n + 1}", s.get("payload", 0.0) * half["payload"],
+                         (1.0 + s.get("links", 0.0) * half["links"],) * links,
+                         1.0 + s.get("friction", 0.0) * half["friction"]))
+    rng = np.random.default_rng(box.seed)
+    for n in range(box.samples if dims else 0):
+        u = rng.uniform(-1.0, 1.0, size=2 + links)
+        out.append(Point(f"sample {n + 1}", float(u[0] * half["payload"]),
+                         tuple(float(1.0 + x * half["links"]) for x in u[2:]),
+                         float(1.0 + u[1] * half["friction"])))
+    seen, unique = set(), []
+    for p in out:
+        if p.key() not in seen:
+            seen.add(p.key())
+            unique.append(p)
+    return unique
+
+
+def plant_of(robot, link_factors, friction_factor: float):
+    """The robot as built at one point: each link's mass and inertia times its factor, every
+    joint's friction times ``friction_factor``; None when both are nominal."""
+    if all(f == 1.0 for f in link_factors) and friction_factor == 1.0:
+        return None
+    model = pin.Model(robot.unloaded_model)
+    for i, f in enumerate(link_factors, start=1):
+        inertia = model.inertias[i]
+        model.inertias[i] = pin.Inertia(inertia.mass * f, inertia.lever.copy(),
+                                        inertia.inertia * f)
+    motors = robot.motors
+    if friction_factor != 1.0:
+        motors = Motors(motors.names, tuple(replace(
+            s, viscous_friction=s.viscous_friction * friction_factor,
+            coulomb_friction=s.coulomb_friction * friction_factor) for s in motors.specs))
+    return replace(robot.without_payload(), model=model, unloaded_model=model, motors=motors)
+
+
+def perturbed(case: Case, point: Point) -> Case:
+    """``case`` at one model error (module docstring)."""
+    spec = case.controller
+    if spec.knows_payload and point.payload_error:
+        spec = replace(spec, payload_error=(1 + spec.payload_error) * (1 + point.payload_error) - 1)
+    return replace(case, controller=spec,
+                   plant=plant_of(case.robot, point.link_factors, point.friction_factor))
+
+
+def active_dimensions(case: Case) -> dict:
+    """Which uncertainties change anything on this case, and why not when they do not."""
+    notes = {}
+    if not case.controller.knows_payload:
+        notes["payload"] = "the controller does not model the payload: its error changes nothing"
+    if not case.robot.motors.has_friction:
+        notes["friction"] = "the robot has no friction: a relative error of it changes nothing"
+    return {k: k not in notes for k in ("payload", "links", "friction")}, notes
+
+
+def evaluate(case: Case, point: Point, tol: float, max_mass: float, max_simulations: int,
+             start: float | None = None) -> dict:
+    """One point's row (never raises: the status says what went wrong)."""
+    began = time.perf_counter()
+    row = {"point": point.name, "payload_error": point.payload_error,
+           "link_factor_min": min(point.link_factors, default=1.0),
+           "link_factor_max": max(point.link_factors, default=1.0),
+           "friction_factor": point.friction_factor, "link_factors": list(point.link_factors)}
+    try:
+        result = search(perturbed(case, point), tol, max_mass, max_simulations, start=start,
+                        sensitivities="off")
+        row |= {"dlcc_kg": result.dlcc, "open_loop_kg": result.open_loop.mass,
+                "binding": result.binding.constraint,
+                "joint": result.binding.joint, "time_s": result.binding.time,
+                "simulations": result.simulations, "status": "ok"}
+    except DlccError as exc:
+        row |= {"dlcc_kg": None, "open_loop_kg": None, "binding": "", "joint": "",
+                "time_s": None, "simulations": None,
+                "status": f"error: {exc}".replace("\n", " ")}
+    return row | {"wall_s": time.perf_counter() - began}
+
+
+def _file_point(data: dict, folder: str, point: dict, tol: float, max_mass: float,
+                max_simulations: int, start: float | None) -> dict:
+    """:func:`evaluate` of a case file's data in a worker (the point as a dict)."""
+    from .. import config
+
+    case = config.build(data, Path(folder)).case
+    p = Point(point["name"], point["payload_error"], tuple(point["link_factors"]),
+              point["friction_factor"])
+    return evaluate(case, p, tol, max_mass, max_simulations, start)
+
+
+@dataclass
+class Robustness:
+    """The nominal and the worst DLCC over the box, and every point's row."""
+
+    case: str
+    box: Uncertainty
+    rows: list[dict]
+    notes: dict = field(default_factory=dict)
+
+    @property
+    def done(self) -> list[dict]:
+        return [r for r in self.rows if r["status"] == "ok"]
+
+    @property
+    def nominal(self) -> dict:
+        return next(r for r in self.rows if r["point"] == "nominal")
+
+    @property
+    def worst(self) -> dict | None:
+        return min(self.done, key=lambda r: r["dlcc_kg"], default=None)
+
+    @property
+    def robust_kg(self) -> float | None:
+        return None if self.worst is None else self.worst["dlcc_kg"]
+
+    def as_dict(self) -> dict:
+        return {"case": self.case, "uncertainty": asdict(self.box) | {
+                    "described": self.box.describe()},
+                "nominal_kg": self.nominal["dlcc_kg"], "robust_kg": self.robust_kg,
+                "worst_point": self.worst, "points": len(self.rows),
+                "failed": len(self.rows) - len(self.done), "notes": self.notes, "rows": self.rows}
+
+    def summary(self) -> str:
+        n, w = self.nominal, self.worst
+        lines = [f"{self.case}: {self.box.describe()}"]
+        if n["status"] != "ok" or w is None:
+            lines.append(f"  nominal: {n['status']}")
+            return "\n".join(lines)
+        drop = (1 - w["dlcc_kg"] / n["dlcc_kg"]) if n["dlcc_kg"] > 0 else 0.0
+        lines.append(f"  nominal DLCC {n['dlcc_kg']:.3f} kg ({n['binding']}"
+                     f"{' on ' + n['joint'] if n['joint'] else ''}); robust (worst of "
+                     f"{len(self.done)} points) {w['dlcc_kg']:.3f} kg, -{drop:.1%}, at {w['point']}"
+                     f" (payload error {w['payload_error']:+.0%}, links x {w['link_factor_min']:.3f}"
+                     f"-{w['link_factor_max']:.3f}, friction x {w['friction_factor']:.2f}; "
+                     f"{w['binding']}{' on ' + w['joint'] if w['joint'] else ''})")
+        lines += [f"  note: {text}" for text in self.notes.values()]
+        failed = len(self.rows) - len(self.done)
+        if failed:
+            lines.append(f"  {failed} points failed (see their status): the worst is over the rest")
+        return "\n".join(lines)
+
+    def rows_csv(self) -> str:
+        buffer = io.StringIO()
+        names = ["point", "payload_error", "link_factor_min", "link_factor_max", "friction_factor",
+                 "dlcc_kg", "open_loop_kg", "binding", "joint", "time_s", "simulations", "status",
+                 "wall_s"]
+        writer = csv.DictWriter(buffer, fieldnames=names, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(self.rows)
+        return buffer.getvalue()
+
+    def save(self, folder: str | Path) -> list[Path]:
+        """``robust.json``, ``robust.csv`` and ``figures/robust.png``."""
+        import matplotlib.pyplot as plt
+
+        from ..results import write_text
+
+        folder = Path(folder)
+        paths = [write_text(folder / "robust.json", dumps(self.as_dict())),
+                 write_text(folder / "robust.csv", self.rows_csv())]
+        (folder / "figures").mkdir(exist_ok=True)
+        figure = self.plot("points")
+        figure.savefig(folder / "figures" / "robust.png", dpi=120)
+        plt.close(figure)
+        return [*paths, folder / "figures" / "robust.png"]
+
+    def plot(self, what: str = "points", *, ax=None):
+        """``points``: every point's DLCC, sorted, corners and samples told apart, with the
+        nominal and the robust DLCC as lines. Returns the figure."""
+        import matplotlib.pyplot as plt
+
+        if what != "points":
+            raise ValueError(f"Robustness.plot draws 'points', not {what!r}")
+        if ax is None:
+            figure, ax = plt.subplots(figsize=(8, 4))
+        figure = ax.figure
+        done = sorted(self.done, key=lambda r: r["dlcc_kg"])
+        colours = ["tab:red" if r["point"].startswith("corner") else "tab:gray"
+                   if r["point"].startswith("sample") else "tab:blue" for r in done]
+        ax.bar(range(len(done)), [r["dlcc_kg"] for r in done], color=colours)
+        ax.set_xticks(range(len(done)), [r["point"] for r in done], rotation=60, ha="right",
+                      fontsize=7)
+        if self.nominal["status"] == "ok":
+            ax.axhline(self.nominal["dlcc_kg"], color="tab:blue", ls="--", lw=1, label="nominal")
+        if self.robust_kg is not None:
+            ax.axhline(self.robust_kg, color="tab:red", lw=1, label="robust (worst)")
+        ax.set_ylabel("DLCC (kg)")
+        ax.set_title(f"{self.case}: {self.box.describe()}", fontsize=8)
+        ax.legend(fontsize=8)
+        figure.tight_layout()
+        return figure
+
+
+def _links(case: Case) -> int:
+    return len(case.robot.unloaded_model.inertias) - 1
+
+
+def robust(case: Case, box: Uncertainty, tol: float = 0.01, max_mass: float = 1000.0,
+           max_simulations: int = 30, submit=None) -> Robustness:
+    """The nominal and worst DLCC of ``case`` over ``box`` (module docstring). ``submit(point,
+    start)``: returns a future of the point's row (an executor's); default: each point in this
+    process."""
+    active, notes = active_dimensions(case)
+    todo = points(box, _links(case), active)
+    nominal = evaluate(case, todo[0], tol, max_mass, max_simulations)
+    start = nominal["dlcc_kg"] if nominal["status"] == "ok" and nominal["dlcc_kg"] else None
+    if submit is None:
+        rows = [evaluate(case, p, tol, max_mass, max_simulations, start) for p in todo[1:]]
+    else:
+        futures = {submit(p, start): i for i, p in enumerate(todo[1:])}
+        rows = [None] * len(futures)
+        for future in as_completed(futures):
+            rows[futures[future]] = future.result()
+    return Robustness(case.name, box, [nominal, *rows], notes)
+
+
+def robust_case_file(case_path: str | Path, out: str | Path, box: Uncertainty,
+                     force: bool = False, workers: int | None = None,
+                     scheduler: str | None = None, tol: float | None = None):
+    """:func:`robust` of a case file through the study engine's executors, written atomically
+    to ``out/<name>_robust`` (robust.json, robust.csv, figures/robust.png, the case file).
+    Returns (Robustness, folder)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .. import config, results
+    from ..study import executor
+
+    case_path = Path(case_path).resolve()
+    data = config.load_toml(case_path)
+    name = f"{data.get('name', 'case')}_robust"
+    with results.ResultWriter(out, name, force, kind="robust") as writer:
+        if tol is not None:
+            data = copy.deepcopy(data)
+            data.setdefault("search", {})["tol"] = tol
+            data = config.checked(data, case_path)
+        cf = config.build(data, case_path.parent, case_path)
+        s = cf.search
+        with executor(workers, scheduler) as pool:
+            def submit(point, start):
+                return pool.submit(_file_point, data, str(case_path.parent), asdict(point),
+                                   s.tol, s.max_mass, s.max_simulations, start)
+
+            outcome = robust(cf.case, box, s.tol, s.max_mass, s.max_simulations, submit)
+        outcome.save(writer.folder)
+        shutil.copyfile(case_path, writer.folder / "case.toml")
+        return outcome, writer.commit()
