@@ -154,6 +154,9 @@ def _parser() -> argparse.ArgumentParser:
                          "lqr, computed_torque, pd_gravity)")
     compare.add_argument("--tune", action="store_true", help="first set each controller's R "
                          "scale for its largest DLCC (about 11 searches each)")
+    compare.add_argument("--feedforward", choices=["gravity", "inverse_dynamics", "none"],
+                         help="the SDRE and LQR kinds' feedforward (override; the classical laws "
+                         "carry their own)")
     compare.add_argument("--tol", type=float, help="search tolerance, kg (override)")
     compare.set_defaults(func=_compare)
 
@@ -331,8 +334,11 @@ def _compare(args) -> int:
 
     kinds = tuple(k.strip() for k in args.controllers.split(",") if k.strip()) \
         if args.controllers else KINDS
+    overrides = {"controller": {"feedforward": args.feedforward}} if args.feedforward else {}
+    if args.tol is not None:
+        overrides["search"] = {"tol": args.tol}
     comparison, folder = compare_case_file(args.case, args.out, kinds, args.force, args.tune,
-                                           args.tol, _Progress())
+                                           overrides, _Progress())
     if args.json:
         print(json.dumps(comparison.as_dict(), indent=2, default=float))
     else:

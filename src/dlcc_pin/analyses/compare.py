@@ -14,14 +14,15 @@ Every controller uses the case's weights (Bryson's rule times ``q_scale``, ``r_s
 SDRE kinds the case's feedforward; the classical laws carry their own model terms and take their
 gains from the SDRE's closed loop at t = 0 (:func:`sdre.matched_gains`), so all start from the
 same bandwidth and damping. With ``tune``, each controller's one gain knob, R's scale, is set for
-its largest DLCC first (:func:`tune_scale`): a coarse scan over two decades each way, then a
-golden-section refinement; the row records the scale and every evaluation.
+its largest DLCC first (:func:`tune_scale`): a coarse scan from 0.01 to 10 times the case's
+scale, then a golden-section refinement; the row records the scale and every evaluation.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import shutil
 import time
@@ -221,8 +222,9 @@ def _searched(case: Case, tol, max_mass, max_simulations):
 
 def tune_scale(case: Case, tol: float, max_mass: float, max_simulations: int) -> tuple[float, list]:
     """R's scale (times the case's) with the largest DLCC: the coarse scan SCAN in log10, then
-    REFINE golden-section steps within half a decade of the best. Among equal DLCCs (within
-    ``tol``) the scale nearest the case's wins. Returns (scale, every evaluation)."""
+    REFINE golden-section steps within half a decade of the best; among DLCCs within ``tol`` of
+    the best, the case's own scale, else the middle of their span (``best`` below). Returns
+    (scale, every evaluation)."""
     base = case.controller.r_scale
     seen: dict[float, float] = {}
 
@@ -235,8 +237,15 @@ def tune_scale(case: Case, tol: float, max_mass: float, max_simulations: int) ->
         return seen[u]
 
     def best() -> float:
+        """The case's scale if it is within ``tol`` of the best DLCC seen; else, of the scales
+        within ``tol`` of it (DLCCs the search cannot tell apart), the one nearest the middle of
+        their span in log scale: away from a plateau's edges, where the gains can drift."""
         top = max(seen.values())
-        return min((u for u, v in seen.items() if v >= top - tol), key=abs)
+        plateau = [u for u, v in seen.items() if v >= top - tol]
+        if 0.0 in plateau:
+            return 0.0
+        middle = (min(plateau) + max(plateau)) / 2
+        return min(plateau, key=lambda u: abs(u - middle))
 
     for u in SCAN:
         value(u)
@@ -303,8 +312,9 @@ def compare(case: Case, kinds=KINDS, tol: float = 0.01, max_mass: float = 1000.0
 
 
 def compare_case_file(case_path: str | Path, out: str | Path, kinds=KINDS, force: bool = False,
-                      tune: bool = False, tol: float | None = None, progress=None):
-    """:func:`compare` of a case file, written atomically as the result collection
+                      tune: bool = False, overrides: dict | None = None, progress=None):
+    """:func:`compare` of a case file (``overrides``: case-file sections that win over the
+    file's, as ``dlcc run`` takes them), written atomically as the result collection
     ``out/<name>_compare``: one result folder per controller (its DLCC record and run, as
     ``dlcc run`` writes them: ``dlcc plot`` and ``dlcc play`` read them), ``compare.json``,
     ``compare.csv``, ``compare.md``, ``figures/compare.png`` and the case file. Returns
@@ -318,7 +328,7 @@ def compare_case_file(case_path: str | Path, out: str | Path, kinds=KINDS, force
     data = config.load_toml(case_path)
     name = f"{data.get('name', 'case')}_compare"
     with results.ResultWriter(out, name, force, kind="collection") as writer:
-        cf = config.read(case_path, {"search": {"tol": tol}} if tol is not None else None)
+        cf = config.read(case_path, overrides)
         comparison = compare(cf.case, kinds, cf.tol, cf.max_mass, cf.search.max_simulations,
                              tune, progress)
         primary = None
@@ -335,4 +345,5 @@ def compare_case_file(case_path: str | Path, out: str | Path, kinds=KINDS, force
             raise DlccError(f"{case_path}: no controller carries any payload on this case")
         comparison.save(writer.folder)
         shutil.copyfile(case_path, writer.folder / "case.toml")
+        results.write_text(writer.folder / "overrides.json", json.dumps(overrides or {}, indent=2))
         return comparison, writer.commit(primary=primary)
