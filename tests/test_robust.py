@@ -73,6 +73,20 @@ def test_the_plant_differs_from_the_controllers_model_as_the_point_says():
     assert trial.result.tau_ff[0] == pytest.approx(lighter.result.tau_ff[0] - 0.1 * L * GRAVITY)
 
 
+def test_the_adverse_corner_lightens_the_base_and_loads_the_arm_of_the_mobile_robot(
+        mobile, mobile_desired_2ms):
+    from dlcc_pin import paper
+    from dlcc_pin.analyses.robust import adverse_links
+
+    case = paper.case("mobile", 2e-3, 2e-3, robot=mobile, desired=mobile_desired_2ms)
+    masses = [inertia.mass for inertia in mobile.model.inertias[1:]]
+    factors = adverse_links(case, "zmp", 0.1)  # the ZMP binds the mobile robot's DLCC
+    base = int(np.argmax(masses))  # the 104 kg body on theta_0
+    assert factors[base] == pytest.approx(0.9)  # a lighter base steadies the ZMP less
+    assert all(f == pytest.approx(1.1) for f, m in zip(factors[base + 1:], masses[base + 1:]))
+    assert adverse_links(case, "tracking", 0.1) is None  # no open-loop bound to point the way
+
+
 CASE = """
 name = "hold"
 [robot]

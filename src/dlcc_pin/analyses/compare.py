@@ -179,9 +179,11 @@ class Comparison:
         labels = [r.label for r in ok]
         bars = axes[0].bar(x, [r.dlcc for r in ok], color="tab:blue")
         for b, r in zip(bars, ok):
-            where = r.binding.constraint + (f"\n{r.binding.joint}" if r.binding.joint else "")
+            where = f"{r.dlcc:.3f} kg\n{r.binding.constraint}" + (
+                f"\n{r.binding.joint}" if r.binding.joint else "")
             axes[0].annotate(where, (b.get_x() + b.get_width() / 2, b.get_height()),
                              ha="center", va="bottom", fontsize=7)
+        axes[0].margins(y=0.25)
         axes[0].set_ylabel("DLCC (kg)")
         axes[0].set_title(f"{self.case}: DLCC per controller")
         panels = (("largest_error_m", 1e3, "largest error (mm)"),
@@ -193,10 +195,11 @@ class Comparison:
             axis.set_title(title)
             if key == "largest_error_m":
                 axis.axhline(self.delta * 1e3, color="k", lw=0.8, ls="--")
-        axes[1].legend(fontsize=7)
+        handles, names = axes[1].get_legend_handles_labels()
+        figure.legend(handles, names, loc="upper right", ncol=2, fontsize=8)
         for axis in axes:
             axis.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)
-        figure.tight_layout()
+        figure.tight_layout(rect=(0, 0, 1, 0.93))
         return figure
 
 

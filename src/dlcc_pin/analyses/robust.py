@@ -12,8 +12,11 @@ The box (:class:`Uncertainty`), each as a fraction of the nominal value:
   built (the controller's compensation, when on, keeps the nominal values).
 
 The points: the nominal one, the corners of the box (all links by one common factor: 2^k corners
-for the k dimensions that change anything), and ``samples`` points drawn uniformly inside it with
-an independent factor per link (seeded, reproducible). Each point is an ordinary DLCC search of
+for the k dimensions that change anything), the adverse corners (each link at the end of its
+range that lowers the open-loop bound of the constraint binding the nominal DLCC: torque, ZMP or
+thermal; one open-loop evaluation per link end, no simulation; with the other dimensions at
+their corners), and ``samples`` points drawn uniformly inside the box with an independent factor
+per link (seeded, reproducible). Each point is an ordinary DLCC search of
 the case with the perturbed plant (:attr:`dlcc.Case.plant`) and controller model, started from
 the nominal DLCC. The robust DLCC is the smallest over the points: the worst of the points
 tried, which bounds the box's true worst from above (a corner is the worst of a box only for a
@@ -84,9 +87,11 @@ class Point:
                 round(self.friction_factor, 12))
 
 
-def points(box: Uncertainty, links: int, active: dict | None = None) -> list[Point]:
-    """The nominal point, the corners, the samples (module docstring); ``active``: which of
-    payload, links, friction change anything here (the others are held at nominal)."""
+def points(box: Uncertainty, links: int, active: dict | None = None,
+           adverse: tuple[float, ...] | None = None) -> list[Point]:
+    """The nominal point, the corners, the adverse corners (``adverse``: the link factors of
+    :func:`adverse_links`), the samples (module docstring); ``active``: which of payload, links,
+    friction change anything here (the others are held at nominal)."""
     active = active or {"payload": True, "links": True, "friction": True}
     half = {k: getattr(box, k) if active.get(k, True) else 0.0
             for k in ("payload", "links", "friction")}
@@ -97,6 +102,12 @@ def points(box: Uncertainty, links: int, active: dict | None = None) -> list[Poi
         out.append(Point(f"corner {n + 1}", s.get("payload", 0.0) * half["payload"],
                          (1.0 + s.get("links", 0.0) * half["links"],) * links,
                          1.0 + s.get("friction", 0.0) * half["friction"]))
+    if adverse is not None and half["links"] > 0:
+        others = [k for k in dims if k != "links"]
+        for n, signs in enumerate(itertools.product((-1.0, 1.0), repeat=len(others))):
+            s = dict(zip(others, signs))
+            out.append(Point(f"adverse {n + 1}", s.get("payload", 0.0) * half["payload"],
+                             tuple(adverse), 1.0 + s.get("friction", 0.0) * half["friction"]))
     rng = np.random.default_rng(box.seed)
     for n in range(box.samples if dims else 0):
         u = rng.uniform(-1.0, 1.0, size=2 + links)
@@ -129,6 +140,31 @@ def plant_of(robot, link_factors, friction_factor: float):
     return replace(robot.without_payload(), model=model, unloaded_model=model, motors=motors)
 
 
+OPEN_LOOP = ("torque", "zmp", "thermal")  # constraints with an open-loop bound to point the way
+
+
+def adverse_links(case: Case, constraint: str, spread: float) -> tuple[float, ...] | None:
+    """Per link, 1 - spread or 1 + spread: whichever gives the lower open-loop bound of
+    ``constraint`` (perfect tracking of the robot as built with that link alone changed); None
+    when ``constraint`` has no open-loop bound (tracking) or nothing spreads."""
+    from ..bounds import OpenLoop
+
+    if constraint not in OPEN_LOOP or spread <= 0:
+        return None
+    n = _links(case)
+    factors = []
+    for i in range(n):
+        bound = {}
+        for f in (1 - spread, 1 + spread):
+            one = [1.0] * n
+            one[i] = f
+            truth = replace(case, robot=plant_of(case.robot, one, 1.0))
+            model = OpenLoop(truth, truth.constraints()).margins.get(constraint)
+            bound[f] = model.bound().mass if model is not None else np.inf
+        factors.append(1 - spread if bound[1 - spread] < bound[1 + spread] else 1 + spread)
+    return tuple(factors)
+
+
 def perturbed(case: Case, point: Point) -> Case:
     """``case`` at one model error (module docstring)."""
     spec = case.controller
@@ -159,7 +195,8 @@ def evaluate(case: Case, point: Point, tol: float, max_mass: float, max_simulati
     try:
         result = search(perturbed(case, point), tol, max_mass, max_simulations, start=start,
                         sensitivities="off")
-        row |= {"dlcc_kg": result.dlcc, "open_loop_kg": result.open_loop.mass,
+        open_loop = min(b.mass for name, b in result.bounds.items() if name != "static")
+        row |= {"dlcc_kg": result.dlcc, "open_loop_kg": open_loop,
                 "binding": result.binding.constraint,
                 "joint": result.binding.joint, "time_s": result.binding.time,
                 "simulations": result.simulations, "status": "ok"}
@@ -258,8 +295,8 @@ class Robustness:
         return [*paths, folder / "figures" / "robust.png"]
 
     def plot(self, what: str = "points", *, ax=None):
-        """``points``: every point's DLCC, sorted, corners and samples told apart, with the
-        nominal and the robust DLCC as lines. Returns the figure."""
+        """``points``: every point's DLCC, sorted (corners red, samples grey, nominal blue),
+        with the nominal and the robust DLCC as lines. Returns the figure."""
         import matplotlib.pyplot as plt
 
         if what != "points":
@@ -270,7 +307,9 @@ class Robustness:
         done = sorted(self.done, key=lambda r: r["dlcc_kg"])
         colours = ["tab:red" if r["point"].startswith("corner") else "tab:gray"
                    if r["point"].startswith("sample") else "tab:blue" for r in done]
-        ax.bar(range(len(done)), [r["dlcc_kg"] for r in done], color=colours)
+        ax.scatter(range(len(done)), [r["dlcc_kg"] for r in done], c=colours, zorder=3)
+        ax.vlines(range(len(done)), min(r["dlcc_kg"] for r in done) if done else 0,
+                  [r["dlcc_kg"] for r in done], colors=colours, lw=1)
         ax.set_xticks(range(len(done)), [r["point"] for r in done], rotation=60, ha="right",
                       fontsize=7)
         if self.nominal["status"] == "ok":
@@ -278,7 +317,7 @@ class Robustness:
         if self.robust_kg is not None:
             ax.axhline(self.robust_kg, color="tab:red", lw=1, label="robust (worst)")
         ax.set_ylabel("DLCC (kg)")
-        ax.set_title(f"{self.case}: {self.box.describe()}", fontsize=8)
+        ax.set_title(f"{self.case}\n{self.box.describe()}", fontsize=8)
         ax.legend(fontsize=8)
         figure.tight_layout()
         return figure
@@ -294,9 +333,10 @@ def robust(case: Case, box: Uncertainty, tol: float = 0.01, max_mass: float = 10
     start)``: returns a future of the point's row (an executor's); default: each point in this
     process."""
     active, notes = active_dimensions(case)
-    todo = points(box, _links(case), active)
-    nominal = evaluate(case, todo[0], tol, max_mass, max_simulations)
+    nominal = evaluate(case, points(box, _links(case), active)[0], tol, max_mass, max_simulations)
     start = nominal["dlcc_kg"] if nominal["status"] == "ok" and nominal["dlcc_kg"] else None
+    adverse = adverse_links(case, nominal["binding"], box.links) if start else None
+    todo = points(box, _links(case), active, adverse)
     if submit is None:
         rows = [evaluate(case, p, tol, max_mass, max_simulations, start) for p in todo[1:]]
     else:
