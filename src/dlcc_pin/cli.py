@@ -349,6 +349,9 @@ def _compare(args) -> int:
 def _robust(args) -> int:
     from .analyses.robust import Uncertainty, robust_case_file
 
+    for name in ("payload", "links", "friction"):
+        if not 0 <= getattr(args, name) < 100:
+            raise DlccError(f"--{name} must be a percentage in [0, 100), got {getattr(args, name)}")
     box = Uncertainty(args.payload / 100, args.links / 100, args.friction / 100, args.samples,
                       args.seed)
     outcome, folder = robust_case_file(args.case, args.out, box, args.force, args.workers,
