@@ -117,12 +117,15 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="DLCC of any robot and task described by a case file")
     run.add_argument("case", type=Path, help="a TOML case file (see examples/cases/)")
     _output_options(run)
-    run.add_argument("--controller", choices=["exact", "series", "lqr"], help="override")
+    run.add_argument("--controller", help="override controller.kind: exact, series, lqr, "
+                     "computed_torque, pd_gravity")
     run.add_argument("--order", type=int, help="series order (override)")
     run.add_argument("--expansion", choices=["trajectory", "split"],
                      help="series: about the desired trajectory, or the paper's split (override)")
     run.add_argument("--tol", type=float, help="search tolerance, kg (override)")
     run.add_argument("--payload-max", type=float, help="largest payload tried, kg (override)")
+    run.add_argument("--sensitivities", action="store_true", help="also the sensitivities that "
+                     "need closed-loop runs (search.sensitivities = \"full\": 4 more runs)")
     run.set_defaults(func=_run)
 
     study = sub.add_parser("study", help="many DLCCs over a grid of case variations (resumable)")
@@ -173,7 +176,8 @@ def _parser() -> argparse.ArgumentParser:
     size = sub.add_parser("size", help="smallest stall-torque scale that carries a payload")
     size.add_argument("case", type=Path, help="a TOML case file")
     size.add_argument("--payload", type=float, required=True, help="target payload, kg")
-    size.add_argument("--joints", help="comma-separated joints to scale (default: all)")
+    size.add_argument("--joints", help="comma-separated joints to scale (default: all), or "
+                      "'binding': those that bind at the target payload")
     size.add_argument("--out", type=_folder, default=Path("out"),
                       help="output folder (default out): writes out/<case name>_size/size.json")
     size.add_argument("--force", action="store_true",
@@ -197,6 +201,39 @@ def _parser() -> argparse.ArgumentParser:
                           "feedback (default 0: the whole envelope)")
     optimize.add_argument("--tol", type=float, help="closed-loop search tolerance, kg (override)")
     optimize.set_defaults(func=_optimize)
+
+    compare = sub.add_parser("compare", help="DLCC of one case under each controller (SDREs, "
+                             "frozen LQR, computed torque, PD + gravity), same limits")
+    compare.add_argument("case", type=Path, help="a TOML case file")
+    _output_options(compare)
+    compare.add_argument("--controllers", help="comma-separated kinds (default: exact, series, "
+                         "lqr, computed_torque, pd_gravity)")
+    compare.add_argument("--tune", action="store_true", help="first set each controller's R "
+                         "scale for its largest DLCC (about 11 searches each)")
+    compare.add_argument("--feedforward", choices=["gravity", "inverse_dynamics", "none"],
+                         help="the SDRE and LQR kinds' feedforward (override; the classical laws "
+                         "carry their own)")
+    compare.add_argument("--tol", type=float, help="search tolerance, kg (override)")
+    compare.set_defaults(func=_compare)
+
+    robust = sub.add_parser("robust", help="worst-case DLCC over a box of model errors, with the "
+                            "nominal one")
+    robust.add_argument("case", type=Path, help="a TOML case file")
+    _output_options(robust)
+    robust.add_argument("--payload", type=float, default=20.0, help="+- %% error of the payload "
+                        "mass the controller believes (default 20)")
+    robust.add_argument("--links", type=float, default=10.0, help="+- %% on every link's mass "
+                        "and inertia in the robot as built (default 10)")
+    robust.add_argument("--friction", type=float, default=30.0, help="+- %% on every joint's "
+                        "friction in the robot as built (default 30)")
+    robust.add_argument("--samples", type=int, default=8, help="random points inside the box "
+                        "besides its corners (default 8)")
+    robust.add_argument("--seed", type=int, default=0, help="of the samples (default 0)")
+    robust.add_argument("--workers", type=_positive_int,
+                        help="local processes (default: all cores; 1: serial)")
+    robust.add_argument("--scheduler", type=_text, help="a Dask scheduler address")
+    robust.add_argument("--tol", type=float, help="search tolerance, kg (override)")
+    robust.set_defaults(func=_robust)
 
     robots = sub.add_parser("robots", help="list the example-robot-data robots usable by name")
     robots.set_defaults(func=_robots)
@@ -350,6 +387,8 @@ def _run(args) -> int:
         overrides.setdefault("search", {})["tol"] = args.tol
     if args.payload_max is not None:
         overrides.setdefault("search", {})["max_mass"] = args.payload_max
+    if args.sensitivities:
+        overrides.setdefault("search", {})["sensitivities"] = "full"
     result, folder = run_case(args.case, args.out, overrides, args.force, _Progress(),
                               figures=args.figures)
     if args.json:
@@ -402,7 +441,9 @@ def _size(args) -> int:
     b = record["binding"]
     where = f" on {b['joint']}" if b["joint"] else ""
     print(f"torque limits x {record['scale']:.4f} of {', '.join(record['joints'])} carry "
-          f"{args.payload} kg ({record['simulations']} simulations) -> {folder}")
+          f"{args.payload} kg ({record['simulations']} simulations; aimed at x "
+          f"{record['aim']['guess']:.4f}, binding at the target: "
+          f"{', '.join(record['aim']['binding'])}) -> {folder}")
     print(f"  at that size: bound by {b['constraint']}{where} at t = {b['time']:.3f} s, margin "
           f"{b['margin']:.3g}" + ("" if record["feasible"] else " (the whole run fails: the "
                                   "factor is within the bisection's tolerance of the limit)"))
@@ -426,6 +467,40 @@ def _optimize(args) -> int:
         print(json.dumps(result.as_dict(), indent=2, default=float))
     else:
         print(f"{result.summary()}\n-> {folder}")
+    return EXIT_OK
+
+
+def _compare(args) -> int:
+    from .analyses.compare import KINDS, compare_case_file
+
+    kinds = tuple(k.strip() for k in args.controllers.split(",") if k.strip()) \
+        if args.controllers else KINDS
+    overrides = {"controller": {"feedforward": args.feedforward}} if args.feedforward else {}
+    if args.tol is not None:
+        overrides["search"] = {"tol": args.tol}
+    comparison, folder = compare_case_file(args.case, args.out, kinds, args.force, args.tune,
+                                           overrides, _Progress())
+    if args.json:
+        print(json.dumps(comparison.as_dict(), indent=2, default=float))
+    else:
+        print(f"{comparison.table()}\n-> {folder}")
+    return EXIT_OK
+
+
+def _robust(args) -> int:
+    from .analyses.robust import Uncertainty, robust_case_file
+
+    for name in ("payload", "links", "friction"):
+        if not 0 <= getattr(args, name) < 100:
+            raise DlccError(f"--{name} must be a percentage in [0, 100), got {getattr(args, name)}")
+    box = Uncertainty(args.payload / 100, args.links / 100, args.friction / 100, args.samples,
+                      args.seed)
+    outcome, folder = robust_case_file(args.case, args.out, box, args.force, args.workers,
+                                       args.scheduler, args.tol)
+    if args.json:
+        print(json.dumps(outcome.as_dict(), indent=2, default=float))
+    else:
+        print(f"{outcome.summary()}\n-> {folder}")
     return EXIT_OK
 
 
