@@ -32,23 +32,31 @@ def one_link_urdf(m=2.0, L=0.5, stall=20.0, speed=1e6):
     return ONE_LINK.format(m=m, L=L, lc=lc, i=m * L**2 / 12 + 1e-4, stall=stall, speed=speed)
 
 
-ONE_LINK_CASE = """
-name = "one_link"
+def one_link_case_toml(name="one_link", urdf="one_link.urdf", points="[[0.0], [-0.01]]",
+                       durations="[1.0]", delta="0.02", dt="2e-3", period="2e-3", tol="0.05",
+                       extra="") -> str:
+    """A case file of the one-link arm (write one_link_urdf() at ``urdf`` beside it): a joint
+    motion through ``points`` (rad); ``extra``: more TOML tables at the end."""
+    return f"""
+name = "{name}"
 [robot]
-urdf = "one_link.urdf"
+urdf = "{urdf}"
 payload_frame = "tip"
 [task]
 kind = "joint"
-points = [[0.0], [-0.01]]
-durations = [1.0]
+points = {points}
+durations = {durations}
 [constraints]
-delta = 0.02
+delta = {delta}
 [simulation]
-dt = 2e-3
-control_period = 2e-3
+dt = {dt}
+control_period = {period}
 [search]
-tol = 0.05
-"""  # a case file of the one-link arm (write one_link_urdf() beside it as one_link.urdf)
+tol = {tol}
+{extra}"""
+
+
+ONE_LINK_CASE = one_link_case_toml()
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import one_link_urdf
+from conftest import one_link_case_toml, one_link_urdf
 
 from dlcc_pin import load_robot, paper, results
 from dlcc_pin.analyses.compare import compare, spec_for
@@ -92,23 +92,7 @@ def test_compare_measures_every_controller_on_the_same_case():
     assert "| computed torque |" in comparison.table()
 
 
-CASE = """
-name = "lift"
-[robot]
-urdf = "arm.urdf"
-payload_frame = "tip"
-[task]
-kind = "joint"
-points = [[0.0], [-0.6]]
-durations = [1.0]
-[constraints]
-delta = 0.005
-[simulation]
-dt = 1e-3
-control_period = 2e-3
-[search]
-tol = 0.05
-"""
+CASE = one_link_case_toml("lift", "arm.urdf", "[[0.0], [-0.6]]", delta=0.005, dt=1e-3)
 
 
 def test_dlcc_compare_writes_a_table_a_figure_and_one_record_per_controller(tmp_path, capsys):

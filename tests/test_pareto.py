@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import one_link_urdf
+from conftest import one_link_case_toml, one_link_urdf
 
 from dlcc_pin import config, load_robot
 from dlcc_pin.analyses.pareto import pareto, shortest_duration
@@ -113,23 +113,7 @@ def test_first_root_of_each_kind_of_quadratic():
     assert r.tolist() == pytest.approx([2.0, 1.0, math.inf, 0.5, math.inf, 0.0, 0.0, 1.0])
 
 
-CASE = """
-name = "one_link"
-[robot]
-urdf = "one_link.urdf"
-payload_frame = "tip"
-[task]
-kind = "joint"
-points = [[0.0], [-1.0]]
-durations = [1.0]
-[constraints]
-delta = 0.02
-[simulation]
-dt = 2e-3
-control_period = 2e-3
-[search]
-tol = 0.02
-"""
+CASE = one_link_case_toml(points="[[0.0], [-1.0]]", tol=0.02)
 
 
 @pytest.fixture

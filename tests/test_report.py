@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import one_link_urdf
+from conftest import one_link_case_toml, one_link_urdf
 
 from dlcc_pin import config, report, results
 from dlcc_pin.cli import main
@@ -21,23 +21,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "examples" / "cases"
 UR5 = (CASES / "ur5_line.toml").read_text()
 UR5_POINTS = "points = [[0.6257, 0.1092, 0.2899], [0.6257, 0.3092, 0.1899]]"
-ONE_LINK = """
-name = "one_link"
-[robot]
-urdf = "robot/one_link.urdf"
-payload_frame = "tip"
-[task]
-kind = "joint"
-points = [[0.0], [-0.3]]
-durations = [0.6]
-[constraints]
-delta = 0.02
-[simulation]
-dt = 2e-3
-control_period = 2e-3
-[search]
-tol = 0.5
-"""
+ONE_LINK = one_link_case_toml(urdf="robot/one_link.urdf", points="[[0.0], [-0.3]]",
+                              durations="[0.6]", tol=0.5)
 
 
 def chromium():

@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import one_link_urdf
+from conftest import one_link_case_toml, one_link_urdf
 
 from dlcc_pin import load_robot
 from dlcc_pin.analyses.robust import Uncertainty, perturbed, plant_of, points, robust
@@ -87,25 +87,8 @@ def test_the_adverse_corner_lightens_the_base_and_loads_the_arm_of_the_mobile_ro
     assert adverse_links(case, "tracking", 0.1) is None  # no open-loop bound to point the way
 
 
-CASE = """
-name = "hold"
-[robot]
-urdf = "arm.urdf"
-payload_frame = "tip"
-[task]
-kind = "joint"
-points = [[0.0], [-0.01]]
-durations = [2.0]
-[controller]
-kind = "lqr"
-[constraints]
-delta = 0.02
-[simulation]
-dt = 1e-3
-control_period = 2e-3
-[search]
-tol = 0.02
-"""
+CASE = one_link_case_toml("hold", "arm.urdf", durations="[2.0]", dt=1e-3, tol=0.02,
+                          extra='[controller]\nkind = "lqr"\n')
 
 
 def test_dlcc_robust_writes_nominal_and_worst(tmp_path, capsys):

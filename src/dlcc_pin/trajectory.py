@@ -110,8 +110,21 @@ def timing_law(name: str, **options):
     return TIMING_LAWS[name](**options)
 
 
+class _Segments:
+    """A path timed in consecutive segments of ``durations`` (s)."""
+
+    @property
+    def duration(self) -> float:
+        return float(self.durations.sum())
+
+    @property
+    def starts(self) -> np.ndarray:
+        """Each segment's start time (s)."""
+        return np.concatenate([[0.0], np.cumsum(self.durations)[:-1]])
+
+
 @dataclass(frozen=True)
-class PiecewisePath:
+class PiecewisePath(_Segments):
     """Straight segments between points, timed by a law (see the module docstring for ``timing``).
 
     Attributes:
@@ -159,14 +172,6 @@ class PiecewisePath:
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "durations", durations)
 
-    @property
-    def duration(self) -> float:
-        return float(self.durations.sum())
-
-    @property
-    def starts(self) -> np.ndarray:
-        return np.concatenate([[0.0], np.cumsum(self.durations)[:-1]])
-
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration at times ``t`` (s); each (len(t), d).
 
@@ -205,7 +210,7 @@ class PiecewisePath:
 
 
 @dataclass(frozen=True)
-class SplinePath:
+class SplinePath(_Segments):
     """One quintic spline through ``points`` at the times 0, cumsum(``durations``), at rest at
     both ends (zero velocity and acceleration): C4, with simple knots at the inner points. Two
     points give the quintic rest-to-rest law; a quintic spline with knots at (a subset of) these
@@ -236,14 +241,6 @@ class SplinePath:
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "durations", durations)
         object.__setattr__(self, "_splines", (spline, spline.derivative(1), spline.derivative(2)))
-
-    @property
-    def duration(self) -> float:
-        return float(self.durations.sum())
-
-    @property
-    def starts(self) -> np.ndarray:
-        return np.concatenate([[0.0], np.cumsum(self.durations)[:-1]])
 
     def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration at times ``t`` (s), held at rest outside the path."""

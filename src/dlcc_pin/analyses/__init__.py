@@ -2,3 +2,21 @@
 function that returns a result object carrying ``save(folder)`` and ``plot(what, *, ax=None)``.
 They run through the study engine (:mod:`dlcc_pin.study`) or :func:`dlcc_pin.dlcc.search`
 and never reach back into the command line."""
+
+
+def write_result(folder, name: str, record: dict, plot) -> list:
+    """``<name>.json`` (``record``) and ``figures/<name>.png`` (the axes ``plot()`` draws) in
+    ``folder``: what an analysis result's ``save`` writes."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from ..plots import save
+    from ..provenance import dumps
+    from ..results import write_text
+
+    folder = Path(folder)
+    (folder / "figures").mkdir(parents=True, exist_ok=True)
+    return [write_text(folder / f"{name}.json", dumps(record)),
+            save(plot(), folder / "figures" / f"{name}.png")]

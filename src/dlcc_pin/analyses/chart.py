@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import config, results
 from ..errors import DlccError
-from ..provenance import dumps, provenance
+from ..provenance import provenance
 from ..study import Study, executor, run_study
 
 ALIASES = {"axial": "z", "radial": "x", "x": "x", "y": "y", "z": "z"}
@@ -225,15 +225,9 @@ class ChartResult:
 
     def save(self, folder: str | Path) -> list[Path]:
         """``chart.json`` and ``figures/chart.png`` in ``folder``."""
-        import matplotlib
+        from . import write_result
 
-        matplotlib.use("Agg")
-        from ..plots import save
-
-        folder = Path(folder)
-        (folder / "figures").mkdir(parents=True, exist_ok=True)
-        record = results.write_text(folder / "chart.json", dumps(self.as_dict()))
-        return [record, save(self.plot(), folder / "figures" / "chart.png")]
+        return write_result(folder, "chart", self.as_dict(), self.plot)
 
     def plot(self, what: str = "chart", *, ax=None):
         """``chart``: the load chart (:func:`figures.load_chart`)."""

@@ -27,7 +27,7 @@ import numpy as np
 from .. import config, results
 from ..binding import Binding
 from ..errors import DlccError, SearchError
-from ..provenance import dumps, provenance
+from ..provenance import provenance
 from ..rootfind import root as bracketed_root
 from ..study import Study, executor, run_study
 from .timescale import DurationBound, TimeScaling, scaled_data, snap, task_duration
@@ -355,15 +355,9 @@ class ParetoResult:
 
     def save(self, folder: str | Path) -> list[Path]:
         """``pareto.json`` and ``figures/pareto.png`` in ``folder``."""
-        import matplotlib
+        from . import write_result
 
-        matplotlib.use("Agg")
-        from ..plots import save
-
-        folder = Path(folder)
-        (folder / "figures").mkdir(parents=True, exist_ok=True)
-        record = results.write_text(folder / "pareto.json", dumps(self.as_dict()))
-        return [record, save(self.plot(), folder / "figures" / "pareto.png")]
+        return write_result(folder, "pareto", self.as_dict(), self.plot)
 
     def plot(self, what: str = "pareto", *, ax=None):
         """``pareto``: payload against duration (:func:`figures.payload_duration`)."""
