@@ -36,13 +36,13 @@ COMMANDS = {
     "paper mobile": ["paper", "mobile", "--controller", "exact", "--no-variants"],
 }
 PHASES = {  # phase: (module, attribute) whose calls are timed
-    "robot": ("dlcc_pin.config", "load_robot", "dlcc_pin.paper", "load_robot"),
-    "desired motion": ("dlcc_pin.config", "desired_trajectory", "dlcc_pin.paper",
+    "robot": ("dlcc_pin.files.config", "load_robot", "dlcc_pin.paper", "load_robot"),
+    "desired motion": ("dlcc_pin.files.config", "desired_trajectory", "dlcc_pin.paper",
                        "desired_trajectory"),
-    "bounds": ("dlcc_pin.bounds", "OpenLoop.__init__", "static_bound"),
-    "search": ("dlcc_pin.dlcc", "_Search.result"),
+    "bounds": ("dlcc_pin.capacity.bounds", "OpenLoop.__init__", "static_bound"),
+    "search": ("dlcc_pin.capacity.dlcc", "_Search.result"),
     "figures": ("dlcc_pin.jobs", "write_member", "dlcc_pin.paper", "paper_figures"),
-    "writing": ("dlcc_pin.results", "write_run"),  # inside write_member: counted there too
+    "writing": ("dlcc_pin.files.results", "write_run"),  # inside write_member: counted there too
 }
 INSTRUMENT = """
 import json, sys, time, importlib
@@ -64,7 +64,7 @@ for phase, spec in PHASES.items():
         for part in path:
             owner = getattr(owner, part)
         timed(phase, owner, name)
-import dlcc_pin.dlcc as d
+import dlcc_pin.capacity.dlcc as d
 run = d.run
 def counted(*args, **kwargs):
     runs.append(1)

@@ -28,10 +28,10 @@ import numpy as np
 from common import interleaved_times, machine, table, write
 
 from dlcc_pin import paper
-from dlcc_pin.riccati import residual
-from dlcc_pin.sdc import SDCModel
-from dlcc_pin.sdre import Controller, ControllerSpec, ExactSDRE, TrajectorySeries, build_controller
-from dlcc_pin.weights import bryson
+from dlcc_pin.control.riccati import residual
+from dlcc_pin.control.sdc import SDCModel
+from dlcc_pin.control.sdre import Controller, ControllerSpec, ExactSDRE, TrajectorySeries, build_controller
+from dlcc_pin.control.weights import bryson
 
 SCIPY = "scipy CARE per step"
 

@@ -15,7 +15,7 @@ from dataclasses import replace
 from common import table, write
 
 from dlcc_pin import paper
-from dlcc_pin.dlcc import ControllerSpec, run, search
+from dlcc_pin.capacity.dlcc import ControllerSpec, run, search
 
 
 def plain_bisection(case, lo=0.0, hi=20.0, tol=0.01):

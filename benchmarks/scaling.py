@@ -15,12 +15,12 @@ import scipy.linalg as sla
 from common import interleaved_times, table, write
 
 from dlcc_pin import load_robot
-from dlcc_pin.ik import Task, desired_trajectory
-from dlcc_pin.riccati import factor
-from dlcc_pin.sdc import SDCModel
-from dlcc_pin.sdre import ControllerSpec, build_controller
-from dlcc_pin.trajectory import time_grid, waypoints
-from dlcc_pin.weights import bryson
+from dlcc_pin.control.riccati import factor
+from dlcc_pin.control.sdc import SDCModel
+from dlcc_pin.control.sdre import ControllerSpec, build_controller
+from dlcc_pin.control.weights import bryson
+from dlcc_pin.task.ik import Task, desired_trajectory
+from dlcc_pin.task.trajectory import time_grid, waypoints
 
 
 def planar_chain(links: int, length: float = 0.3, mass: float = 1.0) -> str:

@@ -18,17 +18,18 @@ import time
 
 from common import table, write
 
+import dlcc_pin.control.sdc
+import dlcc_pin.model.zmp
 import dlcc_pin.rk4
-import dlcc_pin.sdc
-import dlcc_pin.simulate
-import dlcc_pin.zmp
+import dlcc_pin.sim.simulate
 from dlcc_pin import paper
-from dlcc_pin.dlcc import ControllerSpec
-from dlcc_pin.sdc import SDCModel
-from dlcc_pin.sdre import build_controller
-from dlcc_pin.simulate import Plant, simulate
+from dlcc_pin.capacity.dlcc import ControllerSpec
+from dlcc_pin.control.sdc import SDCModel
+from dlcc_pin.control.sdre import build_controller
+from dlcc_pin.sim.simulate import Plant, simulate
 
-MODULES = (dlcc_pin.simulate, dlcc_pin.rk4, dlcc_pin.sdc, dlcc_pin.zmp)  # the modules a step calls pin from
+# the modules a step calls pin from
+MODULES = (dlcc_pin.sim.simulate, dlcc_pin.rk4, dlcc_pin.control.sdc, dlcc_pin.model.zmp)
 ROUNDS = 3  # this machine is shared: the same run varies by 2x within minutes
 
 
@@ -107,7 +108,7 @@ def run(name: str, kind: str, mode: str) -> dict:
     clocks = {}
     if mode == "pinocchio":
         clocks = {"sdc": Timer(model, "matrices"), "feedback": Timer(controller, "feedback"),
-                  "pin": TimedPinocchio(dlcc_pin.simulate.pin)}
+                  "pin": TimedPinocchio(dlcc_pin.sim.simulate.pin)}
         clocks["plant"] = PlantTimer(clocks["pin"])
         for module in MODULES:
             module.pin = clocks["pin"]

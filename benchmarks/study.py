@@ -21,10 +21,10 @@ from pathlib import Path
 
 from common import table, write
 
-import dlcc_pin.bounds
-import dlcc_pin.config
-import dlcc_pin.dlcc
-from dlcc_pin.study import Study, executor, read_study, run_study
+import dlcc_pin.capacity.bounds
+import dlcc_pin.capacity.dlcc
+import dlcc_pin.files.config
+from dlcc_pin.files.study import Study, executor, read_study, run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,7 +40,7 @@ class SimulationClock:
     """Time spent inside dlcc.simulate (the closed-loop runs) while it is installed."""
 
     def __init__(self):
-        self.spent, self.inner = 0.0, dlcc_pin.dlcc.simulate
+        self.spent, self.inner = 0.0, dlcc_pin.capacity.dlcc.simulate
 
     def __call__(self, *args, **kwargs):
         start = time.perf_counter()
@@ -51,18 +51,18 @@ class SimulationClock:
 
 
 def measure(study: Study, reuse: bool) -> dict:
-    dlcc_pin.config.MOTIONS.clear()
-    dlcc_pin.bounds.TERMS.clear()
-    dlcc_pin.config.MOTIONS_KEPT = dlcc_pin.bounds.TERMS_KEPT = 8 if reuse else 0
+    dlcc_pin.files.config.MOTIONS.clear()
+    dlcc_pin.capacity.bounds.TERMS.clear()
+    dlcc_pin.files.config.MOTIONS_KEPT = dlcc_pin.capacity.bounds.TERMS_KEPT = 8 if reuse else 0
     clock = SimulationClock()
-    dlcc_pin.dlcc.simulate = clock
+    dlcc_pin.capacity.dlcc.simulate = clock
     try:
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
             rows = run_study(study, Path(out) / study.name, executor(workers=1), reuse=reuse)
             wall = time.perf_counter() - start
     finally:
-        dlcc_pin.dlcc.simulate = clock.inner
+        dlcc_pin.capacity.dlcc.simulate = clock.inner
     sims = sum(int(r["simulations"]) for r in rows if r["status"] == "ok")
     return {"mode": "reuse" if reuse else "today's behaviour", "points": len(rows),
             "failed": sum(r["status"] != "ok" for r in rows), "simulations_per_point":

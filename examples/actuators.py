@@ -21,7 +21,8 @@ import copy
 import warnings
 from pathlib import Path
 
-from dlcc_pin import config, search
+from dlcc_pin import search
+from dlcc_pin.files import config
 
 CASE = Path(__file__).resolve().parent / "cases" / "ur5_line.toml"
 GEAR, ROTOR = 101.0, {"big": 2e-5, "wrist": 5e-6}

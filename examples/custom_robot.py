@@ -6,7 +6,7 @@ Usage: python examples/custom_robot.py
 import numpy as np
 
 from dlcc_pin import Case, ControllerSpec, SimSettings, Task, desired_trajectory, load_robot, search
-from dlcc_pin.trajectory import line, time_grid
+from dlcc_pin.task.trajectory import line, time_grid
 
 robot = load_robot("ur5", payload_frame="tool0")
 seed = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])

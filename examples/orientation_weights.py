@@ -10,19 +10,22 @@ closed-loop mode).
 """
 
 from dataclasses import replace
+from pathlib import Path
 
-from dlcc_pin import config, paper, search
+from dlcc_pin import paper, search
+from dlcc_pin.control.weights import ORIENTATION_TOLERANCE
 from dlcc_pin.errors import DlccError
-from dlcc_pin.weights import ORIENTATION_TOLERANCE
+from dlcc_pin.files import config
 
 CASES = ("ur5_line", "kinova_line", "z1_line")
+CASE_DIR = Path(__file__).resolve().parent / "cases"
 TOLERANCES = {"position only": 1e9, f"{ORIENTATION_TOLERANCE:g} rad (default)":
               ORIENTATION_TOLERANCE, "0.01 rad": 0.01}
 
 
 def cases():
     for name in CASES:
-        case_file = config.read(f"examples/cases/{name}.toml")
+        case_file = config.read(CASE_DIR / f"{name}.toml")
         yield name, case_file.case, case_file.search.tol
     yield "sixr (gravity ff)", paper.case("sixr"), 0.01
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from dlcc_pin import paper
-from dlcc_pin.trajectory import time_grid
+from dlcc_pin.task.trajectory import time_grid
 
 matplotlib.use("Agg")
 
@@ -65,7 +65,7 @@ def one_link_lift():
     as R grows) above R x ~1.5, bound by the stall torque (about 2.1 kg, flat) below; its frame's
     orientation error is the joint error."""
     from dlcc_pin import Case, ControllerSpec, SimSettings, Task, desired_trajectory, load_robot
-    from dlcc_pin.trajectory import waypoints
+    from dlcc_pin.task.trajectory import waypoints
 
     robot = load_robot(one_link_urdf(2.0, 0.5, 20.0), payload_frame="tip")
     desired = desired_trajectory(robot, Task(waypoints([[0.0], [-0.5]], [1.0]), joint_space=True),

@@ -10,15 +10,15 @@ import pytest
 from conftest import one_link_urdf
 
 from dlcc_pin import Case, ControllerSpec, SimSettings, Task, desired_trajectory, load_robot, search
-from dlcc_pin.bounds import OpenLoop
-from dlcc_pin.constraints import PositionLimit, Thermal
-from dlcc_pin.dlcc import run
+from dlcc_pin.capacity.bounds import OpenLoop
+from dlcc_pin.capacity.constraints import PositionLimit, Thermal
+from dlcc_pin.capacity.dlcc import run
 from dlcc_pin.errors import InertiaError, MotorDataError, PayloadError
-from dlcc_pin.motors import MotorSpec
-from dlcc_pin.payload import Payload
-from dlcc_pin.robot import GRAVITY
-from dlcc_pin.simulate import SimResult
-from dlcc_pin.trajectory import time_grid, waypoints
+from dlcc_pin.model.motors import MotorSpec
+from dlcc_pin.model.payload import Payload
+from dlcc_pin.model.robot import GRAVITY
+from dlcc_pin.sim.simulate import SimResult
+from dlcc_pin.task.trajectory import time_grid, waypoints
 
 M_LINK, L = 2.0, 0.5
 I_LINK = M_LINK * L**2 / 12 + 1e-4  # about the centre of mass, about y (conftest's URDF)
@@ -289,7 +289,7 @@ def test_talos_arm_loads_with_its_rotor_parameters():
 
 
 def test_a_case_file_gives_motor_tables_sized_payloads_and_a_duty_cycle(tmp_path):
-    from dlcc_pin import config
+    from dlcc_pin.files import config
 
     (tmp_path / "arm.urdf").write_text(one_link_urdf(M_LINK, L))
     (tmp_path / "case.toml").write_text("""

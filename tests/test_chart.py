@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 from conftest import one_link_urdf
 
-from dlcc_pin import config, load_robot
+from dlcc_pin import load_robot
 from dlcc_pin.analyses.chart import chart, grid_values, parse_axes, reach, round_up
 from dlcc_pin.cli import main
 from dlcc_pin.errors import DlccError
-from dlcc_pin.study import executor
+from dlcc_pin.files import config
+from dlcc_pin.files.study import executor
 
 # A pan joint (vertical axis) carrying the one-link arm of conftest (horizontal shoulder axis):
 # the robot and its motion (the shoulder swings through the horizontal, the pan holds) are

@@ -136,8 +136,8 @@ def test_locking_a_joint_equals_the_full_model_at_that_position():
 def test_live_playback_serves_and_stops(tmp_path):
     import urllib.request
 
-    from dlcc_pin import results
-    from dlcc_pin.viz import serve
+    from dlcc_pin.files import results
+    from dlcc_pin.report.viz import serve
 
     out = tmp_path / "out"
     assert main(["run", str(CASES / "double_pendulum.toml"), "--out", str(out), "--tol", "0.5"]) == 0

@@ -9,17 +9,18 @@ import pinocchio as pin
 import pytest
 from conftest import one_link_case_toml, one_link_urdf
 
-from dlcc_pin import load_robot, paper, results
+from dlcc_pin import load_robot, paper
 from dlcc_pin.analyses.compare import compare, spec_for
+from dlcc_pin.capacity.dlcc import Case, search
 from dlcc_pin.cli import main
-from dlcc_pin.dlcc import Case, search
+from dlcc_pin.control.sdc import SDCModel
+from dlcc_pin.control.sdre import ControllerSpec, build_controller
+from dlcc_pin.control.weights import bryson
 from dlcc_pin.errors import ControllerError
-from dlcc_pin.ik import Task, desired_trajectory
-from dlcc_pin.sdc import SDCModel
-from dlcc_pin.sdre import ControllerSpec, build_controller
-from dlcc_pin.simulate import SimSettings
-from dlcc_pin.trajectory import time_grid, waypoints
-from dlcc_pin.weights import bryson
+from dlcc_pin.files import results
+from dlcc_pin.sim.simulate import SimSettings
+from dlcc_pin.task.ik import Task, desired_trajectory
+from dlcc_pin.task.trajectory import time_grid, waypoints
 
 DT = 2e-3
 

@@ -7,15 +7,15 @@ import pytest
 from conftest import one_link_urdf
 
 from dlcc_pin import load_robot, paper
-from dlcc_pin.bounds import OpenLoop, affine_bound, static_bound
-from dlcc_pin.dlcc import Case, DLCCResult, run, search
+from dlcc_pin.capacity.bounds import OpenLoop, affine_bound, static_bound
+from dlcc_pin.capacity.dlcc import Case, DLCCResult, run, search
+from dlcc_pin.control.sdre import ControllerSpec
 from dlcc_pin.errors import SearchError
-from dlcc_pin.ik import Task, desired_trajectory
+from dlcc_pin.model.robot import GRAVITY
 from dlcc_pin.provenance import finite
-from dlcc_pin.robot import GRAVITY
-from dlcc_pin.sdre import ControllerSpec
-from dlcc_pin.simulate import SimSettings
-from dlcc_pin.trajectory import time_grid, waypoints
+from dlcc_pin.sim.simulate import SimSettings
+from dlcc_pin.task.ik import Task, desired_trajectory
+from dlcc_pin.task.trajectory import time_grid, waypoints
 
 M_LINK, L, STALL = 2.0, 0.5, 20.0
 
@@ -128,7 +128,7 @@ def test_result_json_records_provenance(tmp_path):
 
 
 def test_open_loop_zmp_bound_equals_brute_force_bisection(mobile):
-    from dlcc_pin.zmp import contact_points, margin, support_polygon, zmp
+    from dlcc_pin.model.zmp import contact_points, margin, support_polygon, zmp
 
     case = paper.case("mobile", dt=0.02, control_period=0.02)
     bound = OpenLoop(case, case.constraints()).bounds()["zmp"]
@@ -149,8 +149,8 @@ def test_open_loop_zmp_bound_equals_brute_force_bisection(mobile):
 @pytest.mark.parametrize("mass", [0.0, 6.0, 14.0])
 def test_open_loop_margins_equal_the_check_of_a_perfectly_tracked_run(mass):
     """OpenLoop.margin (affine forms) against constraints.check on the inverse-dynamics run."""
-    from dlcc_pin.constraints import check
-    from dlcc_pin.simulate import SimResult, add_zmp
+    from dlcc_pin.capacity.constraints import check
+    from dlcc_pin.sim.simulate import SimResult, add_zmp
 
     case = paper.case("mobile", dt=0.02, control_period=0.02)
     d, loaded = case.desired, case.robot.with_payload(case.payload(mass))

@@ -5,11 +5,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
+from dlcc_pin.analyses.fit import FitPoint, fit_weight_scale, scaled
 from dlcc_pin.binding import Binding
-from dlcc_pin.dlcc import DLCCResult, Trial
-from dlcc_pin.fit import FitPoint, fit_weight_scale, scaled
+from dlcc_pin.capacity.dlcc import DLCCResult, Trial
 from dlcc_pin.paper import predictions, square_side
-from dlcc_pin.plots import weight_fit
+from dlcc_pin.report.plots import weight_fit
 
 
 def test_fit_reproduces_a_target_within_the_search_tolerance(one_link_lift):
@@ -61,7 +61,7 @@ def fake_result(case, run, binding):
 
 
 def perfect_run(case, desired):
-    from dlcc_pin.simulate import SimResult, add_zmp
+    from dlcc_pin.sim.simulate import SimResult, add_zmp
 
     ic = case.robot.ic
     tau = np.array([case.robot.inverse_dynamics(q, v, a)[ic]

@@ -374,7 +374,7 @@ def _state(pid: int) -> str:
 
 def test_dask_workers_in_another_folder_get_absolute_paths(folder, tmp_path_factory, monkeypatch):
     distributed = pytest.importorskip("distributed")
-    from dlcc_pin.study import executor, read_study, run_study
+    from dlcc_pin.files.study import executor, read_study, run_study
 
     (folder / "case.toml").write_text(CASE)
     (folder / "study.toml").write_text(STUDY)
@@ -389,7 +389,7 @@ def test_dask_workers_in_another_folder_get_absolute_paths(folder, tmp_path_fact
 
 
 def test_torn_row_is_discarded_and_recomputed_on_resume(folder):
-    from dlcc_pin.study import executor, read_study, run_study
+    from dlcc_pin.files.study import executor, read_study, run_study
 
     (folder / "case.toml").write_text(CASE)
     (folder / "study.toml").write_text(STUDY)

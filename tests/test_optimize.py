@@ -9,15 +9,16 @@ import numpy as np
 import pytest
 from conftest import one_link_urdf
 
-from dlcc_pin import Case, ControllerSpec, SimSettings, Task, config, desired_trajectory, load_robot
+from dlcc_pin import Case, ControllerSpec, SimSettings, Task, desired_trajectory, load_robot
+from dlcc_pin.analyses.optimize import moved, open_loop_capacity, optimize_motion, toml_text
+from dlcc_pin.analyses.transcription import Transcription
+from dlcc_pin.capacity.dlcc import search
 from dlcc_pin.cli import main
-from dlcc_pin.dlcc import search
 from dlcc_pin.errors import CaseFileError
-from dlcc_pin.optimize import moved, open_loop_capacity, optimize_motion, toml_text
-from dlcc_pin.payload import Payload
-from dlcc_pin.robot import GRAVITY
-from dlcc_pin.trajectory import SplinePath, time_grid, waypoints
-from dlcc_pin.transcription import Transcription
+from dlcc_pin.files import config
+from dlcc_pin.model.payload import Payload
+from dlcc_pin.model.robot import GRAVITY
+from dlcc_pin.task.trajectory import SplinePath, time_grid, waypoints
 
 M_LINK, L, EFFORT = 2.0, 0.5, 25.0
 I_JOINT = M_LINK * L**2 / 12 + 1e-4 + M_LINK * L**2 / 4  # about the joint

@@ -7,10 +7,11 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from dlcc_pin import paper, results
+from dlcc_pin import paper
+from dlcc_pin.capacity.dlcc import run
 from dlcc_pin.cli import main
-from dlcc_pin.dlcc import run
-from dlcc_pin.sdre import ControllerSpec
+from dlcc_pin.control.sdre import ControllerSpec
+from dlcc_pin.files import results
 
 SETTINGS = {"sixr": (1e-3, 1e-3), "mobile": (2e-3, 2e-3)}  # (dt, control period)
 FIGURES = {"sixr": 12, "mobile": 6}  # the paper's figures of each case

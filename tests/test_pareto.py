@@ -8,17 +8,18 @@ import numpy as np
 import pytest
 from conftest import one_link_case_toml, one_link_urdf
 
-from dlcc_pin import config, load_robot
+from dlcc_pin import load_robot
 from dlcc_pin.analyses.pareto import pareto, shortest_duration
 from dlcc_pin.analyses.timescale import TimeScaling, first_root, scaled_data, snap
-from dlcc_pin.bounds import OpenLoop
+from dlcc_pin.capacity.bounds import OpenLoop
+from dlcc_pin.capacity.constraints import Thermal
+from dlcc_pin.capacity.dlcc import Case, run
 from dlcc_pin.cli import main
-from dlcc_pin.constraints import Thermal
-from dlcc_pin.dlcc import Case, run
-from dlcc_pin.ik import Task, desired_trajectory
-from dlcc_pin.motors import MotorSpec
-from dlcc_pin.simulate import SimSettings
-from dlcc_pin.trajectory import time_grid, waypoints
+from dlcc_pin.files import config
+from dlcc_pin.model.motors import MotorSpec
+from dlcc_pin.sim.simulate import SimSettings
+from dlcc_pin.task.ik import Task, desired_trajectory
+from dlcc_pin.task.trajectory import time_grid, waypoints
 
 T0, DWELL, LIFT = 1.0, 0.5, -1.5
 

@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 from conftest import one_link_case_toml, one_link_urdf
 
-from dlcc_pin import config, report, results
 from dlcc_pin.cli import main
 from dlcc_pin.errors import CaseFileError
+from dlcc_pin.files import config, results
+from dlcc_pin.report import html as report
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "examples" / "cases"

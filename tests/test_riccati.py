@@ -7,12 +7,12 @@ import pytest
 import scipy.linalg as sla
 
 from dlcc_pin import load_robot
+from dlcc_pin.control.riccati import WarmCare, care, care_g, check_solution, check_weights, lyapunov, residual
+from dlcc_pin.control.sdc import SDCModel
+from dlcc_pin.control.weights import bryson
 from dlcc_pin.errors import ControllerError
-from dlcc_pin.ik import Task, desired_trajectory
-from dlcc_pin.riccati import WarmCare, care, care_g, check_solution, check_weights, lyapunov, residual
-from dlcc_pin.sdc import SDCModel
-from dlcc_pin.trajectory import time_grid, waypoints
-from dlcc_pin.weights import bryson
+from dlcc_pin.task.ik import Task, desired_trajectory
+from dlcc_pin.task.trajectory import time_grid, waypoints
 
 
 def random_system(rng, n, m):

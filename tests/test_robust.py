@@ -9,13 +9,13 @@ from conftest import one_link_case_toml, one_link_urdf
 
 from dlcc_pin import load_robot
 from dlcc_pin.analyses.robust import Uncertainty, perturbed, plant_of, points, robust
+from dlcc_pin.capacity.dlcc import Case, run
 from dlcc_pin.cli import main
-from dlcc_pin.dlcc import Case, run
-from dlcc_pin.ik import Task, desired_trajectory
-from dlcc_pin.robot import GRAVITY
-from dlcc_pin.sdre import ControllerSpec
-from dlcc_pin.simulate import SimSettings
-from dlcc_pin.trajectory import time_grid, waypoints
+from dlcc_pin.control.sdre import ControllerSpec
+from dlcc_pin.model.robot import GRAVITY
+from dlcc_pin.sim.simulate import SimSettings
+from dlcc_pin.task.ik import Task, desired_trajectory
+from dlcc_pin.task.trajectory import time_grid, waypoints
 
 M_LINK, L, STALL = 2.0, 0.5, 20.0
 

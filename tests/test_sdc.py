@@ -5,11 +5,11 @@ import pinocchio as pin
 import pytest
 
 from dlcc_pin import load_robot
+from dlcc_pin.control.riccati import residual
+from dlcc_pin.control.sdc import SDCModel, drift
+from dlcc_pin.control.sdre import ControllerSpec, build_controller, exact_riccati, riccati_of
+from dlcc_pin.control.weights import bryson
 from dlcc_pin.errors import ControllerError
-from dlcc_pin.riccati import residual
-from dlcc_pin.sdc import SDCModel, drift
-from dlcc_pin.sdre import ControllerSpec, build_controller, exact_riccati, riccati_of
-from dlcc_pin.weights import bryson
 
 
 def perturbed(robot, desired, k, rng, size):

@@ -7,12 +7,12 @@ import pytest
 from conftest import one_link_urdf
 
 from dlcc_pin import load_robot
-from dlcc_pin.dlcc import Case, DLCCResult, run, search
-from dlcc_pin.ik import Task, desired_trajectory
-from dlcc_pin.sdre import ControllerSpec
-from dlcc_pin.sensitivity import held_weights, required_scales, retimed_motion
-from dlcc_pin.simulate import SimSettings
-from dlcc_pin.trajectory import time_grid, waypoints
+from dlcc_pin.capacity.dlcc import Case, DLCCResult, run, search
+from dlcc_pin.capacity.sensitivity import held_weights, required_scales, retimed_motion
+from dlcc_pin.control.sdre import ControllerSpec
+from dlcc_pin.sim.simulate import SimSettings
+from dlcc_pin.task.ik import Task, desired_trajectory
+from dlcc_pin.task.trajectory import time_grid, waypoints
 
 M_LINK, L, STALL, NO_LOAD, DT = 2.0, 0.5, 20.0, 8.0, 2e-3
 TOL = 5e-4  # kg: the differences below move the DLCC by ~0.05-0.2 kg
@@ -125,8 +125,8 @@ def test_required_scales_hold_the_run_exactly():
 def test_sizing_aims_with_the_required_scales_and_sizes_only_the_binding_joints():
     from pathlib import Path
 
-    from dlcc_pin import config
-    from dlcc_pin.sizing import size_motors
+    from dlcc_pin.analyses.sizing import size_motors
+    from dlcc_pin.files import config
 
     cases = Path(__file__).resolve().parents[1] / "examples" / "cases"
     data = config.load_toml(cases / "double_pendulum.toml")  # DLCC 23.4 kg, joint 1 binds

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from dlcc_pin.control.riccati import care_g
+from dlcc_pin.control.series import SeriesSolution
+from dlcc_pin.control.split import _assemble, compact_split, exact_split
 from dlcc_pin.errors import ControllerError
-from dlcc_pin.riccati import care_g
-from dlcc_pin.series import SeriesSolution
-from dlcc_pin.split import _assemble, compact_split, exact_split
 
 
 def one_direction(rng, n=4, with_dG=True):
@@ -100,8 +100,8 @@ def test_too_many_terms_is_refused(rng):
 
 def test_first_order_gain_is_the_derivative_of_the_exact_gain(rng):
     """K1_i = dK/df_i at f = 0, against central differences of scipy's CARE (B varies too)."""
-    from dlcc_pin.sdre import exact_riccati
-    from dlcc_pin.series import first_order_gain
+    from dlcc_pin.control.sdre import exact_riccati
+    from dlcc_pin.control.series import first_order_gain
 
     n, m = 4, 2
     A0, B0 = rng.normal(size=(n, n)), rng.normal(size=(n, m))
@@ -123,9 +123,9 @@ def test_first_order_gain_is_the_derivative_of_the_exact_gain(rng):
 
 @pytest.fixture(scope="module")
 def sixr_series(sixr, sixr_desired_2ms):
-    from dlcc_pin.sdc import SDCModel
-    from dlcc_pin.sdre import ControllerSpec, build_controller
-    from dlcc_pin.weights import bryson
+    from dlcc_pin.control.sdc import SDCModel
+    from dlcc_pin.control.sdre import ControllerSpec, build_controller
+    from dlcc_pin.control.weights import bryson
 
     robot = sixr.with_payload(2.0)
     model = SDCModel(robot)
@@ -135,7 +135,7 @@ def sixr_series(sixr, sixr_desired_2ms):
 
 
 def exact_gain(model, desired, Q, R, k, e):
-    from dlcc_pin.sdre import exact_riccati
+    from dlcc_pin.control.sdre import exact_riccati
 
     q, v = model.perturbed(desired.q[k], desired.v[k], e)
     A, B = model.matrices(q, v, desired.q[k], desired.v[k], desired.a[k])
@@ -171,7 +171,7 @@ def test_trajectory_series_error_shrinks_like_the_error_squared(sixr_series, rng
 
 
 def test_trajectory_series_refuses_another_grid_and_high_orders(sixr_series, sixr_desired_1ms):
-    from dlcc_pin.sdre import TrajectorySeries
+    from dlcc_pin.control.sdre import TrajectorySeries
 
     model, desired, Q, R, series = sixr_series
     with pytest.raises(ControllerError, match="another desired motion"):

@@ -5,12 +5,12 @@ import pinocchio as pin
 import pytest
 
 from dlcc_pin import load_robot, paper
+from dlcc_pin.control.sdc import SDCModel
+from dlcc_pin.control.sdre import ControllerSpec, build_controller
+from dlcc_pin.control.weights import bryson
 from dlcc_pin.errors import ControllerError, SimulationDiverged, TaskError
-from dlcc_pin.sdc import SDCModel
-from dlcc_pin.sdre import ControllerSpec, build_controller
-from dlcc_pin.simulate import Plant, SimResult, SimSettings, _check_divergence, simulate
-from dlcc_pin.trajectory import time_grid
-from dlcc_pin.weights import bryson
+from dlcc_pin.sim.simulate import Plant, SimResult, SimSettings, _check_divergence, simulate
+from dlcc_pin.task.trajectory import time_grid
 
 CONTACTS = ["wheel_left_contact", "wheel_right_contact", "castor_contact"]
 

@@ -10,11 +10,11 @@ from pathlib import Path
 import pytest
 from conftest import ONE_LINK_CASE, one_link_urdf
 
-from dlcc_pin import config
-from dlcc_pin.dlcc import run
+from dlcc_pin.analyses.sizing import size_motors
+from dlcc_pin.capacity.dlcc import run
 from dlcc_pin.errors import DlccError
-from dlcc_pin.sizing import size_motors
-from dlcc_pin.study import executor, read_study, run_study
+from dlcc_pin.files import config
+from dlcc_pin.files.study import executor, read_study, run_study
 
 CASE = ONE_LINK_CASE
 STUDY = """

@@ -5,10 +5,10 @@ import pinocchio as pin
 import pytest
 
 from dlcc_pin import paper
-from dlcc_pin.base import base_motion
 from dlcc_pin.errors import TaskError
-from dlcc_pin.ik import Task, desired_trajectory
-from dlcc_pin.trajectory import (
+from dlcc_pin.task.base import base_motion
+from dlcc_pin.task.ik import Task, desired_trajectory
+from dlcc_pin.task.trajectory import (
     OutAndBack,
     Quintic,
     Trapezoid,

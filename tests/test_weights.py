@@ -8,12 +8,18 @@ import pinocchio as pin
 import pytest
 from conftest import one_link_urdf
 
-from dlcc_pin import config
-from dlcc_pin.dlcc import Case, run, search
+from dlcc_pin.capacity.dlcc import Case, run, search
+from dlcc_pin.control.sdre import ControllerSpec
+from dlcc_pin.control.weights import (
+    LEVER_FLOOR,
+    ORIENTATION_TOLERANCE,
+    bryson,
+    holds_orientation,
+    jacobian_levers,
+)
 from dlcc_pin.errors import CaseFileError, SearchError
-from dlcc_pin.sdre import ControllerSpec
-from dlcc_pin.simulate import SimSettings, rotation_angle
-from dlcc_pin.weights import LEVER_FLOOR, ORIENTATION_TOLERANCE, bryson, holds_orientation, jacobian_levers
+from dlcc_pin.files import config
+from dlcc_pin.sim.simulate import SimSettings, rotation_angle
 
 
 def test_a_joint_that_only_turns_the_tool_gets_its_weight_from_the_angle_tolerance(

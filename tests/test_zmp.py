@@ -5,8 +5,8 @@ import pinocchio as pin
 import pytest
 
 from dlcc_pin.errors import TaskError
-from dlcc_pin.robot import GRAVITY
-from dlcc_pin.zmp import margin, support_polygon, zmp
+from dlcc_pin.model.robot import GRAVITY
+from dlcc_pin.model.zmp import margin, support_polygon, zmp
 
 
 def zmp_per_body(model, q, v, a):
@@ -78,7 +78,7 @@ def test_support_polygon_margin():
 
 def test_support_polygons_over_time_match_hull_per_sample():
     """The fixed-order shortcut equals a hull per sample, and a crossing falls back to hulls."""
-    from dlcc_pin.zmp import margins, support_polygons
+    from dlcc_pin.model.zmp import margins, support_polygons
 
     rng = np.random.default_rng(3)
     body = np.array([[0.0, 0.0], [1.0, -0.4], [1.0, 0.4], [0.3, 0.1]])  # last one inside
@@ -99,7 +99,7 @@ def test_support_polygons_over_time_match_hull_per_sample():
 
 
 def test_padded_edges_keep_every_polygons_margin():
-    from dlcc_pin.zmp import polygon_edges
+    from dlcc_pin.model.zmp import polygon_edges
 
     polys = [support_polygon(np.array([[0, 0], [2, 0], [0, 2]])),
              support_polygon(np.array([[0, 0], [2, 0], [2, 2], [0, 2]]))]

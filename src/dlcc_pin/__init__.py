@@ -9,10 +9,11 @@ from importlib import import_module
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "load_robot": "robot", "Robot": "robot", "Payload": "robot", "Motors": "motors",
-    "Case": "dlcc", "search": "dlcc", "run": "dlcc", "DLCCResult": "dlcc",
-    "SearchSettings": "dlcc", "ControllerSpec": "sdre", "SimSettings": "simulate",
-    "Task": "ik", "desired_trajectory": "ik", "DlccError": "errors",
+    "load_robot": "model.robot", "Robot": "model.robot", "Payload": "model.payload",
+    "Motors": "model.motors", "Case": "capacity.dlcc", "search": "capacity.dlcc",
+    "run": "capacity.dlcc", "DLCCResult": "capacity.dlcc", "SearchSettings": "capacity.dlcc",
+    "ControllerSpec": "control.sdre", "SimSettings": "sim.simulate", "Task": "task.ik",
+    "desired_trajectory": "task.ik", "DlccError": "errors",
 }
 __all__ = sorted(_EXPORTS)
 

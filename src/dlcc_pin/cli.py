@@ -447,7 +447,7 @@ def _size(args) -> int:
     print(f"  at that size: bound by {b['constraint']}{where} at t = {b['time']:.3f} s, margin "
           f"{b['margin']:.3g}" + ("" if record["feasible"] else " (the whole run fails: the "
                                   "factor is within the bisection's tolerance of the limit)"))
-    from .robot import ENVELOPE_FIELDS
+    from .model.robot import ENVELOPE_FIELDS
 
     for name, spec in record["motors"].items():
         keys = (*ENVELOPE_FIELDS[spec["envelope"]], "rated_torque")
@@ -458,7 +458,7 @@ def _size(args) -> int:
 
 
 def _optimize(args) -> int:
-    from .optimize import optimize_case
+    from .analyses.optimize import optimize_case
 
     result, folder = optimize_case(args.case, args.out, args.force, args.intervals, args.samples,
                                    args.tol, args.max_iter, args.duration, args.reserve,
@@ -538,8 +538,8 @@ def _play(args) -> int:
 
 
 def _info(args) -> int:
-    from . import config
-    from .robot import describe
+    from .files import config
+    from .model.robot import describe
 
     q = None
     if args.q is not None:

@@ -7,14 +7,10 @@ import contextlib
 import json
 import os
 import shutil
-import zipfile
 from pathlib import Path
-from types import SimpleNamespace
 
-import numpy as np
-
-from . import config, results
 from .errors import DlccError
+from .files import config, results
 
 FIGURES = ("none", "basic", "all")
 
@@ -33,7 +29,7 @@ def run_case(case_path: str | Path, out: str | Path, overrides: dict | None = No
 
     Returns (DLCCResult, the result folder).
     """
-    from .dlcc import search
+    from .capacity.dlcc import search
 
     check_figures(figures)
     case_path = Path(case_path)
@@ -56,11 +52,12 @@ def write_member(folder: Path, case, result, figures: str = "basic") -> None:
     its desired motion, and with ``figures`` basic or all its figures and ``report.html``
     (the report's figures drawn once: into figures/ with ``all``, else only in the page)."""
     results.write_run(folder, case.robot, result, case.delta)
-    write_desired(folder, case.desired)
+    results.write_desired(folder, case.desired)
     if figures == "none" or result.at_dlcc is None or result.at_dlcc.result is None:
         return
     saved = results.read(folder, writing=True)
-    from . import report
+    from .report import html as report
+    from .report.saved import draw
 
     with in_parallel(lambda: draw(folder / "figures", saved, figures)):  # the figures, while
         played = report.playback_page(saved)  # this process records the playback
@@ -97,54 +94,6 @@ def _exit_after(work) -> None:
         os._exit(code)
 
 
-def write_desired(folder: Path, desired) -> Path:
-    """``desired.npz``: the desired motion (t, q, v, a) the figures draw against."""
-    path = Path(folder) / "desired.npz"
-    np.savez_compressed(path, t=desired.t, q=desired.q, v=desired.v, a=desired.a)
-    return path
-
-
-def read_desired(folder: Path):
-    """The desired motion of a result folder (t, q, v, a), or None when it holds none."""
-    path = Path(folder) / "desired.npz"
-    if not path.is_file():
-        return None
-    try:
-        with np.load(path) as z:
-            return SimpleNamespace(**{k: z[k] for k in ("t", "q", "v", "a")})
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-        return None
-
-
-def draw(out: Path, saved, level: str = "basic") -> list[Path]:
-    """The figures of a saved result into ``out`` (:func:`plots.run_figures`)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from .plots import run_figures
-    from .report import timeline
-
-    return run_figures(saved.run, saved.robot, saved.delta, out,
-                       desired=read_desired(saved.folder), title=title(saved),
-                       binding=saved.record.binding, level=level, record=saved.record,
-                       margins=timeline(saved) if level == "all" else None)
-
-
-def title(saved) -> str:
-    """The figures' title of a saved result: its case (and the folder, when a collection's member
-    is named otherwise), controller, payload, DLCC."""
-    from .plots import header
-    from .report import shown_name
-
-    name, folder = saved.record.case.get("case", saved.folder.name), shown_name(saved.folder)
-    return header(saved.record, saved.run, name if folder == name else f"{name} ({folder})")
-
-
-def figures(out: Path, saved, level: str = "basic") -> list[Path]:
-    """The run figures of a saved result into ``out`` (the older name of :func:`draw`)."""
-    return draw(out, saved, level)
-
-
 def _saved_with_run(folder):
     saved = results.read(folder)
     if saved.run is None:
@@ -157,6 +106,8 @@ def replot(folder: str | Path, level: str = "basic") -> Path:
     """Redraw the figures of a result folder (replaced whole); a collection's primary."""
     saved = _saved_with_run(folder)
     check_figures(level)
+    from .report.saved import draw
+
     return results.replace_folder(saved.folder / "figures",
                                   lambda work: draw(work, saved, level))
 
@@ -164,8 +115,8 @@ def replot(folder: str | Path, level: str = "basic") -> Path:
 def replay(folder: str | Path, fps: int = 25, live: bool = False) -> Path:
     """Write ``playback.html`` (a self-contained meshcat page) of a result folder; with ``live``
     also serve it until Ctrl-C."""
-    from .report import headline
-    from .viz import playback_html, serve
+    from .report.html import headline
+    from .report.viz import playback_html, serve
 
     saved = _saved_with_run(folder)
     page = saved.folder / "playback.html"
@@ -179,7 +130,7 @@ def replay(folder: str | Path, fps: int = 25, live: bool = False) -> Path:
 def report(folder: str | Path, playback: bool = True, fps: int = 25) -> Path:
     """Write ``report.html`` of a result folder, or of a collection (each member's and an index
     page); returns the page."""
-    from . import report as page
+    from .report import html as page
 
     folder = Path(folder)
     results.read(folder)  # a result folder, complete, of this format
@@ -192,8 +143,8 @@ def size_case(case_path: str | Path, out: str | Path, payload: float, joints=Non
     written atomically to ``out/<case name>_size``: ``size.json`` (factor, joints, simulations,
     the motors it gives, what binds at that size and its margin), the case file, the resized
     robot and the verifying run at that size (``run.npz``). Returns (record, folder)."""
+    from .analyses.sizing import size_motors
     from .provenance import dumps
-    from .sizing import size_motors
 
     case_path = Path(case_path)
     data = config.load_toml(case_path)
@@ -215,8 +166,8 @@ def study(study_path: str | Path, out: str | Path, workers: int | None = None,
     import matplotlib
 
     matplotlib.use("Agg")
-    from .plots import study_figures
-    from .study import executor, read_study, run_study
+    from .files.study import executor, read_study, run_study
+    from .report.plots import study_figures
 
     s = read_study(study_path)
     folder = Path(out) / s.name

@@ -11,17 +11,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import base_motion
-from .dlcc import Case, DLCCResult, search
+from .analyses.fit import fit_weight_scale, scaled, sweep
+from .capacity.dlcc import Case, DLCCResult, search
+from .control.sdre import ControllerSpec
 from .errors import DlccError, SearchError, TaskError
-from .fit import fit_weight_scale, scaled, sweep
-from .ik import DesiredTrajectory, Task, desired_trajectory, solve_position
+from .files.results import ResultWriter, commit_member, write_text
+from .model.robot import Robot, load_robot
 from .provenance import dumps
-from .results import ResultWriter, commit_member, write_text
-from .robot import Robot, load_robot
-from .sdre import ControllerSpec
-from .simulate import SimSettings
-from .trajectory import OutAndBack, line, square, time_grid, waypoints
+from .sim.simulate import SimSettings
+from .task.base import base_motion
+from .task.ik import DesiredTrajectory, Task, desired_trajectory, solve_position
+from .task.trajectory import OutAndBack, line, square, time_grid, waypoints
 
 SIXR_P0, SIXR_PF, SIXR_DURATION, SIXR_DELTA = (0.55, -0.1, 0.5), (0.1, -0.3, 0.22), 10.0, 0.022
 # Elbow-up seed with the wrist in the arm's plane (theta_5 = -90 deg, theta_6 = 0).
@@ -187,8 +187,8 @@ def reproduce_all(names, out: Path, controllers=("exact", "series"), force: bool
     ``out/<case>`` whose primary result is the paper-faithful run with ``controllers[0]`` (all
     output folders are checked before the first simulation). ``figures``: none, basic or all
     (:func:`jobs.run_case`); with basic or all each collection gets an index ``report.html``."""
-    from . import report
     from .jobs import check_figures
+    from .report import html as report
 
     check_figures(figures)
     controllers = tuple(controllers)
@@ -234,7 +234,7 @@ def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: floa
     (no figures, no reports), basic or all (each member's figures and report.html, as
     :func:`jobs.write_member` writes them; the paper's figures with basic or all).
     """
-    from . import plots
+    from .report import plots
 
     folder = Path(folder)
     kind = controllers[0]
@@ -393,7 +393,7 @@ def paper_figures(name: str, run, robot: Robot, delta: float, out: Path,
     """Every figure the paper shows for case ``name``, numbered as in the paper, into ``out``;
     ``title`` on each, ``binding`` (where the DLCC binds) marked on the torques. Torques are in
     N m as in the paper, one axis per joint (each on its own envelope's scale)."""
-    from . import plots
+    from .report import plots
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

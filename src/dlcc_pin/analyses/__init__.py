@@ -1,6 +1,6 @@
 """Analyses over the DLCC: each module answers one question a robot designer asks, with a
 function that returns a result object carrying ``save(folder)`` and ``plot(what, *, ax=None)``.
-They run through the study engine (:mod:`dlcc_pin.study`) or :func:`dlcc_pin.dlcc.search`
+They run through the study engine (:mod:`dlcc_pin.files.study`) or :func:`dlcc_pin.capacity.dlcc.search`
 and never reach back into the command line."""
 
 
@@ -12,9 +12,9 @@ def write_result(folder, name: str, record: dict, plot) -> list:
     import matplotlib
 
     matplotlib.use("Agg")
-    from ..plots import save
+    from ..files.results import write_text
     from ..provenance import dumps
-    from ..results import write_text
+    from ..report.plots import save
 
     folder = Path(folder)
     (folder / "figures").mkdir(parents=True, exist_ok=True)

@@ -5,7 +5,7 @@ the centre of mass from the flange), but under closed-loop control along the cas
 Each grid point is the case with ``[payload] com`` moved to that offset (the other coordinate
 kept from the case file). A payload with a shape (box, cylinder, sphere) or a given inertia keeps
 it about its centre of mass, so a larger offset also adds m d^2 to the inertia about the flange.
-The grid runs through the study engine (:mod:`dlcc_pin.study`: resumable JSON-lines table,
+The grid runs through the study engine (:mod:`dlcc_pin.files.study`: resumable JSON-lines table,
 results.csv, local processes or Dask); each point's search starts from the open-loop
 (closed-form) bound and its nearest finished neighbour's DLCC.
 
@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import config, results
 from ..errors import DlccError
+from ..files import config, results
+from ..files.study import Study, executor, run_study
 from ..provenance import provenance
-from ..study import Study, executor, run_study
 
 ALIASES = {"axial": "z", "radial": "x", "x": "x", "y": "y", "z": "z"}
 REACH_FRACTION = 0.2

@@ -33,10 +33,10 @@ from typing import get_args
 import numpy as np
 
 from ..binding import Binding
-from ..dlcc import Case, DLCCResult, run, search
+from ..capacity.dlcc import Case, DLCCResult, run, search
+from ..control.sdre import LAW_FEEDFORWARD, ControllerSpec, Kind
 from ..errors import DlccError
 from ..provenance import dumps
-from ..sdre import LAW_FEEDFORWARD, ControllerSpec, Kind
 
 KINDS: tuple[str, ...] = get_args(Kind)
 LABELS = {"exact": "exact SDRE", "series": "series SDRE", "lqr": "frozen LQR",
@@ -146,7 +146,7 @@ class Comparison:
 
     def save(self, folder: str | Path) -> list[Path]:
         """``compare.json``, ``compare.csv``, ``compare.md`` and ``figures/compare.png``."""
-        from ..results import write_text
+        from ..files.results import write_text
 
         folder = Path(folder)
         paths = [write_text(folder / "compare.json", dumps(self.as_dict())),
@@ -325,7 +325,7 @@ def compare_case_file(case_path: str | Path, out: str | Path, kinds=KINDS, force
     import matplotlib
 
     matplotlib.use("Agg")
-    from .. import config, results
+    from ..files import config, results
 
     case_path = Path(case_path)
     data = config.load_toml(case_path)

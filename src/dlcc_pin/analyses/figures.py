@@ -12,7 +12,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator
 
-from ..plots import label
+from ..report.plots import label
 
 # region colours of the load chart (light, so that the contour lines read on them), and marker and
 # colour of each binding constraint on the payload-duration figure

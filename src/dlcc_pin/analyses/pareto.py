@@ -1,12 +1,12 @@
 """Payload against cycle time: the DLCC of the same path at other durations, and the shortest
 duration that carries a given payload.
 
-The DLCC per duration runs through the study engine (:mod:`dlcc_pin.study`: resumable, local
+The DLCC per duration runs through the study engine (:mod:`dlcc_pin.files.study`: resumable, local
 processes or Dask) with the task's timing scaled (:func:`timescale.scaled_data`: every segment
 time, and a prescribed base's, times the same factor; durations on the control period's grid).
 
 The shortest duration for a payload is a search on the duration, like the mass search of
-:func:`dlcc_pin.dlcc.search`: the first run is at the open-loop (closed-form) shortest duration
+:func:`dlcc_pin.capacity.dlcc.search`: the first run is at the open-loop (closed-form) shortest duration
 (:meth:`timescale.TimeScaling.duration_bound`); the second where the open-loop margin of the
 binding constraint, shifted to match the first run's closed-loop margin, reaches zero; then a
 safeguarded regula falsi on the smallest normalized margin against (T0 / T)^2 (in which a
@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import config, results
 from ..binding import Binding
 from ..errors import DlccError, SearchError
+from ..files import config, results
+from ..files.study import Study, executor, run_study
 from ..provenance import provenance
 from ..rootfind import root as bracketed_root
-from ..study import Study, executor, run_study
 from .timescale import DurationBound, TimeScaling, scaled_data, snap, task_duration
 
 AXIS = "task.duration"
@@ -152,7 +152,7 @@ class _DurationSearch:
         return n * self.step
 
     def evaluate(self, n: int, closing: bool = False) -> DurationTrial:
-        from ..dlcc import run
+        from ..capacity.dlcc import run
 
         if len(self.trials) >= self.max_simulations:
             raise SearchError(f"no convergence within {self.max_simulations} simulations; raise "

@@ -41,9 +41,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..dlcc import Case, search
+from ..capacity.dlcc import Case, search
 from ..errors import DlccError
-from ..motors import Motors
+from ..model.motors import Motors
 from ..provenance import dumps
 
 
@@ -147,7 +147,7 @@ def adverse_links(case: Case, constraint: str, spread: float) -> tuple[float, ..
     """Per link, 1 - spread or 1 + spread: whichever gives the lower open-loop bound of
     ``constraint`` (perfect tracking of the robot as built with that link alone changed); None
     when ``constraint`` has no open-loop bound (tracking) or nothing spreads."""
-    from ..bounds import OpenLoop
+    from ..capacity.bounds import OpenLoop
 
     if constraint not in OPEN_LOOP or spread <= 0:
         return None
@@ -210,7 +210,7 @@ def evaluate(case: Case, point: Point, tol: float, max_mass: float, max_simulati
 def _file_point(data: dict, folder: str, point: dict, tol: float, max_mass: float,
                 max_simulations: int, start: float | None) -> dict:
     """:func:`evaluate` of a case file's data in a worker (the point as a dict)."""
-    from .. import config
+    from ..files import config
 
     case = config.build(data, Path(folder)).case
     p = Point(point["name"], point["payload_error"], tuple(point["link_factors"]),
@@ -283,7 +283,7 @@ class Robustness:
         """``robust.json``, ``robust.csv`` and ``figures/robust.png``."""
         import matplotlib.pyplot as plt
 
-        from ..results import write_text
+        from ..files.results import write_text
 
         folder = Path(folder)
         paths = [write_text(folder / "robust.json", dumps(self.as_dict())),
@@ -356,8 +356,8 @@ def robust_case_file(case_path: str | Path, out: str | Path, box: Uncertainty,
     import matplotlib
 
     matplotlib.use("Agg")
-    from .. import config, results
-    from ..study import executor
+    from ..files import config, results
+    from ..files.study import executor
 
     case_path = Path(case_path).resolve()
     data = config.load_toml(case_path)

@@ -31,7 +31,7 @@ Coulomb friction). Tracking errors have no open-loop model: closed-loop runs che
 
 :class:`TimeScaling` gives the payload bound for a duration (:meth:`mass_bound`), the duration
 bound for a payload (:meth:`duration_bound`) and each constraint's normalized margin
-(:meth:`margin`, in the units of :mod:`dlcc_pin.constraints`), which the duration search uses to
+(:meth:`margin`, in the units of :mod:`dlcc_pin.capacity.constraints`), which the duration search uses to
 aim its runs. :func:`scaled_data` is the case-file data of the same task at another duration.
 """
 
@@ -44,7 +44,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..binding import Binding
-from ..bounds import OpenLoop, ZmpMargin, affine_bound, cached_payload_torques
+from ..capacity.bounds import OpenLoop, ZmpMargin, affine_bound, cached_payload_torques
 from ..errors import CaseFileError
 
 INF = math.inf
@@ -143,7 +143,7 @@ class TimeScaling:
     # --------------------------------------------------------------------------- margins
     def margin(self, constraint: str, mass: float, r: float) -> float | None:
         """Normalized open-loop margin of ``constraint`` at ``mass`` kg and speed ratio ``r``, as
-        :func:`dlcc_pin.constraints.check` measures it on a run; None without a model."""
+        :func:`dlcc_pin.capacity.constraints.check` measures it on a run; None without a model."""
         if constraint == "torque":
             tau0, tau1 = self.torques(r)
             tau = tau0 + mass * tau1

@@ -1,0 +1,257 @@
+"""Fit one weight scale so that a case's DLCC equals a target: a generic 1-D root find (the
+paper's cases use it for the one setting the paper does not print, :mod:`paper`).
+
+Why R relative to Bryson's R is the unknown. The weight scale s multiplies the case's R (by
+default Bryson's R, :mod:`weights`): each torque is weighted by 1 / U_s^2, so the cost's torque
+terms are balanced across motors by their own stall torques, and the joint errors are weighted at
+the tolerances the task gives them (delta over each joint's lever, and the orientation tolerance
+when the task holds the orientation). Those shapes come from data the problem already has (the
+motors, delta, the path); what no data fixes is how expensive torque is against the tracking
+error, and that is one scalar. Scaling R by s gives the same SDRE gain as scaling Q by 1 / s, so
+a single scalar on R spans the whole Q:R balance of the two Bryson matrices (fitting Q's scale
+instead would be the same fit read as 1 / s); its reference value 1 is the "each term is 1 at its
+largest acceptable value" balance, so the fitted s reads directly as "torque is s times dearer
+than Bryson's rule says". Everything else (robot, task, delta, controller kind, feedforward,
+step) is fixed before the fit.
+
+The root find (:func:`fit_weight_scale`) solves DLCC(s) = target in u = log(s):
+
+1. bracket: from s0, step u by log(factor), doubling the step, towards larger R if the DLCC is
+   above the target (larger R: softer gains, larger tracking errors, smaller DLCC, as measured on
+   both paper cases) and towards smaller R otherwise, until the sign of DLCC - target changes.
+   Where the DLCC stops growing as R shrinks (it is then bound by something the gains barely
+   move: the ZMP or a torque peak) for two steps running, where a scale cannot run (gains too
+   fast for the control period), or where the bracket reaches the end of ``scale_range``, the
+   target is out of reach on that side and the fit says so;
+2. inside the bracket: Illinois regula falsi on (u, DLCC - target), until a search's DLCC is within
+   ``ftol`` (default: the search tolerance, the resolution the DLCC is known to) of the target or
+   the bracket is narrower than ``xtol`` in log(s). Regula falsi needs no monotonicity inside the
+   bracket; where the curve is not monotone it returns one crossing, and the curve shows all.
+
+A warm start (``scale0`` from an earlier fit, a small ``factor``) with ``require_bracket`` makes
+the fit cheap and still checked: a first search that already meets the target does not end the
+fit; the bracketing goes on until the sign of DLCC - target changes, so the result always comes
+with a bracket that holds the crossing (typically 2-3 searches when the warm start is good; when
+it is off, the doubling steps still reach the crossing).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from ..capacity.dlcc import Case, DLCCResult, search
+from ..errors import DlccError, SearchError
+
+
+@dataclass(frozen=True)
+class FitPoint:
+    """One DLCC search at one weight scale.
+
+    Attributes:
+        scale: R factor relative to the case's R. dlcc: kg (nan when the search could not run).
+        binding, joint, time: the constraint that stopped it, where and when (s).
+        simulations: closed-loop runs of that search. seconds: its wall time.
+        reason: why the search could not run ("" when it did).
+    """
+
+    scale: float
+    dlcc: float
+    binding: str
+    joint: str
+    time: float
+    simulations: int
+    seconds: float
+    reason: str = ""
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class WeightFit:
+    """Result of :func:`fit_weight_scale`.
+
+    ``status``: ``converged`` (a search within ``ftol`` of the target), ``bracket`` (the bracket
+    shrank below ``xtol`` first; ``scale`` is its end closer to the target), ``unreachable`` (no
+    sign change: ``message`` says on which side and why; ``scale`` is the closest point).
+    ``bracket``: (scale where DLCC > target, scale where DLCC < target), or None.
+    ``curve``: every evaluation in the order run. ``result``: the search at ``scale``.
+    """
+
+    case: str
+    target: float
+    scale: float
+    dlcc: float
+    status: str
+    message: str
+    bracket: tuple[float, float] | None
+    searches: int
+    seconds: float
+    tol: float
+    curve: list[FitPoint]
+    result: DLCCResult | None = field(default=None, repr=False)
+
+    def as_dict(self) -> dict:
+        out = {k: getattr(self, k) for k in ("case", "target", "scale", "dlcc", "status", "message",
+                                             "bracket", "searches", "seconds", "tol")}
+        out["curve"] = [p.as_dict() for p in self.curve]
+        out["binding"] = self.result.binding.as_dict() if self.result is not None else None
+        return out
+
+    def plot(self, points=(), *, ax=None):
+        """DLCC against the weight scale (:func:`plots.weight_fit`)."""
+        from ..report.plots import weight_fit
+
+        return weight_fit(self, points, ax=ax)
+
+
+def scaled(case: Case, scale: float) -> Case:
+    """``case`` with its R multiplied by ``scale`` (Bryson's R via r_scale, or an explicit R)."""
+    spec = case.controller
+    if spec.R is not None:
+        return replace(case, controller=replace(spec, R=scale * np.asarray(spec.R, float)))
+    return replace(case, controller=replace(spec, r_scale=spec.r_scale * scale))
+
+
+def dlcc_at(case: Case, scale: float, tol: float = 0.02, **search_options):
+    """(FitPoint, DLCCResult or None) of one search at weight scale ``scale``."""
+    start = time.perf_counter()
+    try:
+        result = search(scaled(case, scale), tol=tol, **search_options)
+    except DlccError as exc:  # e.g. gains too fast for the control period
+        return FitPoint(scale, float("nan"), "", "", float("nan"), 0,
+                        time.perf_counter() - start, f"{type(exc).__name__}: {exc}"), None
+    b = result.binding
+    return FitPoint(scale, float(result.dlcc), b.constraint, b.joint, float(b.time),
+                    int(result.simulations), time.perf_counter() - start), result
+
+
+def sweep(case: Case, scales, tol: float = 0.02, **search_options) -> list[FitPoint]:
+    """DLCC at each of ``scales`` (for a figure of DLCC against the weight scale)."""
+    return [dlcc_at(case, s, tol, **search_options)[0] for s in scales]
+
+
+def fit_weight_scale(case: Case, target: float, *, tol: float = 0.02, ftol: float | None = None,
+                     scale0: float = 1.0, factor: float = 2.0, scale_range=(1e-3, 1e3),
+                     xtol: float = 1e-3, max_searches: int = 16, require_bracket: bool = False,
+                     progress=None, search_progress=None, **search_options) -> WeightFit:
+    """The R scale at which the DLCC of ``case`` equals ``target`` kg (see the module docstring).
+
+    Args:
+        case: the problem, everything but the weight scale fixed.
+        target: the DLCC to reproduce (kg).
+        tol: each DLCC search's tolerance (kg).
+        ftol: stop when a search's DLCC is within this of the target (kg); default ``tol``.
+        scale0: first scale tried. factor: first bracketing step (a factor on the scale, > 1).
+        scale_range: the scales the bracket may reach (R within three decades of the case's R
+            by default); no crossing inside it is reported as unreachable.
+        xtol: stop when the bracket is narrower than this in log(scale).
+        max_searches: cap on DLCC searches.
+        require_bracket: a search within ``ftol`` ends the fit only once the bracket is found
+            (for a warm start: the result is verified by a sign change of DLCC - target).
+        progress: optional callable(FitPoint) after each search.
+        search_progress: passed to each :func:`dlcc.search` as its ``progress``.
+    """
+    if not (np.isfinite(target) and target > 0):
+        raise SearchError(f"the target DLCC must be a positive mass in kg, got {target}")
+    lo_u, hi_u = (float(np.log(x)) for x in scale_range)
+    if not (factor > 1 and lo_u <= np.log(scale0) <= hi_u):
+        raise SearchError(f"factor must be > 1 and scale0 inside scale_range, got {factor}, "
+                          f"{scale0} and {scale_range}")
+    ftol = tol if ftol is None else ftol
+    start = time.perf_counter()
+    curve: list[FitPoint] = []
+    results: dict[float, DLCCResult] = {}
+
+    def evaluate(u: float) -> FitPoint:
+        if len(curve) >= max_searches:
+            raise SearchError(f"the weight fit did not converge within {max_searches} DLCC "
+                              "searches; raise max_searches or ftol")
+        point, result = dlcc_at(case, float(np.exp(u)), tol, progress=search_progress,
+                                **search_options)
+        curve.append(point)
+        if result is not None:
+            results[point.scale] = result
+        if progress:
+            progress(point)
+        return point
+
+    def done(point: FitPoint, status: str, message: str, bracket=None) -> WeightFit:
+        return WeightFit(case.name, target, point.scale, point.dlcc, status, message, bracket,
+                         len(curve), time.perf_counter() - start, tol, curve,
+                         results.get(point.scale))
+
+    def g(point: FitPoint) -> float:
+        return point.dlcc - target
+
+    u, step = float(np.log(scale0)), float(np.log(factor))
+    first = evaluate(u)
+    if first.reason:
+        return done(first, "unreachable", f"the first scale {scale0:g} cannot run: {first.reason}")
+    if abs(g(first)) <= ftol and not require_bracket:
+        return done(first, "converged", "the first scale meets the target")
+    direction = 1.0 if g(first) > 0 else -1.0  # larger R lowers the DLCC
+    last, flat = first, 0
+    while True:
+        if u == (hi_u if direction > 0 else lo_u):
+            best = min(curve, key=lambda p: abs(g(p)) if not p.reason else np.inf)
+            return done(best, "unreachable",
+                        f"no crossing of {target} kg for scales in [{scale_range[0]:g}, "
+                        f"{scale_range[1]:g}]: the closest is {best.dlcc:.3f} kg at scale "
+                        f"{best.scale:.4g} (bound by {best.binding})")
+        u = float(np.clip(u + direction * step, lo_u, hi_u))
+        point = evaluate(u)
+        if point.reason:
+            return done(min(curve, key=lambda p: abs(g(p)) if not p.reason else np.inf),
+                        "unreachable", f"scale {point.scale:.4g} cannot run ({point.reason}); "
+                        f"the DLCC did not cross {target} kg before it")
+        if abs(g(point)) <= ftol and not require_bracket:
+            return done(point, "converged", "met while bracketing")
+        if np.sign(g(point)) != np.sign(g(last)):
+            break
+        if direction < 0 and point.dlcc <= last.dlcc + ftol:
+            flat += 1
+            if flat >= 2:
+                best = max(curve, key=lambda p: p.dlcc if not p.reason else -np.inf)
+                return done(best, "unreachable",
+                            f"the DLCC stops growing as R shrinks: at most {best.dlcc:.3f} kg "
+                            f"(scale {best.scale:.4g}, bound by {best.binding}) < target "
+                            f"{target} kg")
+        else:
+            flat = 0
+        last, step = point, 2 * step
+    a, b = (last, point)
+    if require_bracket:
+        near = min((a, b), key=lambda p: abs(g(p)))
+        if abs(g(near)) <= ftol:
+            return done(near, "converged", f"met at scale {near.scale:.4g}; the bracket holds the "
+                        "crossing", _bracket(a, b, target))
+    # Illinois regula falsi on (log scale, DLCC - target)
+    ua, ub = np.log(a.scale), np.log(b.scale)
+    ga, gb = g(a), g(b)
+    while abs(ub - ua) > xtol:
+        c = (ua * gb - ub * ga) / (gb - ga)
+        lo, hi = min(ua, ub), max(ua, ub)
+        c = float(np.clip(c, lo + 0.02 * (hi - lo), hi - 0.02 * (hi - lo)))
+        pc = evaluate(c)
+        if pc.reason:
+            raise SearchError(f"scale {pc.scale:.4g} inside the bracket cannot run: {pc.reason}")
+        gc = g(pc)
+        if abs(gc) <= ftol:
+            return done(pc, "converged", "regula falsi", _bracket(a, b, target))
+        if np.sign(gc) != np.sign(gb):
+            a, ua, ga = b, ub, gb
+        else:
+            ga /= 2  # Illinois: the end kept twice has its weight halved
+        b, ub, gb = pc, c, gc
+    best = min((a, b), key=lambda p: abs(g(p)))
+    return done(best, "bracket", f"bracket narrower than {xtol:g} in log(scale)",
+                _bracket(a, b, target))
+
+
+def _bracket(a: FitPoint, b: FitPoint, target: float) -> tuple[float, float]:
+    above, below = (a, b) if a.dlcc > target else (b, a)
+    return (above.scale, below.scale)

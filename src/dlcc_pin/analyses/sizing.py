@@ -1,0 +1,129 @@
+"""Motor sizing: the smallest factor on the stall torques that carries a given payload, and what
+binds at that size.
+
+It aims before it searches: one complete run at the target payload with the motors as given
+says, per joint, the factor on its torque limits that would just hold that run's torques
+(:func:`sensitivity.required_scales`, the same open-loop structure as the DLCC's "upgrade this
+joint first" ranking). The joints above 1 are the ones that bind (``joints="binding"`` sizes only
+those), the largest of their factors is the first guess, and the bracket is built around it.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DlccError, JointNotFound
+from ..files import config
+
+BINDING = "binding"  # joints= keyword: size only the joints that bind at the target payload
+
+
+def size_motors(case_data: dict, folder: str | Path, target_mass: float,
+                joints: Iterable[str] | str | None = None, rel_tol: float = 1e-3,
+                max_scale: float = 100.0, progress=None, verify: bool = True) -> dict:
+    """Smallest factor on the stall torques (of ``joints``, default all; ``"binding"``: those
+    that bind at the target) carrying ``target_mass``.
+
+    Feasibility grows with the factor: from the aimed guess (module docstring) the bracket
+    steps out by 0.5 %, doubling, then bisects (relative tolerance ``rel_tol``); each of those
+    runs stops at its first violation (it is only asked whether it fails). With ``verify`` the
+    case is then run whole at the found factor (``first_violation`` off), so that the result
+    says what binds there and with which margin. ``progress``: an object with
+    ``sized(scale, trial, seconds, whole)`` after each run and ``step(t, duration)`` as one goes
+    (either may be missing).
+
+    Returns {scale, joints, simulations, motors, aim, target_kg, binding, margins, feasible}
+    (the last three from the verifying run; ``binding`` a dict) and, under ``"_trial"``, that run.
+    """
+    from ..capacity.dlcc import run
+    from ..capacity.sensitivity import required_scales
+
+    folder = Path(folder)
+    motors = config.robot_from(case_data, folder).motors
+    aim_case = config.build(case_data, folder).case
+    started = time.perf_counter()
+    first = run(aim_case, target_mass, progress=getattr(progress, "step", None))  # whole: the aim
+    if hasattr(progress, "sized"):
+        progress.sized(1.0, first, time.perf_counter() - started, whole=False)
+    need = (required_scales(first.result, motors, aim_case.dwell) if first.result is not None
+            else None)
+    binding = ([] if need is None else [n for n, x in zip(motors.names, need) if x > 1]
+               or [motors.names[int(np.argmax(need))]])
+    if isinstance(joints, str):
+        joints = [joints]
+    chosen = binding if joints is not None and list(joints) == [BINDING] and (
+        BINDING not in motors.names) else list(joints or motors.names)
+    for name in chosen:
+        if name not in motors.names:
+            raise JointNotFound(name, list(motors.names))
+    runs = 1
+    step = getattr(progress, "step", None)
+
+    def table(scale: float) -> dict:
+        return {n: spec.scaled(scale if n in chosen else 1.0).as_dict()
+                for n, spec in zip(motors.names, motors.specs)}
+
+    def trial(scale: float, first_violation: bool):
+        nonlocal runs
+        data = copy.deepcopy(case_data)
+        data["robot"]["motors"] = table(scale)
+        runs += 1
+        started = time.perf_counter()
+        cf = config.build(data, folder)
+        out = run(cf.case, target_mass, first_violation=first_violation, progress=step)
+        if hasattr(progress, "sized"):
+            progress.sized(scale, out, time.perf_counter() - started, whole=not first_violation)
+        return out, cf.case
+
+    def feasible(scale: float) -> bool:
+        return trial(scale, True)[0].feasible  # only asks whether it fails
+
+    index = [motors.names.index(n) for n in chosen]
+    guess = float(max(need[index])) if need is not None and np.isfinite(need[index]).all() else 1.0
+    guess = min(max(guess, 1e-3), max_scale)
+    lo, hi = _bracket(feasible, guess, first.feasible, max_scale, target_mass)
+    while hi - lo > rel_tol * hi:
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
+    aim = {"guess": guess, "binding": binding, "required_scales": None if need is None else
+           dict(zip(motors.names, need.tolist()))}
+    out = {"scale": hi, "joints": chosen, "simulations": runs, "motors": table(hi), "aim": aim,
+           "target_kg": target_mass, "rel_tol": rel_tol}
+    if verify:
+        final, case = trial(hi, False)
+        check = final.check
+        out |= {"simulations": runs, "feasible": check.feasible,
+                "binding": check.binding.as_dict() | {"margin": check.margin},
+                "margins": check.margins, "_trial": final, "_case": case}
+    return out
+
+
+def _bracket(feasible, guess: float, at_one: bool, max_scale: float, target_mass: float):
+    """(infeasible or 0, feasible) factors around ``guess``: 0.5 % steps out from it, doubling
+    (``at_one``: the feasibility at 1, already known)."""
+    def test(x):
+        return at_one if x == 1.0 else feasible(x)
+
+    step = 0.005
+    x = min(guess * (1 + step / 2), max_scale)
+    if test(x):
+        hi, lo = x, x / (1 + step)
+        while lo > 1e-6 and test(lo):
+            hi, step = lo, 2 * step
+            lo = hi / (1 + step)
+        return (lo if lo > 1e-6 else 0.0), hi
+    lo = x
+    while True:
+        if lo >= max_scale:
+            raise DlccError(f"{target_mass} kg is not carried even with {max_scale}x the stall "
+                            "torque: another constraint (tracking, ZMP) binds, or a joint that "
+                            "is not scaled")
+        hi = min(lo * (1 + step), max_scale)
+        if test(hi):
+            return lo, hi
+        lo, step = hi, 2 * step

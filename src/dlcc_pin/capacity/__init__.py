@@ -1,0 +1,1 @@
+"""The DLCC: the constraints, the open-loop bounds, the search, the sensitivities."""

@@ -1,0 +1,493 @@
+"""Dynamic Load Carrying Capacity: feasibility of one payload and the search for the largest.
+
+The search starts at the smallest open-loop bound (:mod:`bounds`, perfect tracking), aims its
+second run where the open-loop margin of the binding constraint, shifted to match the first
+run's closed-loop margin, reaches zero, then steps on a safeguarded regula falsi of the smallest
+normalized constraint margin until the feasible and infeasible payloads are within ``tol``.
+A run whose failure would close the bracket stops at its first violation (it is only asked
+whether it fails), so its margin and the sizes in ``fails_above_with`` cover the part it ran.
+
+After the search, the record gets the DLCC's sensitivities (:mod:`sensitivity`): to each motor's
+torque, to delta and to the task's duration, and the ranking of the joints to upgrade first.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from ..binding import Binding, Violation
+from ..control.sdc import SDCModel
+from ..control.sdre import ControllerSpec, build_controller
+from ..control.weights import ORIENTATION_TOLERANCE, bryson, holds_orientation
+from ..errors import FrameNotFound, ResultFolderError, SearchError, SimulationDiverged
+from ..model.payload import Payload
+from ..model.robot import Robot
+from ..options import check_types
+from ..provenance import dumps, provenance
+from ..sim.simulate import SimResult, SimSettings, simulate
+from ..task.base import BaseMotion
+from ..task.ik import DesiredTrajectory
+from .bounds import Bound, OpenLoop, static_bound
+from .constraints import (
+    Check,
+    OrientationTracking,
+    PositionLimit,
+    SpeedLimit,
+    Thermal,
+    TorqueEnvelope,
+    Tracking,
+    ZmpSupport,
+    check,
+    unstable,
+)
+
+MAX_PAYLOAD = 1e6  # kg: beyond any manipulator; larger masses are input errors
+# What the record's sensitivities cost (:mod:`sensitivity`): ``closed_form`` (no simulation:
+# those that follow from the open-loop structure, the others left out with the reason), ``full``
+# (also those that need closed-loop runs: four, or 2 + 2 per joint with saturation), ``off``.
+SensitivityMode = Literal["closed_form", "full", "off"]
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """How far the DLCC search goes: final bracket width ``tol`` (kg), the largest payload it
+    tries ``max_mass`` (kg), a hard cap on closed-loop runs, and which sensitivities the record
+    gets (``sensitivities``: SensitivityMode)."""
+
+    tol: float = 0.01
+    max_mass: float = 1000.0
+    max_simulations: int = 30
+    sensitivities: SensitivityMode = "closed_form"
+
+    def __post_init__(self):
+        check_types(self, SearchError)
+        if not (math.isfinite(self.tol) and self.tol > 0):
+            raise SearchError(f"tol must be a positive mass in kg, got {self.tol}")
+        if not (math.isfinite(self.max_mass) and self.tol < self.max_mass <= MAX_PAYLOAD):
+            raise SearchError(f"max_mass must exceed tol and be at most {MAX_PAYLOAD:g} kg, got "
+                              f"{self.max_mass} kg")
+        if self.max_simulations < 2:
+            raise SearchError(f"max_simulations must be >= 2, got {self.max_simulations}")
+
+
+@dataclass(frozen=True)
+class Case:
+    """A DLCC problem: robot without payload, desired motion, constraints, controller, settings.
+
+    ``payload_spec`` is the payload's shape (centre of mass, size or inertia); the search varies
+    its mass. ``dwell``: the rest (zero torque) after the motion in the duty cycle of the
+    thermal constraint (which applies to joints with a rated torque).
+    ``orientation_tolerance`` (rad): weighs the joint errors of a task that holds or prescribes the
+    frame's orientation (Bryson's rule, :mod:`weights`); ``delta_angle`` (rad): an optional
+    constraint on the frame's orientation error (None: not constrained; eq. 23 stays the
+    position constraint).
+    ``plant``: the robot as built when it differs from ``robot``, the robot the controller
+    models and the constraints are stated on (other link masses and inertias, other friction:
+    :mod:`analyses.robust`); same joints and motor limits. None: the model is exact.
+    """
+
+    robot: Robot
+    desired: DesiredTrajectory
+    delta: float
+    controller: ControllerSpec = ControllerSpec()
+    sim: SimSettings = SimSettings()
+    base: BaseMotion | None = None
+    contacts: tuple[str, ...] = ()
+    payload_spec: Payload = Payload(1.0)
+    name: str = "case"
+    dwell: float = 0.0
+    orientation_tolerance: float = ORIENTATION_TOLERANCE
+    delta_angle: float | None = None
+    plant: Robot | None = None
+
+    def __post_init__(self):
+        for name, kind in (("robot", Robot), ("desired", DesiredTrajectory),
+                           ("controller", ControllerSpec), ("sim", SimSettings),
+                           ("payload_spec", Payload)):
+            if not isinstance(getattr(self, name), kind):
+                raise SearchError(f"Case {name} must be a {kind.__name__}, got "
+                                  f"{type(getattr(self, name)).__name__}")
+        check_types(self, SearchError, skip=("robot", "desired", "controller", "sim", "base",
+                                             "payload_spec", "plant"))
+        if self.plant is not None and not (
+                isinstance(self.plant, Robot) and self.plant.controlled == self.robot.controlled
+                and self.plant.model.nq == self.robot.model.nq
+                and self.plant.payload_frame == self.robot.payload_frame):
+            raise SearchError("Case plant must be a Robot with the same joints and payload frame as "
+                              "the case's robot (a perturbed copy of it)")
+        if self.desired.q.shape[1:] != (self.robot.model.nq,):
+            raise SearchError(f"the desired motion has {self.desired.q.shape[1]} coordinates per "
+                              f"sample, {self.robot.name} has nq = {self.robot.model.nq}: solve it "
+                              "on this robot")
+        if self.contacts:
+            frames = {f.name for f in self.robot.model.frames}
+            unknown = [c for c in self.contacts if c not in frames]
+            if unknown:
+                raise FrameNotFound(unknown[0], sorted(frames))
+            if len(set(self.contacts)) < 3:
+                raise SearchError(f"contacts {list(self.contacts)}: a support polygon needs three "
+                                  "or more different floor-contact frames")
+        if not (0 < self.delta <= 1e3):
+            raise SearchError(f"delta must be a positive distance in m, got {self.delta}")
+        if not (np.isfinite(self.dwell) and self.dwell >= 0):
+            raise SearchError(f"dwell must be a time >= 0 s, got {self.dwell}")
+
+        if not (np.isfinite(self.orientation_tolerance) and self.orientation_tolerance > 0):
+            raise SearchError("orientation_tolerance (task.orientation_tolerance in a case file) "
+                              f"must be a positive angle in rad, got {self.orientation_tolerance}")
+        if self.delta_angle is not None and not (np.isfinite(self.delta_angle)
+                                                 and self.delta_angle > 0):
+            raise SearchError(f"delta_angle must be a positive angle in rad (or None: no "
+                              f"orientation constraint), got {self.delta_angle}")
+
+    @property
+    def payload_com(self) -> tuple[float, float, float]:
+        return tuple(self.payload_spec.com)
+
+    def payload(self, mass: float) -> Payload:
+        """The payload of this case with ``mass`` kg."""
+        return self.payload_spec.with_mass(float(mass))
+
+    def constraints(self) -> list:
+        """The constraints every run of this case must meet (:mod:`constraints`)."""
+        out = [TorqueEnvelope(self.robot.motors), Tracking(self.delta), SpeedLimit(self.robot),
+               PositionLimit(self.robot)]
+        if self.contacts:
+            out.append(ZmpSupport())
+        if np.isfinite(self.robot.motors.rated_torque).any():
+            out.append(Thermal(self.robot.motors, float(self.desired.t[-1]), self.dwell))
+        if self.delta_angle:
+            out.append(OrientationTracking(self.delta_angle))
+        return out
+
+    @property
+    def truth(self) -> Case:
+        """This case with the plant as the robot (itself when the model is exact): what perfect
+        tracking of the real robot needs (the open-loop bounds)."""
+        return self if self.plant is None else replace(self, robot=self.plant, plant=None)
+
+    def weights(self, robot: Robot):
+        spec = self.controller
+        if spec.Q is not None and spec.R is not None:
+            return np.asarray(spec.Q, float), np.asarray(spec.R, float)
+        angle_tol = self.orientation_tolerance if holds_orientation(self.desired) else None
+        Q, R = bryson(robot, self.desired, self.delta, q_scale=spec.q_scale, r_scale=spec.r_scale,
+                      angle_tol=angle_tol)
+        return (Q if spec.Q is None else np.asarray(spec.Q, float),
+                R if spec.R is None else np.asarray(spec.R, float))
+
+    def describe(self) -> dict:
+        """The settings of this case, for records."""
+        return {"case": self.name, "delta_m": self.delta, "controller": self.controller.as_dict(),
+                "orientation_tolerance_rad": self.orientation_tolerance,
+                "delta_angle_rad": self.delta_angle,
+                "sim": {"dt": self.sim.dt, "control_period": self.sim.control_period,
+                        "saturate": self.sim.saturate},
+                "payload_com": list(self.payload_com), "dwell_s": self.dwell,
+                "motors": {n: m.as_dict() for n, m in zip(self.robot.motors.names,
+                                                          self.robot.motors.specs)}} | (
+            {} if self.plant is None else {"plant": "differs from the controller's model"})
+
+
+@dataclass
+class Trial:
+    """One simulated payload."""
+
+    mass: float
+    check: Check
+    result: SimResult | None  # None when the run diverged
+
+    @property
+    def feasible(self) -> bool:
+        return self.check.feasible
+
+    def as_dict(self) -> dict:
+        return {"mass": self.mass, "feasible": self.feasible, "margin": self.check.margin,
+                "binding": self.check.tightest,
+                "status": self.result.status if self.result else "diverged"}
+
+
+def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool = False,
+        progress=None) -> Trial:
+    """Simulate ``case`` carrying ``mass`` kg and check every constraint.
+
+    A run stops early once it is hopeless (a constraint's non-strict stop) or, with
+    ``first_violation``, at its first violation of any constraint (its margins and worst sizes
+    then cover the part it ran). ``progress(t, duration)`` is called as the run goes.
+    """
+    if not (isinstance(mass, int | float) and 0 <= mass <= MAX_PAYLOAD):
+        raise SearchError(f"payload mass must be between 0 and {MAX_PAYLOAD:g} kg, got {mass!r}")
+    plant = (case.plant or case.robot).with_payload(case.payload(mass))
+    spec = case.controller
+    model_robot = case.robot
+    if spec.knows_payload:
+        believed = mass * (1 + spec.payload_error)
+        exact = spec.payload_error == 0 and case.plant is None
+        model_robot = plant if exact else case.robot.with_payload(case.payload(believed))
+    friction = case.robot.friction_smoothing(case.sim.dt) if spec.compensate_friction else None
+    model = SDCModel(model_robot, spec.feedforward, spec.nodes, friction)
+    Q, R = case.weights(model_robot)
+    controller = build_controller(spec, model, case.desired, Q, R, diagnose=diagnose)
+    constraints = case.constraints()
+
+    def monitor(rows: SimResult) -> str | None:
+        return next((r for c in constraints if (r := c.stop(rows, first_violation))), None)
+
+    try:
+        result = simulate(plant, controller, model, case.desired, case.sim, base=case.base,
+                          contacts=case.contacts, monitor=monitor, progress=progress)
+    except SimulationDiverged as exc:
+        return Trial(mass, unstable(exc.time, exc.reason), None)
+    return Trial(mass, check(result, constraints, result.status == "completed"), result)
+
+
+# ======================================================================================= search
+
+
+@dataclass
+class DLCCResult:
+    """The capacity and everything that explains it.
+
+    Attributes:
+        dlcc: the capacity (kg); 0 when even no payload is feasible.
+        tol: the final bracket width (kg).
+        binding: where the tightest constraint binds at the DLCC.
+        margins: every constraint's normalized margin at the DLCC.
+        next_failure: the violations of the smallest failing payload tried.
+        bounds: open-loop and static bounds by name (``torque``, ``zmp``, ``static``).
+        simulations: closed-loop runs used.
+        history: every run (mass, feasible, margin, binding constraint, status).
+        at_dlcc: the trial at the DLCC (with its run) when it was computed here.
+        case: the settings that produced it; provenance: robot file hash, versions.
+        sensitivities: dDLCC/d each motor's torque, delta and the duration, and the joints to
+            upgrade first (:func:`sensitivity.analyse`); None when not computed.
+    """
+
+    dlcc: float
+    tol: float
+    binding: Binding
+    margins: dict
+    next_failure: list
+    bounds: dict
+    simulations: int
+    history: list
+    at_dlcc: Trial | None = field(repr=False, default=None)
+    case: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
+    sensitivities: dict | None = None
+
+    @property
+    def open_loop(self) -> Bound:
+        """The open-loop torque bound."""
+        return self.bounds["torque"]
+
+    @property
+    def static(self) -> Bound:
+        return self.bounds["static"]
+
+    @property
+    def zmp_open_loop(self) -> Bound | None:
+        return self.bounds.get("zmp")
+
+    def as_dict(self) -> dict:
+        return {"dlcc_kg": self.dlcc, "tol_kg": self.tol, "binding": self.binding.as_dict(),
+                "margins_at_dlcc": self.margins,
+                "fails_above_with": [v.as_dict() for v in self.next_failure],
+                "bounds": {name: b.as_dict() for name, b in self.bounds.items()},
+                "simulations": self.simulations, "history": self.history, **self.case,
+                "provenance": self.provenance, "sensitivities": self.sensitivities}
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.write_text(dumps(self.as_dict()))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> DLCCResult:
+        """A result saved by :meth:`save` (without its run: load that with SimResult.load)."""
+        try:
+            d = json.loads(Path(path).read_text())
+            case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com",
+                                      "dwell_s", "motors")}
+            case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad", "plant")
+                     if k in d}
+            return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
+                       [Violation(**v) for v in d["fails_above_with"]],
+                       {k: Bound.from_dict(b) for k, b in d["bounds"].items()},
+                       d["simulations"], d["history"], None, case, d["provenance"],
+                       d.get("sensitivities"))
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ResultFolderError(f"{path} is not a DLCC record of this version ({exc!r})") from None
+
+    def summary(self) -> str:
+        """The lines the command prints."""
+        b = self.binding
+        lines = [f"{self.case.get('case', 'case')}: DLCC = {self.dlcc:.3f} kg (+- {self.tol} kg), "
+                 f"bound by {b}; open-loop bound {self.open_loop.mass:.3f} kg"
+                 + (f", ZMP {self.zmp_open_loop.mass:.3f} kg" if self.zmp_open_loop else "")
+                 + f", static {self.static.mass:.3f} kg; {self.simulations} simulations"]
+        if b.reason:
+            lines.append(f"  infeasible even without payload: {b.reason}")
+        if self.sensitivities:
+            from .sensitivity import summary_lines
+
+            lines += summary_lines(self.sensitivities)
+        return "\n".join(lines)
+
+    def row(self) -> dict:
+        """The study table's columns of this result."""
+        return {"dlcc_kg": self.dlcc, "binding": self.binding.constraint,
+                "joint": self.binding.joint, "time_s": self.binding.time,
+                "open_loop_kg": self.open_loop.mass, "static_kg": self.static.mass,
+                "simulations": self.simulations}
+
+    def plot(self, what: str = "history", *, ax=None):
+        """``history``: every run's smallest normalized margin against its payload, with the
+        bounds and the DLCC."""
+        from ..report.plots import search_history
+
+        if what != "history":
+            raise ValueError(f"DLCCResult.plot draws 'history', not {what!r}")
+        return search_history(self, ax=ax)
+
+
+def search(case: Case, tol: float = SearchSettings.tol, max_mass: float = SearchSettings.max_mass,
+           max_simulations: int = SearchSettings.max_simulations, progress=None,
+           start: float | None = None,
+           sensitivities: SensitivityMode = SearchSettings.sensitivities) -> DLCCResult:
+    """The largest payload (kg) for which every constraint holds, to within ``tol``.
+
+    Args:
+        case: the problem.
+        tol: width of the final bracket [feasible, infeasible] (kg).
+        max_mass: give up expanding the bracket above this (kg).
+        max_simulations: hard cap on closed-loop runs.
+        progress: optional object with ``trial(trial)`` after each run and ``step(t, duration)``
+            as a run goes (either may be missing).
+        start: a payload to try first (kg), e.g. a similar case's DLCC; the open-loop bounds still
+            cap it.
+        sensitivities: which sensitivities the record gets (SensitivityMode; ``full`` costs
+            closed-loop runs after the search, counted apart from ``simulations``).
+    """
+    settings = SearchSettings(tol, max_mass, max_simulations, sensitivities)
+    searcher = _Search(case, settings, progress)
+    result = searcher.result(start)
+    if settings.sensitivities != "off":
+        from .sensitivity import analyse
+
+        result.sensitivities = analyse(case, result, searcher.open_loop, settings.sensitivities)
+    return result
+
+
+class _Search:
+    """One DLCC search: the open-loop guess, the bracket, the regula falsi; every run kept."""
+
+    def __init__(self, case: Case, settings: SearchSettings, progress=None):
+        self.case, self.settings, self.progress = case, settings, progress
+        self.trials: list[Trial] = []
+        truth = case.truth  # perfect tracking of the robot as built
+        self.open_loop = OpenLoop(truth, truth.constraints())
+        self.bounds = self.open_loop.bounds() | {"static": static_bound(truth)}
+
+    def evaluate(self, mass: float, closing: bool = False) -> Trial:
+        """Run ``mass``; ``closing``: a failure would end the search, so stop at the first one."""
+        if len(self.trials) >= self.settings.max_simulations:
+            raise SearchError(f"no convergence within {self.settings.max_simulations} simulations; "
+                              "raise max_simulations or tol")
+        trial = run(self.case, mass, first_violation=closing,
+                    progress=getattr(self.progress, "step", None))
+        self.trials.append(trial)
+        if hasattr(self.progress, "trial"):
+            self.progress.trial(trial)
+        return trial
+
+    def aim(self, trial: Trial) -> float | None:
+        """The open-loop model's root for the trial's binding constraint, shifted to its margin."""
+        return self.open_loop.root(trial.check.tightest, trial.mass, trial.check.margin,
+                                   self.settings.max_mass)
+
+    def result(self, start: float | None = None) -> DLCCResult:
+        tol, max_mass = self.settings.tol, self.settings.max_mass
+        guess = min(b.mass for name, b in self.bounds.items() if name != "static")
+        if start is not None and np.isfinite(start) and start > 0:
+            guess = min(guess, start)
+        lo, hi = self.bracket(guess)
+        if lo is None:  # infeasible without payload
+            return self.record(hi, hi)
+        if hi is None:
+            raise SearchError(f"still feasible at max_mass = {max_mass} kg; raise max_mass")
+        while hi.mass - lo.mass > tol:
+            x = _aim(_secant(lo.mass, hi.mass, lo.check.margin, hi.check.margin), lo.mass,
+                     hi.mass, tol)
+            trial = self.evaluate(x, closing=x - lo.mass <= tol)
+            lo, hi = (trial, hi) if trial.feasible else (lo, trial)
+        return self.record(lo, hi)
+
+    def bracket(self, guess: float):
+        """(feasible trial, infeasible trial) around the root. From the open-loop guess, run next
+        just past ``aim(first)`` (the predicted root), else 2 % towards the boundary; once two runs
+        sit on the same side, extrapolate their margins (secant) and step just past the predicted
+        root. (None, trial at 0) when even no payload fails."""
+        tol, max_mass = self.settings.tol, self.settings.max_mass
+        first = self.evaluate(min(max(guess, tol), max_mass))
+        step = max(0.02 * first.mass, 2 * tol)
+        sign = 1.0 if first.feasible else -1.0  # up from a feasible run, down from a failing one
+        last, previous = first, None
+        predicted = self.aim(first)
+        while True:
+            x = last.mass + sign * step
+            ahead = predicted is not None and (predicted - first.mass) * sign > -0.05 * tol
+            if previous is None and ahead:
+                x = predicted + sign * 0.45 * tol
+            elif previous is not None and last.check.margin != previous.check.margin:
+                root = _secant(previous.mass, last.mass, previous.check.margin, last.check.margin)
+                x = root + sign * step if (root - last.mass) * sign > 0 else x
+            if sign < 0 and x <= tol:
+                zero = self.evaluate(0.0)
+                return (zero, last) if zero.feasible else (None, zero)
+            if sign > 0 and last.mass >= max_mass:
+                return last, None
+            x = min(x, max_mass)
+            trial = self.evaluate(x, closing=sign > 0 and x - last.mass <= tol)
+            if trial.feasible != last.feasible:
+                return (trial, last) if trial.feasible else (last, trial)
+            previous, last, step = last, trial, 2 * step
+
+    def record(self, lo: Trial, hi: Trial) -> DLCCResult:
+        feasible = lo.feasible
+        where = lo.check.binding
+        reason = "" if feasible else "; ".join(str(v) for v in lo.check.violations)
+        return DLCCResult(
+            dlcc=lo.mass if feasible else 0.0, tol=self.settings.tol,
+            binding=Binding(where.constraint, where.joint, where.time, reason),
+            margins=lo.check.margins,
+            next_failure=list(hi.check.violations) if hi is not lo else [],
+            bounds=self.bounds, simulations=len(self.trials),
+            history=[t.as_dict() for t in self.trials], at_dlcc=lo, case=self.case.describe(),
+            provenance=provenance(self.case.robot))
+
+
+def _aim(root: float, lo: float, hi: float, tol: float) -> float:
+    """Where to run next: just past the estimated root, towards the farther end of the bracket,
+    and where a run that lands on the expected side closes the bracket to within ``tol``."""
+    if hi - root > root - lo:  # expect infeasible just above the root
+        x = root + 0.45 * tol
+        if root - lo <= 0.95 * tol:
+            x = min(x, lo + 0.95 * tol)
+    else:  # expect feasible just below it
+        x = root - 0.45 * tol
+        if hi - root <= 0.95 * tol:
+            x = max(x, hi - 0.95 * tol)
+    return min(max(x, lo + 0.05 * tol), hi - 0.05 * tol)
+
+
+def _secant(a, b, ga, gb) -> float:
+    if not (np.isfinite(ga) and np.isfinite(gb)) or ga == gb:
+        return (a + b) / 2
+    return a - ga * (b - a) / (gb - ga)

@@ -1,0 +1,691 @@
+"""Load and validate a robot (URDF), read its motors, attach a payload on a copy.
+
+Pinocchio supplies every dynamic quantity; this module only names them and guards the input.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import warnings
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import (
+    FrameNotFound,
+    InertiaError,
+    JointLimitError,
+    JointNotFound,
+    RobotFileError,
+    TaskError,
+)
+from . import urdf as urdf_file
+from .motors import EnvelopeKind, Motors, MotorSpec
+from .payload import Payload
+
+InertiaCheck = Literal["error", "warn"]
+
+GRAVITY = 9.81  # m/s^2, Pinocchio's default gravity magnitude
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A validated robot: Pinocchio model, which joints are controlled, motors, payload frame.
+
+    Build one with :func:`load_robot`. The model is never changed in place: :meth:`with_payload`
+    returns a new Robot with a copy of the model. Methods that evaluate the model take an optional
+    ``data`` (a ``pin.Data`` of this model) for loops; without one they make their own.
+    """
+
+    model: pin.Model
+    name: str
+    urdf: str
+    payload_frame: str
+    controlled: tuple[str, ...]
+    prescribed: tuple[str, ...]
+    motors: Motors
+    source: dict
+    payload: Payload | None = None
+    unloaded_model: pin.Model = field(repr=False, compare=False, default=None)
+
+    def __post_init__(self):
+        if self.unloaded_model is None:
+            object.__setattr__(self, "unloaded_model", self.model)
+
+    # ---------------------------------------------------------------------------- indices
+    @cached_property
+    def frame_id(self) -> int:
+        return frame_index(self.model, self.payload_frame)
+
+    def v_index(self, joints: Sequence[str]) -> np.ndarray:
+        """Velocity-vector indices of the named joints."""
+        ids = [self.model.getJointId(j) for j in joints]
+        return np.concatenate(
+            [np.arange(self.model.idx_vs[i], self.model.idx_vs[i] + self.model.nvs[i]) for i in ids]
+        ).astype(int) if ids else np.zeros(0, int)
+
+    @cached_property
+    def ic(self) -> np.ndarray:
+        """Velocity indices of the controlled joints."""
+        return self.v_index(self.controlled)
+
+    @cached_property
+    def ip(self) -> np.ndarray:
+        """Velocity indices of the prescribed joints (a wheeled base)."""
+        return self.v_index(self.prescribed)
+
+    @property
+    def total_mass(self) -> float:
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    def friction_smoothing(self, dt: float) -> np.ndarray:
+        """The friction's smoothing speed per controlled joint (rad/s) for RK4 steps of ``dt`` s
+        (:meth:`motors.Motors.friction_smoothing`, with M's diagonal at the neutral pose)."""
+        inertia = np.diag(self.mass_matrix(self.neutral()))[self.ic]
+        return self.motors.friction_smoothing(inertia, dt)
+
+    # ------------------------------------------------------------------------- payload
+    def with_payload(self, payload: Payload | float) -> Robot:
+        """A new Robot carrying ``payload`` (kg or :class:`Payload`) at the payload frame."""
+        if not isinstance(payload, Payload):
+            payload = Payload(float(payload))
+        model = pin.Model(self.unloaded_model)
+        frame = model.frames[self.frame_id]
+        model.inertias[frame.parentJoint] += frame.placement.act(payload.spatial_inertia())
+        return replace(self, model=model, payload=payload)
+
+    def without_payload(self) -> Robot:
+        """The same robot with no payload."""
+        return replace(self, model=self.unloaded_model, payload=None)
+
+    # ------------------------------------------------------------------------ dynamics
+    def _q(self, q, v=None):
+        """q (and v) as arrays of this model's sizes, or a TaskError saying which sizes."""
+        q = np.asarray(q, float)
+        if q.shape != (self.model.nq,) or (v is not None and np.shape(v) != (self.model.nv,)):
+            raise TaskError(f"{self.name} takes q of {self.model.nq} and v of {self.model.nv} "
+                            f"values, got {q.shape} and {np.shape(v) if v is not None else '-'}")
+        return q
+
+    def mass_matrix(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
+        """M(q), symmetric (kg, kg m, kg m^2)."""
+        return pin.crba(self.model, data or self.model.createData(), self._q(q)).copy()
+
+    def coriolis(self, q: np.ndarray, v: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
+        """C(q, v) with dM/dt - 2C skew-symmetric."""
+        return pin.computeCoriolisMatrix(self.model, data or self.model.createData(),
+                                         self._q(q, v), v).copy()
+
+    def gravity(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
+        """g(q), generalized gravity (N, N m)."""
+        return pin.computeGeneralizedGravity(self.model, data or self.model.createData(),
+                                             self._q(q)).copy()
+
+    def nonlinear_effects(self, q: np.ndarray, v: np.ndarray,
+                          data: pin.Data | None = None) -> np.ndarray:
+        """C(q, v) v + g(q)."""
+        return pin.nonLinearEffects(self.model, data or self.model.createData(), self._q(q, v),
+                                    v).copy()
+
+    def inverse_dynamics(self, q, v, a, data: pin.Data | None = None) -> np.ndarray:
+        """tau = M(q) a + C(q, v) v + g(q) (RNEA)."""
+        return pin.rnea(self.model, data or self.model.createData(), self._q(q, v), v, a).copy()
+
+    def frame_pose(self, q: np.ndarray, frame: str | None = None,
+                   data: pin.Data | None = None) -> pin.SE3:
+        """World placement of a frame (the payload frame by default)."""
+        fid, data = self._frame(frame), data or self.model.createData()
+        pin.framesForwardKinematics(self.model, data, self._q(q))
+        return pin.SE3(data.oMf[fid])
+
+    def frame_jacobian(self, q: np.ndarray, frame: str | None = None,
+                       data: pin.Data | None = None) -> np.ndarray:
+        """6 x nv Jacobian [linear; angular] at the frame origin, in world-aligned axes."""
+        fid = self._frame(frame)
+        J = pin.computeFrameJacobian(self.model, data or self.model.createData(), self._q(q), fid,
+                                     pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return np.reshape(J, (6, self.model.nv)).copy()  # a 1-dof model comes back flat
+
+    def body_placements(self, q: np.ndarray, data: pin.Data | None = None) -> list[pin.SE3]:
+        """World placement of every joint body (index 0 is the universe)."""
+        data = data or self.model.createData()
+        pin.forwardKinematics(self.model, data, self._q(q))
+        return [pin.SE3(m) for m in data.oMi]
+
+    def position_limits(self) -> list[tuple[str, int, float, float]]:
+        """(joint, q index, lower, upper) of every controlled joint with a position range."""
+        return position_limits(self.model, self.controlled)
+
+    def _frame(self, frame: str | None) -> int:
+        return self.frame_id if frame is None else frame_index(self.model, frame)
+
+    def neutral(self) -> np.ndarray:
+        return pin.neutral(self.model)
+
+    def configuration(self, angles, q: np.ndarray | None = None) -> np.ndarray:
+        """q with the controlled joints at ``angles`` (one value per controlled joint: rad or m).
+
+        Continuous joints (two q entries each) are filled from their angle.
+        """
+        angles = np.asarray(angles, float)
+        if angles.shape != (len(self.ic),) or not np.isfinite(angles).all():
+            raise TaskError(f"{len(self.ic)} finite controlled-joint values expected (one per "
+                            f"joint: {', '.join(self.controlled)}), got {angles.tolist()}")
+        base = self.neutral() if q is None else q.copy()
+        for name, angle in zip(self.controlled, angles):
+            j = self.model.getJointId(name)
+            iq, nq = self.model.idx_qs[j], self.model.nqs[j]
+            base[iq:iq + nq] = [np.cos(angle), np.sin(angle)] if nq == 2 else angle
+        return base
+
+    def summary(self) -> str:
+        """A few lines that describe the robot."""
+        lines = [
+            f"robot {self.name}: nq = {self.model.nq}, nv = {self.model.nv}, "
+            f"moving mass {self.total_mass:.3f} kg, payload frame '{self.payload_frame}'",
+            f"source {self.source['path']} (sha256 {self.source['sha256'][:12]})",
+        ]
+        for name, kind, torque, speed in zip(self.motors.names, self.motors.kinds,
+                                             self.motors.torque_scale, self.motors.speed_limit):
+            lines.append(f"  controlled {name:<12} {kind:<9} {torque:8.2f} N m at rest, "
+                         f"speed limit {speed:8.2f} rad/s")
+        lines += [f"  prescribed {name}" for name in self.prescribed]
+        return "\n".join(lines)
+
+
+def position_limits(model: pin.Model, joints: Sequence[str]) -> list[tuple[str, int, float, float]]:
+    """(joint, q index, lower, upper) of each named joint with a position range (continuous
+    joints have none)."""
+    out = []
+    for name in joints:
+        j = model.getJointId(name)
+        if model.nqs[j] == model.nvs[j]:
+            i = model.idx_qs[j]
+            out.append((name, i, float(model.lowerPositionLimit[i]),
+                        float(model.upperPositionLimit[i])))
+    return out
+
+
+def frame_index(model: pin.Model, name: str) -> int:
+    """Index of the frame called ``name``; a body frame wins when a joint frame shares the name."""
+    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not matches:
+        raise FrameNotFound(name, [f.name for f in model.frames])
+    bodies = [i for i in matches if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or matches)[0]
+
+
+
+# ================================================================================== loading
+
+
+def load_robot(
+    source: str | Path,
+    *,
+    payload_frame: str = "ee",
+    package_dirs: Sequence[str | Path] | None = None,
+    motors: Mapping[str, tuple[float, float] | MotorSpec] | None = None,
+    prescribed: Sequence[str] = (),
+    locked_joints: Mapping[str, float] | None = None,
+    joint_limits: Mapping[str, tuple[float, float]] | None = None,
+    envelope: EnvelopeKind | None = None,
+    inertia_check: InertiaCheck = "error",
+) -> Robot:
+    """Load and validate a robot.
+
+    Args:
+        source: a URDF path, a URDF string, the name of a URDF shipped with the package
+            (``sixr``, ``mobile_2link``) or an ``example-robot-data`` name (``ur5``, ``panda``, ...).
+        payload_frame: frame that carries the load.
+        package_dirs: folders that ``package://`` mesh paths resolve against.
+        motors: ``{joint: spec}`` overriding what the URDF says: a :class:`motors.MotorSpec`, a
+            table of its fields, or ``(stall_torque N m, no_load_speed rad/s)`` for a DC line.
+        prescribed: joints that follow a prescribed motion (a wheeled base) rather than motors.
+        locked_joints: ``{joint: position}`` made fixed at that position (fingers of a hand).
+        joint_limits: ``{joint: (lower, upper)}`` position limits that replace the URDF's.
+        envelope: the envelope of motors read from the URDF: ``box`` (what ``<limit effort
+            velocity>`` means) by default, ``dc`` for the paper's robots shipped with the package
+            (their limits are Table 3's stall torques and no-load speeds).
+        inertia_check: ``error`` refuses a link inertia that no rigid body has; ``warn`` keeps
+            it, names it in a warning and in ``source["warnings"]`` (published models that break
+            the triangle inequality by round-off, e.g. RTB's Puma 560).
+
+    Raises:
+        RobotFileError, UnsupportedJoint, InertiaError, JointLimitError, MotorDataError,
+        FrameNotFound, JointNotFound.
+    """
+    twice = sorted({n for n in prescribed if list(prescribed).count(n) > 1})
+    if twice:
+        raise TaskError(f"joint '{twice[0]}' is listed twice in prescribed; list each once")
+    for name, position in (locked_joints or {}).items():
+        if isinstance(position, bool) or not isinstance(position, int | float) or not np.isfinite(
+                position):
+            raise JointLimitError(f"joint '{name}': locked position must be a finite number, got "
+                                  f"{position!r}")
+    original, path, dirs = urdf_file.read_source(source, package_dirs)
+    root = urdf_file.parse(original, path)
+    urdf_file.check_numbers(root)
+    notes = [f"joint '{name}' is fixed: its <mimic> tag is ignored"
+             for name in urdf_file.drop_fixed_mimics(root)]
+    if locked_joints:
+        urdf_file.lock(root, locked_joints)
+    text = ET.tostring(root, encoding="unicode") if locked_joints or notes else original
+    notes += urdf_file.check_structure(root, inertia_check)
+    parser = []
+    try:
+        with urdf_file.captured_stderr(parser):
+            model = pin.buildModelFromXML(text)
+    except (ValueError, RuntimeError) as exc:
+        said = "; ".join(parser) or str(exc)
+        raise RobotFileError(f"{path or 'URDF string'}: Pinocchio's URDF parser refuses it: "
+                             f"{said}") from None
+    read = sum(inertia.mass for inertia in model.inertias)
+    given = urdf_file.masses(root)
+    if abs(read - given) > 1e-9 * max(1.0, given):
+        raise RobotFileError(f"{path or 'URDF string'}: Pinocchio's URDF parser read {read:.6g} kg "
+                             f"of the {given:.6g} kg of mass the file gives"
+                             + (f" ({'; '.join(parser)})" if parser else "")
+                             + "; fix the <inertial> it could not read")
+    notes += [f"the URDF parser says: {line}" for line in parser]
+    for note in notes:
+        warnings.warn(f"{path or 'URDF'}: {note}", RobotFileWarning, stacklevel=2)
+    for name, limits in (joint_limits or {}).items():
+        _set_limits(model, name, limits)
+    joint_names = list(model.names)[1:]
+    if not joint_names:
+        raise RobotFileError(f"{path or 'URDF string'} has no moving joint: nothing to control")
+    for name in prescribed:
+        if name not in joint_names:
+            raise JointNotFound(name, joint_names)
+    controlled = tuple(n for n in joint_names if n not in prescribed)
+    if model.frames[frame_index(model, payload_frame)].parentJoint == 0:
+        raise FrameNotFound(payload_frame, [f.name for f in model.frames if f.parentJoint > 0],
+                            "is fixed to the world and carries nothing; choose a frame on a "
+                            "moving link")
+    _check_moving_mass(model, urdf_file.child_links(root))
+    urdf_file.check_position_limits(position_limits(model, controlled))
+    source_info = {
+        "path": str(path) if path else "<string>",
+        "sha256": hashlib.sha256(original.encode()).hexdigest(),
+        "package_dirs": [str(d) for d in dirs],
+        "locked_joints": dict(locked_joints or {}),
+        "joint_limits": {k: list(v) for k, v in (joint_limits or {}).items()},
+        "warnings": notes,
+    }
+    shipped = path is not None and path.parent == urdf_file.models_dir().resolve()
+    _rotor_parameters(model, source, path)
+    table = _motors(model, controlled, motors or {}, envelope or ("dc" if shipped else "box"))
+    for name, armature in zip(table.names, table.armature):
+        model.armature[model.idx_vs[model.getJointId(name)]] = armature
+    return Robot(model, root.get("name", "robot"), text, payload_frame, controlled,
+                 tuple(prescribed), table, source_info)
+
+
+class RobotFileWarning(UserWarning):
+    """Something in a robot file that was kept or ignored rather than refused."""
+
+
+def _rotor_parameters(model: pin.Model, source, path: Path | None) -> None:
+    """example-robot-data's SRDF rotor inertia and gear ratio (model.rotorInertia,
+    model.rotorGearRatio), when the robot ships them."""
+    import example_robot_data as erd
+
+    name = str(source)
+    if path is None or name not in erd.ROBOTS:
+        return
+    srdf = urdf_file.example_robot_files(name)[2]
+    if srdf is not None and srdf.exists() and "rotor_params" in srdf.read_text():
+        pin.loadRotorParameters(model, str(srdf), False)
+
+
+def _check_moving_mass(model: pin.Model, children: Mapping[str, str]) -> None:
+    """Every moving joint must move some mass, or M(q) is singular."""
+    subtree_mass = np.array([inertia.mass for inertia in model.inertias])
+    for j in range(model.njoints - 1, 0, -1):
+        subtree_mass[model.parents[j]] += subtree_mass[j]
+    for j in range(1, model.njoints):
+        if not subtree_mass[j] > 0:
+            link = children.get(model.names[j], "?")
+            raise InertiaError(
+                f"joint '{model.names[j]}' moves no mass: link '{link}' and everything beyond it "
+                "have no <inertial>, so M(q) is singular; add an <inertial> to that link"
+            )
+
+
+def _motors(model: pin.Model, controlled, table: Mapping, envelope: EnvelopeKind) -> Motors:
+    """Each controlled joint's motor: ``table``'s spec (or a ``envelope`` spec), its missing
+    fields taken from the URDF and SRDF values of that joint."""
+    joint_names = list(model.names)[1:]
+    for name in table:
+        if name not in joint_names:
+            raise JointNotFound(name, joint_names)
+    specs = {}
+    for name in controlled:
+        iv = model.idx_vs[model.getJointId(name)]
+        file = {"effort": float(model.upperEffortLimit[iv]),
+                "velocity": float(model.upperVelocityLimit[iv]),
+                "viscous_friction": float(model.damping[iv]),
+                "coulomb_friction": float(model.friction[iv]),
+                "rotor_inertia": float(model.rotorInertia[iv]),
+                "gear_ratio": float(model.rotorGearRatio[iv])}
+        given = table.get(name)
+        spec = MotorSpec(envelope) if given is None else MotorSpec.of(given)
+        specs[name] = spec.filled(file)
+    return Motors.of(specs)
+
+
+def _set_limits(model: pin.Model, name: str, limits) -> None:
+    names = list(model.names)[1:]
+    if name not in names:
+        raise JointNotFound(name, names)
+    try:
+        lower, upper = (float(x) for x in limits)
+    except (TypeError, ValueError):
+        raise JointLimitError(f"joint '{name}': joint_limits must be (lower, upper), got "
+                              f"{limits!r}") from None
+    j = model.getJointId(name)
+    if model.nqs[j] != model.nvs[j]:
+        raise JointLimitError(f"joint '{name}' is continuous and has no position range; make it "
+                              "revolute in the URDF to limit it")
+    iq = model.idx_qs[j]
+    model.lowerPositionLimit[iq], model.upperPositionLimit[iq] = lower, upper
+
+
+# ================================================================================ dlcc info
+
+PAYLOAD_FRAMES = ("tool0", "ee")  # tried in this order when no payload frame is given
+TOOL_NAMES = ("tcp", "end_effector", "flange", "tool")  # then frames named like these
+ENVELOPE_FIELDS = {"dc": ("stall_torque", "no_load_speed"), "box": ("effort", "velocity"),
+                   "datasheet": ("peak_torque", "rated_speed", "no_load_speed")}
+REACH_SAMPLES = 2000
+
+
+def describe(source, *, payload_frame: str | None = None, q=None, seed: int = 0,
+             q_label: str = "--q", **options) -> str:
+    """What ``dlcc info`` prints of a robot (a URDF path or string, a shipped or an
+    example-robot-data name): the payload frame (``payload_frame``, else ``tool0``, ``ee`` or
+    the last frame of the last moving link, and which), every joint (kind, position limits,
+    motor data and envelope), the frames, the moving mass, the payload frame's pose at the
+    neutral configuration and at ``q`` (one value per controlled joint), and the reach from
+    the first controlled joint over REACH_SAMPLES configurations inside the limits, next to the
+    chain's length (a bound). ``options``: :func:`load_robot`'s keywords (a case file's
+    ``[robot]``).
+
+    What a case would have to add is supplied here so that any robot can be described, and
+    said: a mimic joint is locked at 0 (or its nearest limit), a joint without a position range
+    gets +-pi, joints without motor data get a placeholder motor; joints without motor data
+    that carry every motorized joint (a wheeled base: x, y, heading) are shown as prescribed.
+    """
+    text, path, _ = urdf_file.read_source(source, options.get("package_dirs"))
+    root = urdf_file.parse(text, path)
+    options = {"inertia_check": "warn", **options}  # describe what no rigid body has, and say
+    notes, options = _info_options(root, options)
+    frames = _frame_names(text, options)
+    if payload_frame:
+        chosen, why = payload_frame, "given"
+    else:
+        chosen, why = _pick_frame(frames)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        robot = load_robot(source, payload_frame=chosen, **options)
+    notes += [str(w.message) for w in caught]
+    return _describe(robot, why, notes, frames, q, seed, q_label)
+
+
+def _info_options(root: ET.Element, options: dict) -> tuple[list[str], dict]:
+    """Fill in what loading needs and a URDF may lack; (notes saying what, the options)."""
+    notes = []
+    locked = dict(options.get("locked_joints") or {})
+    limits = {k: tuple(v) for k, v in (options.get("joint_limits") or {}).items()}
+    motors = dict(options.get("motors") or {})
+    prescribed = list(options.get("prescribed") or ())
+    joints = {j.get("name"): j for j in root.findall("joint")}  # not <transmission>'s
+    parent_of = {j.find("child").get("link"): j for j in joints.values()
+                 if j.find("child") is not None}
+    moving = [n for n, j in joints.items() if j.get("type") not in ("fixed", "floating", "planar")
+              and n not in locked]
+
+    def number(element, key):
+        try:
+            return float(element.get(key)) if element is not None and element.get(key) else 0.0
+        except ValueError:
+            return 0.0
+
+    for name, joint in joints.items():
+        mimic = joint.find("mimic")
+        if mimic is None or joint.get("type") == "fixed" or name in locked:
+            continue
+        pair = [n for n in (mimic.get("joint"), name) if n in joints and n not in locked]
+        for n in pair:  # a mimic pair is a gripper: both locked
+            lim = joints[n].find("limit")
+            lo, hi = number(lim, "lower"), number(lim, "upper")
+            locked[n] = min(max(0.0, lo), hi) if hi > lo else 0.0
+        notes.append(f"{name} mimics {mimic.get('joint')} (a gripper): "
+                     + ", ".join(f"{n} locked at {locked[n]:g}" for n in pair)
+                     + " here (a case needs [robot] locked_joints = { "
+                     + ", ".join(f"{n} = ..." for n in pair) + " })")
+    moving = [n for n in moving if n not in locked]
+    bare = []
+    for name in moving:
+        joint, lim = joints[name], joints[name].find("limit")
+        if name in motors or name in prescribed:
+            continue
+        if number(lim, "effort") <= 0 or number(lim, "velocity") <= 0:
+            bare.append(name)
+    # joints without motors that carry every motorized joint: a base, prescribed
+    motorized = [n for n in moving if n not in bare and n not in prescribed]
+
+    def ancestors(name):
+        out, link = [], joints[name].find("parent").get("link")
+        while link in parent_of:
+            out.append(parent_of[link].get("name"))
+            link = parent_of[link].find("parent").get("link")
+        return out
+
+    if motorized:
+        common = set(ancestors(motorized[0]))
+        for name in motorized[1:]:
+            common &= set(ancestors(name))
+        base = [n for n in bare if n in common]
+        if base:
+            prescribed += base
+            notes.append(f"{', '.join(base)}: no motor data, and they carry every motorized joint "
+                         "(a base): shown as prescribed (a case gives [robot] prescribed = "
+                         f"{json_list(base)} and the base's motion in [task.base])")
+        bare = [n for n in bare if n not in base]
+    for name in bare:
+        motors[name] = MotorSpec("box", effort=1.0, velocity=1.0)
+        notes.append(f"{name}: no motor data in the URDF (effort / velocity 0): a case needs "
+                     f"[robot.motors.{name}]; a placeholder is used here")
+    for name in moving:
+        joint = joints[name]
+        if joint.get("type") in ("revolute", "prismatic") and name not in prescribed and \
+                name not in limits:
+            lim = joint.find("limit")
+            lo, hi = number(lim, "lower"), number(lim, "upper")
+            if not hi > lo:
+                limits[name] = (-np.pi, np.pi)
+                notes.append(f"{name}: no position range in the URDF (limits {lo:g} and {hi:g}): "
+                             f"a case needs [robot] joint_limits = {{ {name} = [lower, upper] }};"
+                             " +-pi is used here")
+    options.update(locked_joints=locked, joint_limits=limits, motors=motors,
+                   prescribed=tuple(prescribed))
+    return notes, options
+
+
+def json_list(names) -> str:
+    return "[" + ", ".join(f'"{n}"' for n in names) + "]"
+
+
+def _frame_names(text: str, options: dict) -> list[tuple[str, int]]:
+    """(name, parent joint) of every frame of the model the options would build."""
+    root = urdf_file.parse(text, None)
+    if options.get("locked_joints"):
+        urdf_file.lock(root, options["locked_joints"])
+    urdf_file.drop_fixed_mimics(root)
+    parser: list[str] = []
+    with urdf_file.captured_stderr(parser):
+        model = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
+    return [(f.name, int(f.parentJoint)) for f in model.frames]
+
+
+def _pick_frame(frames: list[tuple[str, int]]) -> tuple[str, str]:
+    names = [n for n, parent in frames if parent > 0]
+    for name in PAYLOAD_FRAMES:
+        if name in names:
+            return name, f"'{name}' found (tried {', '.join(PAYLOAD_FRAMES)} first)"
+    for part in TOOL_NAMES:
+        found = [n for n in names if part in n.lower()]
+        if found:
+            return found[-1], (f"no {' or '.join(PAYLOAD_FRAMES)}; the last frame named like "
+                               f"'*{part}*'; give another with --frame")
+    last = max(parent for _, parent in frames)
+    name = [n for n, parent in frames if parent == last][-1]
+    return name, (f"the last frame of the last moving link (no {' or '.join(PAYLOAD_FRAMES)}); "
+                  "give another with --frame")
+
+
+def _pose(robot: Robot, q: np.ndarray) -> str:
+    M = robot.frame_pose(q)
+    rpy = pin.rpy.matrixToRpy(M.rotation)
+    return (f"position [{', '.join(f'{x:.4f}' for x in M.translation)}] m, rpy "
+            f"[{', '.join(f'{x:.4f}' for x in rpy)}] rad")
+
+
+def _angles(robot: Robot, q: np.ndarray) -> list[float]:
+    out = []
+    for name in robot.controlled:
+        j = robot.model.getJointId(name)
+        iq, nq = robot.model.idx_qs[j], robot.model.nqs[j]
+        out.append(float(np.arctan2(q[iq + 1], q[iq])) if nq == 2 else float(q[iq]))
+    return out
+
+
+def _reach(robot: Robot, seed: int) -> tuple[str, float, float]:
+    """(first controlled joint, the largest sampled distance of the payload frame from its
+    axis, the chain's length from it to the frame: a bound on that distance)."""
+    model, data = robot.model, robot.model.createData()
+    first = robot.controlled[0]
+    j = model.getJointId(first)
+    q0 = robot.neutral()
+    pin.framesForwardKinematics(model, data, q0)
+    origin = data.oMi[j].translation.copy()
+    axis = _axis(model, j, data)
+    limits = {n: (lo, hi) for n, _, lo, hi in robot.position_limits()}
+    rng = np.random.default_rng(seed)
+    best = 0.0
+    for _ in range(REACH_SAMPLES):
+        angles = [rng.uniform(*limits.get(n, (-np.pi, np.pi))) for n in robot.controlled]
+        q = robot.configuration(angles, q0)
+        pin.framesForwardKinematics(model, data, q)
+        r = data.oMf[robot.frame_id].translation - origin
+        if axis is not None:
+            r = r - (r @ axis) * axis
+        best = max(best, float(np.linalg.norm(r)))
+    length, k = 0.0, model.frames[robot.frame_id].parentJoint
+    length += float(np.linalg.norm(model.frames[robot.frame_id].placement.translation))
+    while k > j:
+        length += float(np.linalg.norm(model.jointPlacements[k].translation))
+        k = model.parents[k]
+    return first, best, length
+
+
+def _axis(model: pin.Model, j: int, data: pin.Data):
+    """The world axis of a revolute joint (None for other kinds)."""
+    kind = model.joints[j].shortname()
+    letter = kind[-1].lower() if kind.startswith(("JointModelR", "JointModelRUB")) else None
+    if kind.startswith("JointModelRevoluteUnaligned") or kind.startswith(
+            "JointModelRevoluteUnboundedUnaligned"):
+        local = np.asarray(model.joints[j].extract().axis, float)
+    elif letter in ("x", "y", "z"):
+        local = np.eye(3)["xyz".index(letter)]
+    else:
+        return None
+    axis = data.oMi[j].rotation @ local
+    return axis / np.linalg.norm(axis)
+
+
+def _kind(model: pin.Model, name: str) -> str:
+    j = model.getJointId(name)
+    short = model.joints[j].shortname()
+    if model.nqs[j] == 2 and model.nvs[j] == 1:
+        return "continuous"
+    return "prismatic" if "Prismatic" in short or short.startswith("JointModelP") else "revolute"
+
+
+def _describe(robot: Robot, why: str, notes, frames, q, seed: int, q_label: str) -> str:
+    model = robot.model
+    moving_mass = float(sum(i.mass for i in model.inertias[1:]))
+    lines = [f"robot {robot.name}: {len(robot.controlled)} controlled joints, "
+             f"nq = {model.nq}, nv = {model.nv}, moving mass {moving_mass:.3f} kg",
+             f"source {robot.source['path']} (sha256 {robot.source['sha256'][:12]})",
+             f"payload frame '{robot.payload_frame}': {why}", "", "joints:"]
+    limits = {n: (lo, hi) for n, _, lo, hi in robot.position_limits()}
+    given = robot.source.get("joint_limits", {})
+    specs = dict(zip(robot.motors.names, robot.motors.specs))
+    for name, torque, speed in zip(robot.motors.names, robot.motors.torque_scale,
+                                   robot.motors.speed_limit):
+        kind = _kind(model, name)
+        unit = "m" if kind == "prismatic" else "rad"
+        rng = (f"[{limits[name][0]:.4g}, {limits[name][1]:.4g}] {unit}" if name in limits
+               else "none (continuous)")
+        if name in given:
+            rng += " (set here, not in the URDF)"
+        spec = specs[name]
+        used = ENVELOPE_FIELDS[spec.envelope]
+        data = {k: v for k, v in spec.as_dict().items() if k in used or (
+            k in ("rated_torque", "speed_limit") and v is not None) or (
+            k in ("efficiency", "gear_ratio") and v != 1.0) or (
+            k in ("rotor_inertia", "viscous_friction", "coulomb_friction") and v != 0.0)}
+        fields = ", ".join(f"{k} {v:g}" for k, v in data.items() if isinstance(v, float))
+        force = "N" if kind == "prismatic" else "N m"
+        lines.append(f"  {name:<24} {kind:<10} range {rng:<28} motor {spec.envelope}: {fields} "
+                     f"({torque:.4g} {force} at rest, speed limit {speed:.4g} "
+                     f"{'m' if kind == 'prismatic' else 'rad'}/s)")
+    for name in robot.prescribed:
+        lines.append(f"  {name:<24} {_kind(model, name):<10} prescribed (follows a given motion; "
+                     "no motor)")
+    for name, value in robot.source.get("locked_joints", {}).items():
+        lines.append(f"  {name:<24} locked at {value:g}")
+    moving = [n for n, parent in frames if parent > 0]
+    lines += ["", f"frames on moving links ({len(moving)}; any can be the payload frame):"]
+    lines += _wrapped(moving, robot.payload_frame)
+    q0 = robot.neutral()
+    lines += ["", "payload frame pose:"]
+    lines.append(f"  at the neutral configuration (q = {_fmt(_angles(robot, q0))}): "
+                 f"{_pose(robot, q0)}")
+    outside = [n for n, (lo, hi) in limits.items()
+               if not lo <= _angles(robot, q0)[list(robot.controlled).index(n)] <= hi]
+    if outside:
+        lines.append(f"    (outside the range of {', '.join(outside)}: not a pose it can take)")
+    if q is not None:
+        lines.append(f"  at {q_label} {_fmt(q)}: {_pose(robot, robot.configuration(q, q0))}")
+    first, reach, bound = _reach(robot, seed)
+    lines += ["", f"reach from {first}'s axis: {reach:.4f} m (largest over {REACH_SAMPLES} "
+              f"configurations inside the limits; the chain from {first} to the frame is "
+              f"{bound:.4f} m long, a bound)"]
+    if notes:
+        lines += ["", "notes:"] + [f"  {n}" for n in notes]
+    return "\n".join(lines)
+
+
+def _fmt(values) -> str:
+    return "[" + ", ".join(f"{float(v):.4g}" for v in values) + "]"
+
+
+def _wrapped(names, mark: str, width: int = 96) -> list[str]:
+    lines, line = [], " "
+    for n in names:
+        item = f" {n}{' (payload)' if n == mark else ''},"
+        if len(line) + len(item) > width:
+            lines.append(line)
+            line = " "
+        line += item
+    lines.append(line.rstrip(","))
+    return lines

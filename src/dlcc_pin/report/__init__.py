@@ -1,0 +1,1 @@
+"""What a person reads: figures, the meshcat playback, the HTML report."""

@@ -1,0 +1,380 @@
+"""Desired joint trajectory from a task: Newton pose solves and resolved rates (paper eq. 37).
+
+At every sample the pose is solved by Newton's method from the previous sample (so nothing drifts),
+then the joint rates follow from V = J qdot (eq. 37) and the accelerations from
+Vdot = J qddot + Jdot qdot, all exact: no finite differences. A prescribed base enters through its
+own columns of J: J_c qdot_c = V - J_b qdot_b.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import blas, lapack
+
+from ..errors import TaskError
+from ..model.robot import Robot
+from ..rk4 import rk4_step
+from .base import BaseMotion
+from .trajectory import PiecewisePath
+
+WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True)
+class Task:
+    """What the payload frame must do.
+
+    Attributes:
+        path: Cartesian path of the frame origin (2-D: x, y; 3-D: x, y, z), or a joint path when
+            ``joint_space`` is set (one column per controlled joint).
+        hold_orientation: keep the frame's initial orientation (3-D paths); the initial orientation
+            comes from a position-only Newton solve from ``seed``.
+        orientation: (R_start, R_end) world rotations; the frame turns from one to the other about
+            a fixed axis with the path's timing law (overrides ``hold_orientation``).
+        seed: controlled-joint angles (one per joint) guessing the first pose (picks the branch).
+        base: prescribed base motion (a wheeled base), or None.
+        joint_space: the path is in joint space.
+        min_singular_value: smallest allowed singular value of the task Jacobian.
+    """
+
+    path: PiecewisePath
+    hold_orientation: bool = True
+    orientation: tuple[np.ndarray, np.ndarray] | None = None
+    seed: np.ndarray | None = None
+    base: BaseMotion | None = None
+    joint_space: bool = False
+    min_singular_value: float = 1e-3
+
+    def __post_init__(self):
+        if not (np.isfinite(self.min_singular_value) and self.min_singular_value >= 0):
+            raise TaskError(f"min_singular_value must be a number >= 0 (0 turns the singularity "
+                            f"guard off), got {self.min_singular_value}")
+
+    @property
+    def duration(self) -> float:
+        return self.path.duration
+
+
+@dataclass(frozen=True)
+class DesiredTrajectory:
+    """Desired motion sampled at ``t``: full-model q (N, nq), v and a (N, nv).
+
+    ``x_task`` is the desired position of the payload frame (N, 3) (for a planar task, z is the
+    height the frame keeps); ``rotation`` its orientation (N, 3, 3).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    x_task: np.ndarray
+    rotation: np.ndarray
+    min_singular_value: float
+    info: dict = field(default_factory=dict)
+
+
+def _rows(task: Task) -> np.ndarray:
+    dim = task.path.points.shape[1]
+    if dim == 2:
+        return np.array([0, 1])
+    if dim == 3:
+        return np.arange(6) if task.hold_orientation or task.orientation else np.arange(3)
+    raise TaskError(f"a Cartesian path has 2 or 3 coordinates, got {dim}")
+
+
+def orientation_profile(task: Task, t: np.ndarray, R_hold: np.ndarray):
+    """World rotation, angular velocity and angular acceleration of the frame at ``t``."""
+    if task.orientation is None:
+        return np.repeat(R_hold[None], len(t), 0), np.zeros((len(t), 3)), np.zeros((len(t), 3))
+    R0, Rf = (np.asarray(R, float) for R in task.orientation)
+    axis = pin.log3(R0.T @ Rf)  # body axis times angle (rad)
+    starts, T = task.path.starts[0], task.path.duration
+    s, ds, dds = task.path.law((t - starts) / T)
+    R = np.array([R0 @ pin.exp3(si * axis) for si in s])
+    return R, (ds / T)[:, None] * (R0 @ axis), (dds / T**2)[:, None] * (R0 @ axis)
+
+
+def _pad(p: np.ndarray) -> np.ndarray:
+    """Points (K, 2 or 3) as (K, 3): 2-D points get z = 0 (compared only in x, y)."""
+    return np.pad(p, ((0, 0), (0, 3 - p.shape[1])))
+
+
+class _Solver:
+    """Newton pose solver and rate resolver on the controlled joints of one robot.
+
+    :meth:`state` runs one kinematic pass (placements and joint Jacobians together); the Newton
+    steps and the rates read it, so a converged sample costs three passes: the warm-started
+    guess, the check after one step (whose Jacobian the rates reuse), the velocity pass for
+    J_dot q_dot. Small solves go straight to LAPACK.
+    """
+
+    def __init__(self, robot: Robot, rows: np.ndarray, frame_id: int):
+        self.robot, self.model, self.data = robot, robot.model, robot.model.createData()
+        self.rows, self.fid = rows, frame_id
+        self.ic, self.ip = robot.ic, robot.ip
+        self.at = None  # the q of the last state
+
+    def state(self, q) -> None:
+        """Frame placement and Jacobian (world-aligned, 6 x nv) at q."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacement(self.model, self.data, self.fid)
+        self.pose = self.data.oMf[self.fid]
+        self.J = np.reshape(pin.getFrameJacobian(self.model, self.data, self.fid, WORLD),
+                            (6, self.model.nv))
+        self.at = q
+
+    def error(self, q, p_des, R_des, rows=None) -> np.ndarray:
+        """Task error at q against the position ``p_des`` (3,) and rotation ``R_des`` (or None)."""
+        self.state(q)
+        err = np.zeros(6)
+        err[:3] = p_des - self.pose.translation
+        if R_des is not None:
+            err[3:] = pin.log3(R_des @ self.pose.rotation.T)
+        return err[self.rows if rows is None else rows]
+
+    def jacobian(self, q, rows=None) -> np.ndarray:
+        if self.at is not q:
+            self.state(q)
+        return self.J[self.rows if rows is None else rows]
+
+    def newton(self, q, p_des, R_des, rows=None, iters=200, tol=1e-12):
+        """Damped Newton on the controlled joints; (q, converged). ``rows``: task rows to solve."""
+        rows = self.rows if rows is None else rows
+        for _ in range(iters):
+            err = self.error(q, p_des, R_des, rows)
+            size = blas.dnrm2(err)
+            if size < tol:
+                return q, True
+            J = self.J[rows][:, self.ic]
+            damping = 1e-6 + 1e-2 * min(1.0, size)
+            step = J.T @ _spd(J @ J.T + damping**2 * np.eye(len(rows)), err)
+            step *= min(1.0, 0.3 / np.abs(step).max())  # at most 0.3 rad (or m) per step
+            dq = np.zeros(self.model.nv)
+            dq[self.ic] = step
+            q = pin.integrate(self.model, q, dq)
+        return q, np.linalg.norm(self.error(q, p_des, R_des, rows)) < 1e-9
+
+    def rates(self, q, v_base, a_base, xd, xdd):
+        """Controlled-joint velocity and acceleration for task rates xd, xdd (rows of 6)."""
+        nv = self.model.nv
+        J = self.jacobian(q)
+        Jc = np.ascontiguousarray(J[:, self.ic])
+        sigma = float(lapack.dgesdd(Jc, compute_uv=0)[1].min())
+        if not sigma > 1e-12:  # exactly singular: no rates to solve for (the caller explains)
+            return np.full(nv, np.nan), np.full(nv, np.nan), 0.0
+        lu, piv, _ = lapack.dgetrf(Jc)
+        v = np.zeros(nv)
+        v[self.ip] = v_base
+        v[self.ic] = lapack.dgetrs(lu, piv, xd - J[:, self.ip] @ v_base)[0]
+        a0 = np.zeros(nv)
+        a0[self.ip] = a_base
+        pin.forwardKinematics(self.model, self.data, q, v, a0)
+        drift = pin.getFrameClassicalAcceleration(self.model, self.data, self.fid, WORLD).vector
+        a = a0.copy()
+        a[self.ic] = lapack.dgetrs(lu, piv, xdd - drift[self.rows])[0]
+        return v, a, sigma
+
+
+def _spd(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with M x = b for a small symmetric positive definite M (LAPACK dposv)."""
+    return lapack.dposv(M, b)[1]
+
+
+def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
+    """Sample the joint motion that makes the payload frame follow ``task`` at times ``t`` (s)."""
+    t = np.asarray(t, float)
+    if t.ndim != 1 or len(t) < 2 or not np.isfinite(t).all() or not (np.diff(t) > 0).all():
+        raise TaskError("sample times must be at least two finite, increasing times (s); use "
+                        "trajectory.time_grid(duration, step)")
+    if (task.base is None) != (len(robot.ip) == 0):
+        raise TaskError(f"{robot.name} has prescribed joints ({', '.join(robot.prescribed)}): give "
+                        "their motion ([task.base])" if len(robot.ip) else
+                        f"{robot.name} has no prescribed joints: a base motion ([task.base]) "
+                        "does not apply; name them in robot.prescribed")
+    if task.joint_space:
+        return _joint_space(robot, task, t)
+    rows = _rows(task)
+    redundant = len(rows) < len(robot.ic)
+    if len(rows) > len(robot.ic) or (redundant and len(robot.ip)):
+        raise TaskError(
+            f"the task fixes {len(rows)} coordinates but {robot.name} has {len(robot.ic)} controlled "
+            "joints; make them equal (free or hold the orientation, lock joints, or give a "
+            "joint-space path)" + (" — a redundant arm on a prescribed base is not supported"
+                                   if redundant else ""))
+    solver = _Solver(robot, rows, robot.frame_id)
+    p, pd, pdd = (_pad(x) for x in task.path(t))
+    q = robot.neutral()
+    base_q = task.base.q if task.base is not None else np.zeros((len(t), 0))
+    q[robot.ip] = base_q[0] if len(robot.ip) else q[robot.ip]
+    if task.seed is not None:
+        q = robot.configuration(task.seed, q)
+    R_des, w_des, dw_des = None, np.zeros((len(t), 3)), np.zeros((len(t), 3))
+    if len(rows) == 6:  # the first pose from a position-only solve fixes a held orientation
+        q, ok = solver.newton(q, p[0], None, rows=np.arange(3))
+        _check_reached(ok, 0.0, p[0])
+        R_des, w_des, dw_des = orientation_profile(task, t, robot.frame_pose(q).rotation.copy())
+    if redundant:
+        q, ok = solver.newton(q, p[0], None if R_des is None else R_des[0])
+        _check_reached(ok, 0.0, p[0])
+        Q, V, A, sigma = _resolved_redundancy(solver, task, t, q,
+                                              None if R_des is None else R_des[0])
+        return _finish(robot, t, Q, V, A, R_des, sigma, rows, task)
+    N = len(t)
+    Q, V, A = np.zeros((N, robot.model.nq)), np.zeros((N, robot.model.nv)), np.zeros((N, robot.model.nv))
+    xd, xdd = np.hstack([pd, w_des])[:, rows], np.hstack([pdd, dw_des])[:, rows]
+    X, Rot = np.zeros((N, 3)), np.zeros((N, 3, 3))
+    sigma, predictor = np.inf, np.zeros(robot.model.nv)
+    for k in range(N):
+        if k:  # warm start: the previous pose moved on by its velocity and acceleration
+            h = t[k] - t[k - 1]
+            predictor[robot.ic] = h * (V[k - 1, robot.ic] + 0.5 * h * A[k - 1, robot.ic])
+            q = pin.integrate(robot.model, q, predictor)
+        if len(robot.ip):
+            q[robot.ip] = base_q[k]
+        q, ok = solver.newton(q, p[k], None if R_des is None else R_des[k])
+        _check_reached(ok, t[k], p[k])
+        vb = task.base.v[k] if task.base is not None else np.zeros(0)
+        ab = task.base.a[k] if task.base is not None else np.zeros(0)
+        X[k], Rot[k] = solver.pose.translation, solver.pose.rotation  # at the converged q
+        v, a, s = solver.rates(q, vb, ab, xd[k], xdd[k])
+        _check_singular(s, task, t[k], p[k])
+        sigma = min(sigma, s)
+        Q[k], V[k], A[k] = q, v, a
+    return _finish(robot, t, Q, V, A, R_des, sigma, rows, task, (X, Rot))
+
+
+def _check_singular(s: float, task: Task, time: float, point) -> None:
+    if s < task.min_singular_value or not s > 1e-12:
+        raise TaskError(f"at t = {time:.3f} s (point {np.round(point, 4).tolist()}) the task "
+                        f"Jacobian's smallest singular value is {s:.2e} < "
+                        f"{max(task.min_singular_value, 1e-12):.0e}: the path passes through a "
+                        "singularity; move the path, or give task.seed on another branch")
+
+
+def _finish(robot, t, Q, V, A, R_des, sigma, rows, task, poses=None) -> DesiredTrajectory:
+    """The desired trajectory, with the frame's positions (equal to the path to the solve
+    tolerance) and rotations (``poses``: those the solve ended at, else computed)."""
+    _check_limits(robot, t, Q)
+    if poses is None:
+        data = robot.model.createData()
+        placed = [robot.frame_pose(q, data=data) for q in Q]
+        poses = (np.array([p.translation for p in placed]), np.array([p.rotation for p in placed]))
+    x, rotations = poses
+    R = R_des if R_des is not None else rotations
+    return DesiredTrajectory(t, Q, V, A, x, R, sigma, {"task_rows": rows.tolist()})
+
+
+TASK_GAINS = (100.0, 20.0)  # 1/s^2, 1/s: task-error feedback of the redundant resolution
+POSTURE_GAINS = (10.0, 6.3)  # 1/s^2, 1/s: null-space pull back to the first pose
+
+
+def _resolved_redundancy(solver: _Solver, task: Task, t: np.ndarray, q0: np.ndarray, R_hold):
+    """A redundant arm: second-order resolved acceleration, minimum norm, integrated by RK4.
+
+    qdd_c = J+ (xdd_d - Jdot qd + kd (xd_d - J qd) + kp e) + (I - J+ J)(-kd' qd_c - kp' (q_c - q0))
+    The null-space term holds the arm near its first pose; q, qd, qdd come from one integration,
+    so they are consistent by construction.
+    """
+    model, ic, rows = solver.model, solver.ic, solver.rows
+    kp, kd = TASK_GAINS
+    kp0, kd0 = POSTURE_GAINS
+    rest = q0.copy()
+
+    def targets(time):
+        p, pd, pdd = (_pad(x) for x in task.path(np.array([time])))
+        R, w, dw = orientation_profile(task, np.array([time]), R_hold if R_hold is not None
+                                       else np.eye(3))
+        xd = np.concatenate([pd[0], w[0]])[rows]
+        xdd = np.concatenate([pdd[0], dw[0]])[rows]
+        return p[0], (R[0] if R_hold is not None else None), xd, xdd
+
+    def accel(q, v, time):
+        p, R, xd, xdd = targets(time)
+        e = solver.error(q, p, R)
+        J = solver.jacobian(q)
+        pin.forwardKinematics(model, solver.data, q, v, np.zeros(model.nv))
+        drift = pin.getFrameClassicalAcceleration(model, solver.data, solver.fid, WORLD).vector
+        Jc = J[:, ic]
+        pinv = np.linalg.pinv(Jc)
+        posture = -kd0 * v[ic] - kp0 * pin.difference(model, rest, q)[ic]
+        a = np.zeros(model.nv)
+        a[ic] = pinv @ (xdd - drift[rows] + kd * (xd - J @ v) + kp * e) + (
+            np.eye(len(ic)) - pinv @ Jc) @ posture
+        return a, np.linalg.svd(Jc, compute_uv=False).min(), p
+
+    def acceleration(q, v, time):
+        return accel(q, v, time)[0]
+
+    N = len(t)
+    Q, V, A = np.zeros((N, model.nq)), np.zeros((N, model.nv)), np.zeros((N, model.nv))
+    q, v, sigma = q0.copy(), np.zeros(model.nv), np.inf
+    v[ic] = np.linalg.pinv(solver.jacobian(q)[:, ic]) @ targets(t[0])[2]
+    for k in range(N):
+        a, s, p = accel(q, v, t[k])
+        _check_singular(s, task, t[k], p)
+        sigma = min(sigma, s)
+        Q[k], V[k], A[k] = q, v, a
+        if k == N - 1:
+            break
+        h = t[k + 1] - t[k]
+        q, v = rk4_step(model, q, v, h, a, acceleration, (t[k] + h / 2,), (t[k] + h,))
+    return Q, V, A, sigma
+
+
+def solve_position(robot: Robot, point, seed: np.ndarray, free: list[str]) -> np.ndarray:
+    """Controlled joints that put the payload frame at ``point`` moving only the ``free`` joints.
+
+    The others keep their ``seed`` values; among the free ones the Newton steps are minimum-norm
+    from the seed. Raises TaskError when the point is out of reach.
+    """
+    q = robot.configuration(seed)
+    pinned = [n for n in robot.controlled if n not in free]
+    reduced = Robot(robot.model, robot.name, robot.urdf, robot.payload_frame, tuple(free),
+                    robot.prescribed + tuple(pinned), robot.motors, robot.source)
+    q, ok = _Solver(reduced, np.arange(3), robot.frame_id).newton(
+        q, _pad(np.asarray(point, float)[None])[0], None)
+    _check_reached(ok, 0.0, point)
+    return _angles(robot, q)
+
+
+def _angles(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """One value per controlled joint (the inverse of Robot.configuration)."""
+    return pin.difference(robot.model, robot.neutral(), q)[robot.ic]
+
+
+def _check_reached(ok: bool, time: float, point) -> None:
+    if not ok:
+        raise TaskError(f"at t = {time:.3f} s the point {np.round(point, 4).tolist()} is out of "
+                        "reach (the pose solve did not converge); move the path closer to the "
+                        "robot, or give task.seed: joint angles near the first pose")
+
+
+def _check_limits(robot: Robot, t: np.ndarray, Q: np.ndarray) -> None:
+    for name, i, lower, upper in robot.position_limits():
+        outside = (Q[:, i] < lower) | (Q[:, i] > upper)
+        if outside.any():
+            k = int(np.argmax(outside))
+            raise TaskError(f"joint '{name}' leaves its limits [{lower:.4f}, {upper:.4f}] rad at "
+                            f"t = {t[k]:.3f} s (q = {Q[k, i]:.4f}); change the path, task.seed "
+                            "or the limits")
+
+
+def _joint_space(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
+    if task.path.points.shape[1] != len(robot.ic) or robot.model.nq != robot.model.nv:
+        raise TaskError(f"a joint path needs {len(robot.ic)} columns (controlled joints) on a robot "
+                        "without continuous joints")
+    qc, vc, ac = task.path(t)
+    N, nv = len(t), robot.model.nv
+    Q, V, A = np.zeros((N, nv)), np.zeros((N, nv)), np.zeros((N, nv))
+    Q[:, robot.ic], V[:, robot.ic], A[:, robot.ic] = qc, vc, ac
+    if task.base is not None:
+        Q[:, robot.ip], V[:, robot.ip], A[:, robot.ip] = task.base.q, task.base.v, task.base.a
+    _check_limits(robot, t, Q)
+    data = robot.model.createData()
+    poses = [robot.frame_pose(q, data=data) for q in Q]
+    x = np.array([pose.translation for pose in poses])
+    R = np.array([pose.rotation for pose in poses])
+    return DesiredTrajectory(t, Q, V, A, x, R, np.nan, {})
