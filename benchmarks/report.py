@@ -102,21 +102,29 @@ def study(data) -> list[str]:
     return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
 
 
+def _threads(by_setting: dict) -> str:
+    """The BLAS threading of the scripts, e.g. ``1 (controllers), OpenBLAS default (the rest)``."""
+    if len(by_setting) == 1:
+        return next(iter(by_setting))
+    return ", ".join(f"{k} ({', '.join(v)})" for k, v in by_setting.items())
+
+
 def main():
-    parts, machine = [], None
+    parts, machine, threads = [], None, {}
     for name, render in (("controllers", controllers), ("simulation", simulation),
                          ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study)):
         data = load(name)
         if data:
             machine = machine or data["machine"]
+            threads.setdefault(data["machine"].get("blas_threads", "not recorded"), []).append(name)
             parts += render(data)
     if not parts:
         raise SystemExit("no benchmark results yet: run the benchmark scripts first")
     m = machine
     head = [f"Measured on {m['processor']}, {m['cores']} cores, Python {m['python']}, "
             f"numpy {m['numpy']}, scipy {m['scipy']}, Pinocchio {m['pinocchio']}, BLAS threads: "
-            f"{m.get('blas_threads', 'not recorded')} (a shared machine: compare the ratios, not the "
-            "absolute times).", ""]
+            f"{_threads(threads)} (a shared machine: compare the ratios, not the absolute times).",
+            ""]
     text = README.read_text()
     if START not in text or END not in text:
         raise SystemExit(f"README.md has no {START} ... {END} markers")

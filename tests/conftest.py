@@ -1,5 +1,11 @@
 """Shared fixtures: the paper robots and their desired motions at test-sized steps."""
 
+import os
+import shutil
+import signal
+import subprocess
+import time
+
 import matplotlib
 import numpy as np
 import pytest
@@ -108,3 +114,36 @@ def mobile_base_half_ms():
 @pytest.fixture
 def rng():
     return np.random.default_rng(11)
+
+
+def need_chromium() -> str:
+    """The headless browser that renders pages; CI must have one (see .ci/run)."""
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI must install Chromium (see .ci/run)")
+        pytest.skip("no Chromium on this machine")
+    return browser
+
+
+def browse(page, profile, *what, size="1280,900", timeout=90, tries=3) -> str:
+    """Load ``page`` in headless Chromium with ``what`` (``--dump-dom``, ``--screenshot=F``);
+    its stdout. A browser that hangs (it sometimes does on a loaded machine, before the page's
+    scripts run) is killed with its child processes and started again with a fresh profile."""
+    for attempt in range(tries):
+        flags = [need_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                 "--no-first-run", "--disable-background-networking", "--disable-sync",
+                 "--disable-component-update", f"--user-data-dir={profile}-{attempt}",
+                 f"--window-size={size}", "--virtual-time-budget=6000", *what, page.as_uri()]
+        process = subprocess.Popen(flags, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                   text=True, start_new_session=True)
+        try:
+            out, err = process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.communicate()
+            time.sleep(1)
+            continue
+        assert process.returncode == 0, err[-2000:]
+        return out
+    pytest.fail(f"Chromium hung {tries} times ({timeout} s each) on {page}")

@@ -1,13 +1,12 @@
 """The dlcc command: case files for many robots, bad input, result folders, HTML playback."""
 
 import json
-import os
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import browse, need_chromium
 
 from dlcc_pin import load_robot
 from dlcc_pin.cli import main
@@ -96,27 +95,14 @@ def test_plot_and_robots(tmp_path, capsys):
     assert main(["plot", str(tmp_path)]) == 2
 
 
-def chromium():
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 def test_playback_renders_in_headless_chromium(tmp_path):
-    browser = chromium()
-    if browser is None:
-        if os.environ.get("CI"):
-            pytest.fail("CI must install Chromium (see .ci/run)")
-        pytest.skip("no Chromium on this machine")
+    need_chromium()
     out = tmp_path / "out"
     assert main(["run", str(CASES / "double_pendulum.toml"), "--out", str(out), "--tol", "0.5"]) == 0
     assert main(["play", str(out / "double_pendulum")]) == 0
     page = out / "double_pendulum" / "playback.html"
     shot = tmp_path / "shot.png"
-    subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                    "--no-first-run", "--disable-background-networking", "--disable-sync",
-                    "--disable-component-update", f"--user-data-dir={tmp_path / 'profile'}",
-                    "--window-size=800,600", "--virtual-time-budget=5000",
-                    f"--screenshot={shot}", page.as_uri()], check=True, capture_output=True,
-                   timeout=120)
+    browse(page, tmp_path / "profile", f"--screenshot={shot}", size="800,600")
     import matplotlib.image as mpimg
 
     image = mpimg.imread(shot)[..., :3]

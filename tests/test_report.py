@@ -6,12 +6,11 @@ import json
 import os
 import re
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import one_link_case_toml, one_link_urdf
+from conftest import browse, need_chromium, one_link_case_toml, one_link_urdf
 
 from dlcc_pin.cli import main
 from dlcc_pin.errors import CaseFileError
@@ -24,27 +23,6 @@ UR5 = (CASES / "ur5_line.toml").read_text()
 UR5_POINTS = "points = [[0.6257, 0.1092, 0.2899], [0.6257, 0.3092, 0.1899]]"
 ONE_LINK = one_link_case_toml(urdf="robot/one_link.urdf", points="[[0.0], [-0.3]]",
                               durations="[0.6]", tol=0.5)
-
-
-def chromium():
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-def need_chromium():
-    browser = chromium()
-    if browser is None:
-        if os.environ.get("CI"):
-            pytest.fail("CI must install Chromium (see .ci/run)")
-        pytest.skip("no Chromium on this machine")
-    return browser
-
-
-def browse(browser, page: Path, profile: Path, *what, size="1280,900"):
-    flags = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-             "--no-first-run", "--disable-background-networking", "--disable-sync",
-             "--disable-component-update", f"--user-data-dir={profile}", f"--window-size={size}",
-             "--virtual-time-budget=6000", *what, page.as_uri()]
-    return subprocess.run(flags, check=True, capture_output=True, timeout=180, text=True)
 
 
 # ======================================================================================= info
@@ -213,7 +191,7 @@ def test_the_margins_along_the_run_end_at_the_records_margins(one_link_result):
 
 
 def test_report_renders_in_headless_chromium(tmp_path):
-    browser = need_chromium()
+    need_chromium()
     out = tmp_path / "out"
     assert main(["run", str(CASES / "double_pendulum.toml"), "--out", str(out), "--tol",
                  "0.5"]) == 0
@@ -227,12 +205,12 @@ def test_report_renders_in_headless_chromium(tmp_path):
         "<script>window.addEventListener('load', () => { const r = document.querySelector("
         "'iframe.playback').getBoundingClientRect(); document.body.setAttribute('data-rect', "
         "[r.left, r.top, r.width, r.height].join(',')); });</script></body>")))
-    dom = browse(browser, probe, tmp_path / "p1", "--dump-dom").stdout
+    dom = browse(probe, tmp_path / "p1", "--dump-dom")
     assert dlcc in dom and "bound by" in dom
     left, top, width, height = (float(x) for x in re.search(r'data-rect="([^"]+)"', dom)
                                 .group(1).split(","))
     shot = tmp_path / "shot.png"
-    browse(browser, probe, tmp_path / "p2", f"--screenshot={shot}")
+    browse(probe, tmp_path / "p2", f"--screenshot={shot}")
     import matplotlib.image as mpimg
 
     image = mpimg.imread(shot)[..., :3]
