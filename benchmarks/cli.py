@@ -35,6 +35,7 @@ COMMANDS = {
     "paper sixr": ["paper", "sixr", "--controller", "exact", "--no-variants"],
     "paper mobile": ["paper", "mobile", "--controller", "exact", "--no-variants"],
 }
+API = "from dlcc_pin import load_robot, search; import dlcc_pin.files.config"
 PHASES = {  # phase: (module, attribute) whose calls are timed
     "robot": ("dlcc_pin.files.config", "load_robot", "dlcc_pin.paper", "load_robot"),
     "desired motion": ("dlcc_pin.files.config", "desired_trajectory", "dlcc_pin.paper",
@@ -109,13 +110,16 @@ def main():
     bare = min(wall([sys.executable, "-c", "pass"]) for _ in range(5))
     imports = min(wall([sys.executable, "-c", "import dlcc_pin"]) for _ in range(5)) - bare
     help_ = min(wall([sys.executable, "-m", "dlcc_pin.cli", "--help"]) for _ in range(5)) - bare
+    api = min(wall([sys.executable, "-c", API]) for _ in range(5)) - bare
     rows = [measure(name, args) for name, args in COMMANDS.items()]
     print(table(rows, ["command", "wall_s", "search_s", "simulations", "robot_s",
                        "desired motion_s", "bounds_s", "figures_s", "writing_s",
                        "imports_and_other_s", "target_s"]))
     targets = [f"import dlcc_pin: {imports:.3f} s (target <= 0.3 s): "
                f"{'met' if imports <= 0.3 else 'not met'}",
-               f"dlcc --help: {help_:.3f} s (target <= 0.5 s): {'met' if help_ <= 0.5 else 'not met'}"]
+               f"dlcc --help: {help_:.3f} s (target <= 0.5 s): {'met' if help_ <= 0.5 else 'not met'}",
+               f"what a run imports ({API!r}, Pinocchio and scipy.linalg with it): {api:.3f} s "
+               "(no target; `import dlcc_pin` alone loads each name on its first use)"]
     for r in rows:
         targets.append(f"{r['command']}: wall {r['wall_s']:.2f} s against 1.5 x search "
                        f"{r['search_s']:.2f} s + 0.5 s = {r['target_s']:.2f} s: "
@@ -124,7 +128,9 @@ def main():
                        f"one simulation (target <= 10 %): "
                        f"{'met' if r['ik_share_of_a_simulation'] <= 0.1 else 'not met'}")
     print("\n".join(targets))
-    print(f"wrote {write('cli', {'rows': rows, 'import_s': imports, 'help_s': help_, 'targets': targets})}")
+    record = {"rows": rows, "import_s": imports, "help_s": help_, "api_import_s": api,
+              "targets": targets}
+    print(f"wrote {write('cli', record)}")
 
 
 if __name__ == "__main__":

@@ -90,9 +90,9 @@ def controllers(model, desired, Q, R) -> dict[str, Controller]:
             "series along the trajectory, order 0": build(kind="series", order=0)}
     for order in (1, 2):
         out[f"split series order {order}"] = build(kind="series", expansion="split", order=order,
-                                                   max_residual=np.inf)
+                                                   max_residual=None)
     out["split series order 3 (compact)"] = build(kind="series", expansion="split", order=3,
-                                                  split="compact", max_residual=np.inf)
+                                                  split="compact", max_residual=None)
     return out
 
 
