@@ -133,3 +133,24 @@ def test_live_playback_serves_and_stops(tmp_path):
     url = serve(robot, run, wait=lambda url: pages.append(urllib.request.urlopen(url, timeout=10)
                                                           .read()))
     assert url.startswith("http://127.0.0.1") and b"meshcat" in pages[0].lower()
+
+
+def test_progress_charges_a_simulation_only_from_its_first_step(capsys, monkeypatch):
+    """Work between two runs (a weight sweep, figures) is not counted as the next run's time,
+    and the time-left estimate comes from the run's own pace."""
+    from types import SimpleNamespace
+
+    from dlcc_pin import cli
+
+    clock = iter([0.0, 0.0, 40.0, 41.0, 41.5])  # perf_counter at each call below
+    monkeypatch.setattr(cli.time, "perf_counter", lambda: next(clock))
+    progress = cli._Progress(every=0.5)  # 0
+    monkeypatch.setattr(progress, "tty", False)
+    progress.stage("a sweep that reports no steps")
+    progress.trial(SimpleNamespace(mass=1.0, feasible=True))  # 0: run 1 ends
+    progress.step(0.0, 10.0)  # 40: run 2's first step, 40 s after run 1
+    progress.step(1.0, 10.0)  # 41: a line, 1 s simulated in 1 s of wall time
+    progress.trial(SimpleNamespace(mass=2.0, feasible=True))  # 41.5: run 2 ends
+    lines = capsys.readouterr().err.splitlines()
+    assert "about 9 s left" in lines[2], lines
+    assert lines[3].endswith("[1.5 s]"), lines

@@ -309,15 +309,19 @@ def _paper(args) -> int:
 class _Progress:
     """Progress of a search. On a terminal: a tqdm bar per simulation over its simulated time.
     Elsewhere (a log, CI): one line per simulation (payload, verdict, binding constraint, wall
-    time), and for a long simulation a line every ``every`` s of wall time."""
+    time), and for a long simulation a line every ``every`` s of wall time. A simulation's clock
+    starts at its first step, so work between runs (figures, a sweep) is not charged to it."""
 
     def __init__(self, every: float = 30.0):
         self.tty, self.every = sys.stderr.isatty(), every
         self.count, self.bar, self.started = 0, None, time.perf_counter()
-        self.last_line = self.started
+        self.last_line, self.running = self.started, False
 
     def step(self, t: float, duration: float) -> None:
         now = time.perf_counter()
+        if not self.running:
+            self.started = self.last_line = now
+            self.running = True
         if self.tty:
             if self.bar is None:
                 from tqdm import tqdm
@@ -335,6 +339,7 @@ class _Progress:
 
     def stage(self, text: str) -> None:
         """A new part of a long job begins."""
+        self.running = False
         print(text, file=sys.stderr, flush=True)
 
     def fit(self, point) -> None:
@@ -356,6 +361,7 @@ class _Progress:
               + (" (the whole run at the found size)" if whole else ""),
               file=sys.stderr, flush=True)
         self.started = self.last_line = time.perf_counter()
+        self.running = False
 
     def _close(self) -> None:
         if self.bar is not None:
@@ -372,6 +378,7 @@ class _Progress:
         print(f"  run {self.count}: {trial.mass:.4f} kg {verdict} [{now - self.started:.1f} s]",
               file=sys.stderr, flush=True)
         self.started = self.last_line = now
+        self.running = False
 
 
 def _run(args) -> int:
