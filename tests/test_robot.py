@@ -249,3 +249,19 @@ def test_body_placements_carry_the_payload_frame(sixr):
         assert len(bodies) == sixr.model.njoints
         expected = bodies[frame.parentJoint] * frame.placement
         assert np.allclose(expected.homogeneous, sixr.frame_pose(q).homogeneous, atol=1e-12)
+
+
+def test_a_payload_frame_not_given_is_picked_as_dlcc_info_picks_it_and_said():
+    """tool0 by convention, silently but recorded; any other pick with a warning naming it."""
+    from conftest import one_link_urdf
+
+    from dlcc_pin.model.robot import RobotFileWarning
+
+    ur5 = load_robot("ur5")
+    assert ur5.payload_frame == "tool0" and "'tool0' found" in ur5.source["payload_frame"]
+    with pytest.warns(RobotFileWarning, match="no payload_frame given: 'tip' carries the load"):
+        arm = load_robot(one_link_urdf(2.0, 0.5))
+    assert arm.payload_frame == "tip" and arm.frame_pose(np.zeros(1)).translation[0] == \
+        pytest.approx(0.5)
+    assert load_robot(one_link_urdf(2.0, 0.5), payload_frame="tip").source["payload_frame"] == \
+        "given"

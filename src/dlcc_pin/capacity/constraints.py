@@ -74,13 +74,8 @@ class TorqueEnvelope:
 
     def verdict(self, run: SimResult) -> Verdict:
         over = np.maximum(run.tau - run.upper, run.lower - run.tau)  # > 0 violates
-        normalized = -over / self.actuator.torque_scale
-        k, j = np.unravel_index(np.argmin(normalized), normalized.shape)
-        names = self.actuator.names
-        violations = [v for jj, name in enumerate(names)
-                      for v in _violations(run.t, over[:, jj], self.name, name, "N m")]
-        return Verdict(float(normalized[k, j]), Binding(self.name, names[j], float(run.t[k])),
-                       tuple(violations))
+        return _per_joint(self.name, run.t, over, self.actuator.torque_scale,
+                          self.actuator.names, "N m")
 
     def stop(self, rows: SimResult, strict: bool) -> str | None:
         slack = 0.0 if strict else self.actuator.torque_scale
@@ -248,7 +243,7 @@ def _trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def _per_joint(name, t, over, scale, joints, unit) -> Verdict:
     """The verdict of a per-joint limit: ``over`` (K, j) > 0 violates, margins in ``scale``."""
-    normalized = -over / scale
+    normalized = (0.0 - over) / scale  # a limit met exactly is a margin of 0, not -0
     k, j = np.unravel_index(np.argmin(normalized), normalized.shape)
     violations = [v for jj, joint in enumerate(joints)
                   for v in _violations(t, over[:, jj], name, joint, unit)]

@@ -494,7 +494,10 @@ def summary_lines(s: dict) -> list[str]:
         return [f"  sensitivities: {s.get('reason', 'none')}"]
 
     def number(entry, scale=1.0, unit=""):
-        return "n/a" if entry["value"] is None else f"{entry['value'] * scale:+.4g} {unit}".strip()
+        if entry["value"] is None:
+            return "n/a"
+        value = entry["value"] * scale
+        return "0" if value == 0 else f"{value:+.4g} {unit}".strip()
 
     moving = [f"{name} {v['kg_per_percent']:+.4g}" for name, v in s["motors"].items()
               if v["kg_per_percent"]]

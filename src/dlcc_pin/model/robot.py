@@ -228,7 +228,7 @@ def frame_index(model: pin.Model, name: str) -> int:
 def load_robot(
     source: str | Path,
     *,
-    payload_frame: str = "ee",
+    payload_frame: str | None = None,
     package_dirs: Sequence[str | Path] | None = None,
     motors: Mapping[str, tuple[float, float] | MotorSpec] | None = None,
     prescribed: Sequence[str] = (),
@@ -242,7 +242,10 @@ def load_robot(
     Args:
         source: a URDF path, a URDF string, the name of a URDF shipped with the package
             (``sixr``, ``mobile_2link``) or an ``example-robot-data`` name (``ur5``, ``panda``, ...).
-        payload_frame: frame that carries the load.
+        payload_frame: frame that carries the load; None picks it as ``dlcc info`` does
+            (``tool0``, ``ee``, a frame named like a tool, else the last frame of the last moving
+            link), says why in ``source["payload_frame"]``, and warns unless the name is
+            ``tool0`` or ``ee``.
         package_dirs: folders that ``package://`` mesh paths resolve against.
         motors: ``{joint: spec}`` overriding what the URDF says: a :class:`motors.MotorSpec`, a
             table of its fields, or ``(stall_torque N m, no_load_speed rad/s)`` for a DC line.
@@ -304,6 +307,7 @@ def load_robot(
         if name not in joint_names:
             raise JointNotFound(name, joint_names)
     controlled = tuple(n for n in joint_names if n not in prescribed)
+    payload_frame, frame_note = _payload_frame(model, payload_frame, path)
     if model.frames[frame_index(model, payload_frame)].parentJoint == 0:
         raise FrameNotFound(payload_frame, [f.name for f in model.frames if f.parentJoint > 0],
                             "is fixed to the world and carries nothing; choose a frame on a "
@@ -317,6 +321,7 @@ def load_robot(
         "locked_joints": dict(locked_joints or {}),
         "joint_limits": {k: list(v) for k, v in (joint_limits or {}).items()},
         "warnings": notes,
+        "payload_frame": frame_note,
     }
     shipped = path is not None and path.parent == urdf_file.models_dir().resolve()
     _rotor_parameters(model, source, path)
@@ -325,6 +330,18 @@ def load_robot(
         model.armature[model.idx_vs[model.getJointId(name)]] = armature
     return Robot(model, root.get("name", "robot"), text, payload_frame, controlled,
                  tuple(prescribed), table, source_info)
+
+
+def _payload_frame(model: pin.Model, given: str | None, path: Path | None) -> tuple[str, str]:
+    """(the payload frame, how it was chosen): ``given``, else picked (a warning when the pick
+    is not a conventional flange name)."""
+    if given is not None:
+        return given, "given"
+    name, why = _pick_frame([(f.name, int(f.parentJoint)) for f in model.frames])
+    if name not in PAYLOAD_FRAMES:
+        warnings.warn(f"{path or 'URDF'}: no payload_frame given: '{name}' carries the load "
+                      f"({why})", RobotFileWarning, stacklevel=3)
+    return name, f"not given: {why}"
 
 
 class RobotFileWarning(UserWarning):
@@ -544,11 +561,11 @@ def _pick_frame(frames: list[tuple[str, int]]) -> tuple[str, str]:
         found = [n for n in names if part in n.lower()]
         if found:
             return found[-1], (f"no {' or '.join(PAYLOAD_FRAMES)}; the last frame named like "
-                               f"'*{part}*'; give another with --frame")
+                               f"'*{part}*'; choose another with payload_frame or --frame")
     last = max(parent for _, parent in frames)
     name = [n for n, parent in frames if parent == last][-1]
     return name, (f"the last frame of the last moving link (no {' or '.join(PAYLOAD_FRAMES)}); "
-                  "give another with --frame")
+                  "choose another with payload_frame or --frame")
 
 
 def _pose(robot: Robot, q: np.ndarray) -> str:
