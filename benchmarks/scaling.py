@@ -19,28 +19,9 @@ from dlcc_pin.control.riccati import factor
 from dlcc_pin.control.sdc import SDCModel
 from dlcc_pin.control.sdre import ControllerSpec, build_controller
 from dlcc_pin.control.weights import bryson
+from dlcc_pin.model.chain import planar_chain
 from dlcc_pin.task.ik import Task, desired_trajectory
 from dlcc_pin.task.trajectory import time_grid, waypoints
-
-
-def planar_chain(links: int, length: float = 0.3, mass: float = 1.0) -> str:
-    """A chain of ``links`` uniform rods in a vertical plane, revolute about y."""
-    parts = ['<robot name="chain"><link name="base"/>']
-    parent = "base"
-    for i in range(links):
-        inertia = mass * length**2 / 12
-        parts.append(f'<link name="l{i}"><inertial><origin xyz="{length / 2} 0 0"/>'
-                     f'<mass value="{mass}"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="{inertia}" '
-                     f'iyz="0" izz="{inertia}"/></inertial></link>')
-        xyz = "0 0 0" if i == 0 else f"{length} 0 0"
-        parts.append(f'<joint name="j{i}" type="revolute"><parent link="{parent}"/>'
-                     f'<child link="l{i}"/><origin xyz="{xyz}"/><axis xyz="0 1 0"/>'
-                     f'<limit lower="-3" upper="3" effort="{40.0 * (links - i)}" '
-                     'velocity="5"/></joint>')
-        parent = f"l{i}"
-    parts.append(f'<link name="tip"/><joint name="tip_fixed" type="fixed"><parent link="{parent}"/>'
-                 f'<child link="tip"/><origin xyz="{length} 0 0"/></joint></robot>')
-    return "".join(parts)
 
 
 def measure(label: str, robot, count: int = 200) -> dict:

@@ -11,6 +11,7 @@ from dlcc_pin.control.riccati import WarmCare, care, care_g, check_solution, che
 from dlcc_pin.control.sdc import SDCModel
 from dlcc_pin.control.weights import bryson
 from dlcc_pin.errors import ControllerError
+from dlcc_pin.model.chain import planar_chain
 from dlcc_pin.task.ik import Task, desired_trajectory
 from dlcc_pin.task.trajectory import time_grid, waypoints
 
@@ -96,26 +97,6 @@ def test_unstabilizable_pair_names_the_state():
 def test_bad_weights(Q, R, msg):
     with pytest.raises(ControllerError, match=msg):
         check_weights(Q, R, 2, 1)
-
-
-def planar_chain(links: int, length: float = 0.3, mass: float = 1.0) -> str:
-    """URDF of ``links`` uniform rods in a vertical plane, revolute about y (as benchmarks/scaling)."""
-    parts = ['<robot name="chain"><link name="base"/>']
-    parent = "base"
-    for i in range(links):
-        inertia = mass * length**2 / 12
-        parts.append(f'<link name="l{i}"><inertial><origin xyz="{length / 2} 0 0"/>'
-                     f'<mass value="{mass}"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="{inertia}" '
-                     f'iyz="0" izz="{inertia}"/></inertial></link>')
-        xyz = "0 0 0" if i == 0 else f"{length} 0 0"
-        parts.append(f'<joint name="j{i}" type="revolute"><parent link="{parent}"/>'
-                     f'<child link="l{i}"/><origin xyz="{xyz}"/><axis xyz="0 1 0"/>'
-                     f'<limit lower="-3" upper="3" effort="{40.0 * (links - i)}" '
-                     'velocity="5"/></joint>')
-        parent = f"l{i}"
-    parts.append(f'<link name="tip"/><joint name="tip_fixed" type="fixed"><parent link="{parent}"/>'
-                 f'<child link="tip"/><origin xyz="{length} 0 0"/></joint></robot>')
-    return "".join(parts)
 
 
 def chain_at_rest(links: int, poses=(0.0,)):
