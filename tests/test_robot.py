@@ -18,6 +18,7 @@ from dlcc_pin.errors import (
     RobotFileError,
     UnsupportedJoint,
 )
+from dlcc_pin.model.robot import describe
 
 ROOT = Path(__file__).resolve().parents[1]
 A1, A2, A3, A4, D1, D6 = 0.0365, 0.2515, 0.125, 0.092, 0.438, 0.1528
@@ -212,8 +213,18 @@ def test_missing_inertia():
     start = SIXR_TEXT.index('<link name="link6">')
     end = SIXR_TEXT.index("</link>", start) + len("</link>")
     text = SIXR_TEXT[:start] + '<link name="link6"/>' + SIXR_TEXT[end:]
-    with pytest.raises(InertiaError, match="joint6.*moves no mass"):
+    with pytest.raises(InertiaError, match=r"joint6.*moves no mass.*locked_joints = \{ joint6 = 0.0"):
         load_robot(text)
+    described = describe(text)  # dlcc info locks it, says so, and describes the rest
+    assert "joint6 moves no mass" in described and "5 controlled joints" in described
+    assert load_robot(text, locked_joints={"joint6": 0.0}).model.nv == 5
+
+
+def test_an_srdf_gear_ratio_of_zero_means_no_drivetrain():
+    """example-robot-data's simple_humanoid ships rotor_params with gear_ratio 0 (not given)."""
+    robot = load_robot("simple_humanoid", payload_frame="r_wrist")
+    assert (robot.model.rotorGearRatio == 0).any()  # what the SRDF says
+    assert np.allclose(robot.model.armature, 0.0)
 
 
 def test_impossible_inertia():

@@ -157,6 +157,25 @@ def test_redundant_arm_follows_the_path_with_a_null_space_posture(hold):
             assert np.linalg.norm(pin.log3(R.T @ traj.rotation[k])) <= 1e-6
 
 
+@pytest.mark.parametrize("guard", [1e-3, 0.0])
+def test_a_redundant_arm_pulled_out_straight_is_stopped_with_a_message(guard):
+    """The Panda's hand pulled 1.2 m out from the shoulder (its reach is about 0.86 m): the
+    resolved motion diverges within one step as the arm straightens, with or without the guard;
+    a TaskError that names the last singular value, never NaN or a LinAlgError."""
+    from dlcc_pin import load_robot
+
+    panda = load_robot("panda", payload_frame="panda_hand_tcp",
+                       locked_joints={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
+    seed = [0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8]
+    start = panda.frame_pose(panda.configuration(seed)).translation
+    shoulder = np.array([0.0, 0.0, 0.333])
+    path = line(start, shoulder + 1.2 * (start - shoulder) / np.linalg.norm(start - shoulder), 1.0)
+    task = Task(path, hold_orientation=False, seed=seed, min_singular_value=guard)
+    with pytest.raises(TaskError, match=r"diverged: the task Jacobian's smallest singular value "
+                       r"fell to \d\.\d\de-\d\d at t = "):
+        desired_trajectory(panda, task, time_grid(1.0, 1e-3))
+
+
 # ============================================================ perimeter timing (one law round a path)
 
 

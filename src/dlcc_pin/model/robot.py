@@ -371,8 +371,8 @@ def _check_moving_mass(model: pin.Model, children: Mapping[str, str]) -> None:
             link = children.get(model.names[j], "?")
             raise InertiaError(
                 f"joint '{model.names[j]}' moves no mass: link '{link}' and everything beyond it "
-                "have no <inertial>, so M(q) is singular; add an <inertial> to that link"
-            )
+                "have no <inertial>, so M(q) is singular; add an <inertial> to that link, or lock "
+                f"the joint ([robot] locked_joints = {{ {model.names[j]} = 0.0 }})")
 
 
 def _motors(model: pin.Model, controlled, table: Mapping, envelope: EnvelopeKind) -> Motors:
@@ -391,6 +391,8 @@ def _motors(model: pin.Model, controlled, table: Mapping, envelope: EnvelopeKind
                 "coulomb_friction": float(model.friction[iv]),
                 "rotor_inertia": float(model.rotorInertia[iv]),
                 "gear_ratio": float(model.rotorGearRatio[iv])}
+        if file["gear_ratio"] <= 0:  # an SRDF's gear_ratio 0: no drivetrain (N^2 J_m = 0 too)
+            file |= {"gear_ratio": 1.0, "rotor_inertia": 0.0}
         given = table.get(name)
         spec = MotorSpec(envelope) if given is None else MotorSpec.of(given)
         specs[name] = spec.filled(file)
@@ -487,6 +489,14 @@ def _info_options(root: ET.Element, options: dict) -> tuple[list[str], dict]:
                      + ", ".join(f"{n} locked at {locked[n]:g}" for n in pair)
                      + " here (a case needs [robot] locked_joints = { "
                      + ", ".join(f"{n} = ..." for n in pair) + " })")
+    for name in urdf_file.massless_joints(root):
+        if name in moving and name not in locked:
+            lim = joints[name].find("limit")
+            lo, hi = number(lim, "lower"), number(lim, "upper")
+            locked[name] = min(max(0.0, lo), hi) if hi > lo else 0.0
+            notes.append(f"{name} moves no mass (no <inertial> beyond it): locked at "
+                         f"{locked[name]:g} here (a case needs [robot] locked_joints = "
+                         f"{{ {name} = ... }})")
     moving = [n for n in moving if n not in locked]
     bare = []
     for name in moving:

@@ -291,6 +291,23 @@ def masses(root: ET.Element) -> float:
     return sum(float(m.get("value")) for m in root.iter("mass"))
 
 
+def massless_joints(root: ET.Element) -> list[str]:
+    """The joints whose child link and everything beyond it have no mass (fingers without
+    <inertial>): they would make M(q) singular."""
+    mass = {link.get("name"): sum(float(m.get("value")) for m in link.iter("mass"))
+            for link in root.findall("link")}
+    below: dict[str, list[str]] = {}
+    for joint in root.findall("joint"):
+        if joint.find("parent") is not None and joint.find("child") is not None:
+            below.setdefault(joint.find("parent").get("link"), []).append(
+                joint.find("child").get("link"))
+
+    def carried(link: str) -> float:
+        return mass.get(link, 0.0) + sum(carried(c) for c in below.get(link, ()))
+
+    return [name for name, link in child_links(root).items() if not carried(link) > 0]
+
+
 @contextlib.contextmanager
 def captured_stderr(notes: list[str]):
     """Collect what C++ code writes to the process's stderr (urdfdom's "Error:" lines) into

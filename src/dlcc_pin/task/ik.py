@@ -291,19 +291,34 @@ def _resolved_redundancy(solver: _Solver, task: Task, t: np.ndarray, q0: np.ndar
         xdd = np.concatenate([pdd[0], dw[0]])[rows]
         return p[0], (R[0] if R_hold is not None else None), xd, xdd
 
+    least = {"sigma": np.inf, "t": t[0]}  # the smallest singular value met so far, and when
+
     def accel(q, v, time):
+        """(joint accelerations, the task Jacobian's smallest singular value, the target point);
+        every evaluation (RK4's substeps too) is held to the singularity guard."""
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+            raise TaskError(f"at t = {time:.3f} s the redundant arm's motion diverged: the task "
+                            f"Jacobian's smallest singular value fell to {least['sigma']:.2e} at "
+                            f"t = {least['t']:.3f} s, so the arm is near a singularity, where the "
+                            "resolved accelerations grow without bound; move the path, or raise "
+                            f"task.min_singular_value (now {task.min_singular_value:g}) to stop "
+                            "sooner")
         p, R, xd, xdd = targets(time)
         e = solver.error(q, p, R)
         J = solver.jacobian(q)
+        Jc = J[:, ic]
+        sigma = np.linalg.svd(Jc, compute_uv=False).min()
+        if sigma < least["sigma"]:
+            least.update(sigma=sigma, t=time)
+        _check_singular(sigma, task, time, p)
         pin.forwardKinematics(model, solver.data, q, v, np.zeros(model.nv))
         drift = pin.getFrameClassicalAcceleration(model, solver.data, solver.fid, WORLD).vector
-        Jc = J[:, ic]
         pinv = np.linalg.pinv(Jc)
         posture = -kd0 * v[ic] - kp0 * pin.difference(model, rest, q)[ic]
         a = np.zeros(model.nv)
         a[ic] = pinv @ (xdd - drift[rows] + kd * (xd - J @ v) + kp * e) + (
             np.eye(len(ic)) - pinv @ Jc) @ posture
-        return a, np.linalg.svd(Jc, compute_uv=False).min(), p
+        return a, sigma, p
 
     def acceleration(q, v, time):
         return accel(q, v, time)[0]
@@ -313,8 +328,7 @@ def _resolved_redundancy(solver: _Solver, task: Task, t: np.ndarray, q0: np.ndar
     q, v, sigma = q0.copy(), np.zeros(model.nv), np.inf
     v[ic] = np.linalg.pinv(solver.jacobian(q)[:, ic]) @ targets(t[0])[2]
     for k in range(N):
-        a, s, p = accel(q, v, t[k])
-        _check_singular(s, task, t[k], p)
+        a, s, _ = accel(q, v, t[k])
         sigma = min(sigma, s)
         Q[k], V[k], A[k] = q, v, a
         if k == N - 1:
