@@ -176,6 +176,47 @@ def test_a_redundant_arm_pulled_out_straight_is_stopped_with_a_message(guard):
         desired_trajectory(panda, task, time_grid(1.0, 1e-3))
 
 
+def _ur5_line(law, duration=1.0):
+    from dlcc_pin import load_robot
+
+    ur5 = load_robot("ur5", payload_frame="tool0")
+    seed = [0.0, -1.2, 1.5, -1.9, -1.57, 0.0]
+    start = ur5.frame_pose(ur5.configuration(seed)).translation
+    t = time_grid(duration, 1e-3)
+    return ur5, Task(line(start, start + [0.0, 0.2, -0.1], duration, law), seed=seed), t
+
+
+def _mobile_perimeter():
+    t = time_grid(paper.MOBILE_DURATION, 2e-3)
+    return paper.mobile_robot(), paper.mobile_task(t, "perimeter"), t
+
+
+@pytest.mark.parametrize("make, interpolated", [
+    (lambda: _ur5_line(Quintic()), 0.85), (lambda: _ur5_line(Trapezoid(), 1.013), 0.8),
+    (_mobile_perimeter, 0.85)], ids=["ur5 quintic", "ur5 trapezoid", "mobile perimeter"])
+def test_poses_between_the_knots_equal_a_pose_solve_at_every_sample(monkeypatch, make,
+                                                                     interpolated):
+    """The UR5 along a line with its orientation held, and the 2-link arm round the square on its
+    moving base (rounded corners, 2 ms samples): solving every KNOT_STRIDE samples and
+    interpolating between gives the motion solved at every sample to 1e-8 rad, 1e-6 rad/s and
+    1e-4 of the largest acceleration (1e-11 rad on the line). A trapezoid law's acceleration
+    jumps (at 0.253 and 0.760 s, off the knots) fail the middle-sample check, so those two
+    intervals are solved at every sample, and the result is as exact."""
+    from dlcc_pin.task import ik
+
+    robot, task, t = make()
+    knots, stride = desired_trajectory(robot, task, t), ik.KNOT_STRIDE
+    monkeypatch.setattr(ik, "KNOT_STRIDE", 1)
+    every = desired_trajectory(robot, task, t)
+    assert every.info["pose_solves"] == len(t)
+    assert len(t) / stride <= knots.info["pose_solves"] <= (1 - interpolated) * len(t)
+    assert np.abs(knots.q - every.q).max() <= 1e-8
+    assert np.abs(knots.v - every.v).max() <= 1e-6
+    assert np.abs(knots.a - every.a).max() <= 1e-4 * np.abs(every.a).max()
+    assert np.abs(knots.x_task - every.x_task).max() <= 1e-8
+    assert np.abs(knots.rotation - every.rotation).max() <= 1e-8
+
+
 # ============================================================ perimeter timing (one law round a path)
 
 

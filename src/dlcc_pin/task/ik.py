@@ -1,9 +1,11 @@
 """Desired joint trajectory from a task: Newton pose solves and resolved rates (paper eq. 37).
 
-At every sample the pose is solved by Newton's method from the previous sample (so nothing drifts),
-then the joint rates follow from V = J qdot (eq. 37) and the accelerations from
-Vdot = J qddot + Jdot qdot, all exact: no finite differences. A prescribed base enters through its
-own columns of J: J_c qdot_c = V - J_b qdot_b.
+At knots every KNOT_STRIDE samples the pose is solved by Newton's method from the previous knot
+(so nothing drifts), then the joint rates follow from V = J qdot (eq. 37) and the accelerations
+from Vdot = J qddot + Jdot qdot, all exact: no finite differences. Between the knots each joint
+follows the quintic Hermite interpolant of the knots' q, v, a, checked against the task and the
+singularity guard at each interval's middle sample; an interval that fails is solved at every
+sample. A prescribed base enters through its own columns of J: J_c qdot_c = V - J_b qdot_b.
 """
 
 from __future__ import annotations
@@ -222,28 +224,131 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
         Q, V, A, sigma = _resolved_redundancy(solver, task, t, q,
                                               None if R_des is None else R_des[0])
         return _finish(robot, t, Q, V, A, R_des, sigma, rows, task)
-    N = len(t)
-    Q, V, A = np.zeros((N, robot.model.nq)), np.zeros((N, robot.model.nv)), np.zeros((N, robot.model.nv))
     xd, xdd = np.hstack([pd, w_des])[:, rows], np.hstack([pdd, dw_des])[:, rows]
-    X, Rot = np.zeros((N, 3)), np.zeros((N, 3, 3))
-    sigma, predictor = np.inf, np.zeros(robot.model.nv)
-    for k in range(N):
-        if k:  # warm start: the previous pose moved on by its velocity and acceleration
-            h = t[k] - t[k - 1]
-            predictor[robot.ic] = h * (V[k - 1, robot.ic] + 0.5 * h * A[k - 1, robot.ic])
-            q = pin.integrate(robot.model, q, predictor)
-        if len(robot.ip):
-            q[robot.ip] = base_q[k]
-        q, ok = solver.newton(q, p[k], None if R_des is None else R_des[k])
-        _check_reached(ok, t[k], p[k])
-        vb = task.base.v[k] if task.base is not None else np.zeros(0)
-        ab = task.base.a[k] if task.base is not None else np.zeros(0)
-        X[k], Rot[k] = solver.pose.translation, solver.pose.rotation  # at the converged q
-        v, a, s = solver.rates(q, vb, ab, xd[k], xdd[k])
-        _check_singular(s, task, t[k], p[k])
-        sigma = min(sigma, s)
-        Q[k], V[k], A[k] = q, v, a
-    return _finish(robot, t, Q, V, A, R_des, sigma, rows, task, (X, Rot))
+    poses = _Poses(solver, task, t, p, R_des, xd, xdd, q)
+    poses.solve_knots()
+    return _finish(robot, t, poses.Q, poses.V, poses.A, R_des, poses.sigma, rows, task,
+                   poses.frame_poses(), poses.solves)
+
+
+KNOT_STRIDE = 10  # samples from one pose solve to the next; those between are interpolated
+KNOT_TOL = 1e-9  # m, rad: the task error allowed at an interval's middle sample, else solve all
+
+
+class _Poses:
+    """The desired joint motion of a square task (one solution per sample).
+
+    The pose is solved (warm-started Newton, then the rates V = J qdot and Vdot = J qddot +
+    Jdot qdot) at knots every KNOT_STRIDE samples and at the path's piece boundaries; in
+    between, each controlled joint follows the quintic Hermite interpolant of the knots' q, v,
+    a (error O(h^6)). Each interval is checked at its middle sample, against the task (KNOT_TOL)
+    and the singularity guard; an interval that fails either (a kink of a trapezoid law, a
+    near-singular stretch) is solved at every sample, so every error a sample would raise is
+    raised there.
+    """
+
+    def __init__(self, solver: _Solver, task: Task, t, p, R_des, xd, xdd, q0):
+        robot = solver.robot
+        self.solver, self.task, self.t, self.p, self.R_des = solver, task, t, p, R_des
+        self.xd, self.xdd, self.q0 = xd, xdd, q0
+        N, nq, nv = len(t), robot.model.nq, robot.model.nv
+        self.Q, self.V, self.A = np.zeros((N, nq)), np.zeros((N, nv)), np.zeros((N, nv))
+        self.X, self.Rot = np.zeros((N, 3)), np.zeros((N, 3, 3))
+        self.solved = np.zeros(N, bool)
+        self.sigma, self.solves = np.inf, 0
+        base = task.base
+        self.base = (base.q, base.v, base.a) if base is not None else (np.zeros((N, 0)),) * 3
+
+    def solve_knots(self) -> None:
+        N = len(self.t)
+        pieces = np.searchsorted(self.t, self.task.path.starts)
+        knots = np.unique(np.r_[np.arange(0, N, KNOT_STRIDE), pieces[pieces < N], N - 1])
+        self._solve(knots)
+        self._interpolate(knots)
+        for i, j in zip(knots[:-1], knots[1:]):
+            if j - i > 1 and not self._meets_task((i + j) // 2):
+                self._solve(range(i + 1, j), start=i)
+
+    def _solve(self, samples, start: int | None = None) -> None:
+        """Solve the pose at ``samples`` in order, each warm-started from the one before
+        (``start``: the solved sample before the first)."""
+        robot, solver, t = self.solver.robot, self.solver, self.t
+        prev, q = start, self.q0
+        for k in samples:
+            if prev is not None:  # the previous pose moved on by its velocity and acceleration
+                h, step = t[k] - t[prev], np.zeros(robot.model.nv)
+                step[robot.ic] = h * (self.V[prev, robot.ic] + 0.5 * h * self.A[prev, robot.ic])
+                q = pin.integrate(robot.model, self.Q[prev], step)
+            q[robot.ip] = self.base[0][k]
+            q, ok = solver.newton(q, self.p[k], None if self.R_des is None else self.R_des[k])
+            _check_reached(ok, t[k], self.p[k])
+            self.X[k], self.Rot[k] = solver.pose.translation, solver.pose.rotation
+            v, a, s = solver.rates(q, self.base[1][k], self.base[2][k], self.xd[k], self.xdd[k])
+            _check_singular(s, self.task, t[k], self.p[k])
+            self.sigma = min(self.sigma, s)
+            self.Q[k], self.V[k], self.A[k] = q, v, a
+            self.solved[k], self.solves, prev = True, self.solves + 1, k
+
+    def _interpolate(self, knots: np.ndarray) -> None:
+        """Fill the samples between the knots: each controlled joint on the quintic Hermite
+        interpolant of its knots' q, v, a; the prescribed joints on their own motion."""
+        robot, ic, t = self.solver.robot, self.solver.robot.ic, self.t
+        i, j = knots[:-1], knots[1:]
+        T = (t[j] - t[i])[:, None]
+        if robot.model.nq == robot.model.nv:
+            y1 = self.Q[j][:, ic] - self.Q[i][:, ic]
+        else:
+            y1 = np.array([pin.difference(robot.model, self.Q[a], self.Q[b])[ic]
+                           for a, b in zip(i, j)])
+        c = _quintic(y1, T * self.V[i][:, ic], T * self.V[j][:, ic], T**2 * self.A[i][:, ic],
+                     T**2 * self.A[j][:, ic])  # (6, intervals, joints)
+        inner = np.setdiff1d(np.arange(knots[0], knots[-1] + 1), knots)
+        n = np.searchsorted(knots, inner) - 1  # the interval of each inner sample
+        tau = (t[inner] - t[i[n]])[:, None] / T[n]
+        y = sum(c[p, n] * tau ** p for p in range(6))
+        dy = sum(p * c[p, n] * tau ** (p - 1) for p in range(1, 6)) / T[n]
+        ddy = sum(p * (p - 1) * c[p, n] * tau ** (p - 2) for p in range(2, 6)) / T[n] ** 2
+        if robot.model.nq == robot.model.nv:  # q is a vector space: integrate is a sum
+            self.Q[inner] = self.Q[i[n]]
+            self.Q[inner[:, None], ic] += y
+        else:
+            step = np.zeros(robot.model.nv)
+            for row, k in enumerate(inner):
+                step[ic] = y[row]
+                self.Q[k] = pin.integrate(robot.model, self.Q[i[n[row]]], step)
+        self.V[inner[:, None], ic], self.A[inner[:, None], ic] = dy, ddy
+        for X, base in zip((self.Q, self.V, self.A), self.base):
+            X[inner[:, None], robot.ip] = base[inner]
+
+    def _meets_task(self, k: int) -> bool:
+        """Whether interpolated sample k is on the task (KNOT_TOL) and inside the guard."""
+        R = None if self.R_des is None else self.R_des[k]
+        err = self.solver.error(self.Q[k], self.p[k], R)
+        Jc = np.ascontiguousarray(self.solver.J[self.solver.rows][:, self.solver.robot.ic])
+        s = float(lapack.dgesdd(Jc, compute_uv=0)[1].min())
+        return bool(np.abs(err).max() <= KNOT_TOL and s >= self.task.min_singular_value)
+
+    def frame_poses(self):
+        """(positions, rotations) of the payload frame at every sample: the solve's where it
+        solved, the path's and the task's rotation where that is exact, else forward kinematics."""
+        robot, rest = self.solver.robot, ~self.solved
+        if self.p.shape[1] == 3 and self.R_des is not None and self.solver.rows.size == 6:
+            self.X[rest], self.Rot[rest] = self.p[rest], self.R_des[rest]
+            return self.X, self.Rot
+        data = robot.model.createData()
+        for k in np.flatnonzero(rest):
+            pose = robot.frame_pose(self.Q[k], data=data)
+            self.X[k], self.Rot[k] = pose.translation, pose.rotation
+        return self.X, self.Rot
+
+
+def _quintic(y1, v0, v1, a0, a1) -> np.ndarray:
+    """Coefficients (6, n) in tau in [0, 1] of the quintic from 0 to ``y1`` with the end rates
+    ``v0``, ``v1`` (d/dtau) and second derivatives ``a0``, ``a1`` (d2/dtau2)."""
+    c2 = a0 / 2
+    D, E, F = y1 - v0 - c2, v1 - v0 - 2 * c2, a1 - 2 * c2
+    return np.array([np.zeros_like(y1), v0, c2, 10 * D - 4 * E + F / 2, -15 * D + 7 * E - F,
+                     6 * D - 3 * E + F / 2])
 
 
 def _check_singular(s: float, task: Task, time: float, point) -> None:
@@ -254,9 +359,11 @@ def _check_singular(s: float, task: Task, time: float, point) -> None:
                         "singularity; move the path, or give task.seed on another branch")
 
 
-def _finish(robot, t, Q, V, A, R_des, sigma, rows, task, poses=None) -> DesiredTrajectory:
+def _finish(robot, t, Q, V, A, R_des, sigma, rows, task, poses=None,
+            solves: int | None = None) -> DesiredTrajectory:
     """The desired trajectory, with the frame's positions (equal to the path to the solve
-    tolerance) and rotations (``poses``: those the solve ended at, else computed)."""
+    tolerance) and rotations (``poses``: those the solve ended at, else computed); ``solves``:
+    the samples whose pose was solved (the rest interpolated)."""
     _check_limits(robot, t, Q)
     if poses is None:
         data = robot.model.createData()
@@ -264,7 +371,8 @@ def _finish(robot, t, Q, V, A, R_des, sigma, rows, task, poses=None) -> DesiredT
         poses = (np.array([p.translation for p in placed]), np.array([p.rotation for p in placed]))
     x, rotations = poses
     R = R_des if R_des is not None else rotations
-    return DesiredTrajectory(t, Q, V, A, x, R, sigma, {"task_rows": rows.tolist()})
+    info = {"task_rows": rows.tolist(), "pose_solves": len(t) if solves is None else solves}
+    return DesiredTrajectory(t, Q, V, A, x, R, sigma, info)
 
 
 TASK_GAINS = (100.0, 20.0)  # 1/s^2, 1/s: task-error feedback of the redundant resolution
