@@ -1,5 +1,7 @@
 """Tasks, timing laws, base motion (eq. 31) and the desired joint trajectory."""
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -215,6 +217,20 @@ def test_poses_between_the_knots_equal_a_pose_solve_at_every_sample(monkeypatch,
     assert np.abs(knots.a - every.a).max() <= 1e-4 * np.abs(every.a).max()
     assert np.abs(knots.x_task - every.x_task).max() <= 1e-8
     assert np.abs(knots.rotation - every.rotation).max() <= 1e-8
+
+
+def test_near_the_singularity_guard_every_sample_is_solved_and_guarded():
+    """With the guard at 0.6 of the line's smallest singular value, the intervals where it is
+    below twice the guard are solved at every sample (more pose solves), and the motion is the
+    same; at 1.01 of it the sample that dips below is found and named."""
+    robot, task, t = _ur5_line(Quintic())
+    loose = desired_trajectory(robot, task, t)
+    least = loose.min_singular_value
+    near = desired_trajectory(robot, replace(task, min_singular_value=0.6 * least), t)
+    assert near.info["pose_solves"] > loose.info["pose_solves"] + 9
+    assert np.abs(near.q - loose.q).max() <= 1e-10
+    with pytest.raises(TaskError, match="singular value is .* < "):
+        desired_trajectory(robot, replace(task, min_singular_value=1.01 * least), t)
 
 
 # ============================================================ perimeter timing (one law round a path)

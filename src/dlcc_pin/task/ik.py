@@ -236,15 +236,16 @@ KNOT_TOL = 1e-9  # m, rad: the task error allowed at an interval's middle sample
 
 
 class _Poses:
-    """The desired joint motion of a square task (one solution per sample).
+    """The desired joint motion of a task that fixes as many coordinates as there are
+    controlled joints (one solution per sample).
 
     The pose is solved (warm-started Newton, then the rates V = J qdot and Vdot = J qddot +
     Jdot qdot) at knots every KNOT_STRIDE samples and at the path's piece boundaries; in
     between, each controlled joint follows the quintic Hermite interpolant of the knots' q, v,
-    a (error O(h^6)). Each interval is checked at its middle sample, against the task (KNOT_TOL)
-    and the singularity guard; an interval that fails either (a kink of a trapezoid law, a
-    near-singular stretch) is solved at every sample, so every error a sample would raise is
-    raised there.
+    a (error O(h^6)). Each interval is checked at its middle sample against the task (KNOT_TOL),
+    and its smallest singular value there and at its knots against twice the singularity guard;
+    an interval that fails either (a kink of a trapezoid law, a stretch near a singularity) is
+    solved at every sample, so every error a sample would raise is raised there.
     """
 
     def __init__(self, solver: _Solver, task: Task, t, p, R_des, xd, xdd, q0):
@@ -254,7 +255,7 @@ class _Poses:
         N, nq, nv = len(t), robot.model.nq, robot.model.nv
         self.Q, self.V, self.A = np.zeros((N, nq)), np.zeros((N, nv)), np.zeros((N, nv))
         self.X, self.Rot = np.zeros((N, 3)), np.zeros((N, 3, 3))
-        self.solved = np.zeros(N, bool)
+        self.solved, self.singular_values = np.zeros(N, bool), np.full(N, np.inf)
         self.sigma, self.solves = np.inf, 0
         base = task.base
         self.base = (base.q, base.v, base.a) if base is not None else (np.zeros((N, 0)),) * 3
@@ -266,7 +267,7 @@ class _Poses:
         self._solve(knots)
         self._interpolate(knots)
         for i, j in zip(knots[:-1], knots[1:]):
-            if j - i > 1 and not self._meets_task((i + j) // 2):
+            if j - i > 1 and not self._meets_task(i, j):
                 self._solve(range(i + 1, j), start=i)
 
     def _solve(self, samples, start: int | None = None) -> None:
@@ -285,7 +286,7 @@ class _Poses:
             self.X[k], self.Rot[k] = solver.pose.translation, solver.pose.rotation
             v, a, s = solver.rates(q, self.base[1][k], self.base[2][k], self.xd[k], self.xdd[k])
             _check_singular(s, self.task, t[k], self.p[k])
-            self.sigma = min(self.sigma, s)
+            self.sigma, self.singular_values[k] = min(self.sigma, s), s
             self.Q[k], self.V[k], self.A[k] = q, v, a
             self.solved[k], self.solves, prev = True, self.solves + 1, k
 
@@ -320,19 +321,23 @@ class _Poses:
         for X, base in zip((self.Q, self.V, self.A), self.base):
             X[inner[:, None], robot.ip] = base[inner]
 
-    def _meets_task(self, k: int) -> bool:
-        """Whether interpolated sample k is on the task (KNOT_TOL) and inside the guard."""
+    def _meets_task(self, i: int, j: int) -> bool:
+        """Whether the middle sample between knots i and j is on the task (KNOT_TOL), and the
+        task Jacobian's smallest singular value there and at both knots is at least twice the
+        guard (closer, every sample is solved and guarded)."""
+        k = (i + j) // 2
         R = None if self.R_des is None else self.R_des[k]
         err = self.solver.error(self.Q[k], self.p[k], R)
         Jc = np.ascontiguousarray(self.solver.J[self.solver.rows][:, self.solver.robot.ic])
         s = float(lapack.dgesdd(Jc, compute_uv=0)[1].min())
-        return bool(np.abs(err).max() <= KNOT_TOL and s >= self.task.min_singular_value)
+        least = min(s, self.singular_values[i], self.singular_values[j])
+        return bool(np.abs(err).max() <= KNOT_TOL and least >= 2 * self.task.min_singular_value)
 
     def frame_poses(self):
         """(positions, rotations) of the payload frame at every sample: the solve's where it
         solved, the path's and the task's rotation where that is exact, else forward kinematics."""
         robot, rest = self.solver.robot, ~self.solved
-        if self.p.shape[1] == 3 and self.R_des is not None and self.solver.rows.size == 6:
+        if self.R_des is not None and self.solver.rows.size == 6:
             self.X[rest], self.Rot[rest] = self.p[rest], self.R_des[rest]
             return self.X, self.Rot
         data = robot.model.createData()
