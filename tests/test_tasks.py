@@ -201,7 +201,7 @@ def test_poses_between_the_knots_equal_a_pose_solve_at_every_sample(monkeypatch,
     """The UR5 along a line with its orientation held, and the 2-link arm round the square on its
     moving base (rounded corners, 2 ms samples): solving every KNOT_STRIDE samples and
     interpolating between gives the motion solved at every sample to 1e-8 rad, 1e-6 rad/s and
-    1e-4 of the largest acceleration (1e-11 rad on the line). A trapezoid law's acceleration
+    1e-4 of the largest acceleration (1e-10 rad on the line). A trapezoid law's acceleration
     jumps (at 0.253 and 0.760 s, off the knots) fail the middle-sample check, so those two
     intervals are solved at every sample, and the result is as exact."""
     from dlcc_pin.task import ik

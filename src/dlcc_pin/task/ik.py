@@ -95,8 +95,18 @@ def orientation_profile(task: Task, t: np.ndarray, R_hold: np.ndarray):
     axis = pin.log3(R0.T @ Rf)  # body axis times angle (rad)
     starts, T = task.path.starts[0], task.path.duration
     s, ds, dds = task.path.law((t - starts) / T)
-    R = np.array([R0 @ pin.exp3(si * axis) for si in s])
-    return R, (ds / T)[:, None] * (R0 @ axis), (dds / T**2)[:, None] * (R0 @ axis)
+    return R0 @ _turns(axis, s), (ds / T)[:, None] * (R0 @ axis), (dds / T**2)[:, None] * (
+        R0 @ axis)
+
+
+def _turns(axis: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """exp3(s_k axis) for every s_k (K, 3, 3), by Rodrigues' formula."""
+    angle = np.linalg.norm(axis)
+    if angle < 1e-12:
+        return np.repeat(np.eye(3)[None], len(s), 0)
+    K = pin.skew(axis / angle)
+    theta = (s * angle)[:, None, None]
+    return np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * (K @ K)
 
 
 def _pad(p: np.ndarray) -> np.ndarray:
@@ -231,7 +241,7 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
                    poses.frame_poses(), poses.solves)
 
 
-KNOT_STRIDE = 10  # samples from one pose solve to the next; those between are interpolated
+KNOT_STRIDE = 20  # samples from one pose solve to the next; those between are interpolated
 KNOT_TOL = 1e-9  # m, rad: the task error allowed at an interval's middle sample, else solve all
 
 
