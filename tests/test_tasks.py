@@ -103,11 +103,22 @@ def test_mobile_square_eq31_and_base_path(mobile, mobile_traj):
 
 
 def test_curved_base_path_turns_by_eq31():
+    """The heading (RK4 on eq. 31) against scipy's DOP853 at tight tolerances, a second
+    integrator; the rates satisfy eq. 31 and the accelerations are the rates' derivative."""
+    from scipy.integrate import solve_ivp
+
+    from dlcc_pin.task.base import heading_rate
+
     t = time_grid(6.0, 0.005)
     path = waypoints([(0, 0), (1, 0.5), (2, -0.5)], [3, 3])
     base = base_motion(path, t, 0.4, theta0=0.3)
+    reference = solve_ivp(lambda time, th: heading_rate(th, path(time)[1][0], 0.4), (0, 6.0),
+                          [0.3], method="DOP853", t_eval=t, rtol=1e-13, atol=1e-13,
+                          max_step=0.01).y[0]
+    assert np.abs(base.q[:, 2] - reference).max() <= 1e-10
     assert np.abs(base.constraint_residual(0.4)).max() <= 1e-9
     assert np.abs(base.q[:, 2] - 0.3).max() > 0.1
+    check_derivatives(base)
 
 
 def test_out_of_reach(sixr):

@@ -6,6 +6,7 @@ slip (paper eq. 31) is  xdot_f sin(theta_0) - ydot_f cos(theta_0) + L0 thetadot_
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +39,9 @@ def heading_rate(theta, xy_dot, L0: float):
     return -(xy_dot[..., 0] * np.sin(theta) - xy_dot[..., 1] * np.cos(theta)) / L0
 
 
+HEADING_STEP = 5e-4  # s: the largest RK4 step of the heading's integration
+
+
 def base_motion(path: PiecewisePath, t: np.ndarray, L0: float, theta0: float = 0.0) -> BaseMotion:
     """Follow ``path`` (2-D, point F) at times ``t`` (s) with the heading integrated from eq. 31.
 
@@ -54,17 +58,37 @@ def base_motion(path: PiecewisePath, t: np.ndarray, L0: float, theta0: float = 0
     if t[-1] > path.duration + 1e-9:
         raise TaskError(f"the base path lasts {path.duration} s, the task {t[-1]} s")
 
-    from scipy.integrate import solve_ivp  # 0.3 s to import: only the wheeled base pays it
-
-    def rhs(time, theta):
-        return heading_rate(theta, path(time)[1][0], L0)
-
-    sol = solve_ivp(rhs, (t[0], t[-1]), [theta0], method="DOP853", t_eval=t, rtol=1e-12, atol=1e-12,
-                    max_step=min(path.durations) / 50)
-    theta = sol.y[0]
+    theta = _heading(path, t, L0, theta0, min(HEADING_STEP, min(path.durations) / 50))
     xy, xy_dot, xy_ddot = path(t)
     theta_dot = heading_rate(theta, xy_dot, L0)
     theta_ddot = -(xy_ddot[:, 0] * np.sin(theta) - xy_ddot[:, 1] * np.cos(theta)
                    + theta_dot * (xy_dot[:, 0] * np.cos(theta) + xy_dot[:, 1] * np.sin(theta))) / L0
     return BaseMotion(t, np.column_stack([xy, theta]), np.column_stack([xy_dot, theta_dot]),
                       np.column_stack([xy_ddot, theta_ddot]))
+
+
+def _heading(path: PiecewisePath, t: np.ndarray, L0: float, theta0: float,
+             largest_step: float) -> np.ndarray:
+    """theta_0 at ``t``: eq. 31 integrated by RK4, each sample interval cut into equal steps of
+    at most ``largest_step`` s; the path's rates at every step's ends and middle are evaluated
+    at once (RK4's error at 0.5 ms on a smooth path: ~1e-13 rad)."""
+    m = max(1, math.ceil(np.diff(t).max() / largest_step))
+    grid = np.append((t[:-1, None] + np.diff(t)[:, None] * np.arange(2 * m) / (2 * m)).ravel(),
+                     t[-1])  # ends and middles of every step
+    rates = path(grid)[1]
+    xs, ys, hs = rates[:, 0].tolist(), rates[:, 1].tolist(), np.diff(grid[::2]).tolist()
+    sin, cos = math.sin, math.cos
+    theta, out = theta0, [theta0]
+    for n, h in enumerate(hs):
+        x0, y0, xm, ym, x1, y1 = xs[2 * n], ys[2 * n], xs[2 * n + 1], ys[2 * n + 1], xs[2 * n + 2], \
+            ys[2 * n + 2]
+        k1 = (y0 * cos(theta) - x0 * sin(theta)) / L0
+        th = theta + 0.5 * h * k1
+        k2 = (ym * cos(th) - xm * sin(th)) / L0
+        th = theta + 0.5 * h * k2
+        k3 = (ym * cos(th) - xm * sin(th)) / L0
+        th = theta + h * k3
+        k4 = (y1 * cos(th) - x1 * sin(th)) / L0
+        theta += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+        out.append(theta)
+    return np.array(out[::m])
