@@ -154,3 +154,23 @@ def test_progress_charges_a_simulation_only_from_its_first_step(capsys, monkeypa
     lines = capsys.readouterr().err.splitlines()
     assert "about 9 s left" in lines[2], lines
     assert lines[3].endswith("[1.5 s]"), lines
+
+
+def test_json_output_is_strict_json_with_the_records_spelling_of_inf(tmp_path, capsys):
+    """--json prints what a strict parser reads: an unbounded bound as "inf", as dlcc.json
+    stores it (json.dumps would print a bare Infinity)."""
+    from conftest import ONE_LINK_CASE, one_link_urdf
+
+    (tmp_path / "one_link.urdf").write_text(one_link_urdf())  # speed limit 1e6: no speed bound
+    (tmp_path / "case.toml").write_text(ONE_LINK_CASE)
+    assert main(["run", str(tmp_path / "case.toml"), "--out", str(tmp_path / "out"), "--json",
+                 "--figures", "none"]) == 0
+
+    def refuse(constant):
+        raise ValueError(f"not JSON: {constant}")
+
+    printed = json.loads(capsys.readouterr().out, parse_constant=refuse)
+    stored = json.loads((tmp_path / "out" / "one_link" / "dlcc.json").read_text(),
+                        parse_constant=refuse)
+    assert printed["bounds"]["speed"]["mass"] == stored["bounds"]["speed"]["mass"] == "inf"
+    assert printed["dlcc_kg"] == stored["dlcc_kg"] > 0

@@ -218,6 +218,21 @@ def test_force_replaces_only_this_tools_results(folder, capsys):
     assert (out / "one_link" / "notes.txt").read_text() == "user data"
 
 
+def test_force_never_replaces_the_folder_that_holds_the_case_file(folder, capsys):
+    """A case file kept inside an earlier result (as dlcc optimize writes optimized.toml) and
+    run into that same folder: --force would delete the input, so it is refused."""
+    (folder / "case.toml").write_text(CASE)
+    out = folder / "out"
+    assert main(["run", str(folder / "case.toml"), "--out", str(out), "--figures", "none",
+                 "--tol", "0.3"]) == 0
+    inside = out / "one_link" / "again.toml"
+    inside.write_text(CASE.replace("one_link.urdf", str(folder / "one_link.urdf")))
+    capsys.readouterr()
+    assert main(["run", str(inside), "--out", str(out), "--force"]) == 3
+    assert "which this command reads; --force would delete it" in capsys.readouterr().err
+    assert inside.read_text().startswith(CASE[:20])
+
+
 def test_truncated_run_is_a_clear_error(folder, capsys):
     (folder / "case.toml").write_text(CASE)
     out = folder / "out"

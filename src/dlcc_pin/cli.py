@@ -9,7 +9,6 @@ ends a run like Ctrl-C: the work folder of an unfinished result is removed.
 from __future__ import annotations
 
 import argparse
-import json
 import signal
 import sys
 import time
@@ -288,7 +287,6 @@ def _output_options(parser: argparse.ArgumentParser) -> None:
 
 def _paper(args) -> int:
     from . import paper
-    from .provenance import jsonable
 
     cases = paper.CASES if args.case == "all" else (args.case,)
     kinds = tuple(k.strip() for k in args.controller.split(",") if k.strip())
@@ -300,10 +298,18 @@ def _paper(args) -> int:
                                     control_period=args.dt, tol=args.tol, progress=_Progress(),
                                     variants=not args.no_variants, figures=args.figures)
     if args.json:
-        print(json.dumps(summaries, indent=2, default=jsonable))
+        _print_json(summaries)
     else:
         print("\n\n".join(paper.summary_text(s) for s in summaries.values()))
     return EXIT_OK
+
+
+def _print_json(obj) -> None:
+    """``obj`` as valid JSON on stdout (numpy values converted, inf and nan as strings, as in
+    the records)."""
+    from .provenance import dumps
+
+    print(dumps(obj))
 
 
 class _Progress:
@@ -399,7 +405,7 @@ def _run(args) -> int:
     result, folder = run_case(args.case, args.out, overrides, args.force, _Progress(),
                               figures=args.figures)
     if args.json:
-        print(json.dumps(result.as_dict(), indent=2, default=float))
+        _print_json(result.as_dict())
     else:
         print(f"{result.summary()} -> {folder}")
     return EXIT_OK
@@ -438,12 +444,11 @@ def _pareto(args) -> int:
 
 def _size(args) -> int:
     from .jobs import size_case
-    from .provenance import jsonable
 
     joints = [j.strip() for j in args.joints.split(",") if j.strip()] if args.joints else None
     record, folder = size_case(args.case, args.out, args.payload, joints, args.force, _Progress())
     if args.json:
-        print(json.dumps(record, indent=2, default=jsonable))
+        _print_json(record)
         return EXIT_OK
     b = record["binding"]
     where = f" on {b['joint']}" if b["joint"] else ""
@@ -471,7 +476,7 @@ def _optimize(args) -> int:
                                    args.tol, args.max_iter, args.duration, args.reserve,
                                    _Progress())
     if args.json:
-        print(json.dumps(result.as_dict(), indent=2, default=float))
+        _print_json(result.as_dict())
     else:
         print(f"{result.summary()}\n-> {folder}")
     return EXIT_OK
@@ -488,7 +493,7 @@ def _compare(args) -> int:
     comparison, folder = compare_case_file(args.case, args.out, kinds, args.force, args.tune,
                                            overrides, _Progress())
     if args.json:
-        print(json.dumps(comparison.as_dict(), indent=2, default=float))
+        _print_json(comparison.as_dict())
     else:
         print(f"{comparison.table()}\n-> {folder}")
     return EXIT_OK
@@ -505,7 +510,7 @@ def _robust(args) -> int:
     outcome, folder = robust_case_file(args.case, args.out, box, args.force, args.workers,
                                        args.scheduler, args.tol)
     if args.json:
-        print(json.dumps(outcome.as_dict(), indent=2, default=float))
+        _print_json(outcome.as_dict())
     else:
         print(f"{outcome.summary()}\n-> {folder}")
     return EXIT_OK

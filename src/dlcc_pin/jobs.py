@@ -35,7 +35,7 @@ def run_case(case_path: str | Path, out: str | Path, overrides: dict | None = No
     case_path = Path(case_path)
     data = config.load_toml(case_path)  # the name, checked, before the output folder is made
     name = (overrides or {}).get("name", data.get("name", "case"))
-    with results.ResultWriter(out, name, force) as writer:
+    with results.ResultWriter(out, name, force, inputs=[case_path]) as writer:
         case_file = config.read(case_path, overrides)
         case = case_file.case
         s = case_file.search
@@ -149,7 +149,7 @@ def size_case(case_path: str | Path, out: str | Path, payload: float, joints=Non
     case_path = Path(case_path)
     data = config.load_toml(case_path)
     with results.ResultWriter(out, name or f"{data.get('name', 'case')}_size", force,
-                              kind="size") as writer:
+                              kind="size", inputs=[case_path]) as writer:
         record = size_motors(data, case_path.parent, payload, joints, progress=progress)
         trial, case = record.pop("_trial"), record.pop("_case")
         shutil.copyfile(case_path, writer.folder / "case.toml")

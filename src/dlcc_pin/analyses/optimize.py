@@ -367,7 +367,8 @@ def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, i
             overrides["task"] = {"durations": [d * duration / total for d in task["durations"]]}
         else:
             overrides["task"] = {"duration": duration}
-    with results.ResultWriter(out, name, force, kind="collection") as writer:
+    with results.ResultWriter(out, name, force, kind="collection",
+                              inputs=[case_path]) as writer:
         case_file = config.read(case_path, overrides)
         s = case_file.search
         result = compare(case_file.case, intervals, samples, tol if tol is not None else s.tol,
@@ -376,7 +377,7 @@ def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, i
         shutil.copyfile(case_path, folder / "case.toml")
         (folder / "overrides.json").write_text(json.dumps(overrides, indent=2))
         text = optimized_case_file(config.read_toml(case_path, "case file"), case_path.parent,
-                                   result.path, name)
+                                   result.path, f"{data.get('name', 'case')}_optimum")
         results.write_text(folder / "optimized.toml", text)
         for member, c, r in (("optimized", result.optimized, result.optimized_dlcc),
                              ("own", result.own, result.own_dlcc)):

@@ -362,7 +362,8 @@ def robust_case_file(case_path: str | Path, out: str | Path, box: Uncertainty,
     case_path = Path(case_path).resolve()
     data = config.load_toml(case_path)
     name = f"{data.get('name', 'case')}_robust"
-    with results.ResultWriter(out, name, force, kind="robust") as writer:
+    with results.ResultWriter(out, name, force, kind="robust",
+                              inputs=[case_path]) as writer:
         if tol is not None:
             data = copy.deepcopy(data)
             data.setdefault("search", {})["tol"] = tol

@@ -27,6 +27,7 @@ import shutil
 import tempfile
 import time
 import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -73,9 +74,11 @@ class ResultWriter:
     removes the work folder and leaves any old result untouched.
     """
 
-    def __init__(self, out: str | Path, name: str, force: bool = False, kind: str = "run"):
+    def __init__(self, out: str | Path, name: str, force: bool = False, kind: str = "run",
+                 inputs: Sequence[str | Path] = ()):
         self.out, self.name = Path(out), check_name(name)
         self.target, self.force, self.kind = self.out / self.name, force, kind
+        self.inputs = [Path(p) for p in inputs]  # files this job reads: never replaced
         self.folder: Path | None = None
         self.committed = False
 
@@ -93,6 +96,10 @@ class ResultWriter:
                 raise ResultExists(f"{self.target} exists but is not a result of this tool (no "
                                    f"{MARKER}); --force only replaces results: move it or choose "
                                    "another --out or name")
+            held = [p for p in self.inputs if self.target.resolve() in p.resolve().parents]
+            if held:
+                raise ResultExists(f"{self.target} holds {held[0]}, which this command reads; "
+                                   "--force would delete it: choose another --out or name")
         try:
             self.folder = Path(tempfile.mkdtemp(prefix=f".{self.name}.tmp-", dir=self.out))
         except OSError as exc:
