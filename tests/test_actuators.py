@@ -344,3 +344,15 @@ def test_thermal_applies_only_to_joints_with_a_rated_torque():
     assert np.isfinite(margin) and 0 < margin < 1  # the five joints without a rating are free
     verdict = thermal.verdict(run(case, 2.0).result)
     assert np.isfinite(verdict.margin) and verdict.where.joint == "wrist_3_joint"
+
+
+def test_viscous_friction_rk4_cannot_follow_is_refused_with_the_step_that_can():
+    """b / I = 1000 / (m L^2 / 3) = 6000 1/s: RK4 is stable for dt b / I <= 2.78, so 1 ms is
+    refused with the largest step named (0.464 ms) and 0.4 ms runs."""
+    robot = arm(viscous_friction=1000.0)
+    inertia = M_LINK * L**2 / 3 + 1e-4  # about the joint axis
+    limit = 2.78 * inertia / 1000.0
+    with pytest.raises(MotorDataError, match=rf"'shoulder'.*dt <= {1e3 * limit:.3g} ms"):
+        robot.check_friction_step(1e-3)
+    robot.check_friction_step(0.4e-3)
+    assert limit == pytest.approx(0.4636e-3, rel=1e-3)

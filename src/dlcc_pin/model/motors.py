@@ -35,6 +35,7 @@ EnvelopeKind = Literal["dc", "box", "datasheet"]
 Side = Literal["joint", "motor"]
 TORQUE_FIELDS = ("stall_torque", "effort", "peak_torque", "rated_torque")
 SPEED_FIELDS = ("no_load_speed", "velocity", "rated_speed", "speed_limit")
+RK4_REAL_LIMIT = 2.78  # RK4 is stable on dy/dt = -k y for k dt <= 2.785
 
 
 class Actuator(Protocol):
@@ -305,6 +306,22 @@ class Motors:
     def friction(self, speed: np.ndarray, smoothing: np.ndarray) -> np.ndarray:
         """b w + c tanh(w / w_c) (N m) at joint speeds ``speed``: the torque friction takes."""
         return self.viscous * speed + self.coulomb * np.tanh(speed / smoothing)
+
+    def check_viscous_step(self, inertia: np.ndarray, dt: float) -> None:
+        """Viscous friction b brakes a joint of inertia I like exp(-t b / I), which RK4 at ``dt``
+        follows only for dt b / I <= RK4_REAL_LIMIT: refuse a stiffer joint, naming it, the
+        largest step and the data that would change it (``inertia``: M's diagonal, kg m^2)."""
+        rate = self.viscous / np.maximum(inertia, 1e-12)
+        j = int(np.argmax(rate))
+        if rate[j] * dt <= RK4_REAL_LIMIT:
+            return
+        name = self.names[j]
+        raise MotorDataError(
+            f"joint '{name}': its viscous friction {self.viscous[j]:g} N m s/rad against its "
+            f"inertia {inertia[j]:.3g} kg m^2 brakes it in {1e3 / rate[j]:.3g} ms, faster than "
+            f"RK4 follows at dt = {dt * 1e3:g} ms; use [simulation] dt <= "
+            f"{1e3 * RK4_REAL_LIMIT / rate[j]:.3g} ms, or give [robot.motors.{name}] a smaller "
+            "viscous_friction, or its rotor_inertia and gear_ratio (the motor's reflected inertia)")
 
     def friction_smoothing(self, inertia: np.ndarray, dt: float) -> np.ndarray:
         """w_c per joint (rad/s): RK4's stability limit on dw/dt = -(c / (I w_c)) w is

@@ -84,6 +84,11 @@ class Robot:
     def total_mass(self) -> float:
         return float(sum(inertia.mass for inertia in self.model.inertias))
 
+    def check_friction_step(self, dt: float) -> None:
+        """Refuse viscous friction that RK4 steps of ``dt`` s cannot follow
+        (:meth:`motors.Motors.check_viscous_step`, with M's diagonal at the neutral pose)."""
+        self.motors.check_viscous_step(np.diag(self.mass_matrix(self.neutral()))[self.ic], dt)
+
     def friction_smoothing(self, dt: float) -> np.ndarray:
         """The friction's smoothing speed per controlled joint (rad/s) for RK4 steps of ``dt`` s
         (:meth:`motors.Motors.friction_smoothing`, with M's diagonal at the neutral pose)."""

@@ -182,7 +182,10 @@ class Plant:
         self.dt = dt
         self.block = joint_block(robot.ic)
         self.motors = robot.motors
-        self.smoothing = robot.friction_smoothing(dt) if robot.motors.has_friction else None
+        self.smoothing = None
+        if robot.motors.has_friction:
+            robot.check_friction_step(dt)
+            self.smoothing = robot.friction_smoothing(dt)
         if self.fixed:
             return
         if base is None:
@@ -384,7 +387,7 @@ def _check_rate(controller: Controller, model: SDCModel, desired, settings: SimS
         raise ControllerError(
             f"the closed loop's fastest mode, |lambda| = {fastest:.0f} rad/s, is too fast for a "
             f"control period of {settings.control_period * 1e3:g} ms; use a period <= "
-            f"{limit * 1e3:.2g} ms or soften the gains (larger R / r_scale)")
+            f"{limit * 1e3:.3g} ms or soften the gains (larger R / r_scale)")
 
 
 def add_zmp(result: SimResult, robot: Robot, contacts: Sequence[str]) -> None:
