@@ -143,6 +143,30 @@ def test_closed_loop_at_the_optimum_is_its_open_loop_value_when_tracking_is_tigh
     assert bound - 0.03 <= result.dlcc <= bound + 1e-9
 
 
+def test_a_candidate_that_cannot_run_in_closed_loop_is_reported_and_the_other_kept(
+        one_link, monkeypatch):
+    """The least-effort motion's search refused (as a too-fast closed loop is): the comparison
+    keeps the most-payload motion and says why the other has no closed-loop value."""
+    from dlcc_pin.analyses import optimize
+    from dlcc_pin.errors import ControllerError
+
+    case, _ = one_link
+    searched = []
+
+    def refusing(c, *args, **kwargs):
+        searched.append(c)
+        if len(searched) == 3:  # own motion, most payload, then least effort
+            raise ControllerError("the closed loop's fastest mode is too fast")
+        return search(c, *args, **kwargs)
+
+    monkeypatch.setattr(optimize, "search", refusing)
+    comparison = optimize.compare(case, intervals=3, tol=0.05)
+    assert comparison.chosen == "most payload"
+    assert comparison.candidates["least effort"]["closed_loop_kg"] is None
+    assert "too fast" in comparison.candidates["least effort"]["reason"]
+    assert "least effort cannot run (the closed loop" in comparison.summary()
+
+
 def test_ur5_line_optimized_carries_at_least_its_straight_line():
     """The UR5 line of ur5_line.toml in 0.6 s: the optimized motion between the line's end
     configurations carries at least what the straight quintic line does, up to the hold at the

@@ -36,6 +36,7 @@ from scipy.optimize import minimize, nnls
 
 from ..capacity.bounds import Bound, OpenLoop
 from ..capacity.dlcc import Case, DLCCResult, search
+from ..errors import DlccError
 from ..provenance import jsonable
 from ..task.ik import Task, desired_trajectory
 from ..task.trajectory import SplinePath, time_grid
@@ -298,7 +299,8 @@ class Comparison:
             f" bound by {b} (own motion {cl['own_kg']:.3f} kg: {cl['gained_kg']:+.3f} kg; "
             f"{cl['optimized_below_open_loop_kg']:.3f} kg below its open-loop bound)",
             "  candidates in closed loop: " + ", ".join(
-                f"{n} {v['closed_loop_kg']:.3f} kg" for n, v in d["candidates"].items())
+                f"{n} {v['closed_loop_kg']:.3f} kg" if v["closed_loop_kg"] is not None
+                else f"{n} cannot run ({v['reason']})" for n, v in d["candidates"].items())
             + f" (kept: {d['chosen']})",
             f"  {s['solver']}: {s['message']} after {s['iterations']} iterations"
             + (f" (+ {s['least_effort']['iterations']} for the least effort)"
@@ -326,12 +328,19 @@ def compare(case: Case, intervals: int = 8, samples: int | None = None, tol: flo
     verified, table = {}, {}
     for name, path in optimum.candidates.items():
         c = moved(case, path)
-        bound, result = open_loop_capacity(c), search(c, tol, max_mass, max_simulations,
-                                                      progress=progress)
+        bound = open_loop_capacity(c)
+        try:
+            result = search(c, tol, max_mass, max_simulations, progress=progress)
+        except DlccError as exc:  # e.g. a motion whose closed loop is too fast to sample
+            table[name] = {"open_loop_kg": bound.mass, "closed_loop_kg": None, "reason": str(exc)}
+            continue
         verified[name] = (c, bound, result, path)
         table[name] = {"open_loop_kg": bound.mass, "closed_loop_kg": result.dlcc,
                        "binding": result.binding.as_dict()}
     wall["optimized_searches"] = time.perf_counter() - began
+    if not verified:
+        raise DlccError("no optimized motion can be searched in closed loop: " + "; ".join(
+            f"{n}: {v['reason']}" for n, v in table.items()))
     chosen = max(verified, key=lambda n: (verified[n][2].dlcc, verified[n][1].mass))
     c, bound, result, path = verified[chosen]
     return Comparison(optimum, case, c, own_bound, bound, own, result, wall, path, chosen, table)
