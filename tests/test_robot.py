@@ -276,3 +276,11 @@ def test_a_payload_frame_not_given_is_picked_as_dlcc_info_picks_it_and_said():
         pytest.approx(0.5)
     assert load_robot(one_link_urdf(2.0, 0.5), payload_frame="tip").source["payload_frame"] == \
         "given"
+
+
+def test_an_example_robot_data_name_that_loads_another_robot_says_so():
+    """example-robot-data maps 'ur3' to the UR5's loader: the model is the UR5 (17 kg, not the
+    UR3's 8.6 kg), so loading it by that name warns; 'ur5' itself does not."""
+    with pytest.warns(UserWarning, match="'ur3' loads ur5_robot.urdf.*'ur5'"):
+        ur3 = load_robot("ur3")
+    assert ur3.total_mass == pytest.approx(load_robot("ur5").total_mass)

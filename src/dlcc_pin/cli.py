@@ -519,12 +519,16 @@ def _robust(args) -> int:
 def _robots(args) -> int:
     import example_robot_data as erd
 
+    from .model.urdf import aliased
+
     for name in sorted(erd.ROBOTS):
         loader = erd.ROBOTS[name]
         kind = "URDF" if str(getattr(loader, "urdf_filename", "")).endswith(".urdf") else "other"
         flyer = " (free flyer in example-robot-data; loaded here with a fixed base)" if getattr(
             loader, "free_flyer", False) else ""
-        print(f"{name:<28} {kind}{flyer}")
+        alias = aliased(name)
+        same = f" (loads {loader.urdf_filename}, the same robot as '{alias}')" if alias else ""
+        print(f"{name:<28} {kind}{flyer}{same}")
     return EXIT_OK
 
 

@@ -17,6 +17,7 @@ import math
 import os
 import re
 import tempfile
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -98,7 +99,26 @@ def example_robot_files(name: str) -> tuple[Path, Path, Path | None]:
 
 def _example_robot(name: str, dirs: list[Path]):
     path, model_dir, _ = example_robot_files(name)
+    alias = aliased(name)
+    if alias:
+        warnings.warn(f"example-robot-data's '{name}' loads {path.name}, the robot it also names "
+                      f"'{alias}' (its table gives both names one loader); for another robot "
+                      "give its URDF path or another name (`dlcc robots`)", UserWarning,
+                      stacklevel=4)
     return path.read_text(), path, dirs + [model_dir, model_dir.parent.parent]
+
+
+def aliased(name: str) -> str | None:
+    """The other example-robot-data name whose loader ``name`` shares, when the loader's URDF
+    is named after that one and not after ``name`` (``ur3`` loads ur5_robot.urdf), else None."""
+    import example_robot_data as erd
+
+    loader = erd.ROBOTS[name]
+    stem = str(loader.urdf_filename or "")
+    if stem.startswith(name):
+        return None
+    return next((other for other, cls in erd.ROBOTS.items()
+                 if cls is loader and other != name and stem.startswith(other)), None)
 
 
 def parse(urdf: str, path: Path | None) -> ET.Element:
