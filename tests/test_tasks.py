@@ -338,3 +338,14 @@ def test_mobile_perimeter_task_stays_in_reach(mobile):
     check_derivatives(traj)  # the blended corners keep q, qdot, qddot consistent
     with pytest.raises(TaskError, match="unknown mobile task"):
         paper.mobile_path("zigzag")
+
+
+def test_a_joint_path_on_continuous_joints_names_them_and_a_fix():
+    """The Kinova's continuous joints (nq = 9, nv = 6) take no joint-space path: the message
+    names them (it once said '6 columns needed' when 6 were given)."""
+    from dlcc_pin import load_robot
+
+    kinova = load_robot("kinova", payload_frame="j2s6s200_end_effector")
+    task = Task(waypoints([[0.0] * 6, [0.1] * 6], [1.0]), joint_space=True)
+    with pytest.raises(TaskError, match=r"continuous joints \(.*j2s6s200_joint_1.*nq = 9, nv = 6"):
+        desired_trajectory(kinova, task, time_grid(1.0, 1e-2))

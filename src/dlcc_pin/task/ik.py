@@ -422,10 +422,11 @@ def _resolved_redundancy(solver: _Solver, task: Task, t: np.ndarray, q0: np.ndar
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             raise TaskError(f"at t = {time:.3f} s the redundant arm's motion diverged: the task "
                             f"Jacobian's smallest singular value fell to {least['sigma']:.2e} at "
-                            f"t = {least['t']:.3f} s, so the arm is near a singularity, where the "
-                            "resolved accelerations grow without bound; move the path, or raise "
-                            f"task.min_singular_value (now {task.min_singular_value:g}) to stop "
-                            "sooner")
+                            f"t = {least['t']:.3f} s, so the arm is near a singularity (stretched "
+                            "out at the edge of its reach, or folded), where the resolved "
+                            "accelerations grow without bound; move the path closer to the robot "
+                            "or away from that pose (task.min_singular_value, now "
+                            f"{task.min_singular_value:g}, stops it sooner)")
         p, R, xd, xdd = targets(time)
         e = solver.error(q, p, R)
         J = solver.jacobian(q)
@@ -486,7 +487,7 @@ def _check_reached(ok: bool, time: float, point) -> None:
     if not ok:
         raise TaskError(f"at t = {time:.3f} s the point {np.round(point, 4).tolist()} is out of "
                         "reach (the pose solve did not converge); move the path closer to the "
-                        "robot, or give task.seed: joint angles near the first pose")
+                        "robot, or give (or change) task.seed: joint angles near the first pose")
 
 
 def _check_limits(robot: Robot, t: np.ndarray, Q: np.ndarray) -> None:
@@ -500,9 +501,16 @@ def _check_limits(robot: Robot, t: np.ndarray, Q: np.ndarray) -> None:
 
 
 def _joint_space(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
-    if task.path.points.shape[1] != len(robot.ic) or robot.model.nq != robot.model.nv:
-        raise TaskError(f"a joint path needs {len(robot.ic)} columns (controlled joints) on a robot "
-                        "without continuous joints")
+    if robot.model.nq != robot.model.nv:
+        rolling = [n for n in robot.controlled
+                   if robot.model.nqs[robot.model.getJointId(n)] == 2]
+        raise TaskError(f"a joint path is not supported on a robot with continuous joints "
+                        f"({', '.join(rolling)}: nq = {robot.model.nq}, nv = {robot.model.nv}); "
+                        "give a Cartesian task (line, polygon, waypoints), or make those joints "
+                        "revolute with limits in the URDF")
+    if task.path.points.shape[1] != len(robot.ic):
+        raise TaskError(f"a joint path needs {len(robot.ic)} columns, one per controlled joint "
+                        f"({', '.join(robot.controlled)}); got {task.path.points.shape[1]}")
     qc, vc, ac = task.path(t)
     N, nv = len(t), robot.model.nv
     Q, V, A = np.zeros((N, nv)), np.zeros((N, nv)), np.zeros((N, nv))
