@@ -112,7 +112,8 @@ class Comparison:
         lines = [head, "|" + "---|" * 10]
         for r in self.rows:
             if r.status != "ok":
-                lines.append(f"| {r.label} | {r.r_scale:.3g} | — | {r.status} |" + " — |" * 6)
+                status = r.status.replace("|", "\\|")  # a reason's |lambda| is not a cell
+                lines.append(f"| {r.label} | {r.r_scale:.3g} | — | {status} |" + " — |" * 6)
                 continue
             a, c = r.at_dlcc, r.at_common
             common = (f"{c['largest_error_m'] * 1e3:.3g}, {c['peak_torque_use']:.0%}, "
@@ -178,12 +179,15 @@ class Comparison:
         x = np.arange(len(ok))
         labels = [r.label for r in ok]
         bars = axes[0].bar(x, [r.dlcc for r in ok], color="tab:blue")
-        for b, r in zip(bars, ok):
-            where = f"{r.dlcc:.3f} kg\n{r.binding.constraint}" + (
-                f"\n{r.binding.joint}" if r.binding.joint else "")
-            axes[0].annotate(where, (b.get_x() + b.get_width() / 2, b.get_height()),
-                             ha="center", va="bottom", fontsize=7)
-        axes[0].margins(y=0.25)
+        top = max((r.dlcc for r in ok), default=1.0) or 1.0
+        for b, r in zip(bars, ok):  # upright, so that long joint names never overlap
+            where = f" {r.dlcc:.3f} kg, {r.binding.constraint}" + (
+                f" {r.binding.joint}" if r.binding.joint else "")
+            inside = r.dlcc >= 0.5 * top  # in the bar from its foot, else above it
+            axes[0].annotate(where, (b.get_x() + b.get_width() / 2, 0 if inside else r.dlcc),
+                             ha="center", va="bottom", rotation=90, fontsize=7,
+                             color="white" if inside else "black")
+        axes[0].set_ylim(0, 1.1 * top)
         axes[0].set_ylabel("DLCC (kg)")
         axes[0].set_title(f"{self.case}: DLCC per controller")
         panels = (("largest_error_m", 1e3, "largest error (mm)"),
@@ -194,12 +198,17 @@ class Comparison:
                      hatch="//", label=f"at {self._common()}")
             axis.set_title(title)
             if key == "largest_error_m":
-                axis.axhline(self.delta * 1e3, color="k", lw=0.8, ls="--")
+                axis.axhline(self.delta * 1e3, color="k", lw=0.8, ls="--",
+                             label=f"delta = {self.delta * 1e3:g} mm")
         handles, names = axes[1].get_legend_handles_labels()
-        figure.legend(handles, names, loc="upper right", ncol=2, fontsize=8)
+        figure.legend(handles, names, loc="upper right", ncol=3, fontsize=8)
+        refused = [r.label for r in self.rows if r.status != "ok"]
+        if refused:
+            figure.text(0.01, 0.01, f"not drawn (cannot run on this case): {', '.join(refused)}; "
+                        "compare.md gives why", fontsize=8)
         for axis in axes:
             axis.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)
-        figure.tight_layout(rect=(0, 0, 1, 0.93))
+        figure.tight_layout(rect=(0, 0.04 if refused else 0, 1, 0.93))
         return figure
 
 
