@@ -269,14 +269,25 @@ def torques(result: SimResult, robot: Robot, joints, *, normalized: bool = True,
     return np.array(axes)
 
 
-def _delta_axis(a, t, error_mm, delta_mm, limit_label="delta"):
+WORST = {"marker": "o", "color": "k", "ms": 4}  # the largest error on an error axis
+
+
+def _delta_axis(a, t, error_mm, delta_mm, limit_label="delta", worst=WORST):
+    """The error against its limit on an axis that always reaches the limit; an error under
+    0.3 of it is drawn again on its own scale in an inset."""
     a.plot(t, error_mm, color="C0", lw=1.4, label="tracking error")
     a.axhline(delta_mm, **{**LIMIT, "ls": "--"}, label=f"{limit_label} = {delta_mm:g} mm")
     k = int(np.argmax(error_mm))
-    a.plot(t[k], error_mm[k], "o", color="k", ms=4,
-           label=f"largest {error_mm[k]:.3g} mm at {t[k]:.3g}")
+    a.plot(t[k], error_mm[k], ls="", **worst, label=f"largest {error_mm[k]:.3g} mm at {t[k]:.3g}")
     a.set_ylim(0, 1.12 * max(delta_mm, float(error_mm.max())))
     a.grid(True, alpha=0.3)
+    if 0 < error_mm.max() < 0.3 * delta_mm:  # small against delta: its own scale, in the top
+        inset = a.inset_axes((0.1, 0.28, 0.55, 0.5))
+        inset.plot(t, error_mm, color="C0", lw=1.0)
+        inset.set_ylim(0, 1.1 * error_mm.max())
+        inset.set_title("the same error on its own scale (mm)", fontsize=7, loc="left")
+        inset.tick_params(labelsize=6.5)
+        inset.grid(True, alpha=0.3)
 
 
 def tracking_error(result: SimResult, delta: float, *, title: str | None = None, ax=None):
@@ -291,14 +302,6 @@ def tracking_error(result: SimResult, delta: float, *, title: str | None = None,
     ax.lines[-1].set_label(ax.lines[-1].get_label() + " s")
     ax.set(xlabel="time (s)", ylabel="tracking error (mm)")
     ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    if own and error.max() < 0.3 * 1e3 * delta and error.max() > 0:
-        # the error is small against delta: the same curve on its own scale, in the empty top
-        inset = ax.inset_axes((0.1, 0.28, 0.55, 0.5))
-        inset.plot(result.t, error, color="C0", lw=1.0)
-        inset.set_ylim(0, 1.1 * error.max())
-        inset.set_title("the same error on its own scale (mm)", fontsize=7, loc="left")
-        inset.tick_params(labelsize=6.5)
-        inset.grid(True, alpha=0.3)
     if own:
         _title(ax.get_figure(), title)
     return ax
@@ -367,7 +370,8 @@ def path(result: SimResult, *, delta: float | None = None, title: str | None = N
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(result.x_des, axis=0), axis=1))])
     along = s[-1] > 1e-9
     x = s if along else result.t
-    _delta_axis(right, x, 1e3 * result.error, 1e3 * (delta if delta else result.error.max()))
+    _delta_axis(right, x, 1e3 * result.error, 1e3 * (delta if delta else result.error.max()),
+                worst={"marker": "x", "color": BINDING, "ms": 7, "mew": 1.5})
     right.lines[-1].set_label(right.lines[-1].get_label() + (" m" if along else " s"))
     right.set(xlabel="along the desired path (m)" if along else "time (s)",
               ylabel="tracking error (mm)")
