@@ -213,7 +213,15 @@ def test_impossible_payloads_and_motors_are_refused():
     with pytest.raises(PayloadError, match="box payload needs size"):
         Payload(1.0, shape="box")
     with pytest.raises(MotorDataError, match="'datasheet' motor needs peak_torque"):
-        arm(envelope="datasheet", rated_speed=1.0, no_load_speed=2.0)
+        load_robot(one_link_urdf(M_LINK, L), payload_frame="tip", motors={"shoulder": {
+            "envelope": "datasheet", "rated_speed": 1.0, "no_load_speed": 2.0}})
+    with pytest.raises(MotorDataError, match="stall_torque belongs to the 'dc' envelope, but "
+                                             "this motor's envelope is 'box'.*would ignore it"):
+        arm(envelope="box", effort=5.0, velocity=3.0)  # a dc field left in: it would be ignored
+    with pytest.raises(MotorDataError, match=r"effort belongs to the 'box' envelope.*'dc' "
+                                             r"\(the default\)|envelope is 'box' \(the default"):
+        load_robot(one_link_urdf(M_LINK, L), payload_frame="tip",
+                   motors={"shoulder": {"stall_torque": 5.0}})
     with pytest.raises(MotorDataError, match="efficiency 1.5 above 1"):
         arm(efficiency=1.5)
 

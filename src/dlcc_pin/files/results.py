@@ -259,6 +259,16 @@ def write_robot(folder: Path, robot) -> None:
     (folder / "robot.json").write_text(dumps(record))
 
 
+def _own_fields(motors: dict) -> dict:
+    """Each saved motor without the fields of other envelope kinds (earlier results kept the
+    URDF's effort and velocity beside a DC line's data, which loading now refuses)."""
+    from ..model.motors import ENVELOPE_OF
+
+    return {joint: {k: v for k, v in spec.items()
+                    if k not in ENVELOPE_OF or spec.get("envelope", "box") in ENVELOPE_OF[k]}
+            if isinstance(spec, dict) else spec for joint, spec in motors.items()}
+
+
 def read_robot(folder: Path):
     """The robot of a result folder (no payload), after checking its URDF's sha256."""
     from ..model.robot import load_robot
@@ -279,7 +289,7 @@ def read_robot(folder: Path):
         raise ResultFolderError(f"{folder / record['urdf']} changed since the result was written "
                                 "(sha256 differs); rerun the case")
     return load_robot(text, payload_frame=record["payload_frame"],
-                      package_dirs=record["package_dirs"], motors=record["motors"],
+                      package_dirs=record["package_dirs"], motors=_own_fields(record["motors"]),
                       prescribed=tuple(record["prescribed"]),
                       joint_limits={k: tuple(v) for k, v in record["joint_limits"].items()})
 

@@ -35,6 +35,9 @@ EnvelopeKind = Literal["dc", "box", "datasheet"]
 Side = Literal["joint", "motor"]
 TORQUE_FIELDS = ("stall_torque", "effort", "peak_torque", "rated_torque")
 SPEED_FIELDS = ("no_load_speed", "velocity", "rated_speed", "speed_limit")
+ENVELOPE_OF = {"stall_torque": ("dc",), "no_load_speed": ("dc", "datasheet"),  # field: kinds
+               "effort": ("box",), "velocity": ("box",), "peak_torque": ("datasheet",),
+               "rated_speed": ("datasheet",)}
 RK4_REAL_LIMIT = 2.78  # RK4 is stable on dy/dt = -k y for k dt <= 2.785
 
 
@@ -114,12 +117,13 @@ class MotorSpec:
     def filled(self, file: Mapping[str, float]) -> MotorSpec:
         """This spec with its None fields taken from the robot file's values ``file`` (keys:
         effort, velocity, viscous_friction, coulomb_friction, rotor_inertia, gear_ratio)."""
-        defaults = {"effort": file.get("effort"), "velocity": file.get("velocity"),
-                    "viscous_friction": file.get("viscous_friction", 0.0),
+        defaults = {"viscous_friction": file.get("viscous_friction", 0.0),
                     "coulomb_friction": file.get("coulomb_friction", 0.0),
                     "rotor_inertia": file.get("rotor_inertia", 0.0),
                     "gear_ratio": file.get("gear_ratio", 1.0)}
-        if self.envelope == "dc":
+        if self.envelope == "box":  # the file's <limit> fills the envelope it means or the line
+            defaults |= {"effort": file.get("effort"), "velocity": file.get("velocity")}
+        elif self.envelope == "dc":
             defaults |= {"stall_torque": file.get("effort"), "no_load_speed": file.get("velocity")}
         return replace(self, **{k: v for k, v in defaults.items() if getattr(self, k) is None})
 
@@ -177,15 +181,28 @@ class MotorSpec:
         return cls("dc", stall_torque=float(stall_torque), no_load_speed=float(no_load_speed))
 
     @classmethod
-    def of(cls, value) -> MotorSpec:
-        """A spec from a MotorSpec, a (stall, no-load) pair or a table of fields."""
+    def of(cls, value, joint: str = "") -> MotorSpec:
+        """A spec from a MotorSpec, a (stall, no-load) pair or a table of fields (``joint``
+        names it in errors). A table may not give a field of another envelope kind than its
+        own: it would be ignored."""
         if isinstance(value, MotorSpec):
             return value
         if isinstance(value, Mapping):
             unknown = set(value) - {f.name for f in fields(cls)}
+            where = f"joint '{joint}': " if joint else ""
             if unknown:
-                raise MotorDataError(f"unknown motor field '{sorted(unknown)[0]}'; fields: "
+                raise MotorDataError(f"{where}unknown motor field '{sorted(unknown)[0]}'; fields: "
                                      f"{', '.join(f.name for f in fields(cls))}")
+            kind = value.get("envelope", cls.envelope)
+            for name in value:
+                if name in ENVELOPE_OF and kind not in ENVELOPE_OF[name]:
+                    own = ", ".join(n for n, kinds in ENVELOPE_OF.items() if kind in kinds)
+                    raise MotorDataError(
+                        f"{where}{name} belongs to the '{ENVELOPE_OF[name][0]}' envelope, but "
+                        f"this motor's envelope is '{kind}'"
+                        + ("" if "envelope" in value else " (the default)")
+                        + f", which would ignore it: set envelope = \"{ENVELOPE_OF[name][0]}\", "
+                        f"or give the '{kind}' envelope's {own}")
             return cls(**value)
         try:
             stall, no_load = (float(v) for v in value)

@@ -399,7 +399,7 @@ def _motors(model: pin.Model, controlled, table: Mapping, envelope: EnvelopeKind
         if file["gear_ratio"] <= 0:  # an SRDF's gear_ratio 0: no drivetrain (N^2 J_m = 0 too)
             file |= {"gear_ratio": 1.0, "rotor_inertia": 0.0}
         given = table.get(name)
-        spec = MotorSpec(envelope) if given is None else MotorSpec.of(given)
+        spec = MotorSpec(envelope) if given is None else MotorSpec.of(given, name)
         specs[name] = spec.filled(file)
     return Motors.of(specs)
 
