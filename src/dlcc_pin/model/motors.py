@@ -159,7 +159,15 @@ class MotorSpec:
             if rated is None or not (math.isfinite(rated) and 0 <= rated < s.no_load_speed):
                 raise MotorDataError(f"joint '{joint}': a datasheet motor needs 0 <= rated_speed "
                                      f"< no_load_speed ({s.no_load_speed}), got {rated}")
-        return s.joint_side()
+        joint_spec = s.joint_side()
+        rest = {"dc": joint_spec.stall_torque, "box": joint_spec.effort,
+                "datasheet": joint_spec.peak_torque}[s.envelope]
+        if joint_spec.coulomb_friction >= rest:
+            raise MotorDataError(f"joint '{joint}': coulomb_friction {joint_spec.coulomb_friction:g}"
+                                 f" N m is at least the motor's torque at rest ({rest:g} N m at "
+                                 "the joint): the joint could never move; check the friction's "
+                                 "unit and side (it is at the joint)")
+        return joint_spec
 
     def joint_side(self) -> MotorSpec:
         """Limits measured at the joint: motor-side torques times N x efficiency, speeds / N."""
