@@ -215,7 +215,7 @@ def test_impossible_payloads_and_motors_are_refused():
     with pytest.raises(MotorDataError, match="'datasheet' motor needs peak_torque"):
         load_robot(one_link_urdf(M_LINK, L), payload_frame="tip", motors={"shoulder": {
             "envelope": "datasheet", "rated_speed": 1.0, "no_load_speed": 2.0}})
-    with pytest.raises(MotorDataError, match="coulomb_friction 41 N m is at least the motor's "
+    with pytest.raises(MotorDataError, match="coulomb_friction 41 N m is above the motor's "
                                              "torque at rest"):
         arm(coulomb_friction=41.0)  # the stall torque is 40 N m: the joint could never move
     with pytest.raises(MotorDataError, match="stall_torque belongs to the 'dc' envelope, but "

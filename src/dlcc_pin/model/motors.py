@@ -162,9 +162,9 @@ class MotorSpec:
         joint_spec = s.joint_side()
         rest = {"dc": joint_spec.stall_torque, "box": joint_spec.effort,
                 "datasheet": joint_spec.peak_torque}[s.envelope]
-        if joint_spec.coulomb_friction >= rest:
+        if joint_spec.coulomb_friction > rest:
             raise MotorDataError(f"joint '{joint}': coulomb_friction {joint_spec.coulomb_friction:g}"
-                                 f" N m is at least the motor's torque at rest ({rest:g} N m at "
+                                 f" N m is above the motor's torque at rest ({rest:g} N m at "
                                  "the joint): the joint could never move; check the friction's "
                                  "unit and side (it is at the joint)")
         return joint_spec
