@@ -216,7 +216,10 @@ class ChartResult:
                 counts[b] = counts.get(b, 0) + 1
         origin = self.at_origin()
         bound = ", ".join(f"{b} ({n})" for b, n in sorted(counts.items(), key=lambda x: -x[1]))
-        return (f"{self.case}: load chart over the payload frame's {self.axes[0]} (up) and "
+        failed = int(np.isnan(d).sum())
+        warning = (f"{failed} of {d.size} points FAILED (their status column says why; the range "
+                   "below is over the others); " if failed else "")
+        return (f"{self.case}: {warning}load chart over the payload frame's {self.axes[0]} (up) and "
                 f"{self.axes[1]} (across) offsets, {shape} points: {np.nanmin(d):.3f} to "
                 f"{np.nanmax(d):.3f} kg" + (f" ({origin:.3f} kg at the origin)"
                                             if origin is not None else "")
