@@ -154,6 +154,11 @@ CASE_FILES = [
      "joint 'shoulder': <axis xyz=\"0 0 0\"> has no direction"),
     ("crossed limits", CASE, urdf_edit('lower="-3" upper="3"', 'lower="3" upper="-3"'), 2,
      "joint 'shoulder': lower limit 3.0 >= upper limit -3.0"),
+    ("field of another envelope", CASE + '[robot.motors.shoulder]\nenvelope = "dc"\n'
+                                         "effort = 5.0\nvelocity = 100.0\n", None, 2,
+     "effort belongs to the 'box' envelope, but this motor's envelope is 'dc'"),
+    ("friction above the motor", CASE + "[robot.motors.shoulder]\ncoulomb_friction = 25.0\n",
+     None, 2, "coulomb_friction 25 N m is above the motor's torque at rest (20 N m"),
 ]
 
 
@@ -189,6 +194,36 @@ def test_bad_paths_name_the_path(folder, capsys, argv, message):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("argv,code,message", [
+    (["compare", "{case}", "--controllers", "exact,exact"], 2, "lists exact twice"),
+    (["robust", "{case}", "--seed", "-1"], 2, "--seed: must be >= 0"),
+    (["optimize", "{case}", "--samples", "1"], 2, "at least 2 collocation samples"),
+    (["optimize", "{case}", "--intervals", "10000"], 2, "GiB budget; give fewer --intervals"),
+], ids=["compare twice", "robust seed", "optimize samples", "optimize too large"])
+def test_analysis_commands_refuse_bad_options_in_one_line(folder, capsys, argv, code, message):
+    (folder / "case.toml").write_text(CASE)
+    args = [a.format(case=folder / "case.toml") for a in argv] + ["--out", str(folder / "out")]
+    try:
+        assert main(args) == code
+    except SystemExit as exc:  # the parser's refusal
+        assert exc.code == code
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err, err
+    assert not (folder / "out").exists() or not any((folder / "out").iterdir())
+
+
+def test_a_study_table_behind_a_link_is_refused(folder, capsys):
+    """A chart's table folder that is a link to elsewhere: nothing is written through it."""
+    (folder / "case.toml").write_text(CASE)
+    elsewhere = folder / "elsewhere"
+    elsewhere.mkdir()
+    (folder / "out").mkdir()
+    (folder / "out" / "one_link_chart").symlink_to(elsewhere)
+    assert main(["chart", str(folder / "case.toml"), "--out", str(folder / "out"), "--grid", "2",
+                 "--workers", "1"]) == 3
+    assert "is a link" in capsys.readouterr().err and not any(elsewhere.iterdir())
 
 
 def test_bad_cli_numbers_are_refused_by_the_parser(folder, capsys):

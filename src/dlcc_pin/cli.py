@@ -70,14 +70,21 @@ def _fail(args, exc: BaseException, code: int, text: str | None = None) -> int:
     return code
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
+def _whole_number(minimum: int):
+    """An argparse type: a whole number >= ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {minimum}, got "
+                                             f"{text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+    return parse
+
+
+_positive_int, _seed = _whole_number(1), _whole_number(0)
 
 
 def _folder(text: str) -> Path:
@@ -227,7 +234,7 @@ def _parser() -> argparse.ArgumentParser:
                         "friction in the robot as built (default 30)")
     robust.add_argument("--samples", type=int, default=8, help="random points inside the box "
                         "besides its corners (default 8)")
-    robust.add_argument("--seed", type=int, default=0, help="of the samples (default 0)")
+    robust.add_argument("--seed", type=_seed, default=0, help="of the samples (default 0)")
     robust.add_argument("--workers", type=_positive_int,
                         help="local processes (default: all cores; 1: serial)")
     robust.add_argument("--scheduler", type=_text, help="a Dask scheduler address")
@@ -487,6 +494,9 @@ def _compare(args) -> int:
 
     kinds = tuple(k.strip() for k in args.controllers.split(",") if k.strip()) \
         if args.controllers else KINDS
+    twice = sorted({k for k in kinds if kinds.count(k) > 1})
+    if twice:
+        raise DlccError(f"--controllers lists {twice[0]} twice; list each controller once")
     overrides = {"controller": {"feedforward": args.feedforward}} if args.feedforward else {}
     if args.tol is not None:
         overrides["search"] = {"tol": args.tol}

@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import BSpline
 
-from ..errors import TaskError
+from ..errors import TaskError, WorkTooLarge
 from ..task.trajectory import Quintic
 
 DEGREE = 5
@@ -114,6 +114,23 @@ class Block:
     samples: np.ndarray | None
 
 
+ROWS_PER_SAMPLE_AND_JOINT = 8  # torque (4 envelope sides at m and at 0), speed 2, position 2
+
+
+def _check_size(samples: int, joints: int, intervals: int, budget_gib: float) -> None:
+    """Refuse a program whose dense constraint Jacobian (and SLSQP's copies of it, about three)
+    would exceed the memory budget, with the estimate and what drives it."""
+    rows = samples * joints * ROWS_PER_SAMPLE_AND_JOINT
+    variables = joints * (intervals - 1) + 1
+    need = 3 * rows * variables * 8 / 2**30
+    if need > budget_gib:
+        raise WorkTooLarge(
+            f"the program would need about {need:.3g} GiB ({rows} constraint rows from {samples} "
+            f"samples x {joints} joints, {variables} variables from {intervals} intervals), over "
+            f"the {budget_gib:g} GiB budget; give fewer --intervals or --samples, or raise "
+            "simulation.memory_budget_gib")
+
+
 class Transcription:
     """The nonlinear program of a case: variables x = (C.ravel(), m), constraints g(x) >= 0 at
     the collocation samples ``t`` (module docstring).
@@ -147,6 +164,10 @@ class Transcription:
         self.motion = RestToRest(d.q[0].copy(), d.q[-1].copy(), T, intervals)
         if samples is None:
             samples = 24 * intervals + 1
+        if np.isscalar(samples) and int(samples) < 2:
+            raise TaskError(f"the program needs at least 2 collocation samples, got {samples}")
+        count = int(samples) if np.isscalar(samples) else len(np.unique(samples))
+        _check_size(count, robot.model.nv, intervals, case.sim.memory_budget_gib)
         self.t = (np.linspace(0.0, T, int(samples)) if np.isscalar(samples)
                   else np.unique(np.asarray(samples, float)))
         self.basis = self.motion.basis(self.t)

@@ -305,6 +305,9 @@ class Table:
         self.path, self.csv = self.folder / "rows.jsonl", self.folder / "results.csv"
         self.rows: dict[str, dict] = {}
         self.discarded = 0
+        if self.folder.is_symlink():
+            raise ResultExists(f"{self.folder} is a link; a study table is written only in a "
+                               "folder of its own: move the link or choose another name or --out")
         if self.folder.exists() and not self.path.exists() and (
                 not self.folder.is_dir() or any(self.folder.iterdir())):
             raise ResultExists(f"{self.folder} exists and is not a study table of this tool (no "
