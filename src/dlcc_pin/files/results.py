@@ -347,8 +347,18 @@ def read(folder: str | Path, writing: bool = False) -> Saved:
     folder = Path(folder)
     marker = _marker(folder)
     if marker is None and not writing:
+        table = next((f for f in ("chart.json", "pareto.json") if (folder / f).exists()), None)
+        if table:
+            raise ResultFolderError(f"{folder} holds a study table ({table}, results.csv and its "
+                                    "figure), not one DLCC result: plot, play and report read "
+                                    "folders of `dlcc run`, `paper`, `compare` and `optimize`")
         raise ResultFolderError(f"{folder} is not a result folder written by dlcc (no {MARKER}); "
                                 "give a folder written by `dlcc run` or `dlcc paper`")
+    if not writing and marker.get("kind") in ("robust", "size"):
+        raise ResultFolderError(f"{folder} is a `dlcc {marker['kind']}` result "
+                                f"({marker['kind']}.json), not one DLCC result: plot, play and "
+                                "report read folders of `dlcc run`, `paper`, `compare` and "
+                                "`optimize`")
     if not writing:
         if not marker.get("complete"):
             raise ResultFolderError(f"{folder} is an unfinished result (its write was "
