@@ -80,13 +80,17 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
             progress.sized(scale, out, time.perf_counter() - started, whole=not first_violation)
         return out, cf.case
 
+    last = {}  # the binding of the last run
+
     def feasible(scale: float) -> bool:
-        return trial(scale, True)[0].feasible  # only asks whether it fails
+        out = trial(scale, True)[0]  # only asks whether it fails
+        last["binding"] = out.check.binding
+        return out.feasible
 
     index = [motors.names.index(n) for n in chosen]
     guess = float(max(need[index])) if need is not None and np.isfinite(need[index]).all() else 1.0
     guess = min(max(guess, 1e-3), max_scale)
-    lo, hi = _bracket(feasible, guess, first.feasible, max_scale, target_mass)
+    lo, hi = _bracket(feasible, guess, first.feasible, max_scale, target_mass, last)
     while hi - lo > rel_tol * hi:
         mid = (lo + hi) / 2
         lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
@@ -103,9 +107,10 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
     return out
 
 
-def _bracket(feasible, guess: float, at_one: bool, max_scale: float, target_mass: float):
+def _bracket(feasible, guess: float, at_one: bool, max_scale: float, target_mass: float,
+             last: dict):
     """(infeasible or 0, feasible) factors around ``guess``: 0.5 % steps out from it, doubling
-    (``at_one``: the feasibility at 1, already known)."""
+    (``at_one``: the feasibility at 1, already known; ``last``: the last run's binding)."""
     def test(x):
         return at_one if x == 1.0 else feasible(x)
 
@@ -120,9 +125,10 @@ def _bracket(feasible, guess: float, at_one: bool, max_scale: float, target_mass
     lo = x
     while True:
         if lo >= max_scale:
-            raise DlccError(f"{target_mass} kg is not carried even with {max_scale}x the stall "
-                            "torque: another constraint (tracking, ZMP) binds, or a joint that "
-                            "is not scaled")
+            raise DlccError(f"{target_mass} kg is not carried even with {max_scale:g}x the stall "
+                            f"torque, the largest factor tried: that run fails on "
+                            f"{last.get('binding', 'its constraints')}; ask for a lighter payload, "
+                            "or scale the joint that binds too (--joints)")
         hi = min(lo * (1 + step), max_scale)
         if test(hi):
             return lo, hi
