@@ -133,9 +133,9 @@ class ControllerSpec:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ControllerError(f"{name} must be a positive number, got {value}")
-        if not (math.isfinite(self.payload_error) and self.payload_error > -1):
-            raise ControllerError(f"payload_error must be a fraction > -1 (0.2 for +20 %), got "
-                                  f"{self.payload_error}")
+        if not (math.isfinite(self.payload_error) and -1 < self.payload_error <= 100):
+            raise ControllerError(f"payload_error must be a fraction in (-1, 100] (0.2 for "
+                                  f"+20 %), got {self.payload_error}")
         if self.max_residual is not None and not self.max_residual > 0:
             raise ControllerError(f"max_residual must be > 0 (or None: never fall back), got "
                                   f"{self.max_residual}")

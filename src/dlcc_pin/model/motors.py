@@ -38,6 +38,9 @@ SPEED_FIELDS = ("no_load_speed", "velocity", "rated_speed", "speed_limit")
 ENVELOPE_OF = {"stall_torque": ("dc",), "no_load_speed": ("dc", "datasheet"),  # field: kinds
                "effort": ("box",), "velocity": ("box",), "peak_torque": ("datasheet",),
                "rated_speed": ("datasheet",)}
+PLAUSIBLE = (("stall_torque", 1e7, "N m"), ("effort", 1e7, "N m"), ("peak_torque", 1e7, "N m"),
+             ("rated_torque", 1e7, "N m"), ("gear_ratio", 1e5, ""),
+             ("rotor_inertia", 1e3, "kg m^2"), ("efficiency", 1e-3, ""))  # unit-slip guards
 RK4_REAL_LIMIT = 2.78  # RK4 is stable on dy/dt = -k y for k dt <= 2.785
 
 
@@ -154,6 +157,14 @@ class MotorSpec:
                                      f", got {value}")
         if s.efficiency > 1:
             raise MotorDataError(f"joint '{joint}': efficiency {s.efficiency} above 1")
+        for name, largest, unit in PLAUSIBLE:
+            value = getattr(s, name)
+            if value is not None and not (value <= largest if name != "efficiency"
+                                          else value >= largest):
+                unit = f" {unit}" if unit else ""
+                raise MotorDataError(f"joint '{joint}': {name} = {value:g}{unit} is "
+                                     + ("below" if name == "efficiency" else "above")
+                                     + f" {largest:g}{unit}, beyond any drive: check the unit")
         if s.envelope == "datasheet":
             rated = s.rated_speed
             if rated is None or not (math.isfinite(rated) and 0 <= rated < s.no_load_speed):

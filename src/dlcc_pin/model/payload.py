@@ -40,6 +40,9 @@ def _inertia_matrix(value) -> np.ndarray:
     return tensor
 
 
+LARGEST = 100.0  # m: a payload's size, offset or radius of gyration beyond this is a unit slip
+
+
 @dataclass(frozen=True)
 class Payload:
     """A rigid load carried by the payload frame.
@@ -69,6 +72,9 @@ class Payload:
         com = np.asarray(self.com, float)
         if com.shape != (3,) or not np.isfinite(com).all():
             raise PayloadError(f"payload centre of mass must be 3 finite numbers (m), got {self.com}")
+        if np.abs(com).max() > LARGEST:
+            raise PayloadError(f"payload centre of mass {com.tolist()} m is more than {LARGEST:g} m "
+                               "from the payload frame: check the unit (m)")
         need = {"point": (), "box": ("size",), "cylinder": ("radius", "length"),
                 "sphere": ("radius",)}
         if self.shape not in need:
@@ -83,8 +89,16 @@ class Payload:
                 raise PayloadError(f"a {self.shape} payload needs {name} > 0"
                                    + (" (3 edges, m)" if name == "size" else " (m)")
                                    + f", got {value}")
+            if values.max() > LARGEST:
+                raise PayloadError(f"a {self.shape} payload's {name} {value} m is over "
+                                   f"{LARGEST:g} m: check the unit (m)")
         if self.inertia is not None:
-            _inertia_matrix(self.inertia)
+            moments = np.linalg.eigvalsh(_inertia_matrix(self.inertia))
+            if self.mass > 0 and np.sqrt(moments.max() / self.mass) > LARGEST:
+                raise PayloadError(f"a payload inertia of {moments.max():.3g} kg m^2 at "
+                                   f"{self.mass:g} kg spreads its mass over {LARGEST:g} m (its "
+                                   "radius of gyration): check the units (kg m^2, about the "
+                                   "centre of mass, at this mass)")
 
     def rotational_inertia(self) -> np.ndarray:
         """3x3 inertia about the centre of mass in the payload frame's axes (kg m^2)."""
