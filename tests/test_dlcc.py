@@ -47,6 +47,30 @@ def test_one_link_dlcc_meets_the_analytic_boundary():
     assert not above.feasible and above.check.violations[0].constraint == "torque"
 
 
+def test_the_rest_bound_is_the_hold_at_the_end_poses_and_a_dlcc_above_it_is_said():
+    """From q = 0 (horizontal: the largest gravity torque) a lift to 1 rad: the worst pose is
+    the start, so the rest bound (start and end poses) is the hold there; from 1.2 to 1 rad the
+    end pose is the lower one and the rest bound its closed form. A DLCC above it is flagged."""
+    robot = load_robot(one_link_urdf(M_LINK, L, STALL), payload_frame="tip")
+    t = time_grid(1.0, 2e-3)
+
+    def case(points):
+        desired = desired_trajectory(robot, Task(waypoints(points, [1.0]), joint_space=True), t)
+        return Case(robot, desired, 0.02, ControllerSpec(kind="lqr"), SimSettings(1e-3, 2e-3))
+
+    at = (STALL - M_LINK * GRAVITY * L / 2) / (GRAVITY * L)  # holding at q = 0
+    assert static_bound(case([[0.0], [-1.0]]), ends_only=True).mass == pytest.approx(at, 1e-12)
+    end = static_bound(case([[-1.2], [-1.0]]), ends_only=True)  # the end pose is the lower one
+    c = np.cos(1.0)  # the gravity torque at the end pose is (m_link L / 2 + m L) g cos(q)
+    assert end.mass == pytest.approx((STALL - M_LINK * GRAVITY * L / 2 * c) / (GRAVITY * L * c),
+                                     rel=1e-12)
+    assert end.binding.time == pytest.approx(1.0)
+    result = search(case([[0.0], [-0.01]]), tol=0.02)
+    assert not result.above_rest and "NOTE" not in result.summary()
+    lifted = DLCCResult(**{**result.__dict__, "dlcc": result.bounds["rest"].mass + 0.1})
+    assert lifted.above_rest and "above what the motors hold at rest" in lifted.summary()
+
+
 def test_first_violation_run_stops_there_with_the_full_runs_verdict():
     case = one_link_case()
     bound = OpenLoop(case, case.constraints()).bounds()["torque"].mass

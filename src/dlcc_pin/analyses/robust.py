@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..capacity.bounds import HOLD_BOUNDS
 from ..capacity.dlcc import Case, search
 from ..errors import DlccError
 from ..model.motors import Motors
@@ -195,7 +196,7 @@ def evaluate(case: Case, point: Point, tol: float, max_mass: float, max_simulati
     try:
         result = search(perturbed(case, point), tol, max_mass, max_simulations, start=start,
                         sensitivities="off")
-        open_loop = min(b.mass for name, b in result.bounds.items() if name != "static")
+        open_loop = min(b.mass for name, b in result.bounds.items() if name not in HOLD_BOUNDS)
         row |= {"dlcc_kg": result.dlcc, "open_loop_kg": open_loop,
                 "binding": result.binding.constraint,
                 "joint": result.binding.joint, "time_s": result.binding.time,

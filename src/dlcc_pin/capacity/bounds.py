@@ -246,10 +246,18 @@ class ZmpMargin:
         return Bound("open_loop_zmp", m, Binding("zmp", "", float(self.t[k])))
 
 
-def static_bound(case) -> Bound:
-    """Largest payload held at rest at every pose of the path (gravity against the rest torque)."""
+HOLD_BOUNDS = ("static", "rest")  # holding at rest: not bounds of the motion itself
+
+
+def static_bound(case, ends_only: bool = False) -> Bound:
+    """Largest payload held at rest at every pose of the path (gravity against the rest torque);
+    ``ends_only``: at its first and last poses only, where a rest-to-rest motion starts and ends
+    holding the load (kind ``rest``)."""
     d, robot = case.desired, case.robot
     tau0, tau1 = cached_payload_torques(robot, case.payload(1.0), d, moving=False)
+    samples = np.array([0, len(d.t) - 1]) if ends_only else np.arange(len(d.t))
+    tau0, tau1 = tau0[samples], tau1[samples]
     rest = robot.motors.torque_scale
     m, k, j = affine_bound(tau0, tau1, -rest + 0 * tau0, rest + 0 * tau0)
-    return Bound("static", m, Binding("torque", robot.controlled[j], float(d.t[k])))
+    return Bound("rest" if ends_only else "static", m,
+                 Binding("torque", robot.controlled[j], float(d.t[samples[k]])))

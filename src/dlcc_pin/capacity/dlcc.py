@@ -33,7 +33,7 @@ from ..provenance import dumps, provenance
 from ..sim.simulate import SimResult, SimSettings, simulate
 from ..task.base import BaseMotion
 from ..task.ik import DesiredTrajectory
-from .bounds import Bound, OpenLoop, static_bound
+from .bounds import HOLD_BOUNDS, Bound, OpenLoop, static_bound
 from .constraints import (
     Check,
     OrientationTracking,
@@ -292,6 +292,13 @@ class DLCCResult:
         return self.bounds["static"]
 
     @property
+    def above_rest(self) -> bool:
+        """The DLCC exceeds what the motors hold at rest at the motion's end poses (by more than
+        the tolerance): only friction or the closing motion carried it."""
+        rest = self.bounds.get("rest")
+        return rest is not None and self.dlcc > rest.mass + self.tol
+
+    @property
     def zmp_open_loop(self) -> Bound | None:
         return self.bounds.get("zmp")
 
@@ -300,7 +307,8 @@ class DLCCResult:
                 "margins_at_dlcc": self.margins,
                 "fails_above_with": [v.as_dict() for v in self.next_failure],
                 "bounds": {name: b.as_dict() for name, b in self.bounds.items()},
-                "simulations": self.simulations, "history": self.history, **self.case,
+                "above_rest_hold": self.above_rest, "simulations": self.simulations,
+                "history": self.history, **self.case,
                 "provenance": self.provenance, "sensitivities": self.sensitivities}
 
     def save(self, path: str | Path) -> Path:
@@ -334,6 +342,12 @@ class DLCCResult:
                  + f", static {self.static.mass:.3f} kg; {self.simulations} simulations"]
         if b.reason:
             lines.append(f"  infeasible even without payload: {b.reason}")
+        if self.above_rest:
+            r = self.bounds["rest"]
+            lines.append(f"  NOTE: above what the motors hold at rest at the end poses, "
+                         f"{r.mass:.3f} kg ({r.binding.joint} at t = {r.binding.time:.3f} s): the "
+                         "run ends while the arm still settles, friction or motion carrying the "
+                         "rest; at rest there the load would sag")
         if self.sensitivities:
             from .sensitivity import summary_lines
 
@@ -393,7 +407,8 @@ class _Search:
         self.trials: list[Trial] = []
         truth = case.truth  # perfect tracking of the robot as built
         self.open_loop = OpenLoop(truth, truth.constraints())
-        self.bounds = self.open_loop.bounds() | {"static": static_bound(truth)}
+        self.bounds = self.open_loop.bounds() | {"static": static_bound(truth),
+                                                 "rest": static_bound(truth, ends_only=True)}
 
     def evaluate(self, mass: float, closing: bool = False) -> Trial:
         """Run ``mass``; ``closing``: a failure would end the search, so stop at the first one."""
@@ -414,7 +429,7 @@ class _Search:
 
     def result(self, start: float | None = None) -> DLCCResult:
         tol, max_mass = self.settings.tol, self.settings.max_mass
-        guess = min(b.mass for name, b in self.bounds.items() if name != "static")
+        guess = min(b.mass for name, b in self.bounds.items() if name not in HOLD_BOUNDS)
         if start is not None and np.isfinite(start) and start > 0:
             guess = min(guess, start)
         lo, hi = self.bracket(guess)

@@ -58,7 +58,7 @@ import pinocchio as pin
 from ..rootfind import root as bracketed_root
 from ..task.base import BaseMotion
 from ..task.ik import DesiredTrajectory
-from .bounds import affine_bound, cached_payload_torques
+from .bounds import HOLD_BOUNDS, affine_bound, cached_payload_torques
 
 STEP = 0.01  # relative step of the finite differences on the closed loop's margin
 SPEED_STEP = 1e-6  # relative step on the speed for the envelope's and friction's slopes
@@ -476,7 +476,7 @@ def _ranking(result, entries, motors, cap):
     j = list(cap.names).index(first["joint"])
     others = [(e["bound_kg"], f"{e['limit']} on {e['joint']}") for e in ranked[1:]]
     others += [(b.mass, f"{name} (open loop)") for name, b in result.bounds.items()
-               if name not in ("torque", "thermal", "static") and np.isfinite(b.mass)]
+               if name not in ("torque", "thermal", *HOLD_BOUNDS) and np.isfinite(b.mass)]
     until, then = min(others, default=(np.inf, ""))
     factor = cap.factor_for(j, until) if np.isfinite(until) else None
     tracking = result.margins.get("tracking")
