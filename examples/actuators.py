@@ -62,7 +62,8 @@ def main(argv=None):
     base = config.load_toml(CASE)
     base["robot"].pop("motors", None)  # every joint from the URDF, then the steps below
     robot = config.robot_from(base, CASE.parent)
-    print("| assumption | DLCC (kg) | binding constraint |\n|---|---|---|")
+    print("| assumption | DLCC (kg) | binding constraint | held at rest at the end poses (kg) |\n"
+          "|---|---|---|---|")
     for step, label in enumerate(STEPS, start=1):
         data = copy.deepcopy(base)
         data["robot"]["motors"] = motors(robot, min(step, 5))
@@ -75,7 +76,9 @@ def main(argv=None):
             warnings.simplefilter("ignore")
             case = config.build(config.checked(data, CASE), CASE.parent).case
         result = search(case, tol=args.tol)
-        print(f"| {label} | {result.dlcc:.2f} | {result.binding} |", flush=True)
+        rest = result.bounds["rest"].mass
+        print(f"| {label} | {result.dlcc:.2f} | {result.binding} | {rest:.2f}"
+              + (" (the DLCC is above it)" if result.above_rest else "") + " |", flush=True)
 
 
 if __name__ == "__main__":
