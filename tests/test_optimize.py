@@ -208,8 +208,8 @@ def test_optimize_command_writes_a_task_that_dlcc_run_reproduces(tmp_path, capsy
     chosen = opt.candidates[record["chosen"]]
     assert set(record["candidates"]) == {"most payload", "least effort"}
     assert np.abs(written.desired.q - moved(tr_case, chosen).desired.q).max() < 1e-9
-    assert main(["run", str(folder / "optimized.toml"), "--out", str(tmp_path / "rerun")]) == 0
-    rerun = json.loads((tmp_path / "rerun" / "swing_optimized" / "dlcc.json").read_text())
+    assert main(["run", str(folder / "optimized.toml"), "--out", str(out)]) == 0  # beside it
+    rerun = json.loads((out / "swing_optimum" / "dlcc.json").read_text())
     first = json.loads((folder / "optimized" / "dlcc.json").read_text())
     assert rerun["dlcc_kg"] == pytest.approx(first["dlcc_kg"], abs=1e-12)
     assert main(["plot", str(folder)]) == 0  # the collection shows its optimized member

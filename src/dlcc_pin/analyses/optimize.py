@@ -307,7 +307,10 @@ class Comparison:
                if s.get("least_effort", {}).get("used") else "")
             + f", {s['wall_s']:.1f} s; stationarity {s['optimality']['stationarity_nnls']:.1e}, "
             f"largest violation {s['max_violation']:.1e}",
-        ])
+        ] + ([] if s["success"] else [
+            f"  NOTE: SLSQP did not converge (status {s['status']}): the motion written is where it "
+            "stopped, not an optimum; the numbers above are that motion's, verified as they are "
+            "(try a smaller --reserve, more --max-iter or fewer --intervals)"]))
 
 
 def compare(case: Case, intervals: int = 8, samples: int | None = None, tol: float = 0.01,
