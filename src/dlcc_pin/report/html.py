@@ -232,7 +232,7 @@ def _verdict(saved, series: dict) -> str:
              _e(bound.binding.joint), _num(bound.binding.time, "s")]
             for name, bound in r.bounds.items()]
     parts.append("<h2>Bounds</h2><div class='muted'>open loop: perfect tracking of the desired "
-                 "motion; static: holding the worst pose</div>")
+                 "motion; static: holding the worst pose; rest: holding the first and last poses</div>")
     parts.append(_table(["bound", "kind", "mass", "constraint", "joint", "at"], rows))
     rows = [[str(i + 1), _num(h.get("mass"), "kg"), "holds" if h.get("feasible") else
              "<span class='bad'>fails</span>", _num(h.get("margin"), digits=3),
