@@ -225,7 +225,7 @@ def test_impossible_payloads_and_motors_are_refused():
                                              r"\(the default\)|envelope is 'box' \(the default"):
         load_robot(one_link_urdf(M_LINK, L), payload_frame="tip",
                    motors={"shoulder": {"stall_torque": 5.0}})
-    with pytest.raises(MotorDataError, match="efficiency 1.5 above 1"):
+    with pytest.raises(MotorDataError, match=r"efficiency = 1.5 is outside \[0.001, 1\]"):
         arm(efficiency=1.5)
 
 
@@ -364,6 +364,6 @@ def test_viscous_friction_rk4_cannot_follow_is_refused_with_the_step_that_can():
     inertia = M_LINK * L**2 / 3 + 1e-4  # about the joint axis
     limit = 2.78 * inertia / 1000.0
     with pytest.raises(MotorDataError, match=rf"'shoulder'.*dt <= {1e3 * limit:.3g} ms"):
-        robot.check_friction_step(1e-3)
-    robot.check_friction_step(0.4e-3)
+        robot.friction_smoothing(1e-3)
+    robot.friction_smoothing(0.4e-3)
     assert limit == pytest.approx(0.4636e-3, rel=1e-3)

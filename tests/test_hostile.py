@@ -160,7 +160,7 @@ CASE_FILES = [
     ("friction above the motor", CASE + "[robot.motors.shoulder]\ncoulomb_friction = 25.0\n",
      None, 2, "coulomb_friction 25 N m is above the motor's torque at rest (20 N m"),
     ("gear ratio slip", CASE + "[robot.motors.shoulder]\ngear_ratio = 1e300\n", None, 2,
-     "gear_ratio = 1e+300 is above 100000, beyond any drive"),
+     "gear_ratio = 1e+300 is outside [0, 100000], beyond any drive"),
     ("sphere radius slip", CASE + '[payload]\nshape = "sphere"\nradius = 1e300\n', None, 2,
      "radius 1e+300 m is over 100 m"),
     ("payload far away", CASE + "[payload]\ncom = [0, 0, 1e10]\n", None, 2,

@@ -466,7 +466,7 @@ def _size(args) -> int:
     print(f"  at that size: bound by {b['constraint']}{where} at t = {b['time']:.3f} s, margin "
           f"{b['margin']:.3g}" + ("" if record["feasible"] else " (the whole run fails: the "
                                   "factor is within the bisection's tolerance of the limit)"))
-    from .model.robot import ENVELOPE_FIELDS
+    from .model.motors import ENVELOPE_FIELDS
 
     for name, spec in record["motors"].items():
         keys = (*ENVELOPE_FIELDS[spec["envelope"]], "rated_torque")

@@ -80,20 +80,16 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
             progress.sized(scale, out, time.perf_counter() - started, whole=not first_violation)
         return out, cf.case
 
-    last = {}  # the binding of the last run
-
-    def feasible(scale: float) -> bool:
-        out = trial(scale, True)[0]  # only asks whether it fails
-        last["binding"] = out.check.binding
-        return out.feasible
+    def verdict(scale: float):
+        return trial(scale, True)[0]  # only asks whether it fails
 
     index = [motors.names.index(n) for n in chosen]
     guess = float(max(need[index])) if need is not None and np.isfinite(need[index]).all() else 1.0
     guess = min(max(guess, 1e-3), max_scale)
-    lo, hi = _bracket(feasible, guess, first.feasible, max_scale, target_mass, last)
+    lo, hi = _bracket(verdict, guess, first, max_scale, target_mass)
     while hi - lo > rel_tol * hi:
         mid = (lo + hi) / 2
-        lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
+        lo, hi = (lo, mid) if verdict(mid).feasible else (mid, hi)
     aim = {"guess": guess, "binding": binding, "required_scales": None if need is None else
            dict(zip(motors.names, need.tolist()))}
     out = {"scale": hi, "joints": chosen, "simulations": runs, "motors": table(hi), "aim": aim,
@@ -107,12 +103,15 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
     return out
 
 
-def _bracket(feasible, guess: float, at_one: bool, max_scale: float, target_mass: float,
-             last: dict):
+def _bracket(verdict, guess: float, at_one, max_scale: float, target_mass: float):
     """(infeasible or 0, feasible) factors around ``guess``: 0.5 % steps out from it, doubling
-    (``at_one``: the feasibility at 1, already known; ``last``: the last run's binding)."""
+    (``verdict(x)``: the run at factor x; ``at_one``: the run at 1, already made)."""
+    last = at_one  # the last run made
+
     def test(x):
-        return at_one if x == 1.0 else feasible(x)
+        nonlocal last
+        last = at_one if x == 1.0 else verdict(x)
+        return last.feasible
 
     step = 0.005
     x = min(guess * (1 + step / 2), max_scale)
@@ -127,7 +126,7 @@ def _bracket(feasible, guess: float, at_one: bool, max_scale: float, target_mass
         if lo >= max_scale:
             raise DlccError(f"{target_mass} kg is not carried even with {max_scale:g}x the stall "
                             f"torque, the largest factor tried: that run fails on "
-                            f"{last.get('binding', 'its constraints')}; ask for a lighter payload, "
+                            f"{last.check.binding}; ask for a lighter payload, "
                             "or scale the joint that binds too (--joints)")
         hi = min(lo * (1 + step), max_scale)
         if test(hi):

@@ -337,6 +337,9 @@ class Saved:
         return self.record.case.get("case", self.folder.name)
 
 
+READ_BY = "plot, play and report read folders of `dlcc run`, `paper`, `compare` and `optimize`"
+
+
 def read(folder: str | Path, writing: bool = False) -> Saved:
     """Read a result folder (a collection gives its primary result); ``writing``: the work
     folder of a result being written (no complete marker yet)."""
@@ -350,15 +353,12 @@ def read(folder: str | Path, writing: bool = False) -> Saved:
         table = next((f for f in ("chart.json", "pareto.json") if (folder / f).exists()), None)
         if table:
             raise ResultFolderError(f"{folder} holds a study table ({table}, results.csv and its "
-                                    "figure), not one DLCC result: plot, play and report read "
-                                    "folders of `dlcc run`, `paper`, `compare` and `optimize`")
+                                    f"figure), not one DLCC result: {READ_BY}")
         raise ResultFolderError(f"{folder} is not a result folder written by dlcc (no {MARKER}); "
                                 "give a folder written by `dlcc run` or `dlcc paper`")
     if not writing and marker.get("kind") in ("robust", "size"):
         raise ResultFolderError(f"{folder} is a `dlcc {marker['kind']}` result "
-                                f"({marker['kind']}.json), not one DLCC result: plot, play and "
-                                "report read folders of `dlcc run`, `paper`, `compare` and "
-                                "`optimize`")
+                                f"({marker['kind']}.json), not one DLCC result: {READ_BY}")
     if not writing:
         if not marker.get("complete"):
             raise ResultFolderError(f"{folder} is an unfinished result (its write was "

@@ -35,12 +35,14 @@ EnvelopeKind = Literal["dc", "box", "datasheet"]
 Side = Literal["joint", "motor"]
 TORQUE_FIELDS = ("stall_torque", "effort", "peak_torque", "rated_torque")
 SPEED_FIELDS = ("no_load_speed", "velocity", "rated_speed", "speed_limit")
-ENVELOPE_OF = {"stall_torque": ("dc",), "no_load_speed": ("dc", "datasheet"),  # field: kinds
-               "effort": ("box",), "velocity": ("box",), "peak_torque": ("datasheet",),
-               "rated_speed": ("datasheet",)}
-PLAUSIBLE = (("stall_torque", 1e7, "N m"), ("effort", 1e7, "N m"), ("peak_torque", 1e7, "N m"),
-             ("rated_torque", 1e7, "N m"), ("gear_ratio", 1e5, ""),
-             ("rotor_inertia", 1e3, "kg m^2"), ("efficiency", 1e-3, ""))  # unit-slip guards
+ENVELOPE_FIELDS = {"dc": ("stall_torque", "no_load_speed"), "box": ("effort", "velocity"),
+                   "datasheet": ("peak_torque", "rated_speed", "no_load_speed")}
+ENVELOPE_OF = {name: tuple(k for k, names in ENVELOPE_FIELDS.items() if name in names)
+               for names in ENVELOPE_FIELDS.values() for name in names}  # field: its kinds
+PLAUSIBLE = {"stall_torque": (0, 1e7, " N m"), "effort": (0, 1e7, " N m"),  # (low, high, unit):
+             "peak_torque": (0, 1e7, " N m"), "rated_torque": (0, 1e7, " N m"),  # beyond them
+             "gear_ratio": (0, 1e5, ""), "rotor_inertia": (0, 1e3, " kg m^2"),  # a unit slipped
+             "efficiency": (1e-3, 1, "")}
 RK4_REAL_LIMIT = 2.78  # RK4 is stable on dy/dt = -k y for k dt <= 2.785
 
 
@@ -135,8 +137,7 @@ class MotorSpec:
         filled from a robot file take N = 1, J_m = 0, no friction)."""
         s = self.filled({})
         check_choices(s, MotorDataError)
-        need = {"dc": ("stall_torque", "no_load_speed"), "box": ("effort", "velocity"),
-                "datasheet": ("peak_torque", "no_load_speed")}[s.envelope]
+        need = [n for n in ENVELOPE_FIELDS[s.envelope] if n != "rated_speed"]  # checked below
         for name in need:
             value = getattr(s, name)
             if value is None or not (math.isfinite(value) and value > 0):
@@ -155,24 +156,19 @@ class MotorSpec:
             if not (math.isfinite(value) and (value > 0 if strict else value >= 0)):
                 raise MotorDataError(f"joint '{joint}': {name} must be {'> 0' if strict else '>= 0'}"
                                      f", got {value}")
-        if s.efficiency > 1:
-            raise MotorDataError(f"joint '{joint}': efficiency {s.efficiency} above 1")
-        for name, largest, unit in PLAUSIBLE:
+        for name, (low, high, unit) in PLAUSIBLE.items():
             value = getattr(s, name)
-            if value is not None and not (value <= largest if name != "efficiency"
-                                          else value >= largest):
-                unit = f" {unit}" if unit else ""
-                raise MotorDataError(f"joint '{joint}': {name} = {value:g}{unit} is "
-                                     + ("below" if name == "efficiency" else "above")
-                                     + f" {largest:g}{unit}, beyond any drive: check the unit")
+            if value is not None and not low <= value <= high:
+                raise MotorDataError(f"joint '{joint}': {name} = {value:g}{unit} is outside "
+                                     f"[{low:g}, {high:g}]{unit}, beyond any drive: check the "
+                                     "unit")
         if s.envelope == "datasheet":
             rated = s.rated_speed
             if rated is None or not (math.isfinite(rated) and 0 <= rated < s.no_load_speed):
                 raise MotorDataError(f"joint '{joint}': a datasheet motor needs 0 <= rated_speed "
                                      f"< no_load_speed ({s.no_load_speed}), got {rated}")
         joint_spec = s.joint_side()
-        rest = {"dc": joint_spec.stall_torque, "box": joint_spec.effort,
-                "datasheet": joint_spec.peak_torque}[s.envelope]
+        rest = min(_line(joint_spec)[:2])  # the torque at rest (Motors.torque_scale)
         if joint_spec.coulomb_friction > rest:
             raise MotorDataError(f"joint '{joint}': coulomb_friction {joint_spec.coulomb_friction:g}"
                                  f" N m is above the motor's torque at rest ({rest:g} N m at "
@@ -215,7 +211,7 @@ class MotorSpec:
             kind = value.get("envelope", cls.envelope)
             for name in value:
                 if name in ENVELOPE_OF and kind not in ENVELOPE_OF[name]:
-                    own = ", ".join(n for n, kinds in ENVELOPE_OF.items() if kind in kinds)
+                    own = ", ".join(ENVELOPE_FIELDS[kind])
                     raise MotorDataError(
                         f"{where}{name} belongs to the '{ENVELOPE_OF[name][0]}' envelope, but "
                         f"this motor's envelope is '{kind}'"
@@ -362,7 +358,9 @@ class Motors:
     def friction_smoothing(self, inertia: np.ndarray, dt: float) -> np.ndarray:
         """w_c per joint (rad/s): RK4's stability limit on dw/dt = -(c / (I w_c)) w is
         dt c / (I w_c) <= 2.78, so w_c = max(1e-3 rad/s, dt c / I) keeps a factor 2.78 of margin
-        (``inertia``: each joint's diagonal of M, armature included)."""
+        (``inertia``: each joint's diagonal of M, armature included). Viscous friction RK4
+        cannot follow at ``dt`` is refused first (:meth:`check_viscous_step`)."""
+        self.check_viscous_step(inertia, dt)
         return np.maximum(1e-3, dt * self.coulomb / np.maximum(inertia, 1e-12))
 
     def scaled(self, factors: Mapping[str, float]) -> Motors:

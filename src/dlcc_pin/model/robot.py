@@ -26,7 +26,7 @@ from ..errors import (
     TaskError,
 )
 from . import urdf as urdf_file
-from .motors import EnvelopeKind, Motors, MotorSpec
+from .motors import ENVELOPE_FIELDS, EnvelopeKind, Motors, MotorSpec
 from .payload import Payload
 
 InertiaCheck = Literal["error", "warn"]
@@ -83,11 +83,6 @@ class Robot:
     @property
     def total_mass(self) -> float:
         return float(sum(inertia.mass for inertia in self.model.inertias))
-
-    def check_friction_step(self, dt: float) -> None:
-        """Refuse viscous friction that RK4 steps of ``dt`` s cannot follow
-        (:meth:`motors.Motors.check_viscous_step`, with M's diagonal at the neutral pose)."""
-        self.motors.check_viscous_step(np.diag(self.mass_matrix(self.neutral()))[self.ic], dt)
 
     def friction_smoothing(self, dt: float) -> np.ndarray:
         """The friction's smoothing speed per controlled joint (rad/s) for RK4 steps of ``dt`` s
@@ -425,8 +420,6 @@ def _set_limits(model: pin.Model, name: str, limits) -> None:
 
 PAYLOAD_FRAMES = ("tool0", "ee")  # tried in this order when no payload frame is given
 TOOL_NAMES = ("tcp", "end_effector", "flange", "tool")  # then frames named like these
-ENVELOPE_FIELDS = {"dc": ("stall_torque", "no_load_speed"), "box": ("effort", "velocity"),
-                   "datasheet": ("peak_torque", "rated_speed", "no_load_speed")}
 REACH_SAMPLES = 2000
 
 

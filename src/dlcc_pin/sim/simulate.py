@@ -182,10 +182,7 @@ class Plant:
         self.dt = dt
         self.block = joint_block(robot.ic)
         self.motors = robot.motors
-        self.smoothing = None
-        if robot.motors.has_friction:
-            robot.check_friction_step(dt)
-            self.smoothing = robot.friction_smoothing(dt)
+        self.smoothing = robot.friction_smoothing(dt) if robot.motors.has_friction else None
         if self.fixed:
             return
         if base is None:

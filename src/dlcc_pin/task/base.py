@@ -77,18 +77,16 @@ def _heading(path: PiecewisePath, t: np.ndarray, L0: float, theta0: float,
                      t[-1])  # ends and middles of every step
     rates = path(grid)[1]
     xs, ys, hs = rates[:, 0].tolist(), rates[:, 1].tolist(), np.diff(grid[::2]).tolist()
-    sin, cos = math.sin, math.cos
+
+    def rate(theta: float, n: int) -> float:  # heading_rate at grid point n, on Python floats
+        return (ys[n] * math.cos(theta) - xs[n] * math.sin(theta)) / L0
+
     theta, out = theta0, [theta0]
-    for n, h in enumerate(hs):
-        x0, y0, xm, ym, x1, y1 = xs[2 * n], ys[2 * n], xs[2 * n + 1], ys[2 * n + 1], xs[2 * n + 2], \
-            ys[2 * n + 2]
-        k1 = (y0 * cos(theta) - x0 * sin(theta)) / L0
-        th = theta + 0.5 * h * k1
-        k2 = (ym * cos(th) - xm * sin(th)) / L0
-        th = theta + 0.5 * h * k2
-        k3 = (ym * cos(th) - xm * sin(th)) / L0
-        th = theta + h * k3
-        k4 = (y1 * cos(th) - x1 * sin(th)) / L0
+    for n, h in enumerate(hs):  # step n: its start, middle and end are grid points 2n .. 2n + 2
+        k1 = rate(theta, 2 * n)
+        k2 = rate(theta + 0.5 * h * k1, 2 * n + 1)
+        k3 = rate(theta + 0.5 * h * k2, 2 * n + 1)
+        k4 = rate(theta + h * k3, 2 * n + 2)
         theta += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
         out.append(theta)
     return np.array(out[::m])

@@ -237,8 +237,8 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
     xd, xdd = np.hstack([pd, w_des])[:, rows], np.hstack([pdd, dw_des])[:, rows]
     poses = _Poses(solver, task, t, p, R_des, xd, xdd, q)
     poses.solve_knots()
-    return _finish(robot, t, poses.Q, poses.V, poses.A, R_des, poses.sigma, rows, task,
-                   poses.frame_poses(), poses.solves)
+    return _finish(robot, t, poses.Q, poses.V, poses.A, R_des, poses.singular_values.min(), rows,
+                   task, poses.frame_poses(), int(poses.solved.sum()))
 
 
 KNOT_STRIDE = 20  # samples from one pose solve to the next; those between are interpolated
@@ -266,7 +266,6 @@ class _Poses:
         self.Q, self.V, self.A = np.zeros((N, nq)), np.zeros((N, nv)), np.zeros((N, nv))
         self.X, self.Rot = np.zeros((N, 3)), np.zeros((N, 3, 3))
         self.solved, self.singular_values = np.zeros(N, bool), np.full(N, np.inf)
-        self.sigma, self.solves = np.inf, 0
         base = task.base
         self.base = (base.q, base.v, base.a) if base is not None else (np.zeros((N, 0)),) * 3
 
@@ -296,9 +295,9 @@ class _Poses:
             self.X[k], self.Rot[k] = solver.pose.translation, solver.pose.rotation
             v, a, s = solver.rates(q, self.base[1][k], self.base[2][k], self.xd[k], self.xdd[k])
             _check_singular(s, self.task, t[k], self.p[k])
-            self.sigma, self.singular_values[k] = min(self.sigma, s), s
+            self.singular_values[k], self.solved[k] = s, True
             self.Q[k], self.V[k], self.A[k] = q, v, a
-            self.solved[k], self.solves, prev = True, self.solves + 1, k
+            prev = k
 
     def _interpolate(self, knots: np.ndarray) -> None:
         """Fill the samples between the knots: each controlled joint on the quintic Hermite
