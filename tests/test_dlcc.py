@@ -7,7 +7,7 @@ import pytest
 from conftest import one_link_urdf
 
 from dlcc_pin import load_robot, paper
-from dlcc_pin.capacity.bounds import OpenLoop, affine_bound, static_bound
+from dlcc_pin.capacity.bounds import OpenLoop, affine_bound, rest_bound, static_bound
 from dlcc_pin.capacity.dlcc import Case, DLCCResult, run, search
 from dlcc_pin.control.sdre import ControllerSpec
 from dlcc_pin.errors import SearchError
@@ -59,8 +59,8 @@ def test_the_rest_bound_is_the_hold_at_the_end_poses_and_a_dlcc_above_it_is_said
         return Case(robot, desired, 0.02, ControllerSpec(kind="lqr"), SimSettings(1e-3, 2e-3))
 
     at = (STALL - M_LINK * GRAVITY * L / 2) / (GRAVITY * L)  # holding at q = 0
-    assert static_bound(case([[0.0], [-1.0]]), ends_only=True).mass == pytest.approx(at, 1e-12)
-    end = static_bound(case([[-1.2], [-1.0]]), ends_only=True)  # the end pose is the lower one
+    assert rest_bound(case([[0.0], [-1.0]])).mass == pytest.approx(at, 1e-12)
+    end = rest_bound(case([[-1.2], [-1.0]]))  # the end pose is the lower one
     c = np.cos(1.0)  # the gravity torque at the end pose is (m_link L / 2 + m L) g cos(q)
     assert end.mass == pytest.approx((STALL - M_LINK * GRAVITY * L / 2 * c) / (GRAVITY * L * c),
                                      rel=1e-12)

@@ -249,15 +249,23 @@ class ZmpMargin:
 HOLD_BOUNDS = ("static", "rest")  # holding at rest: not bounds of the motion itself
 
 
-def static_bound(case, ends_only: bool = False) -> Bound:
-    """Largest payload held at rest at every pose of the path (gravity against the rest torque);
-    ``ends_only``: at its first and last poses only, where a rest-to-rest motion starts and ends
-    holding the load (kind ``rest``)."""
+def static_bound(case) -> Bound:
+    """Largest payload held at rest at every pose of the path (gravity against the rest torque)."""
+    return _held(case, np.arange(len(case.desired.t)), "static")
+
+
+def rest_bound(case) -> Bound:
+    """Largest payload held at rest at the path's first and last poses, where a rest-to-rest
+    motion starts and ends holding the load."""
+    return _held(case, np.array([0, len(case.desired.t) - 1]), "rest")
+
+
+def _held(case, samples: np.ndarray, kind: str) -> Bound:
+    """Largest payload whose gravity torque at the poses of ``samples`` stays within the rest
+    torque."""
     d, robot = case.desired, case.robot
     tau0, tau1 = cached_payload_torques(robot, case.payload(1.0), d, moving=False)
-    samples = np.array([0, len(d.t) - 1]) if ends_only else np.arange(len(d.t))
     tau0, tau1 = tau0[samples], tau1[samples]
     rest = robot.motors.torque_scale
     m, k, j = affine_bound(tau0, tau1, -rest + 0 * tau0, rest + 0 * tau0)
-    return Bound("rest" if ends_only else "static", m,
-                 Binding("torque", robot.controlled[j], float(d.t[samples[k]])))
+    return Bound(kind, m, Binding("torque", robot.controlled[j], float(d.t[samples[k]])))

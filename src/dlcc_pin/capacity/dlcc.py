@@ -33,7 +33,7 @@ from ..provenance import dumps, provenance
 from ..sim.simulate import SimResult, SimSettings, simulate
 from ..task.base import BaseMotion
 from ..task.ik import DesiredTrajectory
-from .bounds import HOLD_BOUNDS, Bound, OpenLoop, static_bound
+from .bounds import HOLD_BOUNDS, Bound, OpenLoop, rest_bound, static_bound
 from .constraints import (
     Check,
     OrientationTracking,
@@ -408,7 +408,7 @@ class _Search:
         truth = case.truth  # perfect tracking of the robot as built
         self.open_loop = OpenLoop(truth, truth.constraints())
         self.bounds = self.open_loop.bounds() | {"static": static_bound(truth),
-                                                 "rest": static_bound(truth, ends_only=True)}
+                                                 "rest": rest_bound(truth)}
 
     def evaluate(self, mass: float, closing: bool = False) -> Trial:
         """Run ``mass``; ``closing``: a failure would end the search, so stop at the first one."""
