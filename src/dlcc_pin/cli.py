@@ -9,13 +9,14 @@ ends a run like Ctrl-C: the work folder of an unfinished result is removed.
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 import time
 import warnings
 from pathlib import Path
 
-from .errors import DlccError, ResultExists
+from .errors import DlccError, ResultExists, TaskError
 
 EXIT_OK, EXIT_INPUT, EXIT_EXISTS, EXIT_INTERRUPTED = 0, 2, 3, 130
 
@@ -25,9 +26,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
+        _HEARTBEAT.start()
         with warnings.catch_warnings():
             warnings.showwarning = _warning
-            warnings.simplefilter("ignore", RuntimeWarning)  # numpy's overflow notes on bad input
+            warnings.simplefilter("default")  # a warning is a line for the user, whatever the
+            warnings.simplefilter("ignore", RuntimeWarning)  # caller's filters; numpy's overflow
+            # notes on bad input are not
             return args.func(args)
     except ResultExists as exc:
         return _fail(args, exc, EXIT_EXISTS)
@@ -40,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         print("dlcc: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
+        _HEARTBEAT.stop()
         signal.signal(signal.SIGTERM, previous)
 
 
@@ -87,6 +92,28 @@ def _whole_number(minimum: int):
 _positive_int, _seed = _whole_number(1), _whole_number(0)
 
 
+def _positive(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def _share(text: str) -> float:
+    """An argparse type: a number in [0, 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number in [0, 1), got {text!r}") from None
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"must be a number in [0, 1), got {text}")
+    return value
+
+
 def _folder(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("must name a folder, got an empty string")
@@ -115,9 +142,9 @@ def _parser() -> argparse.ArgumentParser:
                        "first one fits the weight scale and runs the variants")
     paper.add_argument("--no-variants", action="store_true",
                        help="skip the variants (feedforward, the mobile perimeter timing)")
-    paper.add_argument("--dt", type=float, default=1e-3, help="integration step and control "
+    paper.add_argument("--dt", type=_positive, default=1e-3, help="integration step and control "
                        "period, s (default 1e-3)")
-    paper.add_argument("--tol", type=float, default=0.01, help="search tolerance, kg")
+    paper.add_argument("--tol", type=_positive, default=0.01, help="search tolerance, kg")
     paper.set_defaults(func=_paper)
 
     run = sub.add_parser("run", help="DLCC of any robot and task described by a case file")
@@ -125,11 +152,13 @@ def _parser() -> argparse.ArgumentParser:
     _output_options(run)
     run.add_argument("--controller", help="override controller.kind: exact, series, lqr, "
                      "computed_torque, pd_gravity")
-    run.add_argument("--order", type=int, help="series order (override)")
+    run.add_argument("--order", type=_seed, help="series order (override)")
     run.add_argument("--expansion", choices=["trajectory", "split"],
                      help="series: about the desired trajectory, or the paper's split (override)")
-    run.add_argument("--tol", type=float, help="search tolerance, kg (override)")
-    run.add_argument("--payload-max", type=float, help="largest payload tried, kg (override)")
+    run.add_argument("--tol", type=_positive, help="search tolerance, kg (override)")
+    run.add_argument("--payload-max", type=_positive, help="largest payload tried, kg (override)")
+    run.add_argument("--long", action="store_true", help="run a search past the work budget "
+                     "(steps x simulations; search.long = true)")
     run.add_argument("--sensitivities", action="store_true", help="also the sensitivities that "
                      "need closed-loop runs (search.sensitivities = \"full\": 4 more runs)")
     run.set_defaults(func=_run)
@@ -168,9 +197,9 @@ def _parser() -> argparse.ArgumentParser:
     pareto.add_argument("--scales", help="factors on the case's duration, e.g. 0.5,0.75,1,1.5 "
                         "(default: from the closed-form bound up to 2)")
     pareto.add_argument("--range", help="lo:hi:n factors instead of --scales")
-    pareto.add_argument("--payload", type=float, help="also find the shortest duration for this "
+    pareto.add_argument("--payload", type=_positive, help="also find the shortest duration for this "
                         "payload, kg")
-    pareto.add_argument("--tol-time", type=float, default=0.01,
+    pareto.add_argument("--tol-time", type=_positive, default=0.01,
                         help="duration tolerance of that search, s (default 0.01)")
     pareto.add_argument("--workers", type=_positive_int,
                         help="local processes (default: all cores; 1: serial)")
@@ -181,7 +210,7 @@ def _parser() -> argparse.ArgumentParser:
 
     size = sub.add_parser("size", help="smallest stall-torque scale that carries a payload")
     size.add_argument("case", type=Path, help="a TOML case file")
-    size.add_argument("--payload", type=float, required=True, help="target payload, kg")
+    size.add_argument("--payload", type=_positive, required=True, help="target payload, kg")
     size.add_argument("--joints", help="comma-separated joints to scale (default: all), or "
                       "'binding': those that bind at the target payload")
     size.add_argument("--out", type=_folder, default=Path("out"),
@@ -199,13 +228,13 @@ def _parser() -> argparse.ArgumentParser:
                           help="spline intervals of the motion (default 8: 7 coefficients a joint)")
     optimize.add_argument("--samples", type=_positive_int,
                           help="collocation samples to begin with (default 16 per interval + 1)")
-    optimize.add_argument("--duration", type=float, help="time of the motion, s (override)")
+    optimize.add_argument("--duration", type=_positive, help="time of the motion, s (override)")
     optimize.add_argument("--max-iter", type=_positive_int, default=300,
                           help="SLSQP iterations per solve (default 300)")
-    optimize.add_argument("--reserve", type=float, default=0.0,
+    optimize.add_argument("--reserve", type=_share, default=0.0,
                           help="share of every torque and speed limit the motion leaves for the "
                           "feedback (default 0: the whole envelope)")
-    optimize.add_argument("--tol", type=float, help="closed-loop search tolerance, kg (override)")
+    optimize.add_argument("--tol", type=_positive, help="closed-loop search tolerance, kg (override)")
     optimize.set_defaults(func=_optimize)
 
     compare = sub.add_parser("compare", help="DLCC of one case under each controller (SDREs, "
@@ -219,7 +248,7 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("--feedforward", choices=["gravity", "inverse_dynamics", "none"],
                          help="the SDRE and LQR kinds' feedforward (override; the classical laws "
                          "carry their own)")
-    compare.add_argument("--tol", type=float, help="search tolerance, kg (override)")
+    compare.add_argument("--tol", type=_positive, help="search tolerance, kg (override)")
     compare.set_defaults(func=_compare)
 
     robust = sub.add_parser("robust", help="worst-case DLCC over a box of model errors, with the "
@@ -232,13 +261,13 @@ def _parser() -> argparse.ArgumentParser:
                         "and inertia in the robot as built (default 10)")
     robust.add_argument("--friction", type=float, default=30.0, help="+- %% on every joint's "
                         "friction in the robot as built (default 30)")
-    robust.add_argument("--samples", type=int, default=8, help="random points inside the box "
+    robust.add_argument("--samples", type=_seed, default=8, help="random points inside the box "
                         "besides its corners (default 8)")
     robust.add_argument("--seed", type=_seed, default=0, help="of the samples (default 0)")
     robust.add_argument("--workers", type=_positive_int,
                         help="local processes (default: all cores; 1: serial)")
     robust.add_argument("--scheduler", type=_text, help="a Dask scheduler address")
-    robust.add_argument("--tol", type=float, help="search tolerance, kg (override)")
+    robust.add_argument("--tol", type=_positive, help="search tolerance, kg (override)")
     robust.set_defaults(func=_robust)
 
     robots = sub.add_parser("robots", help="list the example-robot-data robots usable by name")
@@ -319,22 +348,83 @@ def _print_json(obj) -> None:
     print(dumps(obj))
 
 
+class _Heartbeat:
+    """Off a terminal (a log, CI), a line at least every ``every`` s of wall time while a
+    command works: what it does and, once its share done is known, the time left. Driven by
+    SIGALRM (no thread: the figures are drawn in a forked process), so it speaks between the
+    steps of Python code; :class:`_Progress` tells it what runs."""
+
+    def __init__(self, every: float = 10.0):
+        self.every, self.active = every, False
+        self.begin("working")
+
+    def begin(self, label: str) -> None:
+        """A new part of the work begins (its clock starts now)."""
+        self.label, self.done, self.total = label, 0.0, None
+        self.started = self.last_line = time.perf_counter()
+
+    def update(self, done: float, total: float) -> None:
+        self.done, self.total = done, total
+
+    def printed(self) -> None:
+        self.last_line = time.perf_counter()
+
+    def start(self) -> None:
+        if sys.stderr.isatty() or not hasattr(signal, "setitimer"):
+            return
+        try:
+            self.previous = signal.signal(signal.SIGALRM, self._tick)
+        except ValueError:  # not the main thread
+            return
+        self.active = True
+        self.begin("working")
+        tick = min(1.0, self.every / 2)
+        signal.setitimer(signal.ITIMER_REAL, tick, tick)
+
+    def stop(self) -> None:
+        if self.active:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self.previous)
+            self.active = False
+
+    def line(self) -> str:
+        """What runs, how far, and the time left at the rate so far."""
+        now = time.perf_counter()
+        spent = now - self.started
+        if self.total and self.done > 0:
+            left = (self.total - self.done) * spent / self.done
+            return (f"  {self.label}: {self.done / self.total:.0%} after {spent:.0f} s, about "
+                    f"{left:.0f} s left")
+        return f"  {self.label}: {spent:.0f} s so far (no estimate yet: nothing of it measured)"
+
+    def _tick(self, signum, frame) -> None:
+        if time.perf_counter() - self.last_line >= self.every:
+            print(self.line(), file=sys.stderr, flush=True)
+            self.printed()
+
+
+_HEARTBEAT = _Heartbeat()
+
+
 class _Progress:
     """Progress of a search. On a terminal: a tqdm bar per simulation over its simulated time.
     Elsewhere (a log, CI): one line per simulation (payload, verdict, binding constraint, wall
-    time), and for a long simulation a line every ``every`` s of wall time. A simulation's clock
-    starts at its first step, so work between runs (figures, a sweep) is not charged to it."""
+    time), and while anything runs a line at least every 10 s (:class:`_Heartbeat`: the run's
+    simulated time or the preparation's samples, and the time left). A simulation's clock starts
+    at its first step, so work between runs (figures, a sweep) is not charged to it."""
 
-    def __init__(self, every: float = 30.0):
-        self.tty, self.every = sys.stderr.isatty(), every
+    def __init__(self):
+        self.tty = sys.stderr.isatty()
         self.count, self.bar, self.started = 0, None, time.perf_counter()
-        self.last_line, self.running = self.started, False
+        self.running = False
 
     def step(self, t: float, duration: float) -> None:
         now = time.perf_counter()
         if not self.running:
-            self.started = self.last_line = now
+            self.started = now
             self.running = True
+            _HEARTBEAT.begin(f"run {self.count + 1}, simulated time")
+        _HEARTBEAT.update(t, duration)
         if self.tty:
             if self.bar is None:
                 from tqdm import tqdm
@@ -343,17 +433,18 @@ class _Progress:
                                 leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| "
                                 "{n:.2f}/{total:.2f} s simulated [{elapsed}<{remaining}]")
             self.bar.update(round(t, 3) - self.bar.n)
-        elif now - self.last_line > self.every:
-            rate = t / max(now - self.started, 1e-9)
-            print(f"  run {self.count + 1}: t = {t:.1f} / {duration:g} s simulated "
-                  f"({t / duration:.0%}), about {(duration - t) / max(rate, 1e-9):.0f} s left",
-                  file=sys.stderr, flush=True)
-            self.last_line = now
+
+    def work(self, label: str, done: int, total: int) -> None:
+        """``done`` of ``total`` items of a part of the work before the runs (``label``)."""
+        if done == 0 or _HEARTBEAT.label != label:
+            _HEARTBEAT.begin(label)
+        _HEARTBEAT.update(done, total)
 
     def stage(self, text: str) -> None:
         """A new part of a long job begins."""
         self.running = False
         print(text, file=sys.stderr, flush=True)
+        _HEARTBEAT.begin(text.strip())
 
     def fit(self, point) -> None:
         """One search of a weight fit is done."""
@@ -361,6 +452,7 @@ class _Progress:
                 else f"cannot run ({point.reason})")
         print(f"  fit: R x {point.scale:.4g} -> {what} [{point.simulations} simulations, "
               f"{point.seconds:.1f} s]", file=sys.stderr, flush=True)
+        _HEARTBEAT.printed()
 
     def sized(self, scale: float, trial, seconds: float, whole: bool = False) -> None:
         """One run of a motor sizing is done (``whole``: the run at the found size, to its end,
@@ -373,8 +465,9 @@ class _Progress:
         print(f"  run {self.count}: torque x {scale:.4f} {verdict} [{seconds:.1f} s]"
               + (" (the whole run at the found size)" if whole else ""),
               file=sys.stderr, flush=True)
-        self.started = self.last_line = time.perf_counter()
+        self.started = time.perf_counter()
         self.running = False
+        _HEARTBEAT.begin("between runs")
 
     def _close(self) -> None:
         if self.bar is not None:
@@ -390,27 +483,29 @@ class _Progress:
         verdict = "holds" if trial.feasible else f"fails ({trial.check.binding})"
         print(f"  run {self.count}: {trial.mass:.4f} kg {verdict} [{now - self.started:.1f} s]",
               file=sys.stderr, flush=True)
-        self.started = self.last_line = now
+        self.started = now
         self.running = False
+        _HEARTBEAT.begin("between runs")
 
 
 def _run(args) -> int:
     from .jobs import run_case
 
-    overrides = {}
-    if args.controller:
-        overrides.setdefault("controller", {})["kind"] = args.controller
-    for key in ("order", "expansion"):
-        if getattr(args, key) is not None:
-            overrides.setdefault("controller", {})[key] = getattr(args, key)
-    if args.tol is not None:
-        overrides.setdefault("search", {})["tol"] = args.tol
-    if args.payload_max is not None:
-        overrides.setdefault("search", {})["max_mass"] = args.payload_max
-    if args.sensitivities:
-        overrides.setdefault("search", {})["sensitivities"] = "full"
+    overrides, flags = {}, {}
+    for flag, key, value in (("--controller", "controller.kind", args.controller),
+                             ("--order", "controller.order", args.order),
+                             ("--expansion", "controller.expansion", args.expansion),
+                             ("--tol", "search.tol", args.tol),
+                             ("--payload-max", "search.max_mass", args.payload_max),
+                             ("--sensitivities", "search.sensitivities",
+                              "full" if args.sensitivities else None),
+                             ("--long", "search.long", True if args.long else None)):
+        if value is not None:
+            section, name = key.split(".")
+            overrides.setdefault(section, {})[name] = value
+            flags[key] = flag
     result, folder = run_case(args.case, args.out, overrides, args.force, _Progress(),
-                              figures=args.figures)
+                              figures=args.figures, flags=flags)
     if args.json:
         _print_json(result.as_dict())
     else:
@@ -466,6 +561,7 @@ def _size(args) -> int:
     print(f"  at that size: bound by {b['constraint']}{where} at t = {b['time']:.3f} s, margin "
           f"{b['margin']:.3g}" + ("" if record["feasible"] else " (the whole run fails: the "
                                   "factor is within the bisection's tolerance of the limit)"))
+    print(f"  weights: {record['weights']}")
     from .model.motors import ENVELOPE_FIELDS
 
     for name, spec in record["motors"].items():
@@ -493,7 +589,10 @@ def _compare(args) -> int:
     from .analyses.compare import KINDS, compare_case_file
 
     kinds = tuple(k.strip() for k in args.controllers.split(",") if k.strip()) \
-        if args.controllers else KINDS
+        if args.controllers is not None else KINDS
+    if not kinds:
+        raise DlccError(f"--controllers {args.controllers!r}: give one or more of "
+                        f"{', '.join(KINDS)}, separated by commas")
     twice = sorted({k for k in kinds if kinds.count(k) > 1})
     if twice:
         raise DlccError(f"--controllers lists {twice[0]} twice; list each controller once")
@@ -572,8 +671,10 @@ def _info(args) -> int:
         try:
             q = [float(x) for x in args.q.replace(" ", "").split(",") if x]
         except ValueError:
-            raise DlccError(f"--q {args.q!r}: give comma-separated numbers, one per controlled "
-                            "joint (rad or m)") from None
+            q = [math.nan]
+        if not all(map(math.isfinite, q)):
+            raise DlccError(f"--q {args.q!r}: give comma-separated finite numbers, one per "
+                            "controlled joint (rad or m)") from None
     source, options, frame, label = args.robot, {}, args.frame, "--q"
     path = Path(args.robot)
     if path.suffix == ".toml":
@@ -589,7 +690,12 @@ def _info(args) -> int:
         seed = data.get("task", {}).get("seed")
         if q is None and seed is not None:
             q, label = seed, "task.seed"
-    print(describe(source, payload_frame=frame, q=q, q_label=label, **options))
+    try:
+        print(describe(source, payload_frame=frame, q=q, q_label=label, **options))
+    except TaskError as exc:  # the values do not fit the robot's joints
+        if q is None:
+            raise
+        raise TaskError(f"{label} {q}: {exc}") from None
     return EXIT_OK
 
 

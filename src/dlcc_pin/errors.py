@@ -7,6 +7,19 @@ show its traceback.
 
 from __future__ import annotations
 
+import reprlib
+
+_BRIEF = reprlib.Repr()
+_BRIEF.maxstring = _BRIEF.maxother = 60
+_BRIEF.maxlist = _BRIEF.maxtuple = _BRIEF.maxdict = 6
+_BRIEF.maxlevel = 3
+
+
+def brief(value) -> str:
+    """``repr(value)`` cut short for a one-line message (a 200000-element list shows as
+    ``[[[...]]]``, a long string with ``...``)."""
+    return _BRIEF.repr(value)
+
 
 class DlccError(Exception):
     """Base class of every error this package raises on purpose."""
@@ -91,6 +104,11 @@ class ResultExists(OutputError):
 
 class ResultFolderError(DlccError):
     """A folder that is not a complete result written by this tool, or one from another version."""
+
+
+class RecordError(ResultFolderError):
+    """A file this tool wrote and reads back (a record, a marker, a run) that is damaged: too
+    large, nested too deep, not JSON, or a value of the wrong type or range."""
 
 
 class StudyError(DlccError):

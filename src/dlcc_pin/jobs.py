@@ -22,10 +22,13 @@ def check_figures(level: str) -> str:
 
 
 def run_case(case_path: str | Path, out: str | Path, overrides: dict | None = None,
-             force: bool = False, progress=None, figures: str = "basic"):
+             force: bool = False, progress=None, figures: str = "basic",
+             flags: dict | None = None):
     """DLCC of a case file, written atomically to ``out/<name>`` (case file, overrides, robot,
     record, the run at the DLCC and its desired motion, and with ``figures`` basic or all the
-    figures and ``report.html``). The output folder is checked before anything runs.
+    figures and ``report.html``). The output folder is checked before anything runs. A
+    controller setting the case's controller does not read is refused (``flags``: the
+    command-line flag of each overridden key, "section.key": "--flag", named in errors).
 
     Returns (DLCCResult, the result folder).
     """
@@ -36,7 +39,8 @@ def run_case(case_path: str | Path, out: str | Path, overrides: dict | None = No
     data = config.load_toml(case_path)  # the name, checked, before the output folder is made
     name = (overrides or {}).get("name", data.get("name", "case"))
     with results.ResultWriter(out, name, force, inputs=[case_path]) as writer:
-        case_file = config.read(case_path, overrides)
+        case_file = config.read(case_path, overrides, flags)
+        config.refuse_unread_controller_keys(case_file, case_path, flags)
         case = case_file.case
         s = case_file.search
         result = search(case, s.tol, s.max_mass, s.max_simulations, progress=progress,
@@ -177,5 +181,5 @@ def study(study_path: str | Path, out: str | Path, workers: int | None = None,
     task = s.base["task"]
     points = task.get("points") or [task.get("upper_left")]
     start = points[0] if task.get("kind") != "joint" else None
-    study_figures(rows, s.points(), s.axes, folder / "figures", start)
+    study_figures(rows, s.points(), s.axes, results.own_folder(folder / "figures"), start)
     return rows, folder

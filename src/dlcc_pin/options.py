@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import types
 import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from .errors import DlccError
+from .errors import DlccError, brief
 
 IN_FILES = "case_file"  # field metadata key: False keeps a field out of case files
 
@@ -53,7 +54,7 @@ def check_types(instance, error: type[DlccError], skip=()) -> None:
             conform(getattr(instance, f.name), hints[f.name])
         except Mismatch as exc:
             raise error(f"{f.name}{exc.path and '.' + exc.path.lstrip('.')} must be "
-                        f"{exc.expected}, got {exc.value!r}") from None
+                        f"{exc.expected}, got {brief(exc.value)}") from None
 
 
 def fields_of(cls) -> dict:
@@ -79,6 +80,8 @@ def describe(hint) -> str:
     """A type as a user reads it: 'a number', 'a list of numbers', 'one of a, b'."""
     if dataclasses.is_dataclass(hint):
         return "a table"
+    if hint is typing.Any:
+        return "any value"
     if hint is float:
         return "a finite number"
     if hint is int:
@@ -115,7 +118,7 @@ def _plural(text: str) -> str:
     for single, plural in (("a finite number", "finite numbers"), ("a whole number",
                                                                     "whole numbers"),
                            ("a string", "strings"), ("true or false", "true/false values"),
-                           ("a table", "tables")):
+                           ("a table", "tables"), ("any value", "values")):
         if text == single:
             return plural
     if text.startswith("a list of ") and "(" not in text:
@@ -128,7 +131,7 @@ class Mismatch(Exception):
 
     def __init__(self, expected: str, value, path: str = ""):
         self.expected, self.value, self.path = expected, value, path
-        super().__init__(f"must be {expected}, got {value!r}")
+        super().__init__(f"must be {expected}, got {brief(value)}")
 
 
 class UnknownKey(Mismatch):
@@ -136,7 +139,7 @@ class UnknownKey(Mismatch):
     without one it needs (``value`` is None)."""
 
 
-def _conform_table(value, cls, path: str) -> dict:
+def _conform_table(value, cls, path: str, stored: bool) -> dict:
     """A table checked against a dataclass's fields (returned as a dict, not an instance)."""
     if not isinstance(value, dict):
         raise Mismatch(f"a table of {', '.join(fields_of(cls))}", value, path)
@@ -145,8 +148,11 @@ def _conform_table(value, cls, path: str) -> dict:
     for key, item in value.items():
         where = f"{path}.{key}" if path else key
         if key not in keys:
+            if stored:  # a record of a newer writer: what this reader does not know is kept
+                out[key] = item
+                continue
             raise UnknownKey(", ".join(keys), key, where)
-        out[key] = conform(item, keys[key], where)
+        out[key] = conform(item, keys[key], where, stored)
     for f in dataclasses.fields(cls):
         if f.name not in out and f.default is dataclasses.MISSING and (
                 f.default_factory is dataclasses.MISSING):
@@ -154,14 +160,21 @@ def _conform_table(value, cls, path: str) -> dict:
     return out
 
 
-def conform(value, hint, path: str = ""):
+NOT_FINITE = ("inf", "-inf", "nan")  # how records store non-finite floats (provenance.finite)
+FLOAT_MAX = sys.float_info.max
+
+
+def conform(value, hint, path: str = "", stored: bool = False):
     """``value`` checked against the type ``hint`` (numbers finite, bools not numbers, lengths of
     fixed tuples, tables against dataclasses); lists become tuples where the type says so.
+    ``stored``: a record this package wrote, read back: a number may be non-finite (stored as
+    "inf", "-inf" or "nan"), and a table may hold keys its dataclass does not know (kept as
+    they are).
     Raises :class:`Mismatch`."""
     if hint is typing.Any:
         return value
     if dataclasses.is_dataclass(hint):
-        return _conform_table(value, hint, path)
+        return _conform_table(value, hint, path, stored)
     if _is_union(hint):
         args = typing.get_args(hint)
         if value is None and type(None) in args:
@@ -171,7 +184,7 @@ def conform(value, hint, path: str = ""):
             if arg is type(None):
                 continue
             try:
-                return conform(value, arg, path)
+                return conform(value, arg, path, stored)
             except Mismatch as exc:
                 errors.append(exc)
         for exc in errors:
@@ -190,9 +203,13 @@ def conform(value, hint, path: str = ""):
             return value
         raise Mismatch("true or false", value, path)
     if hint is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+        if isinstance(value, float) and (stored or math.isfinite(value)):
+            return value
+        if isinstance(value, int) and not isinstance(value, bool) and abs(value) <= FLOAT_MAX:
+            return float(value)  # (an integer of 400 digits is no float)
+        if stored and value in NOT_FINITE:
             return float(value)
-        raise Mismatch("a finite number", value, path)
+        raise Mismatch("a number" if stored else "a finite number", value, path)
     if hint is int:
         if isinstance(value, int) and not isinstance(value, bool):
             return value
@@ -208,9 +225,10 @@ def conform(value, hint, path: str = ""):
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(value) != len(args):
                 raise Mismatch(describe(hint), value, path)
-            return tuple(conform(v, a, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+            return tuple(conform(v, a, f"{path}[{i}]", stored)
+                         for i, (v, a) in enumerate(zip(value, args)))
         item = args[0] if args else typing.Any
-        items = [conform(v, item, f"{path}[{i}]") for i, v in enumerate(value)]
+        items = [conform(v, item, f"{path}[{i}]", stored) for i, v in enumerate(value)]
         return tuple(items) if origin is tuple else items
     if _is_mapping(origin):
         if not isinstance(value, dict):
@@ -218,6 +236,7 @@ def conform(value, hint, path: str = ""):
         key_type, item = args if args else (str, typing.Any)
         out = {}
         for k, v in value.items():
-            out[conform(k, key_type, path)] = conform(v, item, f"{path}.{k}" if path else k)
+            out[conform(k, key_type, path, stored)] = conform(v, item, f"{path}.{k}" if path
+                                                              else k, stored)
         return out
     raise TypeError(f"conform cannot check the type {hint!r}")  # a bug in a schema, not input

@@ -12,11 +12,10 @@ def write_result(folder, name: str, record: dict, plot) -> list:
     import matplotlib
 
     matplotlib.use("Agg")
-    from ..files.results import write_text
+    from ..files.results import own_folder, write_text
     from ..provenance import dumps
     from ..report.plots import save
 
     folder = Path(folder)
-    (folder / "figures").mkdir(parents=True, exist_ok=True)
     return [write_text(folder / f"{name}.json", dumps(record)),
-            save(plot(), folder / "figures" / f"{name}.png")]
+            save(plot(), own_folder(folder / "figures") / f"{name}.png")]

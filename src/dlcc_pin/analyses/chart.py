@@ -95,7 +95,7 @@ def parse_ranges(text: str) -> list[tuple[float, float]]:
 
 def grid_values(lo: float, hi: float, count: int) -> list[float]:
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise DlccError(f"an offset range needs lo < hi (m), got {lo}:{hi}")
+        raise DlccError(f"--range: an offset range needs lo < hi (m), got {lo}:{hi}")
     if not 2 <= count <= MAX_GRID:
         raise DlccError(f"--grid must be 2 to {MAX_GRID} points per axis, got {count}")
     return [round(float(v), 9) + 0.0 for v in np.linspace(lo, hi, count)]

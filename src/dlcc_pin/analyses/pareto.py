@@ -479,7 +479,7 @@ def pareto_case(case_path: str | Path, out: str | Path,
     if scales is not None:
         bad = [s for s in scales if not (math.isfinite(s) and s > 0)]
         if bad or not scales:
-            raise DlccError(f"time scales must be positive numbers, got {scales}")
+            raise DlccError(f"--scales: the time scales must be positive numbers, got {scales}")
         durations = [s * T0 for s in scales]
     else:
         case = config.build(data, case_path.parent).case

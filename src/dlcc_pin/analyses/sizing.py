@@ -93,14 +93,26 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
     aim = {"guess": guess, "binding": binding, "required_scales": None if need is None else
            dict(zip(motors.names, need.tolist()))}
     out = {"scale": hi, "joints": chosen, "simulations": runs, "motors": table(hi), "aim": aim,
-           "target_kg": target_mass, "rel_tol": rel_tol}
+           "target_kg": target_mass, "rel_tol": rel_tol, "weights": weights_note(aim_case)}
     if verify:
         final, case = trial(hi, False)
         check = final.check
         out |= {"simulations": runs, "feasible": check.feasible,
                 "binding": check.binding.as_dict() | {"margin": check.margin},
                 "margins": check.margins, "_trial": final, "_case": case}
+        if check.binding.constraint in ("tracking", "orientation") and (
+                aim_case.controller.R is None):
+            out["weights"] += (f"; here {check.binding.constraint} binds, so the factor is what "
+                               "the retuned, stiffer gains need, not what the torque needs")
     return out
+
+
+def weights_note(case) -> str:
+    """What a factor on the stall torques does to the controller's weights in ``case``."""
+    if case.controller.R is not None:
+        return "held: the case gives R, which a larger motor does not change"
+    return ("retuned: Bryson's R = r_scale / U_s^2 follows the scaled stall torques, so a larger "
+            "motor also stiffens the feedback (as a designer retuning for it would)")
 
 
 def _bracket(verdict, guess: float, at_one, max_scale: float, target_mass: float):

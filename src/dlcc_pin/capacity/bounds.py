@@ -40,32 +40,50 @@ class Bound:
 
     @classmethod
     def from_dict(cls, d: dict) -> Bound:
+        """From :meth:`as_dict` (checked against :class:`StoredBound`)."""
         return cls(d["kind"], float(d["mass"]), Binding(d["constraint"], d["joint"],
                                                         float(d["time"]), d.get("reason", "")))
+
+
+@dataclass(frozen=True)
+class StoredBound:
+    """A :class:`Bound` as records keep it (:meth:`Bound.as_dict`): the types it is read by."""
+
+    kind: str
+    mass: float
+    constraint: str
+    joint: str
+    time: float
+    reason: str = ""
 
 
 TERMS: dict = {}  # the last few payload_torques, by robot, motion and payload (studies reuse them)
 TERMS_KEPT = 8
 
 
-def cached_payload_torques(robot: Robot, payload: Payload, desired, moving: bool = True):
+def cached_payload_torques(robot: Robot, payload: Payload, desired, moving: bool = True,
+                           report=None):
     """:func:`payload_torques` along ``desired`` (at rest when not ``moving``), kept for the next
     search on the same robot, motion and payload shape (the objects themselves are kept with the
-    result, so their identities stay valid)."""
+    result, so their identities stay valid). ``report(label, done, total)``: as it goes."""
     key = (id(robot.model), id(desired), repr(payload.with_mass(1.0)), moving)
     found = TERMS.get(key)
     if found is None:
         zeros = np.zeros_like(desired.v)
         v, a = (desired.v, desired.a) if moving else (zeros, zeros)
-        found = TERMS[key] = (payload_torques(robot, payload, desired.q, v, a), robot, desired)
+        label = ("open-loop bounds: the torques along the task" if moving else
+                 "static bound: gravity at every pose of the task")
+        found = TERMS[key] = (payload_torques(robot, payload, desired.q, v, a, report and (
+            lambda done, total: report(label, done, total))), robot, desired)
         while len(TERMS) > TERMS_KEPT:
             TERMS.pop(next(iter(TERMS)))
     return found[0]
 
 
-def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.ndarray, np.ndarray]:
+def payload_torques(robot: Robot, payload: Payload, qs, vs, accs,
+                    report=None) -> tuple[np.ndarray, np.ndarray]:
     """tau_0 (no payload) and tau_1 (per kg of payload) on the controlled joints at each sample
-    (K, nc): the torque is tau_0 + m tau_1.
+    (K, nc): the torque is tau_0 + m tau_1 (``report(done, total)``: every 1000 samples).
 
     tau_1 = Y(q, v, a) pi_1, with Y Pinocchio's joint-torque regressor and pi_1 the dynamic
     parameters of 1 kg of the payload (its inertia scaled to 1 kg), in its parent joint's frame.
@@ -77,7 +95,9 @@ def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.nd
     pi = frame.placement.act(payload.with_mass(1.0).spatial_inertia()).toDynamicParameters()
     columns = slice(10 * (j - 1), 10 * j)
     tau0, tau1 = [], []
-    for q, v, a in zip(qs, vs, accs):
+    for k, (q, v, a) in enumerate(zip(qs, vs, accs)):
+        if report is not None and k % 1000 == 0:
+            report(k, len(qs))
         tau0.append(pin.rnea(model, data, q, v, a)[robot.ic])
         Y = np.reshape(pin.computeJointTorqueRegressor(model, data, q, v, a), (model.nv, -1))
         tau1.append((Y[:, columns] @ pi)[robot.ic])
@@ -101,9 +121,9 @@ class OpenLoop:
     """A case's constraints with perfect tracking: the terms along its desired motion, and each
     constraint's open-loop margin (those that have one)."""
 
-    def __init__(self, case, constraints):
+    def __init__(self, case, constraints, report=None):
         self.case, self.robot, self.t = case, case.robot, case.desired.t
-        self.contacts = tuple(case.contacts)
+        self.contacts, self.report = tuple(case.contacts), report
         self.margins = {c.name: m for c in constraints if (m := c.open_loop(self)) is not None}
 
     @cached_property
@@ -111,7 +131,8 @@ class OpenLoop:
         """Motor torques tau_0 and tau_1 (K, nc) along the desired motion: the inverse dynamics
         of :func:`payload_torques` plus, in tau_0, the joint friction at the desired speeds."""
         d = self.case.desired
-        tau0, tau1 = cached_payload_torques(self.robot, self.case.payload(1.0), d)
+        tau0, tau1 = cached_payload_torques(self.robot, self.case.payload(1.0), d,
+                                            report=self.report)
         motors = self.robot.motors
         if motors.has_friction:
             tau0 = tau0 + motors.friction(d.v[:, self.robot.ic],
@@ -249,9 +270,10 @@ class ZmpMargin:
 HOLD_BOUNDS = ("static", "rest")  # holding at rest: not bounds of the motion itself
 
 
-def static_bound(case) -> Bound:
-    """Largest payload held at rest at every pose of the path (gravity against the rest torque)."""
-    return _held(case, np.arange(len(case.desired.t)), "static")
+def static_bound(case, report=None) -> Bound:
+    """Largest payload held at rest at every pose of the path (gravity against the rest torque);
+    ``report(label, done, total)``: as it goes."""
+    return _held(case, np.arange(len(case.desired.t)), "static", report)
 
 
 def rest_bound(case) -> Bound:
@@ -260,11 +282,11 @@ def rest_bound(case) -> Bound:
     return _held(case, np.array([0, len(case.desired.t) - 1]), "rest")
 
 
-def _held(case, samples: np.ndarray, kind: str) -> Bound:
+def _held(case, samples: np.ndarray, kind: str, report=None) -> Bound:
     """Largest payload whose gravity torque at the poses of ``samples`` stays within the rest
     torque."""
     d, robot = case.desired, case.robot
-    tau0, tau1 = cached_payload_torques(robot, case.payload(1.0), d, moving=False)
+    tau0, tau1 = cached_payload_torques(robot, case.payload(1.0), d, moving=False, report=report)
     tau0, tau1 = tau0[samples], tau1[samples]
     rest = robot.motors.torque_scale
     m, k, j = affine_bound(tau0, tau1, -rest + 0 * tau0, rest + 0 * tau0)

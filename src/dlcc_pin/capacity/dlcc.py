@@ -13,19 +13,21 @@ torque, to delta and to the task's duration, and the ranking of the joints to up
 
 from __future__ import annotations
 
-import json
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
+from .. import records
 from ..binding import Binding, Violation
 from ..control.sdc import SDCModel
 from ..control.sdre import ControllerSpec, build_controller
 from ..control.weights import ORIENTATION_TOLERANCE, bryson, holds_orientation
-from ..errors import FrameNotFound, ResultFolderError, SearchError, SimulationDiverged
+from ..errors import FrameNotFound, SearchError, SimulationDiverged
+from ..model.motors import MotorSpec
 from ..model.payload import Payload
 from ..model.robot import Robot
 from ..options import check_types
@@ -33,7 +35,7 @@ from ..provenance import dumps, provenance
 from ..sim.simulate import SimResult, SimSettings, simulate
 from ..task.base import BaseMotion
 from ..task.ik import DesiredTrajectory
-from .bounds import HOLD_BOUNDS, Bound, OpenLoop, rest_bound, static_bound
+from .bounds import HOLD_BOUNDS, Bound, OpenLoop, StoredBound, rest_bound, static_bound
 from .constraints import (
     Check,
     OrientationTracking,
@@ -250,6 +252,55 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
 # ======================================================================================= search
 
 
+@dataclass(frozen=True)
+class _StoredRun:
+    """One run of the search as the record keeps it (:meth:`Trial.as_dict`)."""
+
+    mass: float
+    feasible: bool
+    margin: float
+    binding: str
+    status: str
+
+
+@dataclass(frozen=True)
+class _StoredProvenance:
+    """:func:`provenance.provenance` as the record keeps it."""
+
+    robot: str
+    urdf_sha256: str
+    urdf_path: str | None = None
+    payload: Payload | None = None
+    versions: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class _StoredRecord:
+    """What ``dlcc.json`` holds (:meth:`DLCCResult.as_dict`): the types :meth:`DLCCResult.load`
+    holds it against (keys it does not know, as a newer writer's, are kept unchecked)."""
+
+    dlcc_kg: float
+    tol_kg: float
+    binding: Binding
+    margins_at_dlcc: dict[str, float]
+    fails_above_with: list[Violation]
+    bounds: dict[str, StoredBound]
+    simulations: int
+    history: list[_StoredRun]
+    case: str
+    delta_m: float
+    controller: ControllerSpec
+    sim: SimSettings
+    payload_com: tuple[float, float, float]
+    dwell_s: float
+    motors: dict[str, MotorSpec]
+    provenance: _StoredProvenance
+    orientation_tolerance_rad: float = ORIENTATION_TOLERANCE
+    delta_angle_rad: float | None = None
+    plant: str | None = None
+    sensitivities: dict[str, Any] | None = None
+
+
 @dataclass
 class DLCCResult:
     """The capacity and everything that explains it.
@@ -318,20 +369,25 @@ class DLCCResult:
 
     @classmethod
     def load(cls, path: str | Path) -> DLCCResult:
-        """A result saved by :meth:`save` (without its run: load that with SimResult.load)."""
-        try:
-            d = json.loads(Path(path).read_text())
-            case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com",
-                                      "dwell_s", "motors")}
-            case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad", "plant")
-                     if k in d}
-            return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
-                       [Violation(**v) for v in d["fails_above_with"]],
-                       {k: Bound.from_dict(b) for k, b in d["bounds"].items()},
-                       d["simulations"], d["history"], None, case, d["provenance"],
-                       d.get("sensitivities"))
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ResultFolderError(f"{path} is not a DLCC record of this version ({exc!r})") from None
+        """A result saved by :meth:`save` (without its run: load that with SimResult.load), every
+        value checked (:mod:`records`: a damaged file is a RecordError naming it and the key)."""
+        d = records.read(path, _StoredRecord)
+        records.within(d, "dlcc_kg", 0.0, MAX_PAYLOAD, path)
+        records.within(d, "tol_kg", 1e-300, MAX_PAYLOAD, path)
+        records.within(d, "delta_m", 1e-300, 1e3, path)
+        records.within(d, "dwell_s", 0.0, math.inf, path)
+        records.within(d, "simulations", 0, 10**9, path)
+        for i, row in enumerate(d["history"]):
+            records.within(row, "mass", 0.0, MAX_PAYLOAD, f"{path}: history[{i}]")
+        case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com",
+                                  "dwell_s", "motors")}
+        case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad", "plant")
+                 if k in d}
+        return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
+                   [Violation(**v) for v in d["fails_above_with"]],
+                   {k: Bound.from_dict(b) for k, b in d["bounds"].items()},
+                   d["simulations"], d["history"], None, case, d["provenance"],
+                   d.get("sensitivities"))
 
     def summary(self) -> str:
         """The lines the command prints."""
@@ -406,8 +462,11 @@ class _Search:
         self.case, self.settings, self.progress = case, settings, progress
         self.trials: list[Trial] = []
         truth = case.truth  # perfect tracking of the robot as built
-        self.open_loop = OpenLoop(truth, truth.constraints())
-        self.bounds = self.open_loop.bounds() | {"static": static_bound(truth),
+        if truth.robot.motors.has_friction:
+            warn_smoothing(truth)
+        report = getattr(progress, "work", None)
+        self.open_loop = OpenLoop(truth, truth.constraints(), report)
+        self.bounds = self.open_loop.bounds() | {"static": static_bound(truth, report),
                                                  "rest": rest_bound(truth)}
 
     def evaluate(self, mass: float, closing: bool = False) -> Trial:
@@ -476,7 +535,7 @@ class _Search:
 
     def record(self, lo: Trial, hi: Trial) -> DLCCResult:
         feasible = lo.feasible
-        where = lo.check.binding
+        where = _binding(lo, hi)
         reason = "" if feasible else "; ".join(str(v) for v in lo.check.violations)
         return DLCCResult(
             dlcc=lo.mass if feasible else 0.0, tol=self.settings.tol,
@@ -486,6 +545,32 @@ class _Search:
             bounds=self.bounds, simulations=len(self.trials),
             history=[t.as_dict() for t in self.trials], at_dlcc=lo, case=self.case.describe(),
             provenance=provenance(self.case.robot))
+
+
+def warn_smoothing(case: Case) -> None:
+    """Warn when the friction's smoothing is not small against the task's joint speeds
+    (:meth:`motors.Motors.smoothing_note`): the answer would depend on the step."""
+    robot = case.robot
+    peak = np.abs(case.desired.v[:, robot.ic]).max(axis=0)
+    note = robot.motors.smoothing_note(robot.friction_smoothing(case.sim.dt), peak, case.sim.dt)
+    if note:
+        warnings.warn(note, FrictionSmoothingWarning, stacklevel=3)
+
+
+class FrictionSmoothingWarning(UserWarning):
+    """The friction's smoothing speed is not small against the task's joint speeds."""
+
+
+def _binding(lo: Trial, hi: Trial) -> Binding:
+    """Where the DLCC binds: the tightest constraint of the feasible run ``lo``, unless it is
+    not one of those that fail at ``hi`` just above (a DLCC of 0 whose smallest margin is a
+    position limit while the torque is what fails with a payload): then the one of those with
+    the smallest margin at ``hi``, where it is tightest in ``lo``."""
+    where = lo.check.binding
+    failing = {v.constraint for v in hi.check.violations} & set(lo.check.where)
+    if hi is lo or not lo.feasible or not failing or where.constraint in failing:
+        return where
+    return lo.check.where[min(failing, key=lambda c: hi.check.margins.get(c, -math.inf))]
 
 
 def _aim(root: float, lo: float, hi: float, tol: float) -> float:

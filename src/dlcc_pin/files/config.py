@@ -27,10 +27,11 @@ except ModuleNotFoundError:  # Python 3.10
 from ..capacity.dlcc import Case, SearchSettings
 from ..control.sdre import ControllerSpec
 from ..control.weights import ORIENTATION_TOLERANCE
-from ..errors import CaseFileError, DlccError
+from ..errors import CaseFileError, DlccError, brief
 from ..model.payload import Payload, Shape
 from ..model.robot import load_robot
 from ..options import Mismatch, UnknownKey, conform, fields_of, parameters_of
+from ..records import MAX_DEPTH, nesting
 from ..sim.simulate import SimSettings, check_memory
 from ..task.base import base_motion
 from ..task.ik import Task, desired_trajectory
@@ -100,9 +101,15 @@ class ConstraintsSection:
 @dataclass(frozen=True)
 class SearchSection(SearchSettings):
     """``[search]``: the search settings; ``payload_com`` is the older spelling of
-    ``[payload] com``."""
+    ``[payload] com``; ``long``: run a search past the work budget (:data:`WORK_BUDGET`)."""
 
     payload_com: tuple[float, float, float] | None = None
+    long: bool = False
+
+
+# Integration steps a search may take (steps of one run x search.max_simulations) unless
+# search.long (``--long``) says the work is meant: 1e7 is about 1.5 h at 0.5 ms a step.
+WORK_BUDGET = 1e7
 
 
 @dataclass(frozen=True)
@@ -165,27 +172,92 @@ def load_toml(path: str | Path) -> dict:
     return checked(read_toml(path, "case file"), path)
 
 
+MAX_TOML_BYTES = 16 * 2**20  # a case file is kilobytes (a URDF given inline: some more)
+
+
 def read_toml(path: Path, what: str) -> dict:
-    """A TOML file's contents; a missing, unreadable or invalid file is a CaseFileError."""
+    """A TOML file's contents; a missing, unreadable, invalid, too large or too deeply nested
+    file is a CaseFileError."""
+    path = Path(path)
     if not path.exists():
         raise CaseFileError(f"{what} '{path}' not found")
     if not path.is_file():
-        raise CaseFileError(f"{what} '{path}' is a folder, not a file")
+        raise CaseFileError(f"{what} '{path}' is " + ("a folder, not a file" if path.is_dir()
+                                                      else "not a regular file"))
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a BOM is not TOML
+        if path.stat().st_size > MAX_TOML_BYTES:
+            raise CaseFileError(f"{what} '{path}' is {path.stat().st_size / 2**20:.0f} MiB, more "
+                                f"than any {what} ({MAX_TOML_BYTES / 2**20:g} MiB); give the "
+                                "right file")
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a BOM is not TOML
     except (OSError, UnicodeDecodeError) as exc:
         raise CaseFileError(f"cannot read the {what} '{path}': {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseFileError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        data = None
+    if data is None or nesting(data) > MAX_DEPTH:
+        raise CaseFileError(f"{path}: its arrays or tables nest more than {MAX_DEPTH} levels "
+                            f"deep; no key of a {what} nests more than a few")
+    return data
 
 
-def read(path: str | Path, overrides: dict | None = None) -> CaseFile:
-    """Read a case file; ``overrides`` (same layout) win over the file."""
+def read(path: str | Path, overrides: dict | None = None, flags: dict | None = None) -> CaseFile:
+    """Read a case file; ``overrides`` (same layout) win over the file. ``flags``: the
+    command-line flag that gave each overridden "section.key", named in its errors."""
     path = Path(path)
     data = read_toml(path, "case file")
+    flags = flags or {}
     for section, values in (overrides or {}).items():
+        for key, value in values.items():
+            where = f"{section}.{key}"
+            if where in flags:  # its type, before the file's keys: the flag is to blame
+                _conform(value, keys_of(section)[key], where, flags[where])
         data.setdefault(section, {}).update(values)
-    return build(checked(data, path), path.parent, path)
+    try:
+        return build(checked(data, path), path.parent, path)
+    except CaseFileError as exc:
+        given = [f"{flag} {brief(_value(overrides, key))}" for key, flag in flags.items()
+                 if f"[{key.split('.')[0]}]" in str(exc) or f"'{key}'" in str(exc)]
+        if not given:
+            raise
+        raise CaseFileError(f"{exc} (given on the command line: {', '.join(given)})") from None
+
+
+def _value(overrides: dict, key: str):
+    section, name = key.split(".")
+    return overrides[section][name]
+
+
+# Controller keys only some controllers read: the key, when it is read, and what reads it.
+READ_BY = {
+    "order": (lambda c: c.kind == "series", "the series controller (kind = \"series\")"),
+    "expansion": (lambda c: c.kind == "series", "the series controller (kind = \"series\")"),
+    "spacing": (lambda c: c.kind == "series" and c.expansion == "trajectory",
+                "the series about the trajectory (kind = \"series\", expansion = \"trajectory\")"),
+    **dict.fromkeys(("split", "anchors", "max_residual"), (
+        lambda c: c.kind == "series" and c.expansion == "split",
+        "the split series (kind = \"series\", expansion = \"split\")")),
+    "split_tol": (lambda c: c.kind == "series" and c.expansion == "split" and
+                  c.split == "compact", "the compact split (expansion = \"split\", split = "
+                                        "\"compact\")"),
+}
+
+
+def refuse_unread_controller_keys(case_file: CaseFile, source, flags: dict | None = None) -> None:
+    """A controller key (or its flag) set away from its default where the case's own controller
+    does not read it is an error: it would do nothing (a key at its default, as
+    examples/cases/ur5_line.toml lists them, changes nothing either way; the analyses that swap
+    controllers, ``dlcc compare``, read them)."""
+    spec, given = case_file.case.controller, case_file.source.get("controller", {})
+    defaults = ControllerSpec()
+    for key, (reads, who) in READ_BY.items():
+        if key in given and given[key] != getattr(defaults, key) and not reads(spec):
+            flag = (flags or {}).get(f"controller.{key}")
+            what = f"{flag} {brief(given[key])}" if flag else f"{source}: controller.{key}"
+            raise CaseFileError(f"{what} is read only by {who}; this case runs kind = "
+                                f"\"{spec.kind}\", which would ignore it: remove it or change "
+                                "the controller")
 
 
 def checked(data: dict, source) -> dict:
@@ -230,8 +302,8 @@ def _conform(value, hint, key: str, source):
         if isinstance(exc, UnknownKey):
             raise CaseFileError(f"{source}: unknown key '{at}'; valid keys here: "
                                 f"{exc.expected}") from None
-        raise CaseFileError(f"{source}: '{at}' must be {exc.expected}, got {exc.value!r}; fix "
-                            "that value") from None
+        raise CaseFileError(f"{source}: '{at}' must be {exc.expected}, got {brief(exc.value)}; "
+                            "fix that value") from None
 
 
 class _Where:
@@ -260,10 +332,31 @@ def urdf_file(urdf: str, folder: Path) -> Path | None:
     return candidate if named_file or candidate.is_file() else None
 
 
+def files_read(case_path: str | Path) -> list[Path]:
+    """What running the case file reads, besides itself: its URDF, the mesh folders
+    (``robot.package_dirs``) and the meshes its URDF names (what ``--force`` may not delete).
+    An unreadable case or URDF reads nothing more (its error comes when it is run)."""
+    from ..model import urdf as urdf_text
+
+    case_path = Path(case_path)
+    try:
+        robot = checked(read_toml(case_path, "case file"), case_path).get("robot", {})
+        dirs = [case_path.parent / d for d in robot.get("package_dirs", ())]
+        path = urdf_file(str(robot["urdf"]), case_path.parent)
+        text, path, dirs = urdf_text.read_source(path or robot["urdf"], dirs)
+        meshes = urdf_text.mesh_files(urdf_text.parse(text, path), path, dirs)
+    except (DlccError, KeyError):
+        return []
+    return [*([path] if path is not None else []), *dirs, *meshes]
+
+
 def robot_from(data: dict, folder: Path, source=None):
     """The robot of checked case-file data (file paths relative to ``folder``)."""
     r = dict(data["robot"])
     urdf = r.pop("urdf")
+    if not urdf.strip():
+        raise CaseFileError(f"{source or folder}: robot.urdf is empty; give a URDF path, a URDF "
+                            "string, a models/urdf name or an example-robot-data name")
     path = urdf_file(urdf, folder)
     if path is not None:
         urdf = str(path)
@@ -309,6 +402,7 @@ def _motion(data: dict, folder: Path, source):
         path = _path(spec_data, source)
         _unused_keys(spec_data, source)
         check_memory(robot, path.duration, sim)
+        check_work(path.duration, sim, data.get("search", {}), source)
         task = _task(spec_data, base_data, path, robot, sim, source)
         desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
         base = _base(base_data, task.duration, sim.dt / 2) if task.base else None
@@ -321,6 +415,16 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
     robot, sim, spec_data, desired, base = motion(data, folder, source)
     with _Where(source, "controller"):
         spec = ControllerSpec(**data.get("controller", {}))
+    if data.get("controller", {}).get("payload_error", 0.0) and not spec.knows_payload:
+        raise CaseFileError(f"{source}: controller.payload_error is the error of the payload "
+                            "the controller knows; with knows_payload = false it does nothing: "
+                            "remove one of them")
+    dwell = data.get("duty", {}).get("dwell")
+    if dwell and not np.isfinite(robot.motors.rated_torque).any():
+        raise CaseFileError(f"{source}: [duty] dwell is the rest in the duty cycle of the thermal "
+                            "constraint, which only joints with a rated_torque have; no motor "
+                            "has one, so it does nothing: give [robot.motors.<joint>] "
+                            "rated_torque, or remove dwell")
     with _Where(source, "search"):
         search = SearchSection(**data.get("search", {}))
     with _Where(source, "payload"):
@@ -346,8 +450,27 @@ def _payload(table: dict, old_com, source) -> Payload:
     if p.inertia is not None and p.mass is None:
         raise CaseFileError(f"{source}: [payload] inertia needs the mass it belongs to "
                             "([payload] mass, kg): it scales with the searched mass")
+    if p.mass is not None and p.inertia is None:
+        raise CaseFileError(f"{source}: [payload] mass says at which mass the given inertia "
+                            "holds; without an inertia it does nothing (the search finds the "
+                            "mass): remove it, or give [payload] inertia")
     return Payload(p.mass if p.mass is not None else 1.0, old_com or p.com, p.inertia, p.shape,
                    p.size, p.radius, p.length)
+
+
+def check_work(duration: float, sim: SimSettings, search: dict, source) -> None:
+    """A search of a ``duration`` s task takes at most the steps of a run times
+    ``search.max_simulations``; past :data:`WORK_BUDGET` it needs ``search.long`` (``--long``)."""
+    steps = duration / sim.dt
+    runs = search.get("max_simulations", SearchSettings.max_simulations)
+    if steps * runs > WORK_BUDGET and not search.get("long", False):
+        raise CaseFileError(f"{source}: a {duration:g} s task at dt = {sim.dt * 1e3:g} ms is "
+                            f"{steps:.3g} steps a run; a search of up to {runs} runs "
+                            f"(search.max_simulations) is {steps * runs:.3g} steps, past the "
+                            f"budget of {WORK_BUDGET:g} "
+                            "(about 1.5 h at 0.5 ms a step): shorten the task, lengthen dt, "
+                            "lower search.max_simulations, or set search.long = true (dlcc run: "
+                            "--long) if the work is meant")
 
 
 def _path(t: TaskSection, source):

@@ -20,13 +20,12 @@ outside the output folder is created, changed or deleted.
 from __future__ import annotations
 
 import hashlib
-import json
+import math
 import os
 import re
 import shutil
 import tempfile
 import time
-import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,10 +33,21 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..errors import OutputError, ResultExists, ResultFolderError
+from .. import records
+from ..errors import (
+    DlccError,
+    OutputError,
+    PayloadError,
+    RecordError,
+    ResultExists,
+    ResultFolderError,
+)
+from ..model.motors import MotorSpec
+from ..model.payload import Payload
 from ..provenance import dumps, versions
 
 MARKER = "dlcc-result.json"
+MARKER_BYTES = 2**20  # a marker is a few hundred bytes
 FORMAT, VERSION = "dlcc_pin result", 1
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 
@@ -51,18 +61,40 @@ def check_name(name, key: str = "name") -> str:
     return name
 
 
-def _marker(folder: Path) -> dict | None:
-    try:
-        data = json.loads((folder / MARKER).read_text())
-    except (OSError, ValueError):
+@dataclass(frozen=True)
+class _StoredMarker:
+    """What a marker holds (:meth:`ResultWriter._write_marker`, :func:`commit_member`)."""
+
+    format: str
+    version: int
+    kind: str
+    complete: bool
+    name: str = ""
+    pid: int | None = None
+    primary: str | None = None
+    description: str = ""
+    written: str = ""
+
+
+def marker(folder: Path, fix: str = records.RERUN) -> dict | None:
+    """The checked marker of ``folder``; None when it has none, or one of another format (not
+    this tool's); a damaged one is a RecordError (``fix``: what its message says to do)."""
+    path = Path(folder) / MARKER
+    if not path.is_file():
         return None
-    return data if isinstance(data, dict) and data.get("format") == FORMAT else None
+    data = records.read_json(path, MARKER_BYTES, fix)
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        return None
+    return records.checked(data, _StoredMarker, path, fix=fix)
 
 
-def is_result(folder: Path) -> bool:
-    """The folder carries this tool's marker of a complete result."""
-    marker = _marker(Path(folder))
-    return bool(marker and marker.get("complete"))
+def _ours(folder: Path) -> dict | None:
+    """The marker of one of this tool's folders, or None for anything else, damaged included
+    (a stale work folder with a damaged marker is left alone)."""
+    try:
+        return marker(folder)
+    except RecordError:
+        return None
 
 
 class ResultWriter:
@@ -78,7 +110,7 @@ class ResultWriter:
                  inputs: Sequence[str | Path] = ()):
         self.out, self.name = Path(out), check_name(name)
         self.target, self.force, self.kind = self.out / self.name, force, kind
-        self.inputs = [Path(p) for p in inputs]  # files this job reads: never replaced
+        self.inputs = _with_what_they_read([Path(p) for p in inputs])  # never replaced
         self.folder: Path | None = None
         self.committed = False
 
@@ -92,13 +124,22 @@ class ResultWriter:
             if not self.force:
                 raise ResultExists(f"{self.target} exists; use --force to replace it or --out "
                                    "elsewhere")
-            if _marker(self.target) is None:
+            try:
+                ours = marker(self.target, fix="--force only replaces a folder whose marker "
+                              "says it is this tool's result: move or remove it yourself, or "
+                              "choose another --out or name")
+            except RecordError as exc:
+                raise ResultExists(str(exc)) from None
+            if ours is None:
                 raise ResultExists(f"{self.target} exists but is not a result of this tool (no "
                                    f"{MARKER}); --force only replaces results: move it or choose "
                                    "another --out or name")
-            held = [p for p in self.inputs if self.target.resolve() in p.resolve().parents]
+            target = self.target.resolve()
+            held = [p for p in self.inputs if target == p.resolve() or target in p.resolve().parents]
             if held:
-                raise ResultExists(f"{self.target} holds {held[0]}, which this command reads; "
+                shown = held[0] if held[0].resolve() == held[0].absolute() else (
+                    f"{held[0].resolve()} (as {held[0]})")
+                raise ResultExists(f"{self.target} holds {shown}, which this command reads; "
                                    "--force would delete it: choose another --out or name")
         try:
             self.folder = Path(tempfile.mkdtemp(prefix=f".{self.name}.tmp-", dir=self.out))
@@ -133,6 +174,15 @@ class ResultWriter:
             shutil.rmtree(self.folder, ignore_errors=True)
 
 
+def _with_what_they_read(inputs: list[Path]) -> list[Path]:
+    """``inputs`` and, for each case file among them, the URDF, mesh folders and meshes it
+    reads (:func:`config.files_read`)."""
+    from .config import files_read
+
+    return inputs + [p for case in inputs if case.suffix == ".toml" and case.is_file()
+                     for p in files_read(case)]
+
+
 def check_out(out: Path) -> None:
     """``out`` is a writable folder (created if missing), or an OutputError saying why not."""
     out = Path(out)
@@ -157,23 +207,23 @@ def _clean_stale(out: Path, name: str) -> None:
     short is put in place when there is no result); put back an old result whose replacement was
     interrupted between the two renames."""
     for path in _work_folders(out, name, "tmp"):
-        marker = _marker(path)
-        if marker is None:  # killed before its marker: only ours if it holds nothing else
+        found = _ours(path)
+        if found is None:  # killed before its marker: only ours if it holds nothing else
             if all(p.name.startswith(f".{MARKER}.") for p in path.iterdir()):
                 shutil.rmtree(path, ignore_errors=True)
-        elif _alive(marker.get("pid")):
-            if not marker.get("complete"):
-                raise ResultExists(f"another dlcc (pid {marker['pid']}) is writing {out / name}; "
+        elif _alive(found.get("pid")):
+            if not found["complete"]:
+                raise ResultExists(f"another dlcc (pid {found['pid']}) is writing {out / name}; "
                                    "wait for it or choose another name")
-        elif marker.get("complete") and not (out / name).exists():
+        elif found["complete"] and not (out / name).exists():
             os.rename(path, out / name)
         else:
             shutil.rmtree(path, ignore_errors=True)
     for path in _work_folders(out, name, "old"):
         saved = path / "result"
-        if saved.is_dir() and _marker(saved) is not None and not (out / name).exists():
+        if saved.is_dir() and _ours(saved) is not None and not (out / name).exists():
             os.rename(saved, out / name)
-        if _marker(path / "result") is not None or not any(path.iterdir()):
+        if _ours(path / "result") is not None or not any(path.iterdir()):
             shutil.rmtree(path, ignore_errors=True)
 
 
@@ -198,12 +248,18 @@ def _alive(pid) -> bool:
 
 def write_text(path: Path, text: str) -> Path:
     """Write a file whole or not at all (a temporary file renamed over it)."""
+    return write_bytes(path, text.encode())
+
+
+def write_bytes(path: Path, data: bytes) -> Path:
+    """Write a file whole or not at all: a temporary file beside it renamed over it, so a link
+    at ``path`` is replaced by the file, never written through."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # as open() would make it, not mkstemp's 0600
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -211,6 +267,18 @@ def write_text(path: Path, text: str) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def own_folder(folder: Path) -> Path:
+    """``folder`` as a real folder of its parent, created if missing: a link there is removed
+    (what it points to is left alone), so nothing is written through it."""
+    folder = Path(folder)
+    if folder.is_symlink():
+        folder.unlink()
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{folder} is a file where a folder belongs; move it")
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
 
 
 def _umask() -> int:
@@ -221,7 +289,7 @@ def _umask() -> int:
 
 def replace_folder(folder: Path, fill) -> Path:
     """Rebuild ``folder`` (e.g. figures/) whole: ``fill(work)`` writes into a new folder, which
-    then takes the old one's place."""
+    then takes the old one's place (a link there is replaced, not followed)."""
     folder = Path(folder)
     for kind in ("tmp", "old"):  # left by a killed redraw
         for stale in _work_folders(folder.parent, folder.name, kind):
@@ -229,6 +297,8 @@ def replace_folder(folder: Path, fill) -> Path:
     work = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=folder.parent))
     try:
         fill(work)
+        if folder.is_symlink():  # replaced, not followed
+            folder.unlink()
         if folder.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.old-", dir=folder.parent))
             os.rename(folder, old / folder.name)
@@ -269,29 +339,56 @@ def _own_fields(motors: dict) -> dict:
             if isinstance(spec, dict) else spec for joint, spec in motors.items()}
 
 
+@dataclass(frozen=True)
+class _StoredRobot:
+    """What ``robot.json`` holds (:func:`write_robot`)."""
+
+    urdf: str
+    urdf_sha256: str
+    payload_frame: str
+    package_dirs: list[str]
+    joint_limits: dict[str, tuple[float, float]]
+    prescribed: list[str]
+    motors: dict[str, MotorSpec]
+
+
 def read_robot(folder: Path):
     """The robot of a result folder (no payload), after checking its URDF's sha256."""
     from ..model.robot import load_robot
+    from ..model.urdf import MAX_URDF_BYTES
 
     folder = Path(folder)
+    path = folder / "robot.json"
+    record = records.read(path, _StoredRobot)
+    for joint, spec in record["motors"].items():  # a motor's data is finite when written
+        bad = next((k for k, v in spec.items() if isinstance(v, float) and not math.isfinite(v)),
+                   None)
+        if bad:
+            raise RecordError(f"{path}: 'motors.{joint}.{bad}' = {spec[bad]} is not finite; "
+                              f"{records.RERUN}")
+    if not (NAME.fullmatch(record["urdf"]) and not record["urdf"].endswith(".")):
+        raise RecordError(f"{path}: 'urdf' = {record['urdf']!r} is not a file of the folder; "
+                          f"{records.RERUN}")
     try:
-        record = json.loads((folder / "robot.json").read_text())
-        text = (folder / check_name(record["urdf"], "robot.json urdf")).read_text()
-        keys = ("urdf_sha256", "payload_frame", "package_dirs", "motors", "prescribed",
-                "joint_limits")
-        missing = [k for k in keys if k not in record]
-        if missing:
-            raise KeyError(missing[0])
-    except (OSError, ValueError, KeyError, TypeError, OutputError) as exc:
-        raise ResultFolderError(f"{folder}: cannot read its robot ({exc!r}); rerun the case") \
+        urdf = folder / record["urdf"]
+        if urdf.stat().st_size > MAX_URDF_BYTES:
+            raise RecordError(f"{urdf} is larger than any URDF; {records.RERUN}")
+        text = urdf.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RecordError(f"{folder}: cannot read its robot's URDF ({exc}); {records.RERUN}") \
             from None
     if hashlib.sha256(text.encode()).hexdigest() != record["urdf_sha256"]:
         raise ResultFolderError(f"{folder / record['urdf']} changed since the result was written "
                                 "(sha256 differs); rerun the case")
-    return load_robot(text, payload_frame=record["payload_frame"],
-                      package_dirs=record["package_dirs"], motors=_own_fields(record["motors"]),
-                      prescribed=tuple(record["prescribed"]),
-                      joint_limits={k: tuple(v) for k, v in record["joint_limits"].items()})
+    try:
+        return load_robot(text, payload_frame=record["payload_frame"],
+                          package_dirs=record["package_dirs"],
+                          motors=_own_fields(record["motors"]),
+                          prescribed=tuple(record["prescribed"]),
+                          joint_limits=record["joint_limits"])
+    except DlccError as exc:
+        raise RecordError(f"{path}: its robot cannot be rebuilt ({exc}); {records.RERUN}") \
+            from None
 
 
 def write_desired(folder: Path, desired) -> Path:
@@ -301,16 +398,50 @@ def write_desired(folder: Path, desired) -> Path:
     return path
 
 
-def read_desired(folder: Path):
-    """The desired motion of a result folder (t, q, v, a), or None when it holds none."""
+def read_desired(folder: Path, robot=None):
+    """The desired motion of a result folder (t, q, v, a), or None when it holds none; its
+    arrays are checked against ``robot`` when given (a damaged file is a RecordError)."""
     path = Path(folder) / "desired.npz"
     if not path.is_file():
         return None
-    try:
-        with np.load(path) as z:
-            return SimpleNamespace(**{k: z[k] for k in ("t", "q", "v", "a")})
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-        return None
+    arrays = records.read_npz(path)
+    shapes = {"t": (), "q": (robot.model.nq,), "v": (robot.model.nv,), "a": (robot.model.nv,)} \
+        if robot is not None else dict.fromkeys("tqva")
+    _check_arrays(arrays, shapes, path)
+    return SimpleNamespace(**{k: arrays[k] for k in "tqva"})
+
+
+def _check_arrays(arrays: dict, shapes: dict, path: Path) -> None:
+    """Every array of ``shapes`` present (each of its row shape, None: any), one row per instant
+    of ``t``, all finite, ``t`` increasing; else a RecordError naming the array."""
+    missing = [k for k in ("t", *shapes) if k not in arrays]
+    if missing:
+        raise RecordError(f"{path}: array '{missing[0]}' is missing; {records.RERUN}")
+    t = arrays["t"]
+    if t.ndim != 1 or not len(t) or np.any(np.diff(t) < 0):
+        raise RecordError(f"{path}: 't' is not one increasing row of times; {records.RERUN}")
+    for name, array in arrays.items():
+        row = shapes.get(name)
+        if len(array.shape) < 1 or array.shape[0] != len(t) or (
+                row is not None and array.shape[1:] != row):
+            want = (len(t), *row) if row is not None else f"({len(t)}, ...)"
+            raise RecordError(f"{path}: array '{name}' has shape {array.shape}, not {want}; "
+                              f"{records.RERUN}")
+        if array.dtype.kind == "f" and not np.isfinite(array).all():
+            raise RecordError(f"{path}: array '{name}' holds values that are not finite; "
+                              f"{records.RERUN}")
+
+
+def _check_run(run, robot, path: Path) -> None:
+    """The arrays of a run read back fit ``robot`` (:class:`simulate.SimResult`'s shapes)."""
+    nq, nv, nc = robot.model.nq, robot.model.nv, len(robot.ic)
+    shapes = {"q": (nq,), "v": (nv,), "a": (nv,), "tau": (nc,), "tau_ff": (nc,),
+              "lower": (nc,), "upper": (nc,), "x": (3,), "x_des": (3,), "error": (),
+              "zmp": (2,), "zmp_margin": (), "angle_error": (), "support": None}
+    arrays = {k: getattr(run, k) for k in run.ARRAYS if getattr(run, k) is not None}
+    _check_arrays(arrays, {k: v for k, v in shapes.items() if k in arrays or k in
+                           ("q", "v", "a", "tau", "lower", "upper", "x", "x_des", "error")},
+                  path)
 
 
 def write_run(folder: Path, robot, result, delta: float) -> None:
@@ -344,36 +475,36 @@ def read(folder: str | Path, writing: bool = False) -> Saved:
     """Read a result folder (a collection gives its primary result); ``writing``: the work
     folder of a result being written (no complete marker yet)."""
     from ..capacity.dlcc import DLCCResult
-    from ..model.robot import Payload
     from ..sim.simulate import SimResult
 
     folder = Path(folder)
-    marker = _marker(folder)
-    if marker is None and not writing:
+    found = marker(folder)
+    if found is None and not writing:
         table = next((f for f in ("chart.json", "pareto.json") if (folder / f).exists()), None)
         if table:
             raise ResultFolderError(f"{folder} holds a study table ({table}, results.csv and its "
                                     f"figure), not one DLCC result: {READ_BY}")
         raise ResultFolderError(f"{folder} is not a result folder written by dlcc (no {MARKER}); "
                                 "give a folder written by `dlcc run` or `dlcc paper`")
-    if not writing and marker.get("kind") in ("robust", "size"):
-        raise ResultFolderError(f"{folder} is a `dlcc {marker['kind']}` result "
-                                f"({marker['kind']}.json), not one DLCC result: {READ_BY}")
     if not writing:
-        if not marker.get("complete"):
+        if found["kind"] in ("robust", "size"):
+            raise ResultFolderError(f"{folder} is a `dlcc {found['kind']}` result "
+                                    f"({found['kind']}.json), not one DLCC result: {READ_BY}")
+        if not found["complete"]:
             raise ResultFolderError(f"{folder} is an unfinished result (its write was "
                                     "interrupted); rerun the case")
-        if marker.get("version") != VERSION:
+        if found["version"] != VERSION:
             raise ResultFolderError(f"{folder} was written in result format "
-                                    f"{marker.get('version')}; this dlcc_pin reads format "
+                                    f"{found['version']}; this dlcc_pin reads format "
                                     f"{VERSION}: rerun the case")
-        if marker.get("kind") == "collection":
-            primary = marker.get("primary")
-            if not isinstance(primary, str) or not NAME.fullmatch(primary) or not (
-                    folder / primary).is_dir():
+        if found["kind"] == "collection":
+            primary = found.get("primary")
+            inside = folder / primary if isinstance(primary, str) and NAME.fullmatch(primary) \
+                else None
+            if inside is None or inside.is_symlink() or not inside.is_dir():
                 raise ResultFolderError(f"{folder}: its marker names no result folder inside it "
                                         f"(primary = {primary!r}); rerun the case")
-            return read(folder / primary)
+            return read(inside)
     record = DLCCResult.load(folder / "dlcc.json")
     robot = read_robot(folder)
     run = None
@@ -381,15 +512,24 @@ def read(folder: str | Path, writing: bool = False) -> Saved:
         raise ResultFolderError(f"{folder}: run.npz is missing (the record says "
                                 f"{record.dlcc:.3f} kg); rerun the case")
     if (folder / "run.npz").exists():
-        try:
-            run = SimResult.load(folder / "run")
-        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as exc:
-            raise ResultFolderError(f"{folder}: cannot read run.npz ({exc!r}); rerun the case") \
-                from None
-        payload = run.info.get("provenance", {}).get("payload")
+        run = SimResult.load(folder / "run")
+        _check_run(run, robot, folder / "run.npz")
+        payload = records.checked(run.info.get("provenance", {}), _StoredRunProvenance,
+                                  folder / "run.json", "info.provenance")["payload"]
         if payload:
-            robot = robot.with_payload(Payload(**{**payload, "com": tuple(payload["com"])}))
+            try:
+                robot = robot.with_payload(Payload(**payload))
+            except PayloadError as exc:
+                raise RecordError(f"{folder / 'run.json'}: 'info.provenance.payload': {exc}; "
+                                  f"{records.RERUN}") from None
     return Saved(folder, robot, record, run, record.case["delta_m"])
+
+
+@dataclass(frozen=True)
+class _StoredRunProvenance:
+    """The payload a run carried, as its provenance keeps it (:func:`provenance.provenance`)."""
+
+    payload: Payload | None = None
 
 
 def commit_member(parent: Path, name: str, fill, **extra) -> Path:

@@ -44,6 +44,9 @@ PLAUSIBLE = {"stall_torque": (0, 1e7, " N m"), "effort": (0, 1e7, " N m"),  # (l
              "gear_ratio": (0, 1e5, ""), "rotor_inertia": (0, 1e3, " kg m^2"),  # a unit slipped
              "efficiency": (1e-3, 1, "")}
 RK4_REAL_LIMIT = 2.78  # RK4 is stable on dy/dt = -k y for k dt <= 2.785
+# The friction's smoothing speed at most this share of a joint's peak task speed: then the
+# open-loop bound is within 0.2 % of its dt -> 0 limit (tests/test_actuators.py measures it)
+SMOOTHING_SHARE = 0.1
 
 
 class Actuator(Protocol):
@@ -159,7 +162,7 @@ class MotorSpec:
         for name, (low, high, unit) in PLAUSIBLE.items():
             value = getattr(s, name)
             if value is not None and not low <= value <= high:
-                raise MotorDataError(f"joint '{joint}': {name} = {value:g}{unit} is outside "
+                raise MotorDataError(f"joint '{joint}': {name} = {float(value)!r}{unit} is outside "
                                      f"[{low:g}, {high:g}]{unit}, beyond any drive: check the "
                                      "unit")
         if s.envelope == "datasheet":
@@ -362,6 +365,25 @@ class Motors:
         cannot follow at ``dt`` is refused first (:meth:`check_viscous_step`)."""
         self.check_viscous_step(inertia, dt)
         return np.maximum(1e-3, dt * self.coulomb / np.maximum(inertia, 1e-12))
+
+    def smoothing_note(self, smoothing: np.ndarray, peak: np.ndarray, dt: float) -> str | None:
+        """A warning when a joint's smoothing speed w_c (:meth:`friction_smoothing`) is not
+        small against its peak speed along the task ``peak`` (rad/s): c tanh(w / w_c) then falls
+        short of c at the task's speeds, so the answer depends on ``dt`` (w_c is proportional to
+        it). None when every joint with Coulomb friction has w_c <= SMOOTHING_SHARE x its peak."""
+        share = np.where(self.coulomb > 0, smoothing / np.maximum(peak, 1e-12), 0.0)
+        j = int(np.argmax(share))
+        if share[j] <= SMOOTHING_SHARE:
+            return None
+        step = dt * SMOOTHING_SHARE / share[j]  # where w_c = dt c / I reaches the share
+        fix = (f"[simulation] dt <= {step:.2g} s (and control_period) brings it under "
+               f"{SMOOTHING_SHARE:.0%} of the peak" if smoothing[j] > 1e-3 else
+               "the task is slower than the smallest smoothing speed (1e-3 rad/s)")
+        return (f"joint '{self.names[j]}': the friction's smoothing speed w_c = "
+                f"{smoothing[j]:.3g} rad/s (the smallest RK4 follows at dt = {dt * 1e3:g} ms) is "
+                f"{share[j]:.2g} x the task's peak speed {peak[j]:.3g} rad/s, so the Coulomb "
+                f"friction c tanh(w / w_c) falls short of its {self.coulomb[j]:g} N m at the "
+                f"task's speeds and the result depends on dt; {fix}")
 
     def scaled(self, factors: Mapping[str, float]) -> Motors:
         return Motors(self.names, tuple(s.scaled(factors.get(n, 1.0))

@@ -10,6 +10,7 @@ density distribution). Everything else asks the payload for its spatial inertia.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -58,7 +59,7 @@ class Payload:
 
     mass: float
     com: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    inertia: tuple | None = None
+    inertia: Sequence[float] | Sequence[Sequence[float]] | None = None
     shape: Shape = "point"
     size: tuple[float, float, float] | None = None
     radius: float | None = None
@@ -81,6 +82,12 @@ class Payload:
             raise PayloadError(f"payload shape '{self.shape}' is not one of {', '.join(need)}")
         if self.inertia is not None and self.shape != "point":
             raise PayloadError("give the payload either an inertia or a shape, not both")
+        for name in ("size", "radius", "length"):
+            if getattr(self, name) is not None and name not in need[self.shape]:
+                reads = " and ".join(need[self.shape]) or "no size (give a shape: box, cylinder "\
+                    "or sphere)"
+                raise PayloadError(f"a {self.shape} payload has no {name}, which would be ignored "
+                                   f"(it reads {reads}); remove {name} or change the shape")
         for name in need[self.shape]:
             value = getattr(self, name)
             values = np.atleast_1d(np.asarray(value if value is not None else np.nan, float))

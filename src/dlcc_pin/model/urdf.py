@@ -28,6 +28,13 @@ from ..errors import InertiaError, JointLimitError, JointNotFound, RobotFileErro
 
 SUPPORTED = {"revolute", "continuous", "prismatic", "fixed"}
 INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+MAX_URDF_BYTES = 64 * 2**20  # the largest published URDFs are a few megabytes
+MAX_DEPTH = 32  # a URDF's elements nest 4 or 5 deep (robot, joint, limit)
+MAX_MOVING_JOINTS = 100  # Pinocchio's data takes about 64 nv^3 bytes: 68 MB at 100, 4 GB at 400
+# The largest magnitude a URDF number may have, by attribute: beyond them a unit slipped (a
+# 1e300 kg link reaches the Riccati solver as an IndexError); far beyond any robot.
+LARGEST = {"mass": 1e5, "inertia": 1e5, "xyz": 1e3, "rpy": 1e3, "axis": 1e6, "limit": 1e6,
+           "effort": 1e9, "velocity": 1e9, "dynamics": 1e9}
 
 
 def models_dir() -> Path:
@@ -40,6 +47,9 @@ def read_source(source, package_dirs) -> tuple[str, Path | None, list[Path]]:
     dirs = [Path(d) for d in (package_dirs or [])]
     text = str(source)
     if text.lstrip().startswith("<"):
+        if len(text) > MAX_URDF_BYTES:
+            raise RobotFileError(f"the URDF string is {len(text) / 2**20:.0f} MiB, larger than "
+                                 f"any URDF ({MAX_URDF_BYTES / 2**20:g} MiB)")
         return text, None, dirs
     path = Path(text)
     shipped = models_dir() / f"{text}.urdf"
@@ -58,6 +68,9 @@ def read_source(source, package_dirs) -> tuple[str, Path | None, list[Path]]:
         raise RobotFileError(f"'{path}' is a xacro file: expand it first (xacro {path.name} > "
                              f"{path.stem}.urdf) and give the URDF")
     try:
+        if path.stat().st_size > MAX_URDF_BYTES:
+            raise RobotFileError(f"'{path}' is {path.stat().st_size / 2**20:.0f} MiB, larger than "
+                                 f"any URDF ({MAX_URDF_BYTES / 2**20:g} MiB); give the URDF")
         raw = path.read_bytes()
     except OSError as exc:
         raise RobotFileError(f"cannot read the URDF '{path}': {exc.strerror}") from None
@@ -132,7 +145,28 @@ def parse(urdf: str, path: Path | None) -> ET.Element:
         raise RobotFileError(f"{path or 'URDF string'} is not valid XML: {exc}") from None
     if root.tag != "robot":
         raise RobotFileError(f"{path or 'URDF string'}: root element is <{root.tag}>, not <robot>")
+    depth = nesting(root)
+    if depth > MAX_DEPTH:
+        raise RobotFileError(f"{path or 'URDF string'}: its elements nest {depth} deep; a URDF "
+                             f"nests a few (robot, joint, limit), at most {MAX_DEPTH}")
+    moving = sum(joint.get("type") != "fixed" for joint in root.findall("joint"))
+    if moving > MAX_MOVING_JOINTS:
+        raise RobotFileError(f"{path or 'URDF string'} has {moving} moving joints; this toolkit "
+                             f"handles up to {MAX_MOVING_JOINTS} (Pinocchio's data grows as the "
+                             f"cube of their number: about {64 * moving**3 / 2**30:.2g} GiB here, "
+                             "and the controller's Riccati equation as its square): give a model "
+                             "of the arm that carries the load")
     return root
+
+
+def nesting(root: ET.Element) -> int:
+    """How deep the elements under ``root`` nest (walked without recursion)."""
+    deepest, stack = 0, [(root, 1)]
+    while stack:
+        element, depth = stack.pop()
+        deepest = max(deepest, depth)
+        stack.extend((child, depth + 1) for child in element)
+    return deepest
 
 
 # ==================================================================================== numbers
@@ -143,11 +177,11 @@ NOT_FINITE = re.compile(r"[+-]?(inf|infinity|nan)", re.IGNORECASE)
 
 
 def numbers(tag: ET.Element | None, attribute: str, count: int, default: str, where: str,
-            minimum: float | None = None) -> np.ndarray:
-    """``count`` finite numbers (>= ``minimum`` if given) from a tag's attribute, spelled as
-    urdfdom reads them: plain ASCII decimals, separated by spaces, a single value without any
-    space around it (urdfdom silently drops what it cannot read, so this is stricter than
-    Python's float: no "_", no other digits, no tabs)."""
+            minimum: float | None = None, largest: float | None = None) -> np.ndarray:
+    """``count`` finite numbers (>= ``minimum``, of magnitude <= ``largest``, if given) from a
+    tag's attribute, spelled as urdfdom reads them: plain ASCII decimals, separated by spaces,
+    a single value without any space around it (urdfdom silently drops what it cannot read, so
+    this is stricter than Python's float: no "_", no other digits, no tabs)."""
     text = default if tag is None else tag.get(attribute, default)
     label = f"{where}: <{tag.tag if tag is not None else '?'} {attribute}=\"{text}\">"
     words = [w for w in text.split(" ") if w] if count > 1 else [text]
@@ -164,13 +198,16 @@ def numbers(tag: ET.Element | None, attribute: str, count: int, default: str, wh
             raise RobotFileError(f"{label} is not finite; give a finite value")
         if minimum is not None and value < minimum:
             raise RobotFileError(f"{label} is below {minimum:g}; give a value >= {minimum:g}")
+        if largest is not None and abs(value) > largest:
+            raise RobotFileError(f"{label} is beyond {largest:g}, larger than any robot's: check "
+                                 "the unit (SI: kg, m, rad, N m, rad/s)")
     return np.array(values)
 
 
 def _origin(element: ET.Element, where: str) -> None:
     origin = element.find("origin")
-    numbers(origin, "xyz", 3, "0 0 0", where)
-    numbers(origin, "rpy", 3, "0 0 0", where)
+    numbers(origin, "xyz", 3, "0 0 0", where, largest=LARGEST["xyz"])
+    numbers(origin, "rpy", 3, "0 0 0", where, largest=LARGEST["rpy"])
 
 
 def check_numbers(root: ET.Element) -> None:
@@ -185,24 +222,24 @@ def check_numbers(root: ET.Element) -> None:
         mass = inertial.find("mass")
         if mass is None:
             raise InertiaError(f"{where}: <inertial> has no <mass value=>; give the mass in kg")
-        numbers(mass, "value", 1, "", where, minimum=0.0)
+        numbers(mass, "value", 1, "", where, minimum=0.0, largest=LARGEST["mass"])
         inertia = inertial.find("inertia")
         for key in INERTIA_KEYS:
-            numbers(inertia, key, 1, "0", where)
+            numbers(inertia, key, 1, "0", where, largest=LARGEST["inertia"])
     for joint in root.findall("joint"):
         where = f"joint '{joint.get('name')}'"
         _origin(joint, where)
-        numbers(joint.find("axis"), "xyz", 3, "1 0 0", where)
+        numbers(joint.find("axis"), "xyz", 3, "1 0 0", where, largest=LARGEST["axis"])
         limit = joint.find("limit")
         if limit is not None:
             for key in ("lower", "upper"):
-                numbers(limit, key, 1, "0", where)
+                numbers(limit, key, 1, "0", where, largest=LARGEST["limit"])
             for key in ("effort", "velocity"):
-                numbers(limit, key, 1, "0", where, minimum=0.0)
+                numbers(limit, key, 1, "0", where, minimum=0.0, largest=LARGEST[key])
         dynamics = joint.find("dynamics")
         if dynamics is not None:
             for key in ("damping", "friction"):
-                numbers(dynamics, key, 1, "0", where, minimum=0.0)
+                numbers(dynamics, key, 1, "0", where, minimum=0.0, largest=LARGEST["dynamics"])
         mimic = joint.find("mimic")
         if mimic is not None:
             numbers(mimic, "multiplier", 1, "1", where)
@@ -297,13 +334,16 @@ def check_tree(root: ET.Element) -> None:
     if len(roots) != 1:
         which = ", ".join(roots) or "none: a cycle"
         raise RobotFileError(f"the URDF has {len(roots)} root links ({which}); it needs exactly one")
+    rooted = set(roots)  # links known to reach the root
     for link in links:  # walk up: a cycle never reaches the root
-        seen = set()
-        while link in parent_of:
+        path, seen = [], set()
+        while link not in rooted:
             if link in seen:
                 raise RobotFileError(f"the joints form a cycle through link '{link}'")
             seen.add(link)
+            path.append(link)
             link = parent_of[link][1]
+        rooted.update(path)
 
 
 def masses(root: ET.Element) -> float:
@@ -321,11 +361,18 @@ def massless_joints(root: ET.Element) -> list[str]:
         if joint.find("parent") is not None and joint.find("child") is not None:
             below.setdefault(joint.find("parent").get("link"), []).append(
                 joint.find("child").get("link"))
-
-    def carried(link: str) -> float:
-        return mass.get(link, 0.0) + sum(carried(c) for c in below.get(link, ()))
-
-    return [name for name, link in child_links(root).items() if not carried(link) > 0]
+    children = {child for links in below.values() for child in links}
+    order, stack, seen = [], [link for link in mass if link not in children], set()
+    while stack:  # from the root, parents before children, without recursion (a chain may
+        link = stack.pop()  # have thousands of joints)
+        if link not in seen:
+            seen.add(link)
+            order.append(link)
+            stack.extend(below.get(link, ()))
+    carried: dict[str, float] = {}  # each link's mass and everything beyond it
+    for link in reversed(order):
+        carried[link] = mass.get(link, 0.0) + sum(carried.get(c, 0.0) for c in below.get(link, ()))
+    return [name for name, link in child_links(root).items() if not carried.get(link, 0.0) > 0]
 
 
 @contextlib.contextmanager
@@ -367,6 +414,24 @@ def drop_fixed_mimics(root: ET.Element) -> list[str]:
                 joint.remove(mimic)
                 dropped.append(joint.get("name"))
     return dropped
+
+
+def mesh_files(root: ET.Element, path: Path | None, dirs: Sequence[Path]) -> list[Path]:
+    """The files the URDF's ``<mesh filename>`` s name that exist: relative to the URDF's folder
+    (``path``), ``package://`` against each of ``dirs``, or ``file://``."""
+    found = []
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename") or ""
+        if name.startswith("package://"):
+            candidates = [Path(d) / name.removeprefix("package://") for d in dirs]
+        elif name.startswith("file://"):
+            candidates = [Path(name.removeprefix("file://"))]
+        elif name and path is not None:
+            candidates = [Path(path).parent / name]
+        else:
+            candidates = []
+        found += [c for c in candidates if c.is_file()]
+    return found
 
 
 def child_links(root: ET.Element) -> dict[str, str]:

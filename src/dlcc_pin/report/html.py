@@ -14,15 +14,18 @@ own figures (the paper's, numbered as in the paper).
 from __future__ import annotations
 
 import base64
-import contextlib
 import html
 import io
 import json
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from .. import records
+from ..binding import Binding
 from ..files import results
 
 # Figures in the order the report shows them (others follow by name).
@@ -273,9 +276,7 @@ def _settings(saved) -> str:
 
 def _provenance(saved) -> str:
     p = saved.record.provenance
-    marker = {}
-    with contextlib.suppress(OSError, ValueError):
-        marker = json.loads((saved.folder / results.MARKER).read_text())
+    marker = results.marker(saved.folder) or {}
     rows = [["robot", _e(p.get("robot"))], ["URDF sha256", _e(p.get("urdf_sha256"))],
             ["URDF read from", _e(p.get("urdf_path"))],
             ["result written", _e(marker.get("written", ""))],
@@ -348,7 +349,7 @@ def write(folder: str | Path, playback: bool = True, fps: int = 25, writing: boo
     returns the page written (the index for a collection). ``writing``: the folder is a work
     folder still being written; ``played``: its playback page, already recorded."""
     folder = Path(folder)
-    marker = results._marker(folder) or {}
+    marker = results.marker(folder) or {}
     if marker.get("kind") == "collection":
         return write_index(folder, playback, fps)
     saved = results.read(folder, writing=writing)
@@ -356,9 +357,10 @@ def write(folder: str | Path, playback: bool = True, fps: int = 25, writing: boo
 
 
 def members(folder: Path) -> list[Path]:
-    """The result folders inside a collection, in their written order."""
-    found = [p for p in sorted(Path(folder).iterdir()) if p.is_dir() and (p / results.MARKER).is_file()]
-    return found
+    """The result folders inside a collection, in their written order (a link is none: its
+    report would be written through it)."""
+    return [p for p in sorted(Path(folder).iterdir())
+            if p.is_dir() and not p.is_symlink() and (p / results.MARKER).is_file()]
 
 
 def write_index(folder: str | Path, playback: bool = True, fps: int = 25,
@@ -366,7 +368,7 @@ def write_index(folder: str | Path, playback: bool = True, fps: int = 25,
     """Each member's report (unless ``rewrite_members`` is False: they are written) and the
     collection's index page ``report.html``."""
     folder = Path(folder)
-    primary = primary or (results._marker(folder) or {}).get("primary")
+    primary = primary or (results.marker(folder) or {}).get("primary")
     rows = []
     for member in members(folder):
         if rewrite_members or not (member / "report.html").is_file():
@@ -375,7 +377,7 @@ def write_index(folder: str | Path, playback: bool = True, fps: int = 25,
         r = saved.record
         b = r.binding
         where = f" on {b.joint}" if b.joint else ""
-        info = results._marker(member) or {}
+        info = results.marker(member) or {}
         rows.append([f'<a href="{_e(member.name)}/report.html">{_e(member.name)}</a>'
                      + (" (primary)" if member.name == primary else ""),
                      f"<b>{r.dlcc:.3f} kg</b>", _e(f"{b.constraint}{where} at t = {b.time:.3f} s"),
@@ -383,19 +385,48 @@ def write_index(folder: str | Path, playback: bool = True, fps: int = 25,
     return results.write_text(folder / "report.html", index_page(folder, rows))
 
 
+@dataclass(frozen=True)
+class _StoredFaithful:
+    """What the index page shows of summary.json's ``paper_faithful`` (:mod:`paper`)."""
+
+    dlcc_kg: float
+    binding: Binding
+    weight_scale: float
+    status: str
+
+
+@dataclass(frozen=True)
+class _StoredPrediction:
+    """One of summary.json's ``predictions`` (:func:`paper.predictions`)."""
+
+    statement: str
+    paper: Any
+    ours: Any
+    agree: bool
+    reason: str
+
+
+@dataclass(frozen=True)
+class _StoredSummary:
+    """What the index page shows of a collection's summary.json."""
+
+    paper: dict[str, Any] | None = None
+    paper_faithful: _StoredFaithful | None = None
+    predictions: list[_StoredPrediction] = field(default_factory=list)
+
+
 def index_page(folder: Path, rows: list) -> str:
-    summary = {}
-    with contextlib.suppress(OSError, ValueError):
-        summary = json.loads((folder / "summary.json").read_text())
+    path = folder / "summary.json"
+    summary = records.read(path, _StoredSummary) if path.is_file() else {}
     parts = [f"<h1>{_e(shown_name(folder))} <span class='muted'>a collection of results</span>"
              "</h1>"]
     paper = summary.get("paper")
     faithful = summary.get("paper_faithful")
     if paper and faithful:
         b = faithful["binding"]
-        parts.append(f"<div class='dlcc'>paper {paper['dlcc_kg']} kg, ours (as written) "
+        parts.append(f"<div class='dlcc'>paper {_e(paper.get('dlcc_kg'))} kg, ours (as written) "
                      f"{faithful['dlcc_kg']:.3f} kg</div><div class='bind'>bound by "
-                     f"{_e(b['constraint'])} at t = {b['time']:.3f} s; R = "
+                     f"{_e(b['constraint'])} at t = {_num(b['time'], 's')}; R = "
                      f"{faithful['weight_scale']:.4g} x Bryson's R, fitted "
                      f"({_e(faithful['status'])})</div>")
     parts.append("<h2>Results</h2>")

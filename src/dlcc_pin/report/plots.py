@@ -15,6 +15,7 @@ shows as written instead of breaking matplotlib's mathtext or vanishing from the
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
@@ -537,13 +538,16 @@ def layout(fig) -> None:
 
 
 def save(ax, path: Path, dpi: int = 100) -> Path:
-    """Save the figure of ``ax`` (an axis, an array of axes or a figure) to ``path`` and close
-    it."""
+    """Save the figure of ``ax`` (an axis, an array of axes or a figure) to ``path`` (whole, a
+    link there replaced: :func:`results.write_bytes`) and close it."""
+    from ..files.results import write_bytes
+
     fig = ax if isinstance(ax, plt.Figure) else np.ravel(ax)[0].get_figure()
     layout(fig)
-    fig.savefig(path, dpi=dpi)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=Path(path).suffix.lstrip(".") or "png", dpi=dpi)
     plt.close(fig)
-    return path
+    return write_bytes(path, buffer.getvalue())
 
 
 BASIC = ("path", "tracking_error", "angles", "velocities", "torques", "zmp")

@@ -16,7 +16,8 @@ def draw(out: Path, saved, level: str = "basic") -> list[Path]:
     from .plots import run_figures
 
     return run_figures(saved.run, saved.robot, saved.delta, out,
-                       desired=results.read_desired(saved.folder), title=title(saved),
+                       desired=results.read_desired(saved.folder, saved.robot),
+                       title=title(saved),
                        binding=saved.record.binding, level=level, record=saved.record,
                        margins=timeline(saved) if level == "all" else None)
 

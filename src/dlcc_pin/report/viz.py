@@ -285,7 +285,14 @@ def playback_html(robot: Robot, result: SimResult, fps: int = 25, headline: str 
     dt = float(result.t[1] - result.t[0]) if len(result.t) > 1 else 1.0
     info = {"scale": step * dt * fps, "duration": float(result.t[-1]),
             "text": headline or (f"payload {robot.payload.mass:.3f} kg" if robot.payload else "")}
-    return window.get_scene(HUD.format(info=json.dumps(info).replace("</", "<\\/")))
+    return window.get_scene(HUD.format(info=script_json(info)))
+
+
+def script_json(value) -> str:
+    """``value`` as JSON that is safe inside an HTML ``<script>``: every ``<`` escaped, so no
+    ``</script>`` or ``<!--`` in a joint or case name ends or stalls the script."""
+    return json.dumps(value).replace("<", "\\u003c").replace(">", "\\u003e").replace(
+        "&", "\\u0026")
 
 
 def embed(page: str, height: int = 480) -> str:

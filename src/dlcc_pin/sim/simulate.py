@@ -8,19 +8,20 @@ the controlled joints obey  M_cc qdd_c = tau_c - [M_cb a_b + h_c(q, v)].
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from .. import records
 from ..control.sdc import SDCModel
 from ..control.sdre import Controller
-from ..errors import ControllerError, SimulationDiverged, TaskError, WorkTooLarge
+from ..errors import ControllerError, RecordError, SimulationDiverged, TaskError, WorkTooLarge
 from ..linalg import index, joint_block, spd_solve
 from ..model.robot import Robot, frame_index
 from ..model.zmp import along, margins, support_polygons
@@ -39,7 +40,8 @@ class SimSettings:
     control_period: float = 1e-3
     saturate: bool = False
     max_joint_error: float = np.pi  # rad: larger is divergence
-    max_speed_factor: float = 10.0  # a joint faster than this times its no-load speed is runaway
+    max_speed_factor: float = 10.0  # a joint faster than this times its speed limit (and the
+    # task's peak speed) is runaway
     max_mode_period: float = 1.0  # refuse |lambda|_max * control_period above this
     check_every: int = 100  # control steps between the checks of a run that may stop early
     memory_budget_gib: float = 4.0  # refuse a run whose arrays would need more (GiB)
@@ -62,6 +64,14 @@ class SimSettings:
             raise TaskError(f"control period {self.control_period} s must be a whole number of "
                             f"integration steps {self.dt} s")
         return n
+
+
+@dataclass(frozen=True)
+class _StoredRun:
+    """What ``run.json`` holds (:meth:`SimResult.save`)."""
+
+    status: str
+    info: dict[str, Any]
 
 
 @dataclass
@@ -104,14 +114,18 @@ class SimResult:
 
     @classmethod
     def load(cls, stem: str | Path) -> SimResult:
+        """A run saved by :meth:`save`; a damaged file is a RecordError naming it (the shapes
+        that fit a robot: :func:`results.read`)."""
         stem = Path(stem)
-        with stem.with_suffix(".npz").open("rb") as f, np.load(f) as z:  # closed if it fails
-            arrays = {k: z[k] for k in z.files}
-        unknown = set(arrays) - set(cls.ARRAYS)
-        if unknown or not all(len(arrays[k]) == len(arrays["t"]) for k in arrays):
-            raise ValueError(f"{stem}.npz holds arrays {sorted(arrays)} of lengths that do not "
-                             "match one run")
-        meta = json.loads(stem.with_suffix(".json").read_text())
+        arrays = records.read_npz(stem.with_suffix(".npz"))
+        unknown = sorted(set(arrays) - set(cls.ARRAYS))
+        missing = [f.name for f in fields(cls) if f.name in cls.ARRAYS and f.name not in arrays
+                   and f.default is MISSING]  # the arrays every run has
+        if unknown or missing:
+            raise RecordError(f"{stem}.npz holds arrays {sorted(arrays)}, not a run's "
+                              f"({', '.join(cls.ARRAYS)}: {', '.join(missing or unknown)} "
+                              f"{'missing' if missing else 'unknown'}); {records.RERUN}")
+        meta = records.read(stem.with_suffix(".json"), _StoredRun)
         return cls(**arrays, status=meta["status"], info=meta["info"])
 
     def stats(self) -> dict:
@@ -246,7 +260,10 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     controller.reset()
     _check_rate(controller, model, desired, settings)
     controller.check_grid(desired.t)
-    speed_limit = (settings.max_speed_factor * motors.speed_scale).tolist()
+    # runaway: faster than max_speed_factor x the speed limit, or x the task's own peak speed
+    # where the task outruns the limit (that is the speed constraint's to report, not divergence)
+    peak = np.abs(desired.v[:, ic]).max(axis=0)
+    speed_limit = (settings.max_speed_factor * np.maximum(motors.speed_scale, peak)).tolist()
     records.tau_ff[:] = [model.feedforward(*d) for d in zip(desired.q, desired.v, desired.a)]
     for k in range(K):
         qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
@@ -360,7 +377,8 @@ def _check_divergence(e, speed, nc, motors, speed_limit: list, settings: SimSett
         raise SimulationDiverged(t, f"joint error {worst:.3g} rad (NaN or beyond max_joint_error)")
     j = int(np.argmax(np.abs(speed) / speed_limit))
     raise SimulationDiverged(t, f"joint '{motors.names[j]}' runs away at {speed[j]:.3g} rad/s "
-                             f"({settings.max_speed_factor:g} x its no-load speed)")
+                             f"(over {settings.max_speed_factor:g} x its speed limit, and x the "
+                             "task's peak speed)")
 
 
 def _check_grids(desired, settings, robot, base, nsub):
