@@ -12,7 +12,7 @@ from conftest import one_link_urdf
 from dlcc_pin import Case, ControllerSpec, SimSettings, Task, desired_trajectory, load_robot, search
 from dlcc_pin.capacity.bounds import OpenLoop
 from dlcc_pin.capacity.constraints import PositionLimit, Thermal
-from dlcc_pin.capacity.dlcc import run
+from dlcc_pin.capacity.dlcc import FrictionSmoothingWarning, run, warn_smoothing
 from dlcc_pin.errors import InertiaError, MotorDataError, PayloadError
 from dlcc_pin.model.motors import MotorSpec
 from dlcc_pin.model.payload import Payload
@@ -367,3 +367,49 @@ def test_viscous_friction_rk4_cannot_follow_is_refused_with_the_step_that_can():
         robot.friction_smoothing(1e-3)
     robot.friction_smoothing(0.4e-3)
     assert limit == pytest.approx(0.4636e-3, rel=1e-3)
+
+
+def _slow_lift(coulomb: float, angle: float, dt: float):
+    """The one-link arm (20 N m box motor) lifting by ``angle`` rad in 1 s with Coulomb
+    friction ``coulomb`` N m, simulated at ``dt``: (case, the open-loop torque bound in kg, the
+    smoothing warnings the search gives)."""
+    robot = load_robot(one_link_urdf(M_LINK, L, 20.0), payload_frame="tip",
+                       motors={"shoulder": {"coulomb_friction": coulomb}})
+    desired = desired_trajectory(robot, Task(waypoints([[0.0], [angle]], [1.0]),
+                                             joint_space=True), time_grid(1.0, dt))
+    case = Case(robot, desired, 0.02, ControllerSpec(), SimSettings(dt, dt))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warn_smoothing(case)  # as every search of the case does
+    said = [str(w.message) for w in caught if issubclass(w.category, FrictionSmoothingWarning)]
+    return case, OpenLoop(case, case.constraints()).bounds()["torque"].mass, said
+
+
+def test_friction_smoothing_warns_until_the_answer_has_converged_in_the_step():
+    """w_c = dt c / I: where it is over a tenth of the task's peak speed the search warns, and
+    the open-loop bound still moves with dt; where it is silent, the bound is within 0.5 % of
+    its dt -> 0 limit. A lift of 0.1 rad in 1 s (peak 0.19 rad/s) with c = 8 N m: warned at
+    2 ms (w_c 0.096 rad/s, bound 8 % above the limit), silent from 0.2 ms."""
+    limit = _slow_lift(8.0, -0.1, 2.5e-5)[1]
+    for dt in (2e-3, 1e-3, 5e-4, 2e-4, 1e-4):
+        case, bound, said = _slow_lift(8.0, -0.1, dt)
+        share = case.robot.friction_smoothing(dt)[0] / np.abs(case.desired.v).max()
+        assert bool(said) == (share > 0.1), (dt, share, said)
+        if said:
+            assert "shoulder" in said[0] and "depends on dt" in said[0]
+            assert f"dt <= {dt * 0.1 / share:.2g} s" in said[0]
+        else:
+            assert bound == pytest.approx(limit, rel=5e-3)
+    assert _slow_lift(8.0, -0.1, 2e-3)[1] > 1.05 * limit  # warned, and rightly
+
+
+def test_friction_just_under_the_motor_on_a_slow_lift_is_warned_not_answered():
+    """The issue's case: c = 19 N m of a 20 N m motor on a lift of 0.01 rad in 1 s. The bound
+    is 2.76 kg at 2 ms and 1.85 kg at 0.5 ms, on its way to 0 as dt shrinks (the smoothing
+    speed is 12 and 3 x the task's peak speed): both are warned."""
+    bounds = []
+    for dt in (2e-3, 5e-4):
+        _, bound, said = _slow_lift(19.0, -0.01, dt)
+        assert said and "12 x" * (dt == 2e-3) in said[0]
+        bounds.append(bound)
+    assert bounds[0] > bounds[1] + 0.5 > 1.0

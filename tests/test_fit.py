@@ -37,7 +37,7 @@ def test_a_warm_started_fit_is_verified_by_a_bracket(one_link_lift):
     warm = fit_weight_scale(one_link_lift, 1.0, tol=0.02, scale0=cold.scale, factor=1.05,
                             require_bracket=True)
     assert warm.status == "converged" and abs(warm.dlcc - 1.0) <= 0.02
-    assert warm.curve[0].scale == cold.scale and 2 <= warm.searches <= 4
+    assert warm.curve[0].scale == pytest.approx(cold.scale, rel=1e-9) and 2 <= warm.searches <= 4
     above, below = warm.bracket  # found even though the first search met the target
     assert above <= warm.scale <= below
     dlcc = {p.scale: p.dlcc for p in warm.curve}

@@ -2,13 +2,22 @@
 output that exists) and one line naming the key, the file or the path; nothing outside --out is
 touched; an interrupted write leaves the old result or none."""
 
+import contextlib
+import hashlib
+import io
 import json
+import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
 import time
+import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import ONE_LINK_CASE, one_link_urdf
 
@@ -478,3 +487,1074 @@ def test_rerun_with_other_axes_is_refused_and_failed_rows_are_retried(folder, ca
     capsys.readouterr()
     assert main(["study", str(folder / "study.toml"), *out]) == 2
     assert "holds a study over the axes ['motors.scale']" in capsys.readouterr().err
+
+
+# ============================================================================== the audit table
+# Issue 27's audit: hostile inputs over every command, each run in this process and classified
+# (:func:`classify`): good (the expected exit code, one line on stderr naming what the
+# expectation says, nothing outside --out touched), weak (handled without a traceback, but the
+# line does not name it, or a setting that does nothing is accepted silently) or bad (a
+# traceback, a silent wrong answer, a write through a link, data lost). `python
+# tests/hostile_audit.py` prints the counts per class; the test below holds every row good.
+
+
+@dataclass
+class Ctx:
+    """The folder a row runs in: its case file, --out, a copy of a finished result (``res``),
+    a user's folder that nothing may touch, and the base result's folder."""
+
+    folder: Path
+    base: Path | None = None
+
+    @property
+    def case(self) -> Path:
+        return self.folder / "case.toml"
+
+    @property
+    def out(self) -> Path:
+        return self.folder / "out"
+
+    @property
+    def res(self) -> Path:  # where CASE's result goes with --out {folder}
+        return self.folder / "one_link"
+
+    @property
+    def user(self) -> Path:
+        return self.folder / "user"
+
+
+@dataclass
+class Row:
+    """One hostile input: ``argv`` (``{case}``, ``{out}``, ``{res}``, ``{folder}``, ``{user}``
+    filled in), what must happen (``expect``), what to set up first and what to check after
+    (``check(ctx)``: None when nothing was lost, else what was)."""
+
+    kind: str
+    name: str
+    argv: tuple
+    expect: tuple
+    prepare: object = None
+    check: object = None
+    case: str = CASE
+
+
+def refuse(code: int, *fragments: str) -> tuple:
+    return ("refuse", code, fragments)
+
+
+def warn(*fragments: str) -> tuple:
+    return ("warn", 0, fragments)
+
+
+OK, CLEAN = ("ok", 0, ()), ("clean", 0, ())
+RUN = ("run", "{case}", "--out", "{out}", "--figures", "none")
+
+
+def _case_row(name: str, text: str, *fragments: str, code: int = 2, expect=None, prepare=None,
+              argv=RUN, check=None) -> Row:
+    return Row("case-file keys", name, argv, expect or refuse(code, *fragments), prepare, check,
+               text)
+
+
+def _set_case(key: str, value: str, text: str = CASE) -> str:
+    """``text`` with ``key = value`` in its section (``section.key``; a new section is added)."""
+    section, name = key.rsplit(".", 1)
+    lines, header = text.splitlines(), f"[{section}]"
+    if header not in lines:
+        return text + f"\n{header}\n{name} = {value}\n"
+    start = lines.index(header) + 1
+    end = next((i for i in range(start, len(lines)) if lines[i].startswith("[")), len(lines))
+    body = [line for line in lines[start:end] if not line.startswith(f"{name} =")]
+    return "\n".join(lines[:start] + body + [f"{name} = {value}"] + lines[end:]) + "\n"
+
+
+DEEP_ARRAY = "[" * 100000 + "]" * 100000
+CASE_ROWS = [
+    _case_row("deep array", _set_case("task.points", DEEP_ARRAY), "nest"),
+    _case_row("70-deep array", _set_case("task.points", "[" * 70 + "]" * 70), "nest"),
+    _case_row("deep inline table", CASE + "[extra]\nx = " + "{a = " * 400 + "1" + "}" * 400 + "\n",
+              "nest"),
+    _case_row("400-digit delta", _set_case("constraints.delta", "1" * 400), "constraints.delta"),
+    _case_row("400-digit dt", _set_case("simulation.dt", "1" * 400), "simulation.dt"),
+    _case_row("400-digit negative tol", _set_case("search.tol", "-" + "9" * 400), "search.tol"),
+    _case_row("delta string", _set_case("constraints.delta", '"0.02"'), "constraints.delta"),
+    _case_row("delta list", _set_case("constraints.delta", "[0.02]"), "constraints.delta"),
+    _case_row("delta table", _set_case("constraints.delta", "{a = 1}"), "constraints.delta"),
+    _case_row("delta underflow", _set_case("constraints.delta", "1e-400"), "delta"),
+    _case_row("delta overflow", _set_case("constraints.delta", "1e400"), "constraints.delta"),
+    _case_row("delta negative zero", _set_case("constraints.delta", "-0.0"), "delta"),
+    _case_row("delta a km", _set_case("constraints.delta", "1e4"), "delta"),
+    _case_row("dt zero", _set_case("simulation.dt", "0.0"), "dt"),
+    _case_row("dt negative", _set_case("simulation.dt", "-1e-3"), "dt"),
+    _case_row("dt a picosecond", _set_case("simulation.control_period", "1e-12",
+                                           _set_case("simulation.dt", "1e-12")), "budget"),
+    _case_row("period not a multiple", _set_case("simulation.control_period", "3e-3"),
+              "whole number"),
+    _case_row("period below dt", _set_case("simulation.control_period", "1e-3"), "whole number"),
+    _case_row("duration zero", edit(CASE, "durations = [1.0]", "durations = [0.0]"), "duration"),
+    _case_row("duration negative", edit(CASE, "durations = [1.0]", "durations = [-1.0]"),
+              "duration"),
+    _case_row("durations empty", edit(CASE, "durations = [1.0]", "durations = []"), "durations"),
+    _case_row("duration 1e300", edit(CASE, "durations = [1.0]", "durations = [1e300]"),
+              "budget"),
+    _case_row("duration below a step", edit(CASE, "durations = [1.0]", "durations = [1e-9]"),
+              "duration"),
+    _case_row("points empty", edit(CASE, "points = [[0.0], [-0.01]]", "points = []"), "points"),
+    _case_row("one point", edit(CASE, "points = [[0.0], [-0.01]]", "points = [[0.0]]"),
+              "points"),
+    _case_row("points of two joints", edit(CASE, "points = [[0.0], [-0.01]]",
+                                           "points = [[0.0, 1.0], [0.0, 1.0]]"), "joint"),
+    _case_row("points ragged", edit(CASE, "points = [[0.0], [-0.01]]",
+                                    "points = [[0.0], [-0.01, 0.0]]"), "points"),
+    _case_row("point inf", edit(CASE, "[-0.01]]", "[inf]]"), "task.points[1][0]"),
+    _case_row("point outside the limits", edit(CASE, "[-0.01]]", "[-5.0]]"), "limit"),
+    _case_row("timing unknown", _set_case("task.timing", '"cubic"'), "task.timing"),
+    _case_row("timing a number", _set_case("task.timing", "3"), "task.timing"),
+    _case_row("kind unknown", edit(CASE, 'kind = "joint"', 'kind = "circle"'), "task.kind"),
+    _case_row("kind missing", edit(CASE, 'kind = "joint"\n', ""), "kind"),
+    _case_row("no robot section", CASE.replace("[robot]\n", "[robotx]\n"), "robotx"),
+    _case_row("urdf empty", edit(CASE, '"one_link.urdf"', '""'), "urdf"),
+    _case_row("urdf a number", edit(CASE, '"one_link.urdf"', "42"), "robot.urdf"),
+    _case_row("urdf a folder name", edit(CASE, '"one_link.urdf"', '"."'), "folder"),
+    _case_row("frame unknown", edit(CASE, '"tip"', '"nope"'), "nope"),
+    _case_row("frame a number", edit(CASE, '"tip"', "7"), "robot.payload_frame"),
+    _case_row("locked nan", _set_case("robot.locked_joints", "{ shoulder = nan }"),
+              "robot.locked_joints.shoulder"),
+    _case_row("limits one number", _set_case("robot.joint_limits", "{ shoulder = [1.0] }"),
+              "robot.joint_limits.shoulder"),
+    _case_row("limits crossed", _set_case("robot.joint_limits", "{ shoulder = [2.0, 1.0] }"),
+              "shoulder"),
+    _case_row("limits of no joint", _set_case("robot.joint_limits", "{ nope = [0.0, 1.0] }"),
+              "nope"),
+    _case_row("inertia_check unknown", _set_case("robot.inertia_check", '"maybe"'),
+              "robot.inertia_check"),
+    _case_row("package_dirs a string", _set_case("robot.package_dirs", '"x"'),
+              "robot.package_dirs"),
+    _case_row("prescribed unknown", _set_case("robot.prescribed", '["nope"]'), "nope"),
+    _case_row("motor a word", CASE + "[robot.motors]\nshoulder = \"big\"\n",
+              "robot.motors.shoulder"),
+    _case_row("motor pair nan", CASE + "[robot.motors]\nshoulder = [20.0, nan]\n",
+              "robot.motors.shoulder"),
+    _case_row("effort negative", _set_case("robot.motors.shoulder.effort", "-1.0"), "effort"),
+    _case_row("efficiency just above 1", _set_case("robot.motors.shoulder.efficiency",
+                                                   "1.0000001"), "1.0000001"),
+    _case_row("efficiency zero", _set_case("robot.motors.shoulder.efficiency", "0.0"),
+              "efficiency"),
+    _case_row("gear ratio zero", _set_case("robot.motors.shoulder.gear_ratio", "0.0"),
+              "gear_ratio"),
+    _case_row("rotor inertia a ton", _set_case("robot.motors.shoulder.rotor_inertia", "1e9"),
+              "rotor_inertia"),
+    _case_row("viscous too stiff", _set_case("robot.motors.shoulder.viscous_friction", "1e6"),
+              "viscous"),
+    _case_row("coulomb negative", _set_case("robot.motors.shoulder.coulomb_friction", "-1.0"),
+              "coulomb_friction"),
+    _case_row("side unknown", _set_case("robot.motors.shoulder.side", '"left"'),
+              "robot.motors.shoulder.side"),
+    _case_row("speed limit zero", _set_case("robot.motors.shoulder.speed_limit", "0.0"),
+              "speed_limit"),
+    _case_row("rated torque zero", _set_case("robot.motors.shoulder.rated_torque", "0.0"),
+              "rated_torque"),
+    _case_row("datasheet without rated speed", CASE + "[robot.motors.shoulder]\nenvelope = "
+              "\"datasheet\"\npeak_torque = 20.0\nno_load_speed = 10.0\n", "rated_speed"),
+    _case_row("datasheet rated above no-load", CASE + "[robot.motors.shoulder]\nenvelope = "
+              "\"datasheet\"\npeak_torque = 20.0\nrated_speed = 20.0\nno_load_speed = 10.0\n",
+              "rated_speed"),
+    _case_row("stall torque 1e8", CASE + "[robot.motors.shoulder]\nenvelope = \"dc\"\n"
+              "stall_torque = 1e8\nno_load_speed = 10.0\n", "stall_torque"),
+    _case_row("order 9", _set_case("controller.order", "9", _set_case("controller.kind",
+                                                                       '"series"')), "order"),
+    _case_row("order negative", _set_case("controller.order", "-1", _set_case(
+        "controller.kind", '"series"')), "order"),
+    _case_row("q_scale zero", _set_case("controller.q_scale", "0.0"), "q_scale"),
+    _case_row("r_scale 1e13", _set_case("controller.r_scale", "1e13"), "r_scale"),
+    _case_row("payload_error -1", _set_case("controller.payload_error", "-1.0"), "payload_error"),
+    _case_row("feedforward unknown", _set_case("controller.feedforward", '"magic"'),
+              "controller.feedforward"),
+    _case_row("feedforward against the law", _set_case("controller.feedforward", '"none"',
+                                                       _set_case("controller.kind",
+                                                                 '"computed_torque"')),
+              "feedforward"),
+    _case_row("Q in a file", _set_case("controller.Q", "[1.0]"), "controller.Q"),
+    _case_row("nodes zero", _set_case("controller.nodes", "0"), "nodes"),
+    _case_row("solver unknown", _set_case("controller.solver", '"lapack"'), "controller.solver"),
+    _case_row("max_mass 1e7", _set_case("search.max_mass", "1e7"), "max_mass"),
+    _case_row("max_simulations 1", _set_case("search.max_simulations", "1"), "max_simulations"),
+    _case_row("sensitivities unknown", _set_case("search.sensitivities", '"some"'),
+              "search.sensitivities"),
+    _case_row("long a word", _set_case("search.long", '"yes"'), "search.long"),
+    _case_row("payload_com nan", _set_case("search.payload_com", "[0.0, 0.0, nan]"),
+              "search.payload_com"),
+    _case_row("box of two edges", CASE + "[payload]\nshape = \"box\"\nsize = [0.1, 0.1]\n",
+              "payload.size"),
+    _case_row("box edge negative", CASE + "[payload]\nshape = \"box\"\nsize = [0.1, 0.1, -0.1]\n",
+              "size"),
+    _case_row("cylinder without length", CASE + "[payload]\nshape = \"cylinder\"\nradius = 0.1\n",
+              "length"),
+    _case_row("inertia of three", CASE + "[payload]\nmass = 1.0\ninertia = [1.0, 2.0, 3.0]\n",
+              "inertia"),
+    _case_row("inertia asymmetric", CASE + "[payload]\nmass = 1.0\ninertia = [[1e-3, 1e-4, 0], "
+              "[0, 1e-3, 0], [0, 0, 1e-3]]\n", "symmetric"),
+    _case_row("com a word", CASE + "[payload]\ncom = \"x\"\n", "payload.com"),
+    _case_row("dwell nan", CASE + "[duty]\ndwell = nan\n", "duty.dwell"),
+    _case_row("delta_angle zero", _set_case("constraints.delta_angle", "0.0"), "delta_angle"),
+    _case_row("delta_angle negative", _set_case("constraints.delta_angle", "-1.0"),
+              "delta_angle"),
+    _case_row("contacts a word", _set_case("constraints.contacts", '"abc"'),
+              "constraints.contacts"),
+    _case_row("orientation unknown", edit(LINE, 'orientation = "free"', 'orientation = "sideways"'),
+              "task.orientation"),
+    _case_row("relative without seed", _set_case("task.relative", "true", LINE), "seed"),
+    _case_row("base of a fixed robot", CASE + "[task.base]\npoints = [[0.0, 0.0], [1.0, 0.0]]\n"
+              "durations = [1.0]\nL0 = 0.1\n", "base"),
+    _case_row("name unicode", edit(CASE, '"one_link"', '"\u00e9t\u00e9"'), "folder name"),
+    _case_row("name 200 letters", edit(CASE, '"one_link"', '"' + "a" * 200 + '"'), "folder name"),
+    _case_row("name with a slash", edit(CASE, '"one_link"', '"a/b"'), "folder name"),
+    _case_row("name hidden", edit(CASE, '"one_link"', '".hidden"'), "folder name"),
+    _case_row("memory budget tiny", _set_case("simulation.memory_budget_gib", "1e-9"), "budget"),
+    _case_row("max joint error zero", _set_case("simulation.max_joint_error", "0.0"),
+              "max_joint_error"),
+    _case_row("check every zero", _set_case("simulation.check_every", "0"), "check_every"),
+    _case_row("saturate a number", _set_case("simulation.saturate", "1"), "simulation.saturate"),
+    _case_row("duplicate key", CASE + "[search]\ntol = 0.5\n", "TOML"),
+    _case_row("a 10^4 s motion", edit(CASE, "durations = [1.0]", "durations = [10000.0]"),
+              "budget"),
+]
+
+
+def _write_file(name: str, data):
+    def prepare(ctx):
+        path = ctx.folder / name
+        path.write_bytes(data if isinstance(data, bytes) else data.encode())
+    return prepare
+
+
+def _fifo(ctx):
+    ctx.case.unlink()
+    os.mkfifo(ctx.case)
+
+
+FILE_ROWS = [
+    _case_row("case file 20 MB", CASE + "#" * (20 * 2**20) + "\n", "MiB"),
+    _case_row("case file binary", CASE, "case.toml", prepare=_write_file("case.toml",
+                                                                          b"\x00\xff\xfe" * 100)),
+    _case_row("case file UTF-16", CASE, "case.toml", prepare=_write_file(
+        "case.toml", CASE.encode("utf-16"))),
+    _case_row("case file a FIFO", CASE, "not a regular file", prepare=_fifo),
+    _case_row("case file with a BOM", CASE, expect=OK, prepare=_write_file(
+        "case.toml", "\ufeff" + CASE)),
+]
+
+
+def _urdf(old: str, new: str):
+    change = urdf_edit(old, new)
+    return lambda ctx: change(ctx.folder)
+
+
+def _urdf_row(name: str, prepare, *fragments: str, expect=None, argv=RUN, check=None,
+              case: str = CASE) -> Row:
+    return Row("URDF contents", name, argv, expect or refuse(2, *fragments), prepare, check, case)
+
+
+def _chain(n: int, mass: str = "1.0") -> str:
+    links = ['<?xml version="1.0"?>\n<robot name="chain">\n<link name="base"/>']
+    for i in range(n):
+        parent = "base" if i == 0 else f"l{i - 1}"
+        links.append(f'<link name="l{i}"><inertial><mass value="{mass}"/><inertia ixx="0.01" '
+                     f'iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+                     f'<joint name="j{i}" type="revolute"><parent link="{parent}"/><child '
+                     f'link="l{i}"/><origin xyz="0 0 0.1"/><axis xyz="0 1 0"/><limit lower="-3" '
+                     'upper="3" effort="100" velocity="10"/></joint>')
+    return "\n".join(links) + "\n</robot>\n"
+
+
+def _chain_file(n: int):
+    return lambda ctx: (ctx.folder / "chain.urdf").write_text(_chain(n))
+
+
+INFO_CHAIN = ("info", "{folder}/chain.urdf")
+URDF_ROWS = [
+    _urdf_row("mass 1e300", _urdf('<mass value="2.0"/>', '<mass value="1e300"/>'), "mass"),
+    _urdf_row("mass 1e6", _urdf('<mass value="2.0"/>', '<mass value="1e6"/>'), "mass"),
+    _urdf_row("inertia 1e300", _urdf('ixx="0.001"', 'ixx="1e300"'), "ixx"),
+    _urdf_row("origin 1e300", _urdf('<origin xyz="0.5 0 0"/>', '<origin xyz="1e300 0 0"/>'),
+              "xyz"),
+    _urdf_row("rpy 1e300", _urdf('<origin xyz="0.5 0 0"/>', '<origin xyz="0.5 0 0" '
+                                                            'rpy="1e300 0 0"/>'), "rpy"),
+    _urdf_row("axis 1e300", _urdf('<axis xyz="0 1 0"/>', '<axis xyz="0 1e300 0"/>'), "axis"),
+    _urdf_row("limits 1e300", _urdf('lower="-3" upper="3"', 'lower="-1e300" upper="1e300"'),
+              "lower"),
+    _urdf_row("effort 1e300", _urdf('effort="20.0"', 'effort="1e300"'), "effort"),
+    _urdf_row("velocity 1e300", _urdf('velocity="1000000.0"', 'velocity="1e300"'), "velocity"),
+    _urdf_row("damping 1e300", _urdf("<axis xyz=\"0 1 0\"/>", '<axis xyz="0 1 0"/><dynamics '
+                                                              'damping="1e300"/>'), "damping"),
+    _urdf_row("friction 1e300", _urdf("<axis xyz=\"0 1 0\"/>", '<axis xyz="0 1 0"/><dynamics '
+                                                               'friction="1e300"/>'), "friction"),
+    _urdf_row("200000-deep elements", _urdf('<link name="tip"/>', '<link name="tip"/>' + "<a>"
+                                            * 200000 + "</a>" * 200000), "nest"),
+    _urdf_row("150-joint chain", _chain_file(150), "moving joints", argv=INFO_CHAIN),
+    _urdf_row("1500-joint chain", _chain_file(1500), "moving joints", argv=INFO_CHAIN),
+    _urdf_row("101-joint chain", _chain_file(101), "moving joints", argv=INFO_CHAIN),
+    _urdf_row("40-joint chain", _chain_file(40), expect=OK, argv=INFO_CHAIN),
+    _urdf_row("mass 1e-300", _urdf('<mass value="2.0"/>', '<mass value="1e-300"/>'),
+              expect=CLEAN),
+    _urdf_row("mass underflows to 0", _urdf('<mass value="2.0"/>', '<mass value="1e-400"/>'),
+              expect=CLEAN),
+    _urdf_row("URDF 70 MB", lambda ctx: (ctx.folder / "one_link.urdf").write_text(
+        one_link_urdf() + "<!--" + "x" * (70 * 2**20) + "-->"), "MiB"),
+    _urdf_row("URDF all zero bytes", lambda ctx: (ctx.folder / "one_link.urdf").write_bytes(
+        b"\x00" * 1000), "URDF"),
+    _urdf_row("URDF empty", lambda ctx: (ctx.folder / "one_link.urdf").write_text(""), "URDF"),
+    _urdf_row("root not robot", lambda ctx: (ctx.folder / "one_link.urdf").write_text(
+        "<sdf/>"), "<robot>"),
+    _urdf_row("external entity", lambda ctx: (ctx.folder / "one_link.urdf").write_text(
+        '<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY x SYSTEM "file:///etc/passwd">]>'
+        + one_link_urdf().split("?>", 1)[1]), "entities"),
+    _urdf_row("negative inertia", _urdf('iyy="', 'iyy="-'), "rigid body"),
+    _urdf_row("floating joint", _urdf('type="revolute"', 'type="floating"'), "floating"),
+    _urdf_row("planar joint", _urdf('type="revolute"', 'type="planar"'), "planar"),
+    _urdf_row("joint without a type", _urdf('type="revolute"', ""), "type"),
+    _urdf_row("lower a word", _urdf('lower="-3"', 'lower="abc"'), "lower"),
+    _urdf_row("effort empty", _urdf('effort="20.0"', 'effort=""'), "effort"),
+    _urdf_row("origin of four", _urdf('<origin xyz="0.5 0 0"/>', '<origin xyz="0.5 0 0 1"/>'),
+              "xyz"),
+    _urdf_row("axis of two", _urdf('<axis xyz="0 1 0"/>', '<axis xyz="0 1"/>'), "axis"),
+    _urdf_row("velocity zero", _urdf('velocity="1000000.0"', 'velocity="0"'), "velocity"),
+    _urdf_row("effort zero", _urdf('effort="20.0"', 'effort="0"'), "effort"),
+    _urdf_row("mimic joint", _urdf('<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><mimic '
+                                                          'joint="x"/>'), "mimic"),
+    _urdf_row("joint to no link", _urdf('<child link="arm"/>', '<child link="nope"/>'), "nope"),
+    _urdf_row("mesh outside", _urdf('<link name="tip"/>', '<link name="tip"><visual><geometry>'
+                                    '<mesh filename="/etc/passwd"/></geometry></visual></link>'),
+              expect=CLEAN),
+    _urdf_row("latin-1 with its declaration", lambda ctx: (ctx.folder / "one_link.urdf")
+              .write_bytes(one_link_urdf().replace('<?xml version="1.0"?>', '<?xml version="1.0" '
+                                                   'encoding="ISO-8859-1"?>').replace(
+                  '<robot name="one_link">', '<robot name="one_link"><!-- \u00e9 -->').encode(
+                      "latin-1")), expect=OK),
+]
+
+
+def _json_at(ctx, name: str, path: tuple, value=None, delete: bool = False):
+    """Set (or delete) the value at ``path`` (keys and indices) of the result's JSON ``name``."""
+    file = ctx.res / name
+    data = json.loads(file.read_text())
+    place = data
+    for key in path[:-1]:
+        place = place[key]
+    if delete:
+        del place[path[-1]]
+    else:
+        place[path[-1]] = value
+    file.write_text(json.dumps(data))
+
+
+def _tamper(name: str, path: tuple, value=None, delete: bool = False):
+    return lambda ctx: _json_at(ctx, name, path, value, delete)
+
+
+def _replace(name: str, data):
+    return lambda ctx: (ctx.res / name).write_bytes(data if isinstance(data, bytes)
+                                                    else data.encode())
+
+
+def _npz_edit(name: str, change):
+    """``change(arrays)`` on the result's ``name`` (.npz), saved back."""
+    def prepare(ctx):
+        with np.load(ctx.res / name) as z:
+            arrays = {k: z[k] for k in z.files}
+        change(arrays)
+        np.savez(ctx.res / name, **arrays)
+    return prepare
+
+
+def _with_sha(text_of):
+    """Replace robot.urdf by ``text_of(old text)`` and robot.json's sha256 with its own."""
+    def prepare(ctx):
+        text = text_of((ctx.res / "robot.urdf").read_text())
+        (ctx.res / "robot.urdf").write_text(text)
+        _json_at(ctx, "robot.json", ("urdf_sha256",), hashlib.sha256(text.encode()).hexdigest())
+    return prepare
+
+
+def _lying_header(ctx):
+    """run.npz whose 'error' array claims 10^12 rows."""
+    with np.load(ctx.res / "run.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    buffer = io.BytesIO()
+    np.lib.format.write_array(buffer, arrays["error"])
+    raw = buffer.getvalue().replace(f"({len(arrays['error'])},)".encode(), b"(1000000000000,)")
+    with zipfile.ZipFile(ctx.res / "run.npz", "w") as z:
+        for k, v in arrays.items():
+            if k != "error":
+                with z.open(f"{k}.npy", "w") as f:
+                    np.lib.format.write_array(f, v)
+        z.writestr("error.npy", raw)
+
+
+REPORT, PLOT, PLAY = ("report", "{res}", "--no-playback"), ("plot", "{res}"), ("play", "{res}")
+FORCE = ("run", "{case}", "--out", "{folder}", "--force", "--figures", "none", "--tol", "0.5")
+
+
+def _tampered(name: str, prepare, *fragments: str, argv=REPORT, expect=None, check=None) -> Row:
+    return Row("tampered result folders", name, argv, expect or refuse(2, *fragments), prepare,
+               check)
+
+
+def _record_rows(file: str, cases: list) -> list[Row]:
+    return [_tampered(f"{file} {label}", _tamper(file, path, value), *fragments)
+            for label, path, value, *fragments in cases]
+
+
+DLCC_CASES = [  # (label, key path, value, what the line names)
+    ("dlcc_kg a word", ("dlcc_kg",), "abc", "dlcc_kg"),
+    ("dlcc_kg -5", ("dlcc_kg",), -5, "dlcc_kg"),
+    ("dlcc_kg nan", ("dlcc_kg",), "nan", "dlcc_kg"),
+    ("dlcc_kg inf", ("dlcc_kg",), "inf", "dlcc_kg"),
+    ("dlcc_kg 1e300", ("dlcc_kg",), 1e300, "dlcc_kg"),
+    ("dlcc_kg true", ("dlcc_kg",), True, "dlcc_kg"),
+    ("tol_kg a word", ("tol_kg",), "x", "tol_kg"),
+    ("tol_kg zero", ("tol_kg",), 0, "tol_kg"),
+    ("binding a word", ("binding",), "torque", "binding"),
+    ("binding.time a word", ("binding", "time"), "abc", "binding.time"),
+    ("binding.constraint a number", ("binding", "constraint"), 5, "binding.constraint"),
+    ("binding.joint null", ("binding", "joint"), None, "binding.joint"),
+    ("margins a list", ("margins_at_dlcc",), [1], "margins_at_dlcc"),
+    ("margin a word", ("margins_at_dlcc", "torque"), "x", "margins_at_dlcc.torque"),
+    ("fails_above_with a word", ("fails_above_with",), "x", "fails_above_with"),
+    ("fails_above_with a bad row", ("fails_above_with",), [{"a": 1}], "fails_above_with[0]"),
+    ("bounds.torque a number", ("bounds", "torque"), 5, "bounds.torque"),
+    ("bounds.torque.mass a word", ("bounds", "torque", "mass"), "x", "bounds.torque.mass"),
+    ("simulations a word", ("simulations",), "3", "simulations"),
+    ("simulations negative", ("simulations",), -1, "simulations"),
+    ("history a word", ("history",), "x", "history"),
+    ("history of strings", ("history",), ["abc"], "history[0]"),
+    ("history mass a word", ("history", 0, "mass"), "x", "history[0].mass"),
+    ("history mass negative", ("history", 0, "mass"), -1.0, "history[0]"),
+    ("case a number", ("case",), 5, "case"),
+    ("delta_m zero", ("delta_m",), 0, "delta_m"),
+    ("delta_m a word", ("delta_m",), "x", "delta_m"),
+    ("controller a word", ("controller",), "x", "controller"),
+    ("controller.kind unknown", ("controller", "kind"), "pid", "controller.kind"),
+    ("controller.r_scale a word", ("controller", "r_scale"), "x", "controller.r_scale"),
+    ("sim a word", ("sim",), "x", "sim"),
+    ("sim.dt a word", ("sim", "dt"), "x", "sim.dt"),
+    ("payload_com short", ("payload_com",), [0], "payload_com"),
+    ("dwell_s negative", ("dwell_s",), -1, "dwell_s"),
+    ("motors a word", ("motors",), "x", "motors"),
+    ("motor effort a word", ("motors", "shoulder", "effort"), "x", "motors.shoulder.effort"),
+    ("provenance a word", ("provenance",), "abc", "provenance"),
+    ("provenance.versions a word", ("provenance", "versions"), "x", "provenance.versions"),
+    ("provenance.robot a number", ("provenance", "robot"), 5, "provenance.robot"),
+    ("provenance.payload a word", ("provenance", "payload"), "x", "provenance.payload"),
+    ("sensitivities a word", ("sensitivities",), "x", "sensitivities"),
+    ("delta_angle_rad a word", ("delta_angle_rad",), "x", "delta_angle_rad"),
+    ("orientation_tolerance_rad a word", ("orientation_tolerance_rad",), "x",
+     "orientation_tolerance_rad"),
+]
+MARKER_CASES = [
+    ("complete a word", ("complete",), "yes", "complete"),
+    ("version a word", ("version",), "1", "version"),
+    ("version 2", ("version",), 2, "format 2"),
+    ("kind a number", ("kind",), 5, "kind"),
+    ("pid a word", ("pid",), "x", "pid"),
+    ("a collection without primary", ("kind",), "collection", "primary"),
+]
+ROBOT_CASES = [
+    ("motor effort nan", ("motors", "shoulder", "effort"), "nan", "motors.shoulder.effort"),
+    ("motor effort negative", ("motors", "shoulder", "effort"), -1.0, "effort"),
+    ("motor envelope unknown", ("motors", "shoulder", "envelope"), "ac", "envelope"),
+    ("urdf outside", ("urdf",), "../case.toml", "urdf"),
+    ("urdf a number", ("urdf",), 5, "urdf"),
+    ("sha256 wrong", ("urdf_sha256",), "0" * 64, "sha256"),
+    ("payload frame unknown", ("payload_frame",), "nope", "nope"),
+    ("package_dirs a word", ("package_dirs",), "x", "package_dirs"),
+    ("joint_limits of one", ("joint_limits",), {"shoulder": [1.0]}, "joint_limits.shoulder"),
+    ("prescribed a word", ("prescribed",), "x", "prescribed"),
+]
+RUN_CASES = [
+    ("status a number", ("status",), 5, "status"),
+    ("info a word", ("info",), "x", "info"),
+    ("provenance a word", ("info", "provenance"), "x", "provenance"),
+    ("payload a word", ("info", "provenance", "payload"), "x", "payload"),
+    ("payload mass nan", ("info", "provenance", "payload", "mass"), "nan", "payload"),
+    ("payload far away", ("info", "provenance", "payload", "com"), [1e9, 0, 0], "payload"),
+]
+DEEP_JSON = "[" * 200000 + "]" * 200000
+
+
+def _whole_file_rows(file: str, argv=REPORT) -> list[Row]:
+    return [_tampered(f"{file} {label}", _replace(file, data), file, argv=argv)
+            for label, data in (("200000 deep", DEEP_JSON), ("100 deep", "[" * 100 + "]" * 100),
+                                ("not JSON", "{oops"), ("empty", ""), ("a list", "[1, 2]"),
+                                ("binary", b"\xff\xfe\x00\x01" * 64),
+                                ("20 MB", "{" + " " * (20 * 2**20) + "}"))]
+
+
+def _missing(name: str):
+    return lambda ctx: (ctx.res / name).unlink()
+
+
+TAMPER_ROWS = [
+    *_whole_file_rows("dlcc.json"), *_record_rows("dlcc.json", DLCC_CASES),
+    _tampered("dlcc.json without dlcc_kg", _tamper("dlcc.json", ("dlcc_kg",), delete=True),
+              "dlcc_kg"),
+    _tampered("dlcc.json without binding.constraint", _tamper(
+        "dlcc.json", ("binding", "constraint"), delete=True), "constraint"),
+    _tampered("dlcc.json with a key of a newer writer", _tamper("dlcc.json", ("hold_s",), 0.2),
+              expect=OK),
+    _tampered("dlcc.json without a static bound", _tamper("dlcc.json", ("bounds", "static"),
+                                                          delete=True), expect=CLEAN),
+    *_whole_file_rows("dlcc-result.json", PLOT), *_record_rows("dlcc-result.json", MARKER_CASES),
+    _tampered("marker of another format", _tamper("dlcc-result.json", ("format",), "other"),
+              "not a result folder", argv=PLOT),
+    _tampered("marker primary outside", lambda ctx: (
+        _json_at(ctx, "dlcc-result.json", ("kind",), "collection"),
+        _json_at(ctx, "dlcc-result.json", ("primary",), "../x")), "primary", argv=PLOT),
+    _tampered("marker a folder", lambda ctx: ((ctx.res / "dlcc-result.json").unlink(),
+                                              (ctx.res / "dlcc-result.json").mkdir()),
+              "not a result folder", argv=PLOT),
+    _tampered("marker missing", _missing("dlcc-result.json"), "not a result folder", argv=PLOT),
+    *_whole_file_rows("robot.json", PLOT), *_record_rows("robot.json", ROBOT_CASES),
+    _tampered("robot.json without motors", _tamper("robot.json", ("motors",), delete=True),
+              "motors"),
+    _tampered("robot.urdf 200000 deep", _with_sha(lambda t: t.replace(
+        "</robot>", "<a>" * 200000 + "</a>" * 200000 + "</robot>")), "nest"),
+    _tampered("robot.urdf mass 1e300", _with_sha(lambda t: t.replace('value="2.0"',
+                                                                     'value="1e300"')), "mass"),
+    _tampered("robot.urdf missing", _missing("robot.urdf"), "robot.urdf"),
+    *_whole_file_rows("run.json", PLOT), *_record_rows("run.json", RUN_CASES),
+    _tampered("run.npz random bytes", _replace("run.npz", os.urandom(4096)), "run.npz"),
+    _tampered("run.npz q of two columns", _npz_edit("run.npz", lambda a: a.update(
+        q=np.hstack([a["q"], a["q"]]))), "'q'"),
+    _tampered("run.npz tau nan", _npz_edit("run.npz", lambda a: a["tau"].fill(np.nan)), "'tau'"),
+    _tampered("run.npz t backwards", _npz_edit("run.npz", lambda a: a.update(t=a["t"][::-1])),
+              "'t'"),
+    _tampered("run.npz t of two columns", _npz_edit("run.npz", lambda a: a.update(
+        t=np.c_[a["t"], a["t"]])), "'t'"),
+    _tampered("run.npz an extra array", _npz_edit("run.npz", lambda a: a.update(
+        evil=np.zeros(3))), "evil"),
+    _tampered("run.npz without tau", _npz_edit("run.npz", lambda a: a.pop("tau")), "tau"),
+    _tampered("run.npz error too short", _npz_edit("run.npz", lambda a: a.update(
+        error=a["error"][:-1])), "error"),
+    _tampered("run.npz of objects", _npz_edit("run.npz", lambda a: a.update(
+        error=np.array([{"x": 1}] * len(a["error"]), dtype=object))), "error"),
+    _tampered("run.npz header claims 10^12 rows", _lying_header, "error"),
+    _tampered("run.npz a folder", lambda ctx: ((ctx.res / "run.npz").unlink(),
+                                               (ctx.res / "run.npz").mkdir()), "run.npz"),
+    _tampered("run.npz missing", _missing("run.npz"), "run.npz"),
+    _tampered("desired.npz q of two columns", _npz_edit("desired.npz", lambda a: a.update(
+        q=np.hstack([a["q"], a["q"]]))), "desired.npz", argv=PLOT),
+    _tampered("desired.npz random bytes", _replace("desired.npz", os.urandom(512)),
+              "desired.npz", argv=PLOT),
+    _tampered("desired.npz missing", _missing("desired.npz"), expect=OK, argv=PLOT),
+    _tampered("run --force over a 200000-deep marker", _replace("dlcc-result.json", DEEP_JSON),
+              "marker", argv=FORCE, expect=refuse(3, "dlcc-result.json")),
+    _tampered("run --force over a deep dlcc.json", _replace("dlcc.json", DEEP_JSON),
+              argv=FORCE, expect=OK),
+    _tampered("run --force over a broken robot.json", _replace("robot.json", "{"), argv=FORCE,
+              expect=OK),
+    _tampered("run --force over a broken run.npz", _replace("run.npz", b"PK\x03\x04"),
+              argv=FORCE, expect=OK),
+]
+
+
+SUMMARY = {"case": "one_link", "paper": {"dlcc_kg": 1.0},
+           "paper_faithful": {"dlcc_kg": 1.0, "binding": {"constraint": "torque", "joint": "",
+                                                           "time": 0.1, "reason": ""},
+                              "weight_scale": 1.0, "status": "converged"}, "predictions": []}
+
+
+def _collection(ctx) -> Path:
+    """``{folder}/coll``: a collection of the result (member ``a``), as `dlcc paper` writes."""
+    coll = ctx.folder / "coll"
+    coll.mkdir()
+    shutil.copytree(ctx.res, coll / "a")
+    (coll / "dlcc-result.json").write_text(json.dumps({
+        "format": "dlcc_pin result", "version": 1, "kind": "collection", "name": "coll",
+        "complete": True, "primary": "a"}))
+    (coll / "summary.json").write_text(json.dumps(SUMMARY))
+    return coll
+
+
+def _summary(change):
+    def prepare(ctx):
+        summary = json.loads(json.dumps(SUMMARY))
+        change(summary)
+        (_collection(ctx) / "summary.json").write_text(json.dumps(summary))
+    return prepare
+
+
+def _user_file(ctx) -> Path:
+    ctx.user.mkdir(exist_ok=True)
+    keep = ctx.user / "keep.txt"
+    keep.write_text("the user's")
+    return keep
+
+
+def _user_untouched(ctx):
+    """None when the user's folder holds only its file, unchanged."""
+    files = sorted(p.name for p in ctx.user.iterdir())
+    if files != ["keep.txt"] or (ctx.user / "keep.txt").read_text() != "the user's":
+        return f"the user's folder now holds {files}"
+    return None
+
+
+def _link(at: str, to_user_file: bool = False):
+    """A link at ``res/at`` to the user's folder (or its file)."""
+    def prepare(ctx):
+        keep = _user_file(ctx)
+        target = ctx.res / at
+        if target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target)
+        elif target.exists():
+            target.unlink()
+        target.symlink_to(keep if to_user_file else ctx.user)
+    return prepare
+
+
+def _member_link(ctx):
+    coll = _collection(ctx)
+    _user_file(ctx)
+    shutil.copy(ctx.res / "dlcc-result.json", ctx.user / "dlcc-result.json")
+    (coll / "b").symlink_to(ctx.user)
+
+
+def _user_untouched_but_marker(ctx):
+    files = sorted(p.name for p in ctx.user.iterdir())
+    return None if files == ["dlcc-result.json", "keep.txt"] else f"the user's folder holds {files}"
+
+
+def _inside_target(urdf_line: str = "", urdf_from=None, mesh: bool = False):
+    """A case reading a file inside the finished result it would replace with --force."""
+    def prepare(ctx):
+        text = CASE
+        if urdf_from:
+            text = edit(text, '"one_link.urdf"', urdf_from)
+        if urdf_line:
+            text = edit(text, 'payload_frame = "tip"', 'payload_frame = "tip"\n' + urdf_line)
+        if mesh:
+            (ctx.res / "m.stl").write_text("solid x\nendsolid x\n")
+            (ctx.folder / "one_link.urdf").write_text(edit(
+                one_link_urdf(), '<link name="tip"/>', '<link name="tip"><visual><geometry><mesh '
+                'filename="one_link/m.stl"/></geometry></visual></link>'))
+        ctx.case.write_text(text)
+    return prepare
+
+
+def _chart_link(at: str, file: bool = False):
+    def prepare(ctx):
+        keep = _user_file(ctx)
+        table = ctx.out / "one_link_chart"
+        (table / "figures").mkdir(parents=True)
+        (table / "rows.jsonl").write_text("")
+        target = table / at
+        if target.is_dir():
+            target.rmdir()
+        target.symlink_to(keep if file else ctx.user)
+    return prepare
+
+
+def _study_figures_link(ctx):
+    """A study written once, its figures then a link to the user's folder."""
+    (ctx.folder / "study.toml").write_text(STUDY)
+    _user_file(ctx)
+    main(["study", str(ctx.folder / "study.toml"), "--out", str(ctx.out), "--workers", "1"])
+    shutil.rmtree(ctx.out / "grid" / "figures")
+    (ctx.out / "grid" / "figures").symlink_to(ctx.user)
+
+
+CHART = ("chart", "{case}", "--out", "{out}", "--grid", "2", "--workers", "1", "--range",
+         "0:0.05")
+LINK_ROWS = [
+    Row("links and --force", "figures a link to the user's folder", PLOT, OK, _link("figures"),
+        _user_untouched),
+    Row("links and --force", "figures a dangling link", PLOT, OK,
+        lambda ctx: (ctx.res / "figures").symlink_to(ctx.folder / "nowhere")),
+    Row("links and --force", "figures a file", PLOT, OK,
+        lambda ctx: (ctx.res / "figures").write_text("x")),
+    Row("links and --force", "report.html a link to the user's file", REPORT, OK,
+        _link("report.html", True), _user_untouched),
+    Row("links and --force", "playback.html a link to the user's file", PLAY, OK,
+        _link("playback.html", True), _user_untouched),
+    Row("links and --force", "a collection member that is a link", ("report", "{folder}/coll",
+                                                                     "--no-playback"),
+        OK, _member_link, _user_untouched_but_marker),
+    Row("links and --force", "a collection primary that is a link", ("plot", "{folder}/coll"),
+        refuse(2, "primary"), lambda ctx: (_collection(ctx), shutil.rmtree(
+            ctx.folder / "coll" / "a"), (ctx.folder / "coll" / "a").symlink_to(ctx.res))),
+    Row("links and --force", "summary.json 200000 deep", ("report", "{folder}/coll",
+                                                          "--no-playback"),
+        refuse(2, "summary.json"), lambda ctx: (_collection(ctx), (
+            ctx.folder / "coll" / "summary.json").write_text(DEEP_JSON))),
+    Row("links and --force", "summary.json paper_faithful a word",
+        ("report", "{folder}/coll", "--no-playback"), refuse(2, "paper_faithful"),
+        _summary(lambda s: s.update(paper_faithful="x"))),
+    Row("links and --force", "summary.json prediction of a number",
+        ("report", "{folder}/coll", "--no-playback"), refuse(2, "predictions[0]"),
+        _summary(lambda s: s.update(predictions=[{"statement": 5}]))),
+    Row("links and --force", "the result a link, --force", FORCE, refuse(3, "not a folder"),
+        lambda ctx: (_user_file(ctx), shutil.rmtree(ctx.res), ctx.res.symlink_to(ctx.user)),
+        _user_untouched),
+    Row("links and --force", "the URDF inside the result, --force", FORCE,
+        refuse(3, "robot.urdf"), _inside_target(urdf_from='"one_link/robot.urdf"')),
+    Row("links and --force", "the mesh folder inside the result, --force", FORCE,
+        refuse(3, "meshes"), lambda ctx: ((ctx.res / "meshes").mkdir(), _inside_target(
+            'package_dirs = ["one_link/meshes"]')(ctx))),
+    Row("links and --force", "a mesh inside the result, --force", FORCE, refuse(3, "m.stl"),
+        _inside_target(mesh=True)),
+    Row("links and --force", "the case file a link into the result, --force",
+        ("run", "{folder}/link.toml", "--out", "{folder}", "--force", "--figures", "none"),
+        refuse(3, "link.toml"), lambda ctx: (
+            (ctx.res / "again.toml").write_text(edit(CASE, '"one_link.urdf"',
+                                                     f'"{ctx.folder / "one_link.urdf"}"')),
+            (ctx.folder / "link.toml").symlink_to(ctx.res / "again.toml"))),
+    Row("links and --force", "--out a link to a folder", ("run", "{case}", "--out",
+                                                          "{folder}/outlink", "--figures",
+                                                          "none"), OK,
+        lambda ctx: (ctx.out.mkdir(), (ctx.folder / "outlink").symlink_to(ctx.out))),
+    Row("links and --force", "a chart's figures a link", CHART, OK, _chart_link("figures"),
+        _user_untouched),
+    Row("links and --force", "a chart's chart.png a link", CHART, OK,
+        _chart_link("figures/chart.png", True), _user_untouched),
+    Row("links and --force", "a study's figures a link", ("study", "{folder}/study.toml",
+                                                          "--out", "{out}", "--workers", "1"),
+        OK, _study_figures_link, _user_untouched),
+]
+
+
+def _flag_row(name: str, argv: tuple, *fragments: str, code: int = 2) -> Row:
+    return Row("command-line flags", name, argv, refuse(code, *fragments))
+
+
+def _run(*flags: str) -> tuple:
+    return (*RUN, *flags)
+
+
+def _on_case(command: str, *flags: str) -> tuple:
+    return (command, "{case}", "--out", "{out}", *flags)
+
+
+FLAG_ROWS = [
+    *[_flag_row(f"run --tol {v}", _run("--tol", v), "--tol") for v in ("-1", "nan", "0", "x")],
+    _flag_row("run --tol 1e9", _run("--tol", "1e9"), "--tol"),
+    *[_flag_row(f"run --payload-max {v}", _run("--payload-max", v), "--payload-max")
+      for v in ("-3", "0.01", "1e7", "inf")],
+    *[_flag_row(f"run --order {v}", _run("--order", v), "--order") for v in ("-1", "99", "x")],
+    _flag_row("run --order with lqr", _run("--controller", "lqr", "--order", "2"), "--order"),
+    _flag_row("run --expansion with exact", _run("--expansion", "split"), "--expansion"),
+    _flag_row("run --controller unknown", _run("--controller", "pid"), "pid"),
+    _flag_row("run --figures unknown", _run("--figures", "some"), "--figures"),
+    _flag_row("run --out empty", ("run", "{case}", "--out", ""), "--out"),
+    *[_flag_row(f"optimize --duration {v}", _on_case("optimize", "--duration", v), "--duration")
+      for v in ("-1", "nan", "0")],
+    _flag_row("optimize --duration 1e9", _on_case("optimize", "--duration", "1e9"), "budget"),
+    *[_flag_row(f"optimize --reserve {v}", _on_case("optimize", "--reserve", v), "--reserve")
+      for v in ("1", "-0.1", "nan")],
+    _flag_row("optimize --intervals 0", _on_case("optimize", "--intervals", "0"), "--intervals"),
+    _flag_row("optimize --max-iter 0", _on_case("optimize", "--max-iter", "0"), "--max-iter"),
+    _flag_row("optimize --tol -1", _on_case("optimize", "--tol", "-1"), "--tol"),
+    _flag_row("compare --controllers empty", _on_case("compare", "--controllers", ","),
+              "--controllers"),
+    _flag_row("compare --controllers unknown", _on_case("compare", "--controllers", "pid"),
+              "pid"),
+    _flag_row("compare --tol -1", _on_case("compare", "--tol", "-1"), "--tol"),
+    _flag_row("compare --feedforward unknown", _on_case("compare", "--feedforward", "x"),
+              "--feedforward"),
+    *[_flag_row(f"robust --{k} {v}", _on_case("robust", f"--{k}", v), f"--{k}")
+      for k, v in (("payload", "100"), ("payload", "-1"), ("links", "nan"), ("friction", "1e9"))],
+    _flag_row("robust --samples -1", _on_case("robust", "--samples", "-1"), "--samples"),
+    _flag_row("robust --workers 0", _on_case("robust", "--workers", "0"), "--workers"),
+    _flag_row("robust --tol 0", _on_case("robust", "--tol", "0"), "--tol"),
+    *[_flag_row(f"size --payload {v}", ("size", "{case}", "--out", "{out}", "--payload", v),
+                "--payload") for v in ("0", "-1", "nan")],
+    _flag_row("size --joints unknown", ("size", "{case}", "--out", "{out}", "--payload", "1",
+                                        "--joints", "nope"), "nope"),
+    *[_flag_row(f"pareto --scales {v}", _on_case("pareto", "--scales", v), "--scales")
+      for v in ("a", "-1", "0", "nan")],
+    *[_flag_row(f"pareto --range {v}", _on_case("pareto", "--range", v), "--range")
+      for v in ("1:0:3", "x", "0.5:2:0")],
+    _flag_row("pareto --payload -1", _on_case("pareto", "--payload", "-1"), "--payload"),
+    _flag_row("pareto --tol-time 0", _on_case("pareto", "--tol-time", "0"), "--tol-time"),
+    *[_flag_row(f"chart --grid {v}", _on_case("chart", "--grid", v), "--grid")
+      for v in ("1", "1000", "0")],
+    *[_flag_row(f"chart --range {v}", _on_case("chart", "--range", v), "--range")
+      for v in ("1:0", "nan:1", "0:1,0:1,0:1", "a")],
+    *[_flag_row(f"chart --axes {v}", _on_case("chart", "--axes", v), "--axes")
+      for v in ("w,z", "z,z", "z")],
+    _flag_row("chart --workers 0", _on_case("chart", "--workers", "0"), "--workers"),
+    _flag_row("study --workers 0", ("study", "{case}", "--workers", "0"), "--workers"),
+    _flag_row("study --scheduler empty", ("study", "{case}", "--scheduler", " "), "--scheduler"),
+    _flag_row("paper --controller unknown", ("paper", "sixr", "--out", "{out}", "--controller",
+                                             "x"), "--controller"),
+    *[_flag_row(f"paper --dt {v}", ("paper", "sixr", "--out", "{out}", "--dt", v), "--dt")
+      for v in ("0", "nan", "-1")],
+    _flag_row("paper --tol -1", ("paper", "sixr", "--out", "{out}", "--tol", "-1"), "--tol"),
+    _flag_row("play --fps -1", ("play", "{res}", "--fps", "-1"), "--fps"),
+    _flag_row("report --fps 0", ("report", "{res}", "--fps", "0"), "--fps"),
+    _flag_row("plot --figures unknown", ("plot", "{res}", "--figures", "x"), "--figures"),
+    _flag_row("info --q words", ("info", "{case}", "--q", "a,b"), "--q"),
+    _flag_row("info --q 1e999", ("info", "{case}", "--q", "1e999"), "--q"),
+    _flag_row("info --q too many", ("info", "{case}", "--q", "0,0,0"), "--q"),
+    _flag_row("info --frame unknown", ("info", "{case}", "--frame", "nope"), "nope"),
+]
+
+
+def _nothing_row(name: str, text: str, *fragments: str, argv=RUN) -> Row:
+    return Row("settings that do nothing", name, argv, warn(*fragments), case=text)
+
+
+NOTHING_ROWS = [
+    _nothing_row("a size on a cylinder", CASE + "[payload]\nshape = \"cylinder\"\nradius = 0.1\n"
+                 "length = 0.2\nsize = [0.1, 0.1, 0.1]\n", "size"),
+    _nothing_row("a length on a sphere", CASE + "[payload]\nshape = \"sphere\"\nradius = 0.1\n"
+                 "length = 0.2\n", "length"),
+    _nothing_row("a radius on a box", CASE + "[payload]\nshape = \"box\"\nsize = [0.1, 0.1, 0.1]"
+                 "\nradius = 0.1\n", "radius"),
+    _nothing_row("a size on a point", CASE + "[payload]\nsize = [0.1, 0.1, 0.1]\n", "size"),
+    _nothing_row("[payload] mass without an inertia", CASE + "[payload]\nmass = 2.0\n", "mass"),
+    _nothing_row("payload_error with knows_payload = false", CASE + "[controller]\n"
+                 "knows_payload = false\npayload_error = 0.2\n", "payload_error"),
+    _nothing_row("dwell with no rated_torque", CASE + "[duty]\ndwell = 2.0\n", "dwell"),
+    _nothing_row("order with lqr", CASE + "[controller]\nkind = \"lqr\"\norder = 2\n", "order"),
+    _nothing_row("expansion with exact", CASE + "[controller]\nexpansion = \"split\"\n",
+                 "expansion"),
+    _nothing_row("spacing on the split series", CASE + "[controller]\nkind = \"series\"\n"
+                 "expansion = \"split\"\nspacing = 0.05\n", "spacing"),
+    _nothing_row("split_tol on the exact split", CASE + "[controller]\nkind = \"series\"\n"
+                 "expansion = \"split\"\nsplit_tol = 0.01\n", "split_tol"),
+    _nothing_row("anchors with exact", CASE + "[controller]\nanchors = 4\n", "anchors"),
+    _nothing_row("max_residual on the trajectory series", CASE + "[controller]\nkind = "
+                 "\"series\"\nmax_residual = 0.5\n", "max_residual"),
+    Row("settings that do nothing", "every series key at its default on exact", RUN, OK,
+        case=CASE + "[controller]\nkind = \"exact\"\norder = 1\nexpansion = \"trajectory\"\n"
+        "spacing = 0.02\nsplit = \"exact\"\nanchors = 16\npayload_error = 0.0\n[duty]\n"
+        "dwell = 0.0\n"),
+]
+
+
+def _record_of(ctx) -> dict:
+    return json.loads((ctx.out / "one_link" / "dlcc.json").read_text())
+
+
+def _bound_by(constraint: str):
+    def check(ctx):
+        found = _record_of(ctx)["binding"]["constraint"]
+        return None if found == constraint else f"bound by {found}, not {constraint}"
+    return check
+
+
+def _hud_whole(ctx):
+    """The playback's heads-up script is whole: no '<!--' or '</script' inside its data."""
+    page = (ctx.out / "one_link" / "playback.html").read_text()
+    hud = page[page.index('<div id="hud">'):]
+    script = hud[hud.index("<script>") + 8:hud.index("</script>")]
+    return None if "<!--" not in script and "info.text" in script else "the HUD script is cut"
+
+
+def _then_play(ctx):
+    assert main(["run", str(ctx.case), "--out", str(ctx.out), "--figures", "none"]) == 0
+
+
+NEAR_LIMIT = one_link_urdf(stall=6.0).replace('lower="-3"', 'lower="-0.505"')
+FAST = edit(CASE, "points = [[0.0], [-0.01]]", "points = [[0.0], [-0.5]]")
+BEHAVIOUR_ROWS = [
+    Row("answers", "Coulomb friction just under the torque on a slow lift", RUN,
+        warn("smoothing"), case=CASE + "[robot.motors.shoulder]\ncoulomb_friction = 19.0\n"),
+    Row("answers", "a DLCC of 0 names what fails above it", RUN, OK,
+        lambda ctx: (ctx.folder / "one_link.urdf").write_text(NEAR_LIMIT), _bound_by("torque"),
+        FAST),
+    Row("answers", "a speed limit below the task's speed", RUN, OK, None, _bound_by("speed"),
+        FAST + "[robot.motors.shoulder]\nspeed_limit = 0.05\n"),
+    Row("answers", "a speed limit below the task's speed, saturated", RUN, OK, None,
+        _bound_by("speed"), _set_case("simulation.saturate", "true", FAST)
+        + "[robot.motors.shoulder]\nspeed_limit = 0.05\n"),
+    Row("answers", "'<!--' in a joint name", ("play", "{out}/one_link"), OK,
+        lambda ctx: ((ctx.folder / "one_link.urdf").write_text(
+            one_link_urdf().replace('name="shoulder"', 'name="a&lt;!--b"')), _then_play(ctx)),
+        _hud_whole),
+    Row("answers", "'</script>' in a joint name", ("play", "{out}/one_link"), OK,
+        lambda ctx: ((ctx.folder / "one_link.urdf").write_text(
+            one_link_urdf().replace('name="shoulder"', 'name="a&lt;/script&gt;b"')),
+            _then_play(ctx)), _hud_whole),
+]
+
+
+def _signal_row(name: str, argv_of, sig, when, check, prepare=None) -> Row:
+    """``argv_of(ctx)`` run as a process, ``sig`` sent once ``when(ctx)``; ``check(ctx, code)``."""
+    def run(ctx):
+        proc = _dlcc(*argv_of(ctx))
+        if not _wait_for(lambda: when(ctx)):
+            proc.kill()
+            return "the work never started"
+        proc.send_signal(sig)
+        return check(ctx, proc.wait(timeout=60))
+    return Row("signals", name, None, OK, prepare, run)
+
+
+def _old_result_whole(ctx, code):
+    if code not in (128 + signal.SIGTERM, 130, 2):
+        return f"exit {code}"
+    if list(ctx.folder.glob(".one_link.*")) or not (ctx.res / "dlcc.json").is_file():
+        return "a half folder, or the old result lost"
+    return None
+
+
+def _figures_whole(ctx, code):
+    figures = sorted(p.name for p in (ctx.res / "figures").glob("*.png"))
+    if len(figures) < 5 or list(ctx.res.glob(".figures.*")):
+        return f"figures now {figures}"
+    return None
+
+
+SIGNAL_ROWS = [
+    _signal_row("SIGINT while a run writes", lambda ctx: (
+        "run", ctx.case, "--out", ctx.folder, "--force", "--tol", "0.3"), signal.SIGINT,
+        lambda ctx: any((w / "robot.urdf").exists() for w in ctx.folder.glob(".one_link.tmp-*")),
+        _old_result_whole),
+    _signal_row("SIGTERM while plot draws", lambda ctx: ("plot", ctx.res), signal.SIGTERM,
+                lambda ctx: any(w.is_dir() for w in ctx.res.glob(".figures.tmp-*")),
+                _figures_whole, lambda ctx: main(["plot", str(ctx.res)])),
+]
+
+
+AUDIT = [*CASE_ROWS, *FILE_ROWS, *URDF_ROWS, *TAMPER_ROWS, *LINK_ROWS, *FLAG_ROWS, *NOTHING_ROWS,
+         *BEHAVIOUR_ROWS, *SIGNAL_ROWS]
+
+
+def base_result(folder: Path) -> Path:
+    """A finished result of CASE (no figures) in ``folder``/out/one_link: what rows tamper."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "one_link.urdf").write_text(one_link_urdf())
+    (folder / "case.toml").write_text(CASE)
+    with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["run", str(folder / "case.toml"), "--out", str(folder / "out"), "--figures",
+                     "none"])
+    assert code == 0
+    return folder / "out" / "one_link"
+
+
+class Hang(BaseException):
+    """A row that took more than ROW_CPU_SECONDS of CPU time (no ``except Exception`` of the
+    code under test holds it)."""
+
+
+ROW_CPU_SECONDS = 60  # every row takes under 5 s; a search of a 10^4 s motion takes hours
+
+
+def _hang(signum, frame):
+    raise Hang(f"over {ROW_CPU_SECONDS} s of CPU time")
+
+
+def attempt(row: Row, folder: Path, base: Path) -> tuple[str, str]:
+    """(good, weak or bad; what happened) of ``row`` run in the empty ``folder``; a row that
+    hangs is bad (CPU time, SIGVTALRM: the command's own SIGALRM is its heartbeat)."""
+    previous = signal.signal(signal.SIGVTALRM, _hang)
+    signal.setitimer(signal.ITIMER_VIRTUAL, ROW_CPU_SECONDS)
+    try:
+        return _attempt(row, folder, base)
+    except Hang as exc:
+        return "bad", f"hangs: {exc}"
+    finally:
+        signal.setitimer(signal.ITIMER_VIRTUAL, 0)
+        signal.signal(signal.SIGVTALRM, previous)
+
+
+def _attempt(row: Row, folder: Path, base: Path) -> tuple[str, str]:
+    ctx = Ctx(folder, base)
+    (folder / "one_link.urdf").write_text(one_link_urdf())
+    ctx.case.write_text(row.case)
+    shutil.copytree(base, ctx.res)
+    code, err = 0, ""
+    try:
+        if row.prepare is not None:
+            with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(
+                    io.StringIO()):
+                row.prepare(ctx)
+        if row.argv is not None:
+            argv = [a.format(case=ctx.case, out=ctx.out, res=ctx.res, folder=folder,
+                             user=ctx.user) for a in row.argv]
+            stderr = io.StringIO()
+            with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
+                try:
+                    code = main(argv)
+                except SystemExit as exc:  # the parser's refusal
+                    code = exc.code
+            err = stderr.getvalue()
+    except Exception as exc:  # a traceback
+        return "bad", f"{type(exc).__name__}: {str(exc)[:200]}"
+    problem = row.check(ctx) if row.check is not None else None
+    return classify(row.expect, code, err, problem)
+
+
+def classify(expect: tuple, code: int, err: str, problem: str | None) -> tuple[str, str]:
+    """The verdict on one outcome (see the section's comment)."""
+    lines = [line for line in err.splitlines() if line.strip()]
+    errors = [line for line in lines if line.startswith("dlcc: ")
+              and not line.startswith("dlcc: warning:")]
+    warned = [line for line in lines if line.startswith("dlcc: warning:")]
+    stray = [line for line in lines if not line.startswith(("dlcc: ", "  "))]
+    said = f"exit {code}: " + " | ".join(errors + warned + stray)[:300]
+    kind, want, fragments = expect
+
+    def names(line: str) -> bool:
+        return all(f.lower() in line.lower() for f in fragments)
+
+    if problem is not None or any("Traceback" in line for line in stray) or code not in (
+            0, 2, 3, 130):
+        return "bad", problem or said
+    clean = len(errors) == 1 and not stray
+    if kind == "refuse":
+        if code == want and clean and names(errors[0]):
+            return "good", said
+        return ("weak" if code in (2, 3) and errors else "bad"), said
+    if kind == "warn":
+        if (code == 0 and any(names(w) for w in warned)) or (code == 2 and clean and names(
+                errors[0])):
+            return "good", said
+        return ("weak" if code in (0, 2) else "bad"), said
+    if kind == "ok":
+        return ("good" if code == 0 and not stray else "weak" if code in (2, 3) else "bad"), said
+    return ("good" if code == 0 or clean else "bad"), said  # clean
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    return base_result(tmp_path_factory.mktemp("base"))
+
+
+@pytest.mark.parametrize("row", AUDIT, ids=[f"{r.kind}: {r.name}" for r in AUDIT])
+def test_a_hostile_input_is_handled_well(row, finished, tmp_path):
+    verdict, what = attempt(row, tmp_path, finished)
+    assert verdict == "good", what
+
+
+def test_the_audit_has_300_rows_and_no_two_alike():
+    assert len(AUDIT) >= 300
+    assert len({(r.kind, r.name) for r in AUDIT}) == len(AUDIT)
+
+
+def test_long_work_off_a_terminal_says_how_far_it_is_and_how_long_is_left(folder, capsys,
+                                                                          monkeypatch):
+    """The heartbeat (every 10 s; here 0.2 s) names the part that runs and, once some of it is
+    measured, the time left; stderr is not a terminal under pytest."""
+    from dlcc_pin import cli
+
+    monkeypatch.setattr(cli._HEARTBEAT, "every", 0.2)
+    (folder / "case.toml").write_text(edit(CASE, "durations = [1.0]", "durations = [3.0]"))
+    assert main(["run", str(folder / "case.toml"), "--out", str(folder / "out"), "--figures",
+                 "none"]) == 0
+    beats = [line for line in capsys.readouterr().err.splitlines()
+             if "simulated time:" in line or "so far" in line]
+    assert any(re.search(r"run \d, simulated time: \d+% after \d+ s, about \d+ s left", line)
+               for line in beats), beats
+
+
+def test_work_past_the_budget_asks_for_long(folder, capsys, monkeypatch):
+    from dlcc_pin.files import config
+
+    monkeypatch.setattr(config, "WORK_BUDGET", 1000)  # the case: 500 steps x 30 simulations
+    (folder / "case.toml").write_text(CASE)
+    args = ["run", str(folder / "case.toml"), "--out", str(folder / "out"), "--figures", "none"]
+    assert main(args) == 2
+    assert "past the budget of 1000" in capsys.readouterr().err
+    assert main([*args, "--long"]) == 0
