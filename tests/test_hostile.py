@@ -1047,6 +1047,11 @@ TAMPER_ROWS = [
     _tampered("desired.npz random bytes", _replace("desired.npz", os.urandom(512)),
               "desired.npz", argv=PLOT),
     _tampered("desired.npz missing", _missing("desired.npz"), expect=OK, argv=PLOT),
+    _tampered("case.toml of the result 40 MB", _replace("case.toml", "#" * (40 * 2**20)),
+              expect=OK, check=lambda ctx: None if (ctx.res / "report.html").stat().st_size
+              < 5 * 2**20 else "the page holds the whole file"),
+    _tampered("case.toml of the result not UTF-8", _replace("case.toml", b"\xff\xfe" * 50),
+              expect=OK),
     _tampered("run --force over a 200000-deep marker", _replace("dlcc-result.json", DEEP_JSON),
               "marker", argv=FORCE, expect=refuse(3, "dlcc-result.json")),
     _tampered("run --force over a deep dlcc.json", _replace("dlcc.json", DEEP_JSON),

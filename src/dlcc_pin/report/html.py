@@ -267,11 +267,22 @@ def _settings(saved) -> str:
             m.get(k), float) else _num(m[k]) for k in keys] for n, m in motors.items()]))
     case_file = saved.folder / "case.toml"
     if case_file.is_file():
-        out.append(f"<h2>case.toml (as given)</h2><pre>{_e(case_file.read_text())}</pre>")
+        out.append(f"<h2>case.toml (as given)</h2><pre>{_e(_head(case_file))}</pre>")
     overrides = saved.folder / "overrides.json"
-    if overrides.is_file() and overrides.read_text().strip() not in ("", "{}"):
-        out.append(f"<h2>command-line overrides</h2><pre>{_e(overrides.read_text())}</pre>")
+    if overrides.is_file() and _head(overrides).strip() not in ("", "{}"):
+        out.append(f"<h2>command-line overrides</h2><pre>{_e(_head(overrides))}</pre>")
     return "\n".join(out)
+
+
+SHOWN_BYTES = 2**20  # a case file shown in the page: its first MiB
+
+
+def _head(path: Path) -> str:
+    """The start of a text file of the folder, at most SHOWN_BYTES (and says when cut)."""
+    with open(path, "rb") as f:
+        data = f.read(SHOWN_BYTES + 1)
+    text = data[:SHOWN_BYTES].decode("utf-8", errors="replace")
+    return text + (f"\n... (cut at {SHOWN_BYTES} bytes)" if len(data) > SHOWN_BYTES else "")
 
 
 def _provenance(saved) -> str:
