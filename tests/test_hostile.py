@@ -493,8 +493,9 @@ def test_rerun_with_other_axes_is_refused_and_failed_rows_are_retried(folder, ca
 # Issue 27's audit: hostile inputs over every command, each run in this process and classified
 # (:func:`classify`): good (the expected exit code, one line on stderr naming what the
 # expectation says, nothing outside --out touched), weak (handled without a traceback, but the
-# line does not name it, or a setting that does nothing is accepted silently) or bad (a
-# traceback, a silent wrong answer, a write through a link, data lost). `python
+# line does not name it, or accepted silently: a setting that does nothing, a tampered value
+# shown) or bad (a traceback, a hang, a wrong answer a check catches, a write through a link,
+# data lost). `python
 # tests/hostile_audit.py` prints the counts per class; the test below holds every row good.
 
 
@@ -1099,8 +1100,8 @@ def _user_file(ctx) -> Path:
 def _user_untouched(ctx):
     """None when the user's folder holds only its file, unchanged."""
     files = sorted(p.name for p in ctx.user.iterdir())
-    if files != ["keep.txt"] or (ctx.user / "keep.txt").read_text() != "the user's":
-        return f"the user's folder now holds {files}"
+    if files != ["keep.txt"] or (ctx.user / "keep.txt").read_bytes() != b"the user's":
+        return f"the user's folder now holds {files}, its file {(ctx.user / 'keep.txt').stat()}"
     return None
 
 
@@ -1487,7 +1488,10 @@ def _attempt(row: Row, folder: Path, base: Path) -> tuple[str, str]:
             err = stderr.getvalue()
     except Exception as exc:  # a traceback
         return "bad", f"{type(exc).__name__}: {str(exc)[:200]}"
-    problem = row.check(ctx) if row.check is not None else None
+    try:
+        problem = row.check(ctx) if row.check is not None else None
+    except Exception as exc:  # the check could not even read what the command left
+        problem = f"{type(exc).__name__} in the check: {str(exc)[:200]}"
     return classify(row.expect, code, err, problem)
 
 
@@ -1508,10 +1512,10 @@ def classify(expect: tuple, code: int, err: str, problem: str | None) -> tuple[s
             0, 2, 3, 130):
         return "bad", problem or said
     clean = len(errors) == 1 and not stray
-    if kind == "refuse":
-        if code == want and clean and names(errors[0]):
+    if kind == "refuse":  # accepting it silently is weak (as issue 27 counted a rendered
+        if code == want and clean and names(errors[0]):  # dlcc_kg = -5); losing data is bad
             return "good", said
-        return ("weak" if code in (2, 3) and errors else "bad"), said
+        return ("weak" if code == 0 or errors else "bad"), said
     if kind == "warn":
         if (code == 0 and any(names(w) for w in warned)) or (code == 2 and clean and names(
                 errors[0])):

@@ -45,7 +45,7 @@ PLAUSIBLE = {"stall_torque": (0, 1e7, " N m"), "effort": (0, 1e7, " N m"),  # (l
              "efficiency": (1e-3, 1, "")}
 RK4_REAL_LIMIT = 2.78  # RK4 is stable on dy/dt = -k y for k dt <= 2.785
 # The friction's smoothing speed at most this share of a joint's peak task speed: then the
-# open-loop bound is within 0.2 % of its dt -> 0 limit (tests/test_actuators.py measures it)
+# open-loop bound is within 0.5 % of its dt -> 0 limit (tests/test_actuators.py holds it)
 SMOOTHING_SHARE = 0.1
 
 
