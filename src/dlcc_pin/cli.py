@@ -352,7 +352,8 @@ class _Heartbeat:
     """Off a terminal (a log, CI), a line at least every ``every`` s of wall time while a
     command works: what it does and, once its share done is known, the time left. Driven by
     SIGALRM (no thread: the figures are drawn in a forked process), so it speaks between the
-    steps of Python code; :class:`_Progress` tells it what runs."""
+    steps of Python code; :class:`_Progress` tells it what runs. Its clock is time.monotonic,
+    apart from the progress's own (perf_counter)."""
 
     def __init__(self, every: float = 10.0):
         self.every, self.active = every, False
@@ -361,13 +362,13 @@ class _Heartbeat:
     def begin(self, label: str) -> None:
         """A new part of the work begins (its clock starts now)."""
         self.label, self.done, self.total = label, 0.0, None
-        self.started = self.last_line = time.perf_counter()
+        self.started = self.last_line = time.monotonic()
 
     def update(self, done: float, total: float) -> None:
         self.done, self.total = done, total
 
     def printed(self) -> None:
-        self.last_line = time.perf_counter()
+        self.last_line = time.monotonic()
 
     def start(self) -> None:
         if sys.stderr.isatty() or not hasattr(signal, "setitimer"):
@@ -389,7 +390,7 @@ class _Heartbeat:
 
     def line(self) -> str:
         """What runs, how far, and the time left at the rate so far."""
-        now = time.perf_counter()
+        now = time.monotonic()
         spent = now - self.started
         if self.total and self.done > 0:
             left = (self.total - self.done) * spent / self.done
@@ -398,7 +399,7 @@ class _Heartbeat:
         return f"  {self.label}: {spent:.0f} s so far (no estimate yet: nothing of it measured)"
 
     def _tick(self, signum, frame) -> None:
-        if time.perf_counter() - self.last_line >= self.every:
+        if time.monotonic() - self.last_line >= self.every:
             print(self.line(), file=sys.stderr, flush=True)
             self.printed()
 
@@ -409,19 +410,20 @@ _HEARTBEAT = _Heartbeat()
 class _Progress:
     """Progress of a search. On a terminal: a tqdm bar per simulation over its simulated time.
     Elsewhere (a log, CI): one line per simulation (payload, verdict, binding constraint, wall
-    time), and while anything runs a line at least every 10 s (:class:`_Heartbeat`: the run's
-    simulated time or the preparation's samples, and the time left). A simulation's clock starts
-    at its first step, so work between runs (figures, a sweep) is not charged to it."""
+    time), for a long simulation a line every ``every`` s of wall time with the time left, and
+    between them the heartbeat's (:class:`_Heartbeat`: at least every 10 s while anything runs,
+    the preparation's samples included). A simulation's clock starts at its first step, so work
+    between runs (figures, a sweep) is not charged to it."""
 
-    def __init__(self):
-        self.tty = sys.stderr.isatty()
+    def __init__(self, every: float = 10.0):
+        self.tty, self.every = sys.stderr.isatty(), every
         self.count, self.bar, self.started = 0, None, time.perf_counter()
-        self.running = False
+        self.last_line, self.running = self.started, False
 
     def step(self, t: float, duration: float) -> None:
         now = time.perf_counter()
         if not self.running:
-            self.started = now
+            self.started = self.last_line = now
             self.running = True
             _HEARTBEAT.begin(f"run {self.count + 1}, simulated time")
         _HEARTBEAT.update(t, duration)
@@ -433,6 +435,13 @@ class _Progress:
                                 leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| "
                                 "{n:.2f}/{total:.2f} s simulated [{elapsed}<{remaining}]")
             self.bar.update(round(t, 3) - self.bar.n)
+        elif now - self.last_line > self.every:
+            rate = t / max(now - self.started, 1e-9)
+            print(f"  run {self.count + 1}: t = {t:.1f} / {duration:g} s simulated "
+                  f"({t / duration:.0%}), about {(duration - t) / max(rate, 1e-9):.0f} s left",
+                  file=sys.stderr, flush=True)
+            self.last_line = now
+            _HEARTBEAT.printed()
 
     def work(self, label: str, done: int, total: int) -> None:
         """``done`` of ``total`` items of a part of the work before the runs (``label``)."""
@@ -465,7 +474,7 @@ class _Progress:
         print(f"  run {self.count}: torque x {scale:.4f} {verdict} [{seconds:.1f} s]"
               + (" (the whole run at the found size)" if whole else ""),
               file=sys.stderr, flush=True)
-        self.started = time.perf_counter()
+        self.started = self.last_line = time.perf_counter()
         self.running = False
         _HEARTBEAT.begin("between runs")
 
@@ -483,7 +492,7 @@ class _Progress:
         verdict = "holds" if trial.feasible else f"fails ({trial.check.binding})"
         print(f"  run {self.count}: {trial.mass:.4f} kg {verdict} [{now - self.started:.1f} s]",
               file=sys.stderr, flush=True)
-        self.started = now
+        self.started = self.last_line = now
         self.running = False
         _HEARTBEAT.begin("between runs")
 
