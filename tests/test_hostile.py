@@ -294,7 +294,8 @@ def test_truncated_run_is_a_clear_error(folder, capsys):
     npz.write_bytes(npz.read_bytes()[:100])
     capsys.readouterr()
     assert main(["plot", str(out / "one_link")]) == 2
-    assert "cannot read run.npz" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "cannot read" in err and "run.npz" in err and err.count("\n") == 1
 
 
 def test_joint_names_that_are_mathtext_still_plot(folder, capsys):

@@ -356,7 +356,7 @@ class _Heartbeat:
     apart from the progress's own (perf_counter)."""
 
     def __init__(self, every: float = 10.0):
-        self.every, self.active = every, False
+        self.every, self.active, self.armed = every, False, False
         self.begin("working")
 
     def begin(self, label: str) -> None:
@@ -377,7 +377,7 @@ class _Heartbeat:
             self.previous = signal.signal(signal.SIGALRM, self._tick)
         except ValueError:  # not the main thread
             return
-        self.active = True
+        self.active, self.armed = True, False
         self.begin("working")
         tick = min(1.0, self.every / 2)
         signal.setitimer(signal.ITIMER_REAL, tick, tick)
@@ -398,8 +398,15 @@ class _Heartbeat:
                     f"{left:.0f} s left")
         return f"  {self.label}: {spent:.0f} s so far (no estimate yet: nothing of it measured)"
 
+    def arm(self) -> None:
+        """Speak from now on: a command that reports progress has begun its work (one that
+        waits, as for a scheduler, says nothing)."""
+        if not self.armed:
+            self.armed = True
+            self.begin("working")
+
     def _tick(self, signum, frame) -> None:
-        if time.monotonic() - self.last_line >= self.every:
+        if self.armed and time.monotonic() - self.last_line >= self.every:
             print(self.line(), file=sys.stderr, flush=True)
             self.printed()
 
@@ -416,6 +423,7 @@ class _Progress:
     between runs (figures, a sweep) is not charged to it."""
 
     def __init__(self, every: float = 10.0):
+        _HEARTBEAT.arm()
         self.tty, self.every = sys.stderr.isatty(), every
         self.count, self.bar, self.started = 0, None, time.perf_counter()
         self.last_line, self.running = self.started, False

@@ -419,8 +419,8 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
         raise CaseFileError(f"{source}: controller.payload_error is the error of the payload "
                             "the controller knows; with knows_payload = false it does nothing: "
                             "remove one of them")
-    dwell = data.get("duty", {}).get("dwell")
-    if dwell and not np.isfinite(robot.motors.rated_torque).any():
+    if data.get("duty", {}).get("dwell", 0.0) > 0 and not np.isfinite(
+            robot.motors.rated_torque).any():
         raise CaseFileError(f"{source}: [duty] dwell is the rest in the duty cycle of the thermal "
                             "constraint, which only joints with a rated_torque have; no motor "
                             "has one, so it does nothing: give [robot.motors.<joint>] "
