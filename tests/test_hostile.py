@@ -744,6 +744,16 @@ FILE_ROWS = [
     _case_row("case file a FIFO", CASE, "not a regular file", prepare=_fifo),
     _case_row("case file with a BOM", CASE, expect=OK, prepare=_write_file(
         "case.toml", "\ufeff" + CASE)),
+    _case_row("study file 100000 deep", CASE, "nest", prepare=_write_file(
+        "study.toml", STUDY + '"constraints.delta" = ' + DEEP_ARRAY + "\n"),
+        argv=("study", "{folder}/study.toml", "--out", "{out}", "--workers", "1")),
+    _case_row("study file 20 MB", CASE, "MiB", prepare=_write_file(
+        "study.toml", STUDY + "#" * (20 * 2**20) + "\n"),
+        argv=("study", "{folder}/study.toml", "--out", "{out}", "--workers", "1")),
+    _case_row("info of a 100000-deep case file", _set_case("task.points", DEEP_ARRAY), "nest",
+              argv=("info", "{case}")),
+    Row("command-line flags", "robots with an argument", ("robots", "ur5"),
+        refuse(2, "unrecognized")),
 ]
 
 

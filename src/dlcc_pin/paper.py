@@ -267,7 +267,7 @@ def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: floa
     _say(progress, f"{name}: the DLCC against the weight scale, R x {fit.scale:.3g} times "
                    f"{', '.join(f'{f:g}' for f in CURVE)} (series SDRE, tol {CURVE_TOL} kg)")
     curve = sweep(replace(base, controller=replace(base.controller, kind="series")),
-                  [fit.scale * f for f in CURVE], CURVE_TOL)
+                  [fit.scale * f for f in CURVE], CURVE_TOL, progress=progress)
     summary["weight_curve"] = [p.as_dict() for p in curve]
     files = []
     if figures != "none":
