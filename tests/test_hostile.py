@@ -1417,8 +1417,10 @@ def _old_result_whole(ctx, code):
 
 
 def _figures_whole(ctx, code):
+    """The old figures whole, no half-drawn folder (an old one whose removal the signal cut is
+    hidden and goes at the next redraw)."""
     figures = sorted(p.name for p in (ctx.res / "figures").glob("*.png"))
-    if len(figures) < 5 or list(ctx.res.glob(".figures.*")):
+    if len(figures) < 5 or list(ctx.res.glob(".figures.tmp-*")):
         return f"figures now {figures}"
     return None
 
