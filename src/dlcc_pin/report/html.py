@@ -3,9 +3,10 @@
 The verdict comes first (the DLCC, what binds, where and when, the margins of the other
 constraints, the open-loop and static bounds, every simulation of the search), beside it the
 meshcat playback (camera on the robot, a heads-up line with the time, the payload and the DLCC),
-then every constraint's normalized margin along the run at the DLCC (:func:`timeline`, one
-figure), the folder's figures, the case as run and its provenance. The page is self-contained:
-figures inlined as PNG, meshcat's script inlined, no network.
+then the figures, drawn in the page from the run's own data (:mod:`charts`: every constraint's
+normalized margin along the run first, zoom by dragging), any PNG in the folder's figures/ that
+they do not show, the case as run and its provenance. The page is self-contained: uPlot's and
+meshcat's scripts inlined, no network.
 
 A collection (``dlcc paper``) gets an index page that links its members' reports and shows its
 own figures (the paper's, numbered as in the paper).
@@ -16,7 +17,6 @@ from __future__ import annotations
 import base64
 import contextlib
 import html
-import io
 import json
 import time
 from pathlib import Path
@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import results
+from .signals import timeline
 
 # Figures in the order the report shows them (others follow by name).
 ORDER = ("margins", "path", "tracking_error", "torques", "angles", "velocities", "zmp",
@@ -41,64 +42,6 @@ CAPTIONS = {
     "search": "the DLCC search: every run's smallest margin against its payload",
     "configurations": "the arm at eight instants, in true scale",
 }
-
-
-# ================================================================================ the margins
-
-
-def timeline(saved) -> dict:
-    """{constraint: (t, normalized margin)} along the run at the DLCC, for every constraint the
-    record has a margin of, normalized as the constraints are (:mod:`constraints`): torque over
-    each joint's rest torque, tracking over delta, speed over each speed limit, position over
-    each range, ZMP over the polygon's inradius, the running RMS torque over the rated torque
-    (over the duty cycle), orientation over delta_angle. The smallest of each equals the record's
-    margin."""
-    run, robot, case = saved.run, saved.robot, saved.record.case
-    if run is None:
-        return {}
-    t, motors, out = run.t, robot.motors, {}
-    names = set(saved.record.margins)
-    if "torque" in names:
-        over = np.maximum(run.tau - run.upper, run.lower - run.tau)
-        out["torque"] = (-over / motors.torque_scale).min(axis=1)
-    if "tracking" in names:
-        out["tracking"] = (saved.delta - run.error) / saved.delta
-    if "speed" in names:
-        limit = motors.speed_limit
-        out["speed"] = ((limit - np.abs(run.v[:, robot.ic])) / limit).min(axis=1)
-    if "position" in names:
-        limits = robot.position_limits()
-        if limits:
-            iq = np.array([i for _, i, *_ in limits], int)
-            lo, hi = np.array([x[2] for x in limits]), np.array([x[3] for x in limits])
-            q = run.q[:, iq]
-            out["position"] = (-np.maximum(q - hi, lo - q) / (hi - lo)).min(axis=1)
-    if "zmp" in names and run.zmp_margin is not None:
-        from ..model.zmp import inradius
-
-        scale = inradius(run.support[0]) if run.support is not None else 1.0
-        out["zmp"] = run.zmp_margin / scale
-    if "thermal" in names:
-        rated = motors.rated_torque
-        finite = np.isfinite(rated)
-        if finite.any():
-            tau2 = run.tau[:, finite] ** 2
-            heat = np.vstack([np.zeros(tau2.shape[1]),
-                              np.cumsum(0.5 * np.diff(t)[:, None] * (tau2[1:] + tau2[:-1]),
-                                        axis=0)])
-            cycle = t[-1] - t[0] + float(case.get("dwell_s", 0.0))
-            out["thermal"] = ((rated[finite] - np.sqrt(heat / cycle)) / rated[finite]).min(axis=1)
-    angle = case.get("delta_angle_rad")
-    if "orientation" in names and angle and run.angle_error is not None:
-        out["orientation"] = (angle - run.angle_error) / angle
-    return {name: (t, np.asarray(m, float)) for name, m in out.items()}
-
-
-def margins_figure(saved, title: str | None = None):
-    """The margin timeline's axes (:func:`plots.margin_timeline`)."""
-    from .plots import margin_timeline
-
-    return margin_timeline(timeline(saved), saved.record.binding, title=title)
 
 
 # ================================================================================ the page
@@ -119,6 +62,14 @@ tr.binds td { color: #b00020; font-weight: 600; }
 figure { margin: 0; flex: 1 1 640px; max-width: 760px; }
 figure img { width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { font-size: 12px; color: #444; }
+.panels { display: grid; gap: 2px 16px; }
+.panel-title { font-size: 12px; margin-top: 4px; } .panel-title.bad { color: #b00020; font-weight: 600; }
+.readout { font-size: 11px; color: #555; min-height: 15px; font-variant-numeric: tabular-nums; }
+.legend { display: flex; flex-wrap: wrap; gap: 2px 16px; font-size: 12px; margin: 4px 0; }
+.legend .key { display: inline-block; width: 22px; border-top: 2px solid var(--c);
+               vertical-align: middle; margin-right: 6px; }
+.legend .key.dot, .legend .key.ring { width: 8px; height: 8px; border-radius: 50%; border: 0; }
+.legend .key.dot { background: var(--c); } .legend .key.ring { border: 2px solid var(--c); }
 pre { background: #f6f6f6; padding: 8px; overflow-x: auto; font-size: 12px; }
 .muted { color: #666; font-size: 12px; }
 """
@@ -158,23 +109,20 @@ def _png(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(Path(path).read_bytes()).decode()
 
 
-def _axes_png(ax) -> str:
-    import matplotlib.pyplot as plt
-
-    from .plots import layout
-
-    fig = ax.get_figure()
-    layout(fig)
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=100)
-    plt.close(fig)
-    return "data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode()
+def _caption(stem: str) -> str:
+    return _e(CAPTIONS.get(stem, stem.replace("_", " ")))
 
 
 def _figure(src: str, stem: str) -> str:
-    caption = CAPTIONS.get(stem, stem.replace("_", " "))
     return (f'<figure id="fig-{_e(stem)}"><img alt="{_e(stem)}" src="{src}">'
-            f"<figcaption>{_e(stem)}.png: {_e(caption)}</figcaption></figure>")
+            f"<figcaption>{_e(stem)}.png: {_caption(stem)}</figcaption></figure>")
+
+
+def _chart(stem: str) -> str:
+    """The place of one chart (:mod:`charts` draws it in)."""
+    return (f'<figure class="chart" id="fig-{_e(stem)}"><div class="panels"></div>'
+            f'<div class="legend"></div><figcaption>{_e(stem)}: {_caption(stem)}</figcaption>'
+            "</figure>")
 
 
 def _figures(folder: Path) -> list[Path]:
@@ -295,18 +243,21 @@ def playback_page(saved, fps: int = 25) -> str:
 def page(saved, playback: bool = True, fps: int = 25, played: str | None = None) -> str:
     """The report page of a saved result (:func:`results.read`) as HTML text; ``played``: its
     playback page when already recorded (:func:`playback_page`)."""
+    from . import charts
     from .saved import title as title_of
 
     series = timeline(saved)
     title = title_of(saved)
+    drawn = charts.figures(saved, series)
+    shown = {f["id"] for f in drawn}
+    rank = {stem: i for i, stem in enumerate(ORDER)}
+    figs = [(rank.get(f["id"], len(ORDER)), f["id"], _chart(f["id"])) for f in drawn]
     figures_dir = saved.folder / "figures"
-    files = _figures(figures_dir) if figures_dir.is_dir() else []
-    figs = [_figure(_png(f), f.stem) for f in files]
-    if saved.run is not None and series and not any(f.stem == "margins" for f in files):
-        import matplotlib
-
-        matplotlib.use("Agg")
-        figs.insert(0, _figure(_axes_png(margins_figure(saved, title)), "margins"))
+    for f in _figures(figures_dir) if figures_dir.is_dir() else []:
+        if f.stem not in shown:  # a PNG the charts do not show (configurations, a study's)
+            figs.append((rank.get(f.stem, len(ORDER)), f.stem, _figure(_png(f), f.stem)))
+    figs = [block for *_, block in sorted(figs, key=lambda x: x[:2])]
+    scripts = charts.data_block(drawn) + charts.script() if drawn else ""
     play = ""
     if playback and saved.run is not None:
         from .viz import embed
@@ -326,13 +277,16 @@ def page(saved, playback: bool = True, fps: int = 25, played: str | None = None)
 <div class="play">{play}</div>
 </div>
 <h2>Figures</h2>
-<div class="figs">{''.join(figs) or "<p class='muted'>no figures (--figures none)</p>"}</div>
+<div class="muted">drawn from the run's data: drag to zoom, double-click to go back;
+<code>dlcc plot</code> on this folder writes them as PNG</div>
+<div class="figs">{''.join(figs) or "<p class='muted'>no figures: no run</p>"}</div>
 <h2>The case</h2>
 {_settings(saved)}
 <h2>Provenance</h2>
 {_provenance(saved)}
 <p class="muted">written on {time.strftime('%Y-%m-%d %H:%M:%S')}; <code>dlcc report</code> on this
 folder writes it again</p>
+{scripts}
 """
     return _html(f"DLCC {saved.record.dlcc:.3f} kg - {name}", body)
 
@@ -343,15 +297,16 @@ def _html(title: str, body: str) -> str:
 
 
 def write(folder: str | Path, playback: bool = True, fps: int = 25, writing: bool = False,
-          played: str | None = None) -> Path:
+          played: str | None = None, saved=None) -> Path:
     """Write ``report.html`` into a result folder (a collection: each member's and an index);
     returns the page written (the index for a collection). ``writing``: the folder is a work
-    folder still being written; ``played``: its playback page, already recorded."""
+    folder still being written; ``played``: its playback page, already recorded; ``saved``:
+    the folder already read (:func:`results.read`)."""
     folder = Path(folder)
     marker = results._marker(folder) or {}
     if marker.get("kind") == "collection":
         return write_index(folder, playback, fps)
-    saved = results.read(folder, writing=writing)
+    saved = saved or results.read(folder, writing=writing)
     return results.write_text(folder / "report.html", page(saved, playback, fps, played))
 
 

@@ -24,6 +24,7 @@ import pinocchio as pin
 
 from ..model.robot import Robot
 from ..sim.simulate import SimResult
+from .signals import UNITS, WHAT, limit_view, planar_base, signal, torque_use, zmp_in_frame
 
 WIDTH = 7.6  # in: every run figure has this width (the report shows them side by side)
 DESIRED = dict(color="k", ls="--", lw=1.0)
@@ -35,33 +36,6 @@ def label(text: str) -> str:
     """``text`` safe as a matplotlib label: ``$`` escaped, a leading ``_`` kept visible."""
     text = str(text).replace("$", r"\$")
     return " " + text if text.startswith("_") else text
-
-
-def header(record=None, run: SimResult | None = None, case: str | None = None) -> str:
-    """The title of a run's figures: case, controller, payload and the DLCC with what binds.
-
-    ``record``: a :class:`dlcc.DLCCResult` (or None); ``run``: the run (its payload is in its
-    provenance)."""
-    settings = getattr(record, "case", {}) or {}
-    name = case or settings.get("case", "run")
-    c = settings.get("controller", {})
-    names = {"exact": "exact SDRE", "series": "power-series SDRE", "lqr": "frozen LQR"}
-    ctrl = names.get(c.get("kind"), c.get("kind", ""))
-    if c.get("kind") == "series":
-        ctrl += f" (order {c.get('order')}, {c.get('expansion')})"
-    if c:
-        ctrl += f", feedforward {c.get('feedforward')}"
-        if c.get("r_scale", 1.0) != 1.0 or c.get("q_scale", 1.0) != 1.0:
-            ctrl += f", Q x {c.get('q_scale', 1.0):.4g}, R x {c.get('r_scale', 1.0):.4g}"
-    payload = (run.info.get("provenance", {}).get("payload") or {}) if run is not None else {}
-    mass = payload.get("mass")
-    first = label(name) + (f"  |  payload {mass:.3f} kg" if mass is not None else "")
-    if record is not None:
-        b = record.binding
-        where = f" on {label(b.joint)}" if b.joint else ""
-        first += (f"  |  DLCC {record.dlcc:.3f} kg, bound by {b.constraint}{where} at "
-                  f"t = {b.time:.3f} s")
-    return first + (f"\n{ctrl}" if ctrl else "")
 
 
 def _axes(ax, projection=None):
@@ -100,50 +74,17 @@ def _legend_below(fig, handles, labels, ncol: int | None = None) -> None:
                    fontsize=7.5, frameon=False)
 
 
-def angles(result, robot: Robot, joint: str) -> np.ndarray:
-    """The joint's position along ``result`` (anything with ``q``): its angle or offset; a
-    continuous joint (cos, sin in q) unwrapped to an angle."""
-    j = robot.model.getJointId(joint)
-    iq, nq = robot.model.idx_qs[j], robot.model.nqs[j]
-    q = np.asarray(result.q)
-    if nq == 2:
-        return np.unwrap(np.arctan2(q[:, iq + 1], q[:, iq]))
-    return q[:, iq]
-
-
-def _signal(result, robot: Robot, kind: str, joint: str) -> np.ndarray:
-    return angles(result, robot, joint) if kind == "q" else np.asarray(result.v)[
-        :, robot.v_index([joint])[0]]
-
-
-def _limits(robot: Robot, kind: str, joint: str):
-    """(lower, upper) position or speed limit of a controlled joint, or None."""
-    if kind == "q":
-        found = [(lo, hi) for name, _, lo, hi in robot.position_limits() if name == joint]
-        return found[0] if found else None
-    if joint in robot.motors.names:
-        w = float(robot.motors.speed_limit[list(robot.motors.names).index(joint)])
-        return (-w, w) if np.isfinite(w) else None
-    return None
-
-
-def _span(lo: float, hi: float, floor: float) -> tuple[float, float]:
-    pad = max(0.08 * (hi - lo), floor)
-    return lo - pad, hi + pad
-
-
 def joint_signal(result: SimResult, robot: Robot, kind: str, joints, desired=None, *,
                  title: str | None = None, ax=None):
     """Angles (``kind="q"``, rad) or rates (``"v"``, rad/s) of the named joints, actual against
     desired (``desired``: anything with t, q, v), one axis per joint with its position or speed
     limits: drawn when they are near the motion, else named with the closest approach."""
-    unit = {"q": "rad", "v": "rad/s"}[kind]
-    what = {"q": "angle", "v": "angular velocity"}[kind]
+    unit, what = UNITS[kind], WHAT[kind]
     if ax is not None:  # every joint on one axis
         for name in joints:
-            (line,) = ax.plot(result.t, _signal(result, robot, kind, name), label=label(name))
+            (line,) = ax.plot(result.t, signal(result, robot, kind, name), label=label(name))
             if desired is not None:
-                ax.plot(desired.t, _signal(desired, robot, kind, name), "--",
+                ax.plot(desired.t, signal(desired, robot, kind, name), "--",
                         color=line.get_color())
         ax.set(xlabel="time (s)", ylabel=f"{what} ({unit})")
         ax.grid(True, alpha=0.3)
@@ -152,35 +93,18 @@ def joint_signal(result: SimResult, robot: Robot, kind: str, joints, desired=Non
     fig, axes = _grid(len(joints), title)
     handles = {}
     for a, name in zip(axes, joints):
-        actual = _signal(result, robot, kind, name)
+        actual = signal(result, robot, kind, name)
         (h,) = a.plot(result.t, actual, color="C0", lw=1.4)
         handles["actual"] = h
         values = [actual]
         if desired is not None:
-            want = _signal(desired, robot, kind, name)
+            want = signal(desired, robot, kind, name)
             (h,) = a.plot(desired.t, want, **DESIRED)
             handles["desired"] = h
             values.append(want)
-        lo, hi = float(min(v.min() for v in values)), float(max(v.max() for v in values))
-        view = _span(lo, hi, 0.02 if kind == "q" else 0.02)
-        note = ""
-        limits = _limits(robot, kind, name)
-        if limits is None and kind == "q":
-            note = "  (continuous: no range)"
-        if limits is not None:
-            near = (view[1] - view[0]) * 0.6  # a limit this close to the motion is drawn
-            shown = [x for x in limits if lo - near <= x <= hi + near]
-            for x in shown:
-                h = a.axhline(x, **LIMIT)
-                handles[f"{'position' if kind == 'q' else 'speed'} limit"] = h
-            if shown:
-                view = _span(min(lo, *shown), max(hi, *shown), 0.02)
-            gap = min(lo - limits[0], limits[1] - hi)
-            hidden = [x for x in limits if x not in shown]
-            if hidden:
-                span = (f"+-{limits[1]:.3g}" if np.isclose(-limits[0], limits[1]) else
-                        f"{limits[0]:.3g}..{limits[1]:.3g}")
-                note = f"  (limits {span}, {gap:.3g} away)"
+        view, shown, note = limit_view(values, robot, kind, name)
+        for x in shown:
+            handles[f"{'position' if kind == 'q' else 'speed'} limit"] = a.axhline(x, **LIMIT)
         a.set_ylim(*view)
         a.set_title(label(name) + note, fontsize=8, loc="left")
         a.set_ylabel(unit, fontsize=8)
@@ -189,14 +113,6 @@ def joint_signal(result: SimResult, robot: Robot, kind: str, joints, desired=Non
     _legend_below(fig, list(handles.values()), list(handles))
     fig.supylabel(what, fontsize=9)
     return np.array(axes)
-
-
-def torque_use(result: SimResult) -> np.ndarray:
-    """Signed use of each motor's envelope: tau / upper bound for tau >= 0, tau / |lower bound|
-    for tau < 0 (K, joints); the envelope is at +-1."""
-    tau = result.tau
-    return np.where(tau >= 0, tau / np.maximum(result.upper, 1e-12),
-                    tau / np.maximum(-result.lower, 1e-12))
 
 
 def torques(result: SimResult, robot: Robot, joints, *, normalized: bool = True, binding=None,
@@ -430,19 +346,7 @@ def zmp_path(result: SimResult, base_pose: np.ndarray | None = None, *,
     is given (the polygon then stands still), else in the world at the smallest margin."""
     own = ax is None
     ax = _axes(ax)
-    k = int(np.argmin(result.zmp_margin))
-    points, poly = result.zmp, None if result.support is None else result.support[k]
-    frame = "world"
-    if base_pose is not None:
-        theta, origin = base_pose[:, 2], base_pose[:, :2]
-        rel = points - origin
-        c, s = np.cos(theta), np.sin(theta)
-        points = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
-        if poly is not None:
-            rel_poly = poly - origin[k]
-            rot = np.array([[c[k], s[k]], [-s[k], c[k]]])
-            poly = rel_poly @ rot.T
-        frame = "base frame"
+    points, poly, k, frame = zmp_in_frame(result, base_pose)
     if poly is not None:
         closed = np.vstack([poly, poly[:1]])
         ax.plot(closed[:, 0], closed[:, 1], "k-", label=f"support polygon at {result.t[k]:.2f} s")
@@ -491,8 +395,8 @@ def joint_errors(result: SimResult, robot: Robot, desired, joints, *, title: str
     """Each joint's tracking error q - q_des (mrad or mm), one axis per joint."""
     fig, axes = _grid(len(joints), title, row_height=1.2)
     for a, name in zip(axes, joints):
-        want = np.interp(result.t, desired.t, _signal(desired, robot, "q", name))
-        e = 1e3 * (_signal(result, robot, "q", name) - want)
+        want = np.interp(result.t, desired.t, signal(desired, robot, "q", name))
+        e = 1e3 * (signal(result, robot, "q", name) - want)
         a.plot(result.t, e, color="C0", lw=1.2)
         a.axhline(0, color="0.4", lw=0.8)
         k = int(np.argmax(np.abs(e)))
@@ -549,9 +453,8 @@ def save(ax, path: Path, dpi: int = 100) -> Path:
 BASIC = ("path", "tracking_error", "angles", "velocities", "torques", "zmp")
 
 
-def _base_xy(result: SimResult, robot: Robot):
-    """The path of a planar prescribed base's point F (x, y), or None."""
-    return result.q[:, robot.ip][:, :2] if len(robot.ip) == 3 else None
+def _base_xy(base_pose):
+    return None if base_pose is None else base_pose[:, :2]
 
 
 def run_figures(result: SimResult, robot: Robot, delta: float, out: Path, *, desired=None,
@@ -565,7 +468,7 @@ def run_figures(result: SimResult, robot: Robot, delta: float, out: Path, *, des
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     joints = list(robot.controlled)
-    files = [save(path(result, delta=delta, title=title, base_xy=_base_xy(result, robot)),
+    files = [save(path(result, delta=delta, title=title, base_xy=_base_xy(planar_base(result, robot))),
                   out / "path.png"),
              save(tracking_error(result, delta, title=title), out / "tracking_error.png"),
              save(joint_signal(result, robot, "q", joints, desired, title=title),
@@ -575,8 +478,8 @@ def run_figures(result: SimResult, robot: Robot, delta: float, out: Path, *, des
              save(torques(result, robot, joints, binding=binding, title=title),
                   out / "torques.png")]
     if result.zmp is not None:
-        base = result.q[:, robot.ip] if len(robot.ip) == 3 else None  # a planar base x, y, heading
-        files.append(save(zmp_path(result, base, title=title), out / "zmp.png"))
+        files.append(save(zmp_path(result, planar_base(result, robot), title=title),
+                          out / "zmp.png"))
     if level != "all":
         return files
     if margins:

@@ -12,11 +12,11 @@ def draw(out: Path, saved, level: str = "basic") -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .html import timeline
-    from .plots import run_figures
+    from .plots import label, run_figures
+    from .signals import timeline
 
     return run_figures(saved.run, saved.robot, saved.delta, out,
-                       desired=results.read_desired(saved.folder), title=title(saved),
+                       desired=results.read_desired(saved.folder), title=label(title(saved)),
                        binding=saved.record.binding, level=level, record=saved.record,
                        margins=timeline(saved) if level == "all" else None)
 
@@ -25,7 +25,7 @@ def title(saved) -> str:
     """The figures' title of a saved result: its case (and the folder, when a collection's member
     is named otherwise), controller, payload, DLCC."""
     from .html import shown_name
-    from .plots import header
+    from .signals import header
 
     name, folder = saved.record.case.get("case", saved.folder.name), shown_name(saved.folder)
     return header(saved.record, saved.run, name if folder == name else f"{name} ({folder})")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import base64
 import contextlib
-import html
 import io
 import json
 import warnings
@@ -74,49 +73,254 @@ def _skeleton(vis, g, robot: Robot) -> list[tuple[str, int]]:
     return nodes
 
 
-def _meshes(vis, robot: Robot):
-    """Load the URDF's visual meshes with Pinocchio's MeshcatVisualizer; None if there are none."""
-    dirs = [str(d) for d in robot.source.get("package_dirs", [])]
-    try:
-        visual = pin.buildGeomFromUrdfString(robot.model, robot.urdf, pin.GeometryType.VISUAL,
-                                             package_dirs=dirs)
-    except (ValueError, RuntimeError) as exc:
-        warnings.warn(f"the visual meshes of {robot.name} cannot be loaded ({exc}); the "
-                      "playback draws a skeleton instead (give [robot] package_dirs)",
-                      stacklevel=2)
+def _meshes(vis, g, robot: Robot):
+    """The URDF's visuals in the scene, as Pinocchio's MeshcatVisualizer shows them: (their
+    geometry model, its data, their viewer nodes), or None if there are none."""
+    visual = _visual_model(robot)
+    if visual is None:  # a visual the light reader leaves to Pinocchio's URDF reader
+        dirs = [str(d) for d in robot.source.get("package_dirs", [])]
+        try:
+            visual = pin.buildGeomFromUrdfString(robot.model, robot.urdf,
+                                                 pin.GeometryType.VISUAL, package_dirs=dirs)
+        except (ValueError, RuntimeError) as exc:
+            warnings.warn(f"the visual meshes of {robot.name} cannot be loaded ({exc}); the "
+                          "playback draws a skeleton instead (give [robot] package_dirs)",
+                          stacklevel=2)
+            return None
+    nodes = [_load_visual(vis, g, obj) for obj in visual.geometryObjects]
+    if not any(nodes):
         return None
-    if visual.ngeoms == 0:
+    return visual, visual.createData(), nodes
+
+
+def _load_visual(vis, g, obj) -> str | None:
+    """One visual in the scene (a Collada mesh with its own materials unless the URDF gives
+    one, other meshes and primitives in the URDF colour), as Pinocchio's MeshcatVisualizer
+    loads it, without importing pinocchio.visualize (it imports trimesh: about a second); its
+    viewer node, or None when meshcat cannot draw it."""
+    import coal
+
+    node = vis[f"robot/visuals/{obj.name}"]
+    rgba = np.asarray(obj.meshColor, float)
+    material = g.MeshPhongMaterial(color=int(rgba[0] * 255) * 65536 + int(rgba[1] * 255) * 256
+                                   + int(rgba[2] * 255))
+    if rgba[3] != 1.0:
+        material.transparent, material.opacity = True, float(rgba[3])
+    suffix, shape = Path(obj.meshPath).suffix.lower(), obj.geometry
+    if suffix == ".dae":
+        node.window.send(_Collada(node.path, Path(obj.meshPath),
+                                  material if obj.overrideMaterial else None))
+    elif suffix in (".stl", ".obj"):
+        kind = g.StlMeshGeometry if suffix == ".stl" else g.ObjMeshGeometry
+        node.set_object(kind.from_file(obj.meshPath), material)
+    elif isinstance(shape, coal.Box):
+        node.set_object(g.Box(2.0 * shape.halfSide), material)
+    elif isinstance(shape, coal.Sphere):
+        node.set_object(g.Sphere(shape.radius), material)
+    elif isinstance(shape, coal.Cylinder):  # meshcat's cylinder is along y, the URDF's along z
+        node.set_object(_along_z(g.Cylinder(2.0 * shape.halfLength, shape.radius)), material)
+    else:
+        warnings.warn(f"the visual {obj.name} ({type(shape).__name__}) is not drawn in the "
+                      "playback", stacklevel=2)
         return None
-    from pinocchio.visualize import MeshcatVisualizer
-
-    viz = MeshcatVisualizer(robot.model, pin.GeometryModel(), visual)
-    viz.initViewer(viewer=vis)
-    viz.loadViewerModel(rootNodeName="robot")
-    return viz
+    return f"robot/visuals/{obj.name}"
 
 
-def _record(vis, robot: Robot, result: SimResult, fps: int) -> None:
-    """Put the robot, its payload and the paths in the scene, and the motion as an animation."""
+def _along_z(geometry):
+    turn = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
+    geometry.intrinsic_transform = lambda: turn
+    return geometry
+
+
+class _Collada:
+    """A Collada file as meshcat's ``_meshfile_object`` (its own materials, its textures
+    inlined), as Pinocchio's DaeMeshGeometry sends it, without parsing the file as XML unless it
+    has images; ``material``: the URDF's, which then replaces the file's."""
+
+    def __init__(self, path, file: Path, material=None):
+        import uuid
+
+        self.path, self.material, self.uuid = path, material, str(uuid.uuid1())
+        self.text = file.read_text()
+        self.images = {}
+        if "library_images" in self.text:
+            import xml.etree.ElementTree as ET
+
+            found = ET.fromstring(self.text).find(
+                "{http://www.collada.org/2005/11/COLLADASchema}library_images")
+            for item in found.iter() if found is not None else ():
+                if item.tag.endswith("init_from") and item.text:
+                    image = (file.parent / item.text).resolve()
+                    if image.is_file():
+                        self.images[item.text] = ("data:image/png;base64," +
+                                                  base64.b64encode(image.read_bytes()).decode())
+
+    def lower(self) -> dict:
+        data = {"type": "set_object", "path": self.path.lower(), "object": {
+            "metadata": {"version": 4.5, "type": "Object"}, "geometries": [], "materials": [],
+            "object": {"uuid": self.uuid, "type": "_meshfile_object", "format": "dae",
+                       "data": self.text, "resources": self.images,
+                       "matrix": list(np.eye(4).flatten())}}}
+        if self.material is not None:
+            self.material.lower_in_object(data)
+        return data
+
+
+MESH_FILES = (".dae", ".obj", ".stl")  # what the viewer reads from the mesh file itself
+GREY = (0.9, 0.9, 0.9, 1.0)  # Pinocchio's colour of a visual without a material
+
+
+def _visual_model(robot: Robot) -> pin.GeometryModel | None:
+    """The URDF's visuals placed as Pinocchio's URDF reader places them (``<link>_<i>`` on the
+    link's body frame, its colour and mesh scale), without reading a mesh: the viewer reads the
+    files itself, and Pinocchio's reader also builds collision structures of every mesh (0.6 s
+    for a UR5, more than the playback). None when a visual needs that reader: a mesh the viewer
+    cannot read, a file not found, a geometry kind not listed here."""
+    import coal
+
+    from ..model.urdf import numbers, parse
+
+    root = parse(robot.urdf, None)
+    named = {m.get("name"): m for m in root.findall("material")}
+    model, out = robot.model, pin.GeometryModel()
+    for link in root.findall("link"):
+        name = link.get("name", "")
+        visuals = link.findall("visual")
+        if not visuals or not model.existFrame(name, pin.BODY):
+            continue
+        frame_id = model.getFrameId(name, pin.BODY)
+        frame = model.frames[frame_id]
+        for i, visual in enumerate(visuals):
+            where = f"link '{name}' visual {i}"
+            origin = visual.find("origin")
+            placement = pin.SE3(pin.rpy.rpyToMatrix(*numbers(origin, "rpy", 3, "0 0 0", where)),
+                                numbers(origin, "xyz", 3, "0 0 0", where))
+            shape, path, scale = _visual_shape(visual.find("geometry"), robot, where, coal)
+            if shape is None:
+                return None
+            color = _visual_color(visual.find("material"), named, where)
+            out.addGeometryObject(pin.GeometryObject(
+                f"{name}_{i}", frame.parentJoint, frame_id, frame.placement * placement, shape,
+                path, scale, color is not None, np.array(color or GREY)))
+    return out
+
+
+def _visual_shape(geometry, robot: Robot, where: str, coal):
+    """(collision shape, mesh path, mesh scale) of a <geometry>; (None, "", scale) when the
+    light reader does not handle it."""
+    from ..model.urdf import numbers
+
+    one = np.ones(3)
+    kind = next(iter(geometry), None) if geometry is not None else None
+    tag = getattr(kind, "tag", None)
+    if tag == "mesh":
+        path = _resource(kind.get("filename", ""), robot)
+        if path is None or path.suffix.lower() not in MESH_FILES:
+            return None, "", one
+        return coal.BVHModelOBBRSS(), str(path), numbers(kind, "scale", 3, "1 1 1", where)
+    if tag == "box":
+        return coal.Box(*numbers(kind, "size", 3, "0 0 0", where)), "BOX", one
+    if tag == "cylinder":
+        return (coal.Cylinder(numbers(kind, "radius", 1, "0", where)[0],
+                              numbers(kind, "length", 1, "0", where)[0]), "CYLINDER", one)
+    if tag == "sphere":
+        return coal.Sphere(numbers(kind, "radius", 1, "0", where)[0]), "SPHERE", one
+    return None, "", one
+
+
+def _visual_color(material, named: dict, where: str):
+    """A visual's rgba as urdfdom resolves it: a material named before (at the top level or in an
+    earlier link) keeps its first colour, a new one is defined here; None without a material."""
+    from ..model.urdf import numbers
+
+    if material is None:
+        return None
+    name = material.get("name")
+    if name in named:
+        material = named[name]
+    elif name:
+        named[name] = material
+    color = material.find("color")
+    return tuple(numbers(color, "rgba", 4, "0 0 0 0", where)) if color is not None else GREY
+
+
+def _resource(filename: str, robot: Robot) -> Path | None:
+    """A mesh file as Pinocchio finds it: ``package://`` under the robot's package folders,
+    ``file://`` or a plain path as written (relative: beside the URDF); None when missing."""
+    if filename.startswith("package://"):
+        rest = filename[len("package://"):]
+        found = [Path(d) / rest for d in robot.source.get("package_dirs", [])]
+        return next((p for p in found if p.is_file()), None)
+    path = Path(filename.removeprefix("file://"))
+    if not path.is_absolute() and robot.source.get("path", "<string>") != "<string>":
+        path = Path(robot.source["path"]).parent / path
+    return path if path.is_file() else None
+
+
+def _record(vis, robot: Robot, result: SimResult, fps: int) -> int:
+    """Put the robot, its payload and the paths in the scene, and the motion as an animation of
+    every moving part; returns the run's samples per frame."""
     meshcat, g = _meshcat()
-    viz = _meshes(vis, robot)
-    nodes = None if viz is not None else _skeleton(vis, g, robot)
+    visuals = _meshes(vis, g, robot)
     shape, offset = _payload_geometry(g, robot.payload)
     vis["payload"].set_object(shape, g.MeshLambertMaterial(color=0xd04020))
     for name, points, color in (("desired", result.x_des, 0x2060d0),
                                 ("actual", result.x, 0xd08020)):
         vis[f"paths/{name}"].set_object(g.Line(g.PointsGeometry(points.T.astype(np.float32)),
                                                g.LineBasicMaterial(color=color)))
-    anim = meshcat.animation.Animation(default_framerate=fps)
-    data = robot.model.createData()
+    model, data = robot.model, robot.model.createData()
+    if visuals is not None:
+        visual, visual_data, drawn = visuals
+        shown = [i for i, node in enumerate(drawn) if node]
+        nodes = [drawn[i] for i in shown]
+        scales = [np.asarray(visual.geometryObjects[i].meshScale, float) for i in shown]
+
+        def placements():
+            pin.updateGeometryPlacements(model, data, visual, visual_data)
+            return [visual_data.oMg[i] for i in shown]
+    else:
+        skeleton = _skeleton(vis, g, robot)
+        nodes, scales = [node for node, _ in skeleton], [np.ones(3)] * len(skeleton)
+
+        def placements():
+            return [data.oMi[j] for _, j in skeleton]
     step = max(int(round(1.0 / fps / (result.t[1] - result.t[0]))), 1)
-    for i, k in enumerate(range(0, len(result.t), step)):
-        q = result.q[k]
-        pin.framesForwardKinematics(robot.model, data, q)
-        with anim.at_frame(vis, i) as frame:
-            _pose_frame(frame, robot, data, q, viz, nodes)
-            frame["payload"].set_transform((data.oMf[robot.frame_id] * offset).homogeneous)
-    vis.set_animation(anim, play=True, repetitions=0)
+    samples = range(0, len(result.t), step)
+    poses = np.empty((len(nodes) + 1, len(samples), 7))  # x, y, z, qx, qy, qz, qw per frame
+    for i, k in enumerate(samples):
+        pin.framesForwardKinematics(model, data, result.q[k])
+        for n, placement in enumerate(placements()):
+            poses[n, i] = pin.SE3ToXYZQUAT(placement)
+        poses[-1, i] = pin.SE3ToXYZQUAT(data.oMf[robot.frame_id] * offset)
+    nodes.append("payload")
+    scales.append(np.ones(3))
+    for node, scale, pose in zip(nodes, scales, poses):  # the animation moves and turns each
+        T = pin.XYZQUATToSE3(pose[0]).homogeneous       # part; its scale stays from here
+        T[:3, :3] *= scale
+        vis[node].set_transform(T)
+    vis.set_animation(_Tracks([vis[n].path.lower() for n in nodes], poses, fps), play=True,
+                      repetitions=0)
     return step
+
+
+class _Tracks:
+    """meshcat's animation of each path's position and quaternion, its keys as typed arrays
+    (three.js reads a track's times and values whole), not one message entry per key."""
+
+    def __init__(self, paths: list[str], poses: np.ndarray, fps: int):
+        self.paths, self.poses, self.fps = paths, poses, fps
+
+    def lower(self) -> list[dict]:
+        import umsgpack
+
+        def floats(x):
+            return umsgpack.Ext(23, np.ascontiguousarray(x, np.float32).tobytes())  # Float32Array
+
+        times = floats(np.arange(self.poses.shape[1]))
+        return [{"path": path, "clip": {"fps": self.fps, "name": "default", "tracks": [
+            {"name": ".position", "type": "vector3", "times": times, "values": floats(pose[:, :3])},
+            {"name": ".quaternion", "type": "quaternion", "times": times,
+             "values": floats(pose[:, 3:])}]}} for path, pose in zip(self.paths, self.poses)]
 
 
 def _payload_geometry(g, payload):
@@ -289,8 +493,11 @@ def playback_html(robot: Robot, result: SimResult, fps: int = 25, headline: str 
 
 
 def embed(page: str, height: int = 480) -> str:
-    """``page`` (a playback) as an iframe of a larger page, still with no network."""
-    return (f'<iframe class="playback" srcdoc="{html.escape(page, quote=True)}" '
+    """``page`` (a playback) as an iframe of a larger page, still with no network. In a
+    double-quoted attribute only ``&`` and ``"`` need escaping (two passes over a page of a few
+    MB, where html.escape makes five)."""
+    text = page.replace("&", "&amp;").replace('"', "&quot;")
+    return (f'<iframe class="playback" srcdoc="{text}" '
             f'style="width: 100%; height: {height}px; border: 0"></iframe>')
 
 
@@ -324,17 +531,3 @@ def _stop(vis) -> None:
     if proc is not None:
         proc.kill()
         proc.wait()
-
-
-def _pose_frame(frame, robot, data, q, viz, nodes) -> None:
-    if viz is not None:
-        from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
-
-        pin.updateGeometryPlacements(robot.model, data, viz.visual_model, viz.visual_data)
-        for obj in viz.visual_model.geometryObjects:
-            M = viz.visual_data.oMg[viz.visual_model.getGeometryId(obj.name)]
-            T = applyScalingOnHomegeneousTransform(M.homogeneous, obj.meshScale)
-            frame[viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)].set_transform(T)
-        return
-    for node, j in nodes:
-        frame[node].set_transform(data.oMi[j].homogeneous)
