@@ -1,7 +1,6 @@
 """The dlcc command: case files for many robots, bad input, result folders, HTML playback."""
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +22,9 @@ def test_every_example_case_runs_and_writes_its_result(case, tmp_path, capsys):
     record = json.loads((folder / "dlcc.json").read_text())
     assert record["dlcc_kg"] > 0 and record["simulations"] <= 8
     assert (folder / "case.toml").read_text() == (CASES / case).read_text()
-    assert (folder / "run.npz").exists() and len(list((folder / "figures").glob("*.png"))) >= 5
+    page = (folder / "report.html").read_text()
+    assert (folder / "run.npz").exists() and 'id="dlcc-charts"' in page
+    assert not (folder / "figures").exists()  # PNGs on demand: `dlcc plot`
 
 
 def write_case(tmp_path, text):
@@ -87,7 +88,6 @@ def test_result_folder_is_not_overwritten_without_force(tmp_path, capsys):
 def test_plot_and_robots(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["run", write_case(tmp_path, GOOD), "--out", str(out), "--tol", "0.5"]) == 0
-    shutil.rmtree(out / "z1" / "figures")
     assert main(["plot", str(out / "z1")]) == 0
     assert len(list((out / "z1" / "figures").glob("*.png"))) == 5
     assert main(["robots"]) == 0

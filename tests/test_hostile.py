@@ -293,7 +293,10 @@ def test_joint_names_that_are_mathtext_still_plot(folder, capsys):
     (folder / "one_link.urdf").write_text(urdf)
     (folder / "case.toml").write_text(CASE)
     assert main(["run", str(folder / "case.toml"), "--out", str(folder / "out")]) == 0
+    assert main(["plot", str(folder / "out" / "one_link")]) == 0
     assert len(list((folder / "out" / "one_link" / "figures").glob("*.png"))) == 5
+    page = (folder / "out" / "one_link" / "report.html").read_text()
+    assert r'j2_$\\bad$' in page  # the page's charts show the name as written
 
 
 def _dlcc(*args, **kwargs):

@@ -173,9 +173,40 @@ def test_figures_levels(tmp_path):
     assert results.read(folder).run is not None
     assert main(["run", str(case / "case.toml"), "--out", str(tmp_path / "b")]) == 0
     folder = tmp_path / "b" / "one_link"
-    assert sorted(p.name for p in (folder / "figures").glob("*.png")) == [
-        "angles.png", "path.png", "torques.png", "tracking_error.png", "velocities.png"]
-    assert 'id="fig-margins"' in (folder / "report.html").read_text()  # drawn once, in the page
+    assert not (folder / "figures").exists()  # basic: the figures are drawn in the page
+    page = (folder / "report.html").read_text()
+    for stem in ("margins", "path", "tracking_error", "torques", "angles", "velocities"):
+        assert f'id="fig-{stem}"' in page, stem
+    assert '<figure id="fig-' not in page  # no PNG figure (a chart is <figure class="chart" ...)
+    assert main(["run", str(case / "case.toml"), "--out", str(tmp_path / "a"), "--figures",
+                 "all"]) == 0
+    folder = tmp_path / "a" / "one_link"
+    assert {"angles.png", "path.png", "torques.png", "margins.png", "configurations.png"} <= {
+        p.name for p in (folder / "figures").glob("*.png")}
+    page = (folder / "report.html").read_text()  # the PNG the charts do not draw, inlined
+    assert page.count('<figure id="fig-') == 1 and '<figure id="fig-configurations"' in page
+
+
+def test_the_verdict_is_printed_before_the_folder_is_written(tmp_path, capsys, monkeypatch):
+    from dlcc_pin import jobs
+
+    case = tmp_path / "c"
+    (case / "robot").mkdir(parents=True)
+    (case / "robot" / "one_link.urdf").write_text(one_link_urdf())
+    (case / "case.toml").write_text(ONE_LINK)
+    write, seen = jobs.write_member, []
+
+    def watched(folder, *args, **kwargs):  # what the user has read when the writing starts
+        seen.append(capsys.readouterr().out)
+        assert not (tmp_path / "out" / "one_link").exists()
+        return write(folder, *args, **kwargs)
+
+    monkeypatch.setattr(jobs, "write_member", watched)
+    assert main(["run", str(case / "case.toml"), "--out", str(tmp_path / "out")]) == 0
+    folder = tmp_path / "out" / "one_link"
+    assert "DLCC = " in seen[0] and seen[0].rstrip().endswith(f"-> {folder}")
+    assert capsys.readouterr().out.strip() == f"report: {folder / 'report.html'}"
+    assert (folder / "report.html").exists()
 
 
 def test_the_margins_along_the_run_end_at_the_records_margins(one_link_result):
@@ -201,12 +232,21 @@ def test_report_renders_in_headless_chromium(tmp_path):
     dlcc = f"DLCC = {record['dlcc_kg']:.3f} kg"
     # where the playback sits, written into the page by a script, read back with --dump-dom
     probe = tmp_path / "probe.html"
-    probe.write_text(page.read_text().replace("</body>", (
+    # and how many chart panels were drawn (a canvas each), with any script error
+    text = page.read_text().replace("<head>", "<head><script>window.onerror = (m) => "
+                                    "{ document.documentElement.setAttribute('data-error', m); };"
+                                    "</script>")
+    probe.write_text(text.replace("</body>", (
         "<script>window.addEventListener('load', () => { const r = document.querySelector("
         "'iframe.playback').getBoundingClientRect(); document.body.setAttribute('data-rect', "
-        "[r.left, r.top, r.width, r.height].join(',')); });</script></body>")))
+        "[r.left, r.top, r.width, r.height].join(',')); document.body.setAttribute('data-canvases',"
+        " document.querySelectorAll('.panels canvas').length); });</script></body>")))
     dom = browse(probe, tmp_path / "p1", "--dump-dom")
     assert dlcc in dom and "bound by" in dom
+    assert 'data-error="' not in dom, re.search(r'data-error="([^"]*)"', dom)
+    charts = json.loads(re.search(r'id="dlcc-charts">(.*?)</script>', text).group(1))
+    panels = sum(len(f["panels"]) for f in charts)
+    assert int(re.search(r'data-canvases="(\d+)"', dom).group(1)) == panels > 10
     left, top, width, height = (float(x) for x in re.search(r'data-rect="([^"]+)"', dom)
                                 .group(1).split(","))
     shot = tmp_path / "shot.png"
@@ -229,13 +269,45 @@ def test_report_renders_in_headless_chromium(tmp_path):
     assert box > 0.15 * robot.size, f"the robot covers {box / robot.size:.0%} of the playback"
 
 
+def test_the_charts_carry_the_run_itself(one_link_result):
+    """The page's figures are the run's samples: the torque use against the envelope's bound
+    at each sample, the margins down to the record's, each mark on the sample it names."""
+    from dlcc_pin.report import charts
+
+    saved = results.read(one_link_result)
+    run = saved.run
+    figures = {f["id"]: f for f in charts.figures(saved)}
+    assert list(figures)[:6] == ["margins", "path", "tracking_error", "torques", "angles",
+                                 "velocities"]
+
+    def decoded(text):
+        import base64
+
+        return np.frombuffer(base64.b64decode(text), "<f4").astype(float)
+
+    torque = figures["torques"]["panels"][0]
+    t, use = decoded(torque["x"]), decoded(torque["lines"][0]["y"])
+    k = np.searchsorted(run.t, t - 1e-9)
+    bound = np.where(run.tau[k, 0] >= 0, run.upper[k, 0], -run.lower[k, 0])
+    assert np.allclose(use, run.tau[k, 0] / bound, rtol=1e-5, atol=1e-6)
+    peak = torque["marks"][0]
+    assert peak["y"] == pytest.approx(use[int(peak["at"])], rel=1e-6)
+    assert abs(peak["y"]) == pytest.approx(np.abs(run.tau[:, 0] / np.where(
+        run.tau[:, 0] >= 0, run.upper[:, 0], -run.lower[:, 0])).max(), rel=1e-6)
+    assert torque["alert"] == (saved.record.binding.constraint == "torque")
+    for line, (name, margin) in zip(figures["margins"]["panels"][0]["lines"],
+                                    saved.record.margins.items()):
+        assert line["label"] == name
+        assert decoded(line["y"]).min() == pytest.approx(margin, abs=1e-5)
+
+
 def test_report_page_has_the_verdict_first_and_is_self_contained(one_link_result):
     text = (one_link_result / "report.html").read_text()
     assert text.index("DLCC = ") < text.index("Margins at the DLCC") < text.index("Figures") \
         < text.index("The case") < text.index("Provenance")
     assert "src=\"http" not in text and "src='http" not in text
-    assert text.count("data:image/png;base64,") >= 9
     assert "viewer.handle_command_bytearray" in text  # the playback's scene inline
+    assert "uPlot" in text and 'id="dlcc-charts"' in text  # the charts' script and data inline
 
 
 # ================================================================================ motor sizing

@@ -22,10 +22,12 @@ def check_figures(level: str) -> str:
 
 
 def run_case(case_path: str | Path, out: str | Path, overrides: dict | None = None,
-             force: bool = False, progress=None, figures: str = "basic"):
+             force: bool = False, progress=None, figures: str = "basic", announce=None):
     """DLCC of a case file, written atomically to ``out/<name>`` (case file, overrides, robot,
-    record, the run at the DLCC and its desired motion, and with ``figures`` basic or all the
-    figures and ``report.html``). The output folder is checked before anything runs.
+    record, the run at the DLCC and its desired motion, and with ``figures`` basic or all
+    ``report.html``, :func:`write_member`). The output folder is checked before anything runs;
+    ``announce(result, folder)`` is called the moment the search ends, before the writing
+    (``folder``: where the result will be).
 
     Returns (DLCCResult, the result folder).
     """
@@ -41,6 +43,8 @@ def run_case(case_path: str | Path, out: str | Path, overrides: dict | None = No
         s = case_file.search
         result = search(case, s.tol, s.max_mass, s.max_simulations, progress=progress,
                         sensitivities=s.sensitivities)
+        if announce is not None:
+            announce(result, writer.target)
         shutil.copyfile(case_path, writer.folder / "case.toml")
         (writer.folder / "overrides.json").write_text(json.dumps(overrides or {}, indent=2))
         write_member(writer.folder, case, result, figures)
@@ -49,19 +53,24 @@ def run_case(case_path: str | Path, out: str | Path, overrides: dict | None = No
 
 def write_member(folder: Path, case, result, figures: str = "basic") -> None:
     """A result's files into ``folder`` (being written): robot, record, the run at the DLCC,
-    its desired motion, and with ``figures`` basic or all its figures and ``report.html``
-    (the report's figures drawn once: into figures/ with ``all``, else only in the page)."""
+    its desired motion, and with ``figures`` basic or all ``report.html`` (its figures drawn in
+    the page from the run's data); with all also every figure as PNG in figures/ (matplotlib,
+    in a second process while this one writes the page)."""
     results.write_run(folder, case.robot, result, case.delta)
     results.write_desired(folder, case.desired)
     if figures == "none" or result.at_dlcc is None or result.at_dlcc.result is None:
         return
     saved = results.read(folder, writing=True)
     from .report import html as report
-    from .report.saved import draw
 
-    with in_parallel(lambda: draw(folder / "figures", saved, figures)):  # the figures, while
-        played = report.playback_page(saved)  # this process records the playback
-    report.write(folder, writing=True, played=played)
+    if figures == "all":
+        from .report.saved import draw
+
+        with in_parallel(lambda: draw(folder / "figures", saved, figures)):
+            played = report.playback_page(saved)
+        report.write(folder, played=played, saved=saved)
+    else:
+        report.write(folder, saved=saved)
 
 
 @contextlib.contextmanager

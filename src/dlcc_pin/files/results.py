@@ -297,7 +297,7 @@ def read_robot(folder: Path):
 def write_desired(folder: Path, desired) -> Path:
     """``desired.npz``: the desired motion (t, q, v, a) the figures draw against."""
     path = Path(folder) / "desired.npz"
-    np.savez_compressed(path, t=desired.t, q=desired.q, v=desired.v, a=desired.a)
+    np.savez(path, t=desired.t, q=desired.q, v=desired.v, a=desired.a)
     return path
 
 

@@ -98,7 +98,7 @@ class SimResult:
         """Write ``stem.npz`` (signals) and ``stem.json`` (status and settings)."""
         stem = Path(stem)
         arrays = {k: getattr(self, k) for k in self.ARRAYS if getattr(self, k) is not None}
-        np.savez_compressed(stem.with_suffix(".npz"), **arrays)
+        np.savez(stem.with_suffix(".npz"), **arrays)  # float samples barely compress (~25 %)
         stem.with_suffix(".json").write_text(dumps({"status": self.status, "info": self.info}))
         return stem.with_suffix(".npz"), stem.with_suffix(".json")
 
