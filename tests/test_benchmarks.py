@@ -53,7 +53,21 @@ def test_the_study_benchmark_reads_its_studies(bench):
     assert [len(s.points()) for s in studies.values()] == [9, 10]
 
 
-@pytest.mark.parametrize("name", ["controllers", "simulation", "dlcc", "scaling", "cli", "study"])
+def test_the_sizing_benchmarks_baseline_rebuilds_the_case_it_resizes(bench):
+    from dlcc_pin.analyses.sizing import resized
+    from dlcc_pin.files import config
+
+    sizing = bench("sizing")
+    path = sizing.ROOT / "examples/cases/double_pendulum.toml"
+    data = config.load_toml(path)
+    case = config.build(data, path.parent).case
+    rebuilt = sizing.rebuilt_per_size(data, path.parent)(case, ["joint1"], 1.3)
+    assert rebuilt.robot.motors.as_dict() == resized(case, ["joint1"], 1.3).robot.motors.as_dict()
+    assert rebuilt.desired is not case.desired  # the motion solved again, as before
+
+
+@pytest.mark.parametrize("name", ["controllers", "simulation", "dlcc", "scaling", "cli", "study",
+                                  "sizing", "paper"])
 def test_the_report_renders_each_stored_result(bench, name):
     path = BENCHMARKS / "results" / f"{name}.json"
     if not path.exists():

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import ONE_LINK_CASE, one_link_urdf
 
@@ -89,6 +90,25 @@ def test_motor_sizing_finds_the_smallest_scale(study_file):
         d = copy.deepcopy(data)
         d["robot"]["motors"] = {"shoulder": [20.0 * result["scale"] * factor, 1e6]}
         assert run(config.build(d, folder).case, 3.0).feasible is feasible
+
+
+def test_a_resized_case_is_the_case_file_with_the_scaled_motors(study_file):
+    """What each sizing run simulates (the case's motors scaled in place, the motion kept) is
+    what the case file with the scaled motor table builds."""
+    from dlcc_pin.analyses.sizing import resized
+
+    folder = study_file.parent
+    data = config.load_toml(folder / "case.toml")
+    case = config.build(data, folder).case
+    scaled = resized(case, ["shoulder"], 1.37)
+    d = copy.deepcopy(data)
+    d["robot"]["motors"] = {"shoulder": case.robot.motors.specs[0].scaled(1.37).as_dict()}
+    rebuilt = config.build(d, folder).case
+    assert scaled.robot.motors.as_dict() == rebuilt.robot.motors.as_dict()
+    assert np.allclose(scaled.weights(scaled.robot)[1], rebuilt.weights(rebuilt.robot)[1])
+    assert scaled.desired is case.desired  # nothing solved again
+    a, b = run(scaled, 3.5), run(rebuilt, 3.5)
+    assert a.check.margin == pytest.approx(b.check.margin, abs=1e-12)
 
 
 def test_bad_axes_are_named(study_file):

@@ -10,9 +10,9 @@ those), the largest of their factors is the first guess, and the bracket is buil
 
 from __future__ import annotations
 
-import copy
 import time
 from collections.abc import Iterable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -44,8 +44,8 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
     from ..capacity.sensitivity import required_scales
 
     folder = Path(folder)
-    motors = config.robot_from(case_data, folder).motors
     aim_case = config.build(case_data, folder).case
+    motors = aim_case.robot.motors
     started = time.perf_counter()
     first = run(aim_case, target_mass, progress=getattr(progress, "step", None))  # whole: the aim
     if hasattr(progress, "sized"):
@@ -70,15 +70,13 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
 
     def trial(scale: float, first_violation: bool):
         nonlocal runs
-        data = copy.deepcopy(case_data)
-        data["robot"]["motors"] = table(scale)
         runs += 1
         started = time.perf_counter()
-        cf = config.build(data, folder)
-        out = run(cf.case, target_mass, first_violation=first_violation, progress=step)
+        case = resized(aim_case, chosen, scale)
+        out = run(case, target_mass, first_violation=first_violation, progress=step)
         if hasattr(progress, "sized"):
             progress.sized(scale, out, time.perf_counter() - started, whole=not first_violation)
-        return out, cf.case
+        return out, case
 
     def verdict(scale: float):
         return trial(scale, True)[0]  # only asks whether it fails
@@ -101,6 +99,14 @@ def size_motors(case_data: dict, folder: str | Path, target_mass: float,
                 "binding": check.binding.as_dict() | {"margin": check.margin},
                 "margins": check.margins, "_trial": final, "_case": case}
     return out
+
+
+def resized(case, joints, scale: float):
+    """``case`` with the torque limits of ``joints`` times ``scale``: the same desired motion,
+    model and settings (a resized motor changes no kinematics, so nothing is solved again)."""
+    robot = case.robot
+    motors = robot.motors.scaled({n: scale for n in joints})
+    return replace(case, robot=replace(robot, motors=motors))
 
 
 def _bracket(verdict, guess: float, at_one, max_scale: float, target_mass: float):
