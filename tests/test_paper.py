@@ -84,7 +84,9 @@ def test_each_variant_is_a_result_folder_of_its_own(reproduced):
     assert results.read(folder).folder.name == "as_written_lqr"  # what `dlcc plot` shows
     for member in ("as_written_lqr", *summary["variants"]):
         saved = results.read(folder / member)
-        assert saved.run is not None and len(list((folder / member / "figures").glob("*.png"))) >= 5
+        page = (folder / member / "report.html").read_text()
+        assert saved.run is not None and 'id="dlcc-charts"' in page  # its figures, in the page
+        assert all(f'id="fig-{stem}"' in page for stem in ("margins", "path", "torques"))
     if VARIANTS[name]:
         gravity = summary["variants"]["gravity_ff"]
         assert gravity["feedforward"] == "gravity" and gravity["weight_scale"] == 1.0

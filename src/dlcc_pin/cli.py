@@ -118,6 +118,8 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--dt", type=float, default=1e-3, help="integration step and control "
                        "period, s (default 1e-3)")
     paper.add_argument("--tol", type=float, default=0.01, help="search tolerance, kg")
+    paper.add_argument("--workers", type=_positive_int,
+                       help="local processes (default: one per core, at most 2; 1: serial)")
     paper.set_defaults(func=_paper)
 
     run = sub.add_parser("run", help="DLCC of any robot and task described by a case file")
@@ -286,10 +288,10 @@ def _output_options(parser: argparse.ArgumentParser) -> None:
                         help="replace an existing result folder (only one this tool wrote)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--figures", choices=["none", "basic", "all"], default="basic",
-                        help="basic: the core figures and report.html; all: also the margins "
-                        "along the run, joint errors, the search, the arm at eight instants; "
-                        "none: no figures, no report (fastest; `dlcc plot` / `dlcc report` make "
-                        "them later) (default basic)")
+                        help="basic: report.html, its figures drawn in the page from the run's "
+                        "data (`dlcc plot` writes them as PNG); all: also every figure as PNG in "
+                        "figures/, the arm at eight instants among them; none: no report "
+                        "(fastest; `dlcc plot` / `dlcc report` make them later) (default basic)")
 
 
 def _paper(args) -> int:
@@ -303,7 +305,8 @@ def _paper(args) -> int:
                         "lqr, separated by commas")
     summaries = paper.reproduce_all(cases, args.out, kinds, args.force, dt=args.dt,
                                     control_period=args.dt, tol=args.tol, progress=_Progress(),
-                                    variants=not args.no_variants, figures=args.figures)
+                                    variants=not args.no_variants, figures=args.figures,
+                                    workers=args.workers)
     if args.json:
         _print_json(summaries)
     else:
@@ -409,12 +412,17 @@ def _run(args) -> int:
         overrides.setdefault("search", {})["max_mass"] = args.payload_max
     if args.sensitivities:
         overrides.setdefault("search", {})["sensitivities"] = "full"
+
+    def verdict(result, folder):  # the moment the search ends; the folder is written next
+        if not args.json:
+            print(f"{result.summary()} -> {folder}", flush=True)
+
     result, folder = run_case(args.case, args.out, overrides, args.force, _Progress(),
-                              figures=args.figures)
+                              figures=args.figures, announce=verdict)
     if args.json:
         _print_json(result.as_dict())
-    else:
-        print(f"{result.summary()} -> {folder}")
+    elif args.figures != "none":
+        print(f"  report: {folder / 'report.html'}")
     return EXIT_OK
 
 

@@ -6,12 +6,13 @@ predictions (:func:`predictions`) and its figures numbered as in the paper."""
 from __future__ import annotations
 
 import contextlib
-from dataclasses import replace
+import os
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .analyses.fit import fit_weight_scale, scaled, sweep
+from .analyses.fit import dlcc_at, expected, fit_weight_scale, scaled
 from .capacity.dlcc import Case, DLCCResult, search
 from .control.sdre import ControllerSpec
 from .errors import DlccError, SearchError, TaskError
@@ -182,11 +183,19 @@ def member_name(kind: str) -> str:
 
 def reproduce_all(names, out: Path, controllers=("exact", "series"), force: bool = False,
                   dt: float = 1e-3, control_period: float = 1e-3, tol: float = 0.01,
-                  progress=None, variants: bool = True, figures: str = "basic") -> dict:
+                  progress=None, variants: bool = True, figures: str = "basic",
+                  workers: int | None = None) -> dict:
     """:func:`reproduce` for each case, each written atomically as a result collection
     ``out/<case>`` whose primary result is the paper-faithful run with ``controllers[0]`` (all
     output folders are checked before the first simulation). ``figures``: none, basic or all
-    (:func:`jobs.run_case`); with basic or all each collection gets an index ``report.html``."""
+    (:func:`jobs.run_case`); with basic or all each collection gets an index ``report.html``.
+
+    The cases' work runs on ``workers`` forked processes (default: one per core, at most two;
+    1: all in this one), which inherit the cases, their desired motions solved once here:
+    each weight fit first, and the variants that do not need it; then, as each fit ends,
+    everything that needs only its scale (the other controllers, the weight curve's points,
+    the paper's figures, the variants at the fitted scale), each result folder written by the
+    process that searched it."""
     from .jobs import check_figures
     from .report import html as report
 
@@ -197,10 +206,10 @@ def reproduce_all(names, out: Path, controllers=("exact", "series"), force: bool
     with contextlib.ExitStack() as stack:
         writers = {name: stack.enter_context(ResultWriter(out, name, force, kind="collection"))
                    for name in names}
-        summaries = {}
-        for name, writer in writers.items():
-            summaries[name] = reproduce(name, writer.folder, controllers, dt, control_period, tol,
-                                        progress, variants, figures)
+        plans = {name: _Plan.of(name, writer.folder, controllers, dt, control_period, tol,
+                                variants, figures) for name, writer in writers.items()}
+        summaries = _reproduce(plans, progress, workers)
+        for writer in writers.values():
             if figures != "none":
                 report.write_index(writer.folder, primary=member_name(controllers[0]),
                                    rewrite_members=False)
@@ -213,9 +222,227 @@ def _say(progress, text: str) -> None:
         progress.stage(text)
 
 
+@dataclass
+class _Plan:
+    """One paper case's reproduction: where it is written, its settings, and its cases built
+    (desired motions solved) before the work is shared out.
+
+    ``base``: eq. 20 as written with ``controllers[0]`` at Bryson's R (the fit scales it);
+    ``variants``: (what, case, R scale or "fitted", timing) of each variant to run."""
+
+    name: str
+    folder: Path
+    controllers: tuple
+    tol: float
+    figures: str
+    base: Case
+    variants: dict
+
+    @classmethod
+    def of(cls, name, folder, controllers, dt, control_period, tol, variants, figures):
+        base = case(name, dt, control_period,
+                    ControllerSpec(kind=controllers[0], feedforward=AS_WRITTEN))
+        cases = {}
+        for variant in CASE_VARIANTS[name] if variants else ():
+            what, feedforward, r_scale, timing = VARIANTS[variant]
+            c = base if timing == "rest_to_rest" else case(name, dt, control_period,
+                                                           base.controller, base.robot,
+                                                           task=timing)
+            c = replace(c, controller=replace(c.controller, feedforward=feedforward))
+            cases[variant] = (what, c, r_scale, timing)
+        return cls(name, Path(folder), controllers, tol, figures, base, cases)
+
+
+_PLANS: dict[str, _Plan] = {}  # the reproduction under way: what forked workers inherit
+_PROGRESS = None
+
+
+def _reproduce(plans: dict, progress, workers: int | None) -> dict:
+    """Every case's reproduction (:func:`reproduce`), its work shared over ``workers``."""
+    global _PROGRESS
+    count = min(2, os.cpu_count() or 1) if workers is None else workers
+    _PLANS.update(plans)
+    _PROGRESS = progress if count < 2 else _Lines(progress)
+    try:
+        with _processes(count) as pool:
+            fits = {name: _submit(pool, _fit, name) for name in plans}
+            early = {name: {v: _submit(pool, _variant, name, v, None) for v, (_, _, r, _) in
+                            plan.variants.items() if r != "fitted"} for name, plan in plans.items()}
+            after = {name: _after_fit(plans[name], fits[name].get(), pool) for name in plans}
+            return {name: _summary(plans[name], *after[name], early[name]) for name in plans}
+    finally:
+        _PLANS.clear()
+        _PROGRESS = None
+
+
+class _Lines:
+    """What a worker process says: the stages and each search of a weight fit, a line each (no
+    per-run bars: two processes share the terminal)."""
+
+    def __init__(self, progress):
+        self.progress = progress
+
+    def stage(self, text: str) -> None:
+        _say(self.progress, text)
+
+    def fit(self, point) -> None:
+        if hasattr(self.progress, "fit"):
+            self.progress.fit(point)
+
+
+@contextlib.contextmanager
+def _processes(count: int):
+    """A pool of ``count`` forked processes, or None (the work is done here) where there is one
+    core or no fork."""
+    import multiprocessing
+
+    if count < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        yield None
+        return
+    with multiprocessing.get_context("fork").Pool(count) as pool:
+        yield pool
+
+
+class _Done:
+    """A task done in this process, as a pool's result is read."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def get(self):
+        return self.value
+
+
+def _submit(pool, task, *args):
+    return _Done(task(*args)) if pool is None else pool.apply_async(task, args)
+
+
+def _fit(name: str):
+    """The weight fit of eq. 20 as written (:func:`reproduce`, step 1)."""
+    plan, progress = _PLANS[name], _PROGRESS
+    target = PAPER_RESULTS[name]["dlcc_kg"]
+    _say(progress, f"{name}: fitting the weight scale to the paper's {target} kg (warm start R x "
+                   f"{FITTED_SCALE[name]:g})")
+    fit = fit_weight_scale(plan.base, target, tol=plan.tol, ftol=2 * plan.tol,
+                           scale0=FITTED_SCALE[name], factor=WARM_FACTOR, require_bracket=True,
+                           progress=getattr(progress, "fit", None),
+                           search_progress=None if isinstance(progress, _Lines) else progress)
+    if fit.result is None or fit.result.at_dlcc is None or fit.result.at_dlcc.result is None:
+        raise DlccError(f"{name} as written: the weight fit has no run to report ({fit.message})")
+    return fit
+
+
+def _as_written(name: str, kind: str, scale: float, result=None,
+                start: float | None = None) -> dict:
+    """The paper-faithful result with controller ``kind`` at the fitted ``scale`` (``result``:
+    the fit's own search, else searched here, first at ``start`` kg), written as its member."""
+    plan, progress = _PLANS[name], _PROGRESS
+    c = scaled(plan.base, scale)
+    c = replace(c, controller=replace(c.controller, kind=kind))
+    if result is None:
+        _say(progress, f"{name}: as written with the {kind} controller at R x {scale:.4g}")
+        result = _searched(c, plan.tol, _search_progress(progress), f"{name} as written ({kind})",
+                           start)
+    _write_member(plan.folder, member_name(kind), c, result, f"as written: eq. 20 without "
+                  f"feedforward, R = {scale:.4g} x Bryson's R (fitted), {kind} controller",
+                  plan.figures)
+    return result_summary(result, result.at_dlcc.result) | {
+        "controller": kind, "weight_scale": scale, "feedforward": AS_WRITTEN}
+
+
+def _curve_point(name: str, scale: float, start: float | None):
+    """One point of the DLCC against the weight scale (series SDRE, CURVE_TOL)."""
+    plan = _PLANS[name]
+    series = replace(plan.base, controller=replace(plan.base.controller, kind="series"))
+    return dlcc_at(series, scale, CURVE_TOL, start=start)[0]
+
+
+def _variant(name: str, variant: str, scale: float | None) -> dict:
+    """One variant (VARIANTS) searched and written as its member; ``scale``: the fitted scale
+    for a variant at the fitted R."""
+    plan, progress = _PLANS[name], _PROGRESS
+    what, c, r_scale, timing = plan.variants[variant]
+    r_scale = scale if r_scale == "fitted" else r_scale
+    c = replace(c, controller=replace(c.controller, r_scale=r_scale))
+    _say(progress, f"{name}: variant {variant}")
+    result = _searched(c, plan.tol, _search_progress(progress), f"{name} variant {variant}")
+    _write_member(plan.folder, variant, c, result, what, plan.figures)
+    entry = {"description": what, "controller": c.controller.kind,
+             "feedforward": c.controller.feedforward,
+             "weight_scale": r_scale, "task": timing, "folder": variant}
+    if result.at_dlcc is not None and result.at_dlcc.result is not None:
+        entry |= result_summary(result, result.at_dlcc.result)
+        if timing != "rest_to_rest":
+            entry["predictions"] = predictions(c, result)
+    else:
+        entry |= {"dlcc_kg": result.dlcc, "binding": result.binding.as_dict()}
+    return entry
+
+
+def _figures(name: str, fit, curve=None) -> list[Path]:
+    """The paper's figures of the fitted run (or with ``curve``, ``weight_fit.png``)."""
+    from .report import plots
+    from .report.signals import header
+
+    plan = _PLANS[name]
+    faithful, run = scaled(plan.base, fit.scale), fit.result.at_dlcc.result
+    out = plan.folder / "figures"
+    if curve is not None:
+        target = PAPER_RESULTS[name]["dlcc_kg"]
+        return [plots.save(plots.weight_fit(fit, curve, target_label=f"paper: {target:g} kg"),
+                           out / "weight_fit.png")]
+    title = plots.label(header(fit.result, run, f"{name}, as written"))
+    return paper_figures(name, run, faithful.robot, faithful.delta, out, faithful.desired,
+                         title=title, binding=fit.result.binding)
+
+
+def _search_progress(progress):
+    return None if isinstance(progress, _Lines) else progress
+
+
+def _after_fit(plan: _Plan, fit, pool):
+    """What follows a case's fit, submitted: the other controllers (each started at the fit's
+    DLCC), the weight curve's points (each at the DLCC the fit's searches expect there), the
+    paper's figures and the variants at the fitted scale; the primary member written here."""
+    name, kind = plan.name, plan.controllers[0]
+    others = {k: _submit(pool, _as_written, name, k, fit.scale, None, fit.result.dlcc)
+              for k in plan.controllers[1:]}
+    _say(_PROGRESS, f"{name}: the DLCC against the weight scale, R x {fit.scale:.3g} times "
+                    f"{', '.join(f'{f:g}' for f in CURVE)} (series SDRE, tol {CURVE_TOL} kg)")
+    curve = [_submit(pool, _curve_point, name, fit.scale * f, expected(fit.curve, fit.scale * f))
+             for f in CURVE]
+    figures = _submit(pool, _figures, name, fit) if plan.figures != "none" else None
+    fitted = {v: _submit(pool, _variant, name, v, fit.scale) for v, (_, _, r, _) in
+              plan.variants.items() if r == "fitted"}
+    primary = _as_written(name, kind, fit.scale, fit.result)
+    return fit, primary, others, curve, figures, fitted
+
+
+def _summary(plan: _Plan, fit, primary, others, curve, figures, fitted, early) -> dict:
+    """``summary.json`` of a case once its tasks are done (:func:`reproduce`); the weight
+    curve's figure drawn here."""
+    name, kind = plan.name, plan.controllers[0]
+    summary = {"case": name, "paper": PAPER_RESULTS[name],
+               "paper_faithful": _faithful(fit, kind), "weight_fit": fit.as_dict(),
+               "results": {member_name(kind): primary} | {
+                   member_name(k): task.get() for k, task in others.items()}}
+    summary["predictions"] = predictions(scaled(plan.base, fit.scale), fit.result)
+    points = [task.get() for task in curve]
+    summary["weight_curve"] = [p.as_dict() for p in points]
+    files = []
+    if figures is not None:
+        files = figures.get() + _figures(name, fit, points)
+    summary["figures"] = [str(f.relative_to(plan.folder)) for f in files]
+    variants = {**{v: t.get() for v, t in early.items()}, **{v: t.get() for v, t in fitted.items()}}
+    summary["variants"] = {v: variants[v] for v in plan.variants}
+    summary["assumptions"] = "models/urdf/README.md"
+    write_text(plan.folder / "summary.json", dumps(summary))
+    return summary
+
+
 def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: float = 1e-3,
               control_period: float = 1e-3, tol: float = 0.01, progress=None,
-              variants: bool = True, figures: str = "basic") -> dict:
+              variants: bool = True, figures: str = "basic", workers: int | None = None) -> dict:
     """The paper's case ``name`` as written, with its variants, into ``folder``.
 
     1. The weight scale: :func:`fit.fit_weight_scale` of eq. 20 without feedforward with
@@ -231,79 +458,16 @@ def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: floa
 
     ``summary.json`` holds it all: ``paper_faithful``, ``weight_fit`` (every evaluation),
     ``results`` (per paper-faithful member), ``predictions``, ``variants``. ``figures``: none
-    (no figures, no reports), basic or all (each member's figures and report.html, as
-    :func:`jobs.write_member` writes them; the paper's figures with basic or all).
+    (no figures, no reports), basic or all (each member's report.html, as
+    :func:`jobs.write_member` writes it; the paper's figures with basic or all). ``workers``:
+    as :func:`reproduce_all` shares them.
     """
-    from .report import plots
-
-    folder = Path(folder)
-    kind = controllers[0]
-    target = PAPER_RESULTS[name]["dlcc_kg"]
-    base = case(name, dt, control_period, ControllerSpec(kind=kind, feedforward=AS_WRITTEN))
-    _say(progress, f"{name}: fitting the weight scale to the paper's {target} kg (warm start R x "
-                   f"{FITTED_SCALE[name]:g})")
-    fit = fit_weight_scale(base, target, tol=tol, ftol=2 * tol, scale0=FITTED_SCALE[name],
-                           factor=WARM_FACTOR, require_bracket=True,
-                           progress=getattr(progress, "fit", None), search_progress=progress)
-    if fit.result is None or fit.result.at_dlcc is None or fit.result.at_dlcc.result is None:
-        raise DlccError(f"{name} as written: the weight fit has no run to report ({fit.message})")
-    faithful = scaled(base, fit.scale)
-    results = {kind: (faithful, fit.result)}
-    for other in controllers[1:]:
-        _say(progress, f"{name}: as written with the {other} controller at R x {fit.scale:.4g}")
-        c = replace(faithful, controller=replace(faithful.controller, kind=other))
-        results[other] = (c, _searched(c, tol, progress, f"{name} as written ({other})"))
-    summary = {"case": name, "paper": PAPER_RESULTS[name],
-               "paper_faithful": _faithful(fit, kind), "weight_fit": fit.as_dict(),
-               "results": {}}
-    for k, (c, result) in results.items():
-        member = member_name(k)
-        _write_member(folder, member, c, result, f"as written: eq. 20 without feedforward, R = "
-                      f"{fit.scale:.4g} x Bryson's R (fitted), {k} controller", figures)
-        summary["results"][member] = result_summary(result, result.at_dlcc.result) | {
-            "controller": k, "weight_scale": fit.scale, "feedforward": AS_WRITTEN}
-    summary["predictions"] = predictions(faithful, fit.result)
-    run_at_dlcc = fit.result.at_dlcc.result
-    _say(progress, f"{name}: the DLCC against the weight scale, R x {fit.scale:.3g} times "
-                   f"{', '.join(f'{f:g}' for f in CURVE)} (series SDRE, tol {CURVE_TOL} kg)")
-    curve = sweep(replace(base, controller=replace(base.controller, kind="series")),
-                  [fit.scale * f for f in CURVE], CURVE_TOL)
-    summary["weight_curve"] = [p.as_dict() for p in curve]
-    files = []
-    if figures != "none":
-        title = plots.header(fit.result, run_at_dlcc, f"{name}, as written")
-        files = paper_figures(name, run_at_dlcc, faithful.robot, faithful.delta,
-                              folder / "figures", faithful.desired, title=title,
-                              binding=fit.result.binding)
-        files.append(plots.save(plots.weight_fit(fit, curve, target_label=f"paper: {target:g} kg"),
-                                folder / "figures" / "weight_fit.png"))
-    summary["figures"] = [str(f.relative_to(folder)) for f in files]
-    summary["variants"] = {}
-    for variant in CASE_VARIANTS[name] if variants else ():
-        what, feedforward, r_scale, timing = VARIANTS[variant]
-        r_scale = fit.scale if r_scale == "fitted" else r_scale
-        _say(progress, f"{name}: variant {variant}")
-        c = base if timing == "rest_to_rest" else case(name, dt, control_period, base.controller,
-                                                       base.robot, task=timing)
-        c = replace(c, controller=replace(c.controller, feedforward=feedforward, r_scale=r_scale))
-        result = _searched(c, tol, progress, f"{name} variant {variant}")
-        _write_member(folder, variant, c, result, what, figures)
-        entry = {"description": what, "controller": kind, "feedforward": feedforward,
-                 "weight_scale": r_scale, "task": timing, "folder": variant}
-        if result.at_dlcc is not None and result.at_dlcc.result is not None:
-            entry |= result_summary(result, result.at_dlcc.result)
-            if timing != "rest_to_rest":
-                entry["predictions"] = predictions(c, result)
-        else:
-            entry |= {"dlcc_kg": result.dlcc, "binding": result.binding.as_dict()}
-        summary["variants"][variant] = entry
-    summary["assumptions"] = "models/urdf/README.md"
-    write_text(folder / "summary.json", dumps(summary))
-    return summary
+    plan = _Plan.of(name, folder, tuple(controllers), dt, control_period, tol, variants, figures)
+    return _reproduce({name: plan}, progress, workers)[name]
 
 
-def _searched(c: Case, tol: float, progress, what: str):
-    result = search(c, tol=tol, progress=progress)
+def _searched(c: Case, tol: float, progress, what: str, start: float | None = None):
+    result = search(c, tol=tol, progress=progress, start=start)
     if result.at_dlcc is None or result.at_dlcc.result is None:
         raise DlccError(f"{what}: the closed loop diverges even without payload "
                         f"({result.binding.reason}); choose another controller or softer weights")

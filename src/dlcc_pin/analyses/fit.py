@@ -28,11 +28,14 @@ The root find (:func:`fit_weight_scale`) solves DLCC(s) = target in u = log(s):
    the bracket is narrower than ``xtol`` in log(s). Regula falsi needs no monotonicity inside the
    bracket; where the curve is not monotone it returns one crossing, and the curve shows all.
 
-A warm start (``scale0`` from an earlier fit, a small ``factor``) with ``require_bracket`` makes
-the fit cheap and still checked: a first search that already meets the target does not end the
-fit; the bracketing goes on until the sign of DLCC - target changes, so the result always comes
-with a bracket that holds the crossing (typically 2-3 searches when the warm start is good; when
-it is off, the doubling steps still reach the crossing).
+Each search starts at the DLCC the fit expects there (the target first, then :func:`expected`
+from the searches made), so that it brackets its DLCC in two or three runs instead of climbing
+down from the open-loop bound. A warm start (``scale0`` from an earlier fit, a small ``factor``)
+with ``require_bracket`` makes the fit cheap and still checked: a first search that already
+meets the target does not end the fit; the bracketing goes on until the sign of DLCC - target
+changes, so the result always comes with a bracket that holds the crossing (typically 2-3
+searches when the warm start is good; when it is off, the doubling steps still reach the
+crossing).
 """
 
 from __future__ import annotations
@@ -129,9 +132,25 @@ def dlcc_at(case: Case, scale: float, tol: float = 0.02, **search_options):
                     int(result.simulations), time.perf_counter() - start), result
 
 
-def sweep(case: Case, scales, tol: float = 0.02, **search_options) -> list[FitPoint]:
-    """DLCC at each of ``scales`` (for a figure of DLCC against the weight scale)."""
-    return [dlcc_at(case, s, tol, **search_options)[0] for s in scales]
+def sweep(case: Case, scales, tol: float = 0.02, known=(), **search_options) -> list[FitPoint]:
+    """DLCC at each of ``scales`` (for a figure of DLCC against the weight scale), each search
+    started where ``known`` points (e.g. a fit's curve) put it (:func:`expected`)."""
+    return [dlcc_at(case, s, tol, start=expected(known, s), **search_options)[0] for s in scales]
+
+
+def expected(points, scale: float) -> float | None:
+    """The DLCC at ``scale`` as the searched ``points`` (FitPoints) suggest: linear in (log
+    scale, log DLCC) through the two nearest, the nearest alone when there is one; None without
+    any. A search's first payload, nothing more: the search still brackets its own DLCC."""
+    known = sorted((abs(np.log(p.scale / scale)), p) for p in points
+                   if not p.reason and p.dlcc > 0)
+    if not known:
+        return None
+    if len(known) == 1 or known[0][1].scale == known[1][1].scale:
+        return known[0][1].dlcc
+    (_, a), (_, b) = known[:2]
+    slope = np.log(b.dlcc / a.dlcc) / np.log(b.scale / a.scale)
+    return float(a.dlcc * (scale / a.scale) ** slope)
 
 
 def fit_weight_scale(case: Case, target: float, *, tol: float = 0.02, ftol: float | None = None,
@@ -170,8 +189,10 @@ def fit_weight_scale(case: Case, target: float, *, tol: float = 0.02, ftol: floa
         if len(curve) >= max_searches:
             raise SearchError(f"the weight fit did not converge within {max_searches} DLCC "
                               "searches; raise max_searches or ftol")
-        point, result = dlcc_at(case, float(np.exp(u)), tol, progress=search_progress,
-                                **search_options)
+        scale = float(np.exp(u))
+        start = expected(curve, scale) if curve else target  # the warm start expects the target
+        point, result = dlcc_at(case, scale, tol, progress=search_progress,
+                                **({"start": start} | search_options))
         curve.append(point)
         if result is not None:
             results[point.scale] = result
