@@ -3,14 +3,16 @@
 Usage: python benchmarks/cli.py   (writes benchmarks/results/cli.json)
 
 Each command runs in a fresh interpreter, twice: once plainly (its wall time, the number that
-counts), once with timers wrapped around its phases — the robot (URDF read and checked), the
-desired motion (inverse kinematics), the open-loop bounds, the search (its simulations), the
-figures and the writing of the result folder; what is left is imports and start-up. Also timed:
-`python -c "import dlcc_pin"` and `dlcc --help`, each less a bare `python -c pass` measured in
-the same run.
+counts, and when its DLCC line came out: the verdict), once with timers wrapped around its
+phases — the robot (URDF read and checked), the desired motion (inverse kinematics), the
+open-loop bounds, the search (its simulations), the figures and report, and the writing of the
+result folder; what is left is imports and start-up (`dlcc paper` is timed by phase with
+--workers 1, so that every search runs in the timed process). Also timed: `python -c "import
+dlcc_pin"` and `dlcc --help`, each less a bare `python -c pass` measured in the same run.
 
-Targets (issue 18): wall time <= 1.5 x search + 0.5 s; import <= 0.3 s; --help <= 0.5 s; the
-inverse kinematics <= 10 % of one simulation's time.
+Targets (issues 18 and 29): wall time <= 1.5 x search + 0.5 s with the default output (the
+report, its figures drawn in the page); import <= 0.3 s; --help <= 0.5 s; the inverse
+kinematics <= 10 % of one simulation's time.
 """
 
 from __future__ import annotations
@@ -81,23 +83,35 @@ sys.exit(code)
 
 
 def wall(argv: list[str]) -> float:
-    start = time.perf_counter()
-    subprocess.run(argv, check=True, capture_output=True, cwd=tempfile.gettempdir())
-    return time.perf_counter() - start
+    return timed(argv)[0]
+
+
+def timed(argv: list[str]) -> tuple[float, float | None]:
+    """(wall time, when the first DLCC line came out on stdout, s) of a command."""
+    start, verdict = time.perf_counter(), None
+    with subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                          cwd=tempfile.gettempdir()) as process:
+        for line in process.stdout:
+            if verdict is None and "DLCC =" in line:
+                verdict = time.perf_counter() - start
+    if process.returncode:
+        raise subprocess.CalledProcessError(process.returncode, argv)
+    return time.perf_counter() - start, verdict
 
 
 def measure(name: str, args: list[str]) -> dict:
     with tempfile.TemporaryDirectory() as out:
         argv = [*args, "--out", out, "--force"]
-        plain = wall([sys.executable, "-m", "dlcc_pin.cli", *argv])
+        plain, verdict = timed([sys.executable, "-m", "dlcc_pin.cli", *argv])
+        phased = argv + (["--workers", "1"] if args[0] == "paper" else [])
         script = INSTRUMENT.replace("PHASES.items()", f"{PHASES!r}.items()").replace(
-            "ARGV", repr(argv))
+            "ARGV", repr(phased))
         done = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True,
                               text=True, cwd=tempfile.gettempdir())
     spent = json.loads(done.stdout.split("PHASES", 1)[1])
     phases = {p: spent.get(p, 0.0) for p in PHASES}
     search = phases["search"]  # the search loop; its bounds are their own phase
-    row = {"command": name, "wall_s": plain, "search_s": search,
+    row = {"command": name, "wall_s": plain, "verdict_s": verdict, "search_s": search,
            "simulations": spent["simulations"], **{f"{p}_s": v for p, v in phases.items()},
            "imports_and_other_s": max(spent["total"] - sum(phases.values()), 0.0)}
     row["target_s"] = 1.5 * search + 0.5
@@ -112,7 +126,7 @@ def main():
     help_ = min(wall([sys.executable, "-m", "dlcc_pin.cli", "--help"]) for _ in range(5)) - bare
     api = min(wall([sys.executable, "-c", API]) for _ in range(5)) - bare
     rows = [measure(name, args) for name, args in COMMANDS.items()]
-    print(table(rows, ["command", "wall_s", "search_s", "simulations", "robot_s",
+    print(table(rows, ["command", "wall_s", "verdict_s", "search_s", "simulations", "robot_s",
                        "desired motion_s", "bounds_s", "figures_s", "writing_s",
                        "imports_and_other_s", "target_s"]))
     targets = [f"import dlcc_pin: {imports:.3f} s (target <= 0.3 s): "
@@ -121,6 +135,10 @@ def main():
                f"what a run imports ({API!r}, Pinocchio and scipy.linalg with it): {api:.3f} s "
                "(no target; `import dlcc_pin` alone loads each name on its first use)"]
     for r in rows:
+        if r["command"].startswith(("ur5", "mobile")):
+            targets.append(f"{r['command']}: the verdict printed at {r['verdict_s']:.2f} s, "
+                           f"{r['wall_s'] - r['verdict_s']:.2f} s before the command ends "
+                           "(the result folder written after it)")
         targets.append(f"{r['command']}: wall {r['wall_s']:.2f} s against 1.5 x search "
                        f"{r['search_s']:.2f} s + 0.5 s = {r['target_s']:.2f} s: "
                        f"{'met' if r['wall_s'] <= r['target_s'] else 'not met'}")

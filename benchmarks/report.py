@@ -78,12 +78,14 @@ def scaling(data) -> list[str]:
 
 def cli(data) -> list[str]:
     lines = ["Where a command's time goes, against the search it exists to run (fresh interpreter "
-             "each; `benchmarks/cli.py`):", "",
-             "| command | wall (s) | search (s) | simulations | robot | desired motion | bounds | "
-             "figures | writing | imports and other | target (s) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "each; the verdict: when the DLCC line came out; figures: the report and its "
+             "figures; `benchmarks/cli.py`):", "",
+             "| command | wall (s) | verdict (s) | search (s) | simulations | robot | desired "
+             "motion | bounds | figures | writing | imports and other | target (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in data["rows"]:
-        lines.append(f"| {r['command']} | {r['wall_s']:.2f} | {r['search_s']:.2f} | "
+        verdict = f"{r['verdict_s']:.2f}" if r.get("verdict_s") is not None else "-"
+        lines.append(f"| {r['command']} | {r['wall_s']:.2f} | {verdict} | {r['search_s']:.2f} | "
                      f"{r['simulations']} | {r['robot_s']:.2f} | {r['desired motion_s']:.2f} | "
                      f"{r['bounds_s']:.2f} | {r['figures_s']:.2f} | {r['writing_s']:.2f} | "
                      f"{r['imports_and_other_s']:.2f} | {r['target_s']:.2f} |")
@@ -102,6 +104,36 @@ def study(data) -> list[str]:
     return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
 
 
+def sizing(data) -> list[str]:
+    lines = ["What each run of `dlcc size` costs against its first (the aim, a whole run at the "
+             "target payload), with the case rebuilt for every trial size (as before) and "
+             "resized in place, in the same run (`benchmarks/sizing.py`):", "",
+             "| case | mode | factor | runs | first run (s) | largest later run (s) | ratio | "
+             "wall (s) |", "|---|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['case']} | {r['mode']} | {r['scale']:.4f} | {r['runs']} | "
+                     f"{r['first_s']:.2f} | {r['largest_later_s']:.2f} | {r['ratio']:.2f}x | "
+                     f"{r['wall_s']:.1f} |")
+    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+
+
+def paper(data) -> list[str]:
+    lines = ["`dlcc paper all` on one process and on the default workers, in the same run "
+             "(CPU: the command and its workers; `benchmarks/paper.py`):", "",
+             "| mode | wall (s) | CPU (s) | cores used | 6R DLCC (kg) | mobile DLCC (kg) |",
+             "|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['mode']} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | "
+                     f"{r['cores_used']:.2f} | {r['sixr_kg']:.3f} | {r['mobile_kg']:.3f} |")
+    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+
+
+def optimize(data) -> list[str]:
+    """The optimize benchmark's own targets (its script says what it measures)."""
+    return (["`dlcc optimize` at its defaults (`benchmarks/optimize.py`):", ""]
+            + [f"- {t}" for t in data.get("targets", [])] + [""])
+
+
 def _threads(by_setting: dict) -> str:
     """The BLAS threading of the scripts, e.g. ``1 (controllers), OpenBLAS default (the rest)``."""
     if len(by_setting) == 1:
@@ -112,7 +144,8 @@ def _threads(by_setting: dict) -> str:
 def main():
     parts, machine, threads = [], None, {}
     for name, render in (("controllers", controllers), ("simulation", simulation),
-                         ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study)):
+                         ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study),
+                         ("sizing", sizing), ("paper", paper), ("optimize", optimize)):
         data = load(name)
         if data:
             machine = machine or data["machine"]
