@@ -401,10 +401,13 @@ def _search_progress(progress):
 
 
 def _after_fit(plan: _Plan, fit, pool):
-    """What follows a case's fit, submitted: the other controllers (each started at the fit's
-    DLCC), the weight curve's points (each at the DLCC the fit's searches expect there), the
-    paper's figures and the variants at the fitted scale; the primary member written here."""
+    """What follows a case's fit, submitted: the variants at the fitted scale, the other
+    controllers (each started at the fit's DLCC), the weight curve's points (each at the DLCC
+    the fit's searches expect there) and the paper's figures; the primary member written
+    here."""
     name, kind = plan.name, plan.controllers[0]
+    fitted = {v: _submit(pool, _variant, name, v, fit.scale) for v, (_, _, r, _) in
+              plan.variants.items() if r == "fitted"}  # the longest task first
     others = {k: _submit(pool, _as_written, name, k, fit.scale, None, fit.result.dlcc)
               for k in plan.controllers[1:]}
     _say(_PROGRESS, f"{name}: the DLCC against the weight scale, R x {fit.scale:.3g} times "
@@ -412,8 +415,6 @@ def _after_fit(plan: _Plan, fit, pool):
     curve = [_submit(pool, _curve_point, name, fit.scale * f, expected(fit.curve, fit.scale * f))
              for f in CURVE]
     figures = _submit(pool, _figures, name, fit) if plan.figures != "none" else None
-    fitted = {v: _submit(pool, _variant, name, v, fit.scale) for v, (_, _, r, _) in
-              plan.variants.items() if r == "fitted"}
     primary = _as_written(name, kind, fit.scale, fit.result)
     return fit, primary, others, curve, figures, fitted
 
