@@ -1,6 +1,8 @@
 """Where the time of a `dlcc` command goes, against the DLCC search it exists to run.
 
-Usage: python benchmarks/cli.py   (writes benchmarks/results/cli.json)
+Usage: python benchmarks/cli.py [COMMAND ...]   (writes benchmarks/results/cli.json; with
+COMMAND names, e.g. ur5_line mobile_square, only those rows are measured again and the others are
+kept from the stored results, marked as from an earlier run)
 
 Each command runs in a fresh interpreter, twice: once plainly (its wall time, the number that
 counts, and when its DLCC line came out: the verdict), once with timers wrapped around its
@@ -24,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from common import table, write
+from common import RESULTS, table, write
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMANDS = {
@@ -125,7 +127,19 @@ def main():
     imports = min(wall([sys.executable, "-c", "import dlcc_pin"]) for _ in range(5)) - bare
     help_ = min(wall([sys.executable, "-m", "dlcc_pin.cli", "--help"]) for _ in range(5)) - bare
     api = min(wall([sys.executable, "-c", API]) for _ in range(5)) - bare
-    rows = [measure(name, args) for name, args in COMMANDS.items()]
+    chosen = sys.argv[1:] or list(COMMANDS)
+    unknown = [c for c in chosen if c not in COMMANDS]
+    if unknown:
+        raise SystemExit(f"unknown command {unknown[0]!r}; choose from {', '.join(COMMANDS)}")
+    stored, earlier = {}, []
+    if len(chosen) < len(COMMANDS) and (RESULTS / "cli.json").exists():
+        data = json.loads((RESULTS / "cli.json").read_text())
+        stored = {r["command"]: r | {"earlier_run": True} for r in data["rows"]
+                  if r["command"] not in chosen}
+        earlier = [t.removesuffix(" (earlier run)") + " (earlier run)" for t in data["targets"]
+                   if t.split(":")[0] in stored]
+    rows = [measure(name, args) if name in chosen else stored[name] for name, args in
+            COMMANDS.items() if name in chosen or name in stored]
     print(table(rows, ["command", "wall_s", "verdict_s", "search_s", "simulations", "robot_s",
                        "desired motion_s", "bounds_s", "figures_s", "writing_s",
                        "imports_and_other_s", "target_s"]))
@@ -135,6 +149,8 @@ def main():
                f"what a run imports ({API!r}, Pinocchio and scipy.linalg with it): {api:.3f} s "
                "(no target; `import dlcc_pin` alone loads each name on its first use)"]
     for r in rows:
+        if r.get("earlier_run"):
+            continue
         if r["command"].startswith(("ur5", "mobile")):
             targets.append(f"{r['command']}: the verdict printed at {r['verdict_s']:.2f} s, "
                            f"{r['wall_s'] - r['verdict_s']:.2f} s before the command ends "
@@ -145,6 +161,7 @@ def main():
         targets.append(f"{r['command']}: inverse kinematics {r['ik_share_of_a_simulation']:.0%} of "
                        f"one simulation (target <= 10 %): "
                        f"{'met' if r['ik_share_of_a_simulation'] <= 0.1 else 'not met'}")
+    targets += earlier
     print("\n".join(targets))
     record = {"rows": rows, "import_s": imports, "help_s": help_, "api_import_s": api,
               "targets": targets}

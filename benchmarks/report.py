@@ -85,7 +85,8 @@ def cli(data) -> list[str]:
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in data["rows"]:
         verdict = f"{r['verdict_s']:.2f}" if r.get("verdict_s") is not None else "-"
-        lines.append(f"| {r['command']} | {r['wall_s']:.2f} | {verdict} | {r['search_s']:.2f} | "
+        name = r["command"] + (" (earlier run)" if r.get("earlier_run") else "")
+        lines.append(f"| {name} | {r['wall_s']:.2f} | {verdict} | {r['search_s']:.2f} | "
                      f"{r['simulations']} | {r['robot_s']:.2f} | {r['desired motion_s']:.2f} | "
                      f"{r['bounds_s']:.2f} | {r['figures_s']:.2f} | {r['writing_s']:.2f} | "
                      f"{r['imports_and_other_s']:.2f} | {r['target_s']:.2f} |")

@@ -287,7 +287,7 @@ def test_the_charts_carry_the_run_itself(one_link_result):
 
     torque = figures["torques"]["panels"][0]
     t, use = decoded(torque["x"]), decoded(torque["lines"][0]["y"])
-    k = np.searchsorted(run.t, t - 1e-9)
+    k = np.abs(run.t[None, :] - t[:, None]).argmin(axis=1)  # the samples sent (as float32)
     bound = np.where(run.tau[k, 0] >= 0, run.upper[k, 0], -run.lower[k, 0])
     assert np.allclose(use, run.tau[k, 0] / bound, rtol=1e-5, atol=1e-6)
     peak = torque["marks"][0]
