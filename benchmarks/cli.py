@@ -134,7 +134,7 @@ def main():
     stored, earlier = {}, []
     if len(chosen) < len(COMMANDS) and (RESULTS / "cli.json").exists():
         data = json.loads((RESULTS / "cli.json").read_text())
-        stored = {r["command"]: r | {"earlier_run": True} for r in data["rows"]
+        stored = {r["command"]: {"verdict_s": None} | r | {"earlier_run": True} for r in data["rows"]
                   if r["command"] not in chosen}
         earlier = [t.removesuffix(" (earlier run)") + " (earlier run)" for t in data["targets"]
                    if t.split(":")[0] in stored]
