@@ -18,7 +18,8 @@ from dlcc_pin.errors import (
     RobotFileError,
     UnsupportedJoint,
 )
-from dlcc_pin.model.robot import describe
+from dlcc_pin.model.robot import RobotFileWarning
+from dlcc_pin.model.survey import describe
 
 ROOT = Path(__file__).resolve().parents[1]
 A1, A2, A3, A4, D1, D6 = 0.0365, 0.2515, 0.125, 0.092, 0.438, 0.1528
@@ -233,6 +234,23 @@ def test_impossible_inertia():
     text = SIXR_TEXT[:izz_at] + 'izz="100" x="' + SIXR_TEXT[izz_at + 5:]
     with pytest.raises(InertiaError, match="link2.*triangle"):
         load_robot(text)
+
+
+def test_round_off_in_a_published_inertia_is_kept_and_said_a_gross_one_refused():
+    start = SIXR_TEXT.index('<link name="link2">')
+    inertia_at = SIXR_TEXT.index("<inertia ", start)
+    end = SIXR_TEXT.index("/>", inertia_at) + 2
+
+    def with_moments(ixx, iyy, izz):
+        return (SIXR_TEXT[:inertia_at] + f'<inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" '
+                f'iyz="0" izz="{izz}"/>' + SIXR_TEXT[end:])
+
+    # a simulator package's arm: 0.003058 + 0.023644 < 0.0269 (0.74 % of the largest moment)
+    with pytest.warns(RobotFileWarning, match=r"link 'link2'.*off by 0\.74%.*round-off"):
+        robot = load_robot(with_moments(0.003058, 0.023644, 0.0269))
+    assert any("link2" in note and "0.74%" in note for note in robot.source["warnings"])
+    with pytest.raises(InertiaError, match=r"link2.*off by 8\.72%"):  # RTB's Puma 560 link 3
+        load_robot(with_moments(0.0125, 0.066, 0.086))
 
 
 def test_crossed_limits():

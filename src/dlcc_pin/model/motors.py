@@ -343,10 +343,10 @@ class Motors:
         """Viscous friction b brakes a joint of inertia I like exp(-t b / I), which RK4 at ``dt``
         follows only for dt b / I <= RK4_REAL_LIMIT: refuse a stiffer joint, naming it, the
         largest step and the data that would change it (``inertia``: M's diagonal, kg m^2)."""
+        if dt <= self.largest_viscous_step(inertia):
+            return
         rate = self.viscous / np.maximum(inertia, 1e-12)
         j = int(np.argmax(rate))
-        if rate[j] * dt <= RK4_REAL_LIMIT:
-            return
         name = self.names[j]
         raise MotorDataError(
             f"joint '{name}': its viscous friction {self.viscous[j]:g} N m s/rad against its "
@@ -354,6 +354,12 @@ class Motors:
             f"RK4 follows at dt = {dt * 1e3:g} ms; use [simulation] dt <= "
             f"{1e3 * RK4_REAL_LIMIT / rate[j]:.3g} ms, or give [robot.motors.{name}] a smaller "
             "viscous_friction, or its rotor_inertia and gear_ratio (the motor's reflected inertia)")
+
+    def largest_viscous_step(self, inertia: np.ndarray) -> float:
+        """The largest RK4 step (s) that follows every joint's viscous braking (inf without
+        viscous friction); ``inertia``: M's diagonal (kg m^2)."""
+        rate = float((self.viscous / np.maximum(inertia, 1e-12)).max(initial=0.0))
+        return RK4_REAL_LIMIT / rate if rate > 0 else np.inf
 
     def friction_smoothing(self, inertia: np.ndarray, dt: float) -> np.ndarray:
         """w_c per joint (rad/s): RK4's stability limit on dw/dt = -(c / (I w_c)) w is

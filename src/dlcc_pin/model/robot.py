@@ -26,7 +26,7 @@ from ..errors import (
     TaskError,
 )
 from . import urdf as urdf_file
-from .motors import ENVELOPE_FIELDS, EnvelopeKind, Motors, MotorSpec
+from .motors import EnvelopeKind, Motors, MotorSpec
 from .payload import Payload
 
 InertiaCheck = Literal["error", "warn"]
@@ -337,7 +337,7 @@ def _payload_frame(model: pin.Model, given: str | None, path: Path | None) -> tu
     is not a conventional flange name)."""
     if given is not None:
         return given, "given"
-    name, why = _pick_frame([(f.name, int(f.parentJoint)) for f in model.frames])
+    name, why = pick_frame([(f.name, int(f.parentJoint)) for f in model.frames])
     if name not in PAYLOAD_FRAMES:
         warnings.warn(f"{path or 'URDF'}: no payload_frame given: '{name}' carries the load "
                       f"({why})", RobotFileWarning, stacklevel=3)
@@ -416,151 +416,14 @@ def _set_limits(model: pin.Model, name: str, limits) -> None:
     model.lowerPositionLimit[iq], model.upperPositionLimit[iq] = lower, upper
 
 
-# ================================================================================ dlcc info
-
 PAYLOAD_FRAMES = ("tool0", "ee")  # tried in this order when no payload frame is given
 TOOL_NAMES = ("tcp", "end_effector", "flange", "tool")  # then frames named like these
-REACH_SAMPLES = 2000
 
 
-def describe(source, *, payload_frame: str | None = None, q=None, seed: int = 0,
-             q_label: str = "--q", **options) -> str:
-    """What ``dlcc info`` prints of a robot (a URDF path or string, a shipped or an
-    example-robot-data name): the payload frame (``payload_frame``, else ``tool0``, ``ee`` or
-    the last frame of the last moving link, and which), every joint (kind, position limits,
-    motor data and envelope), the frames, the moving mass, the payload frame's pose at the
-    neutral configuration and at ``q`` (one value per controlled joint), and the reach from
-    the first controlled joint over REACH_SAMPLES configurations inside the limits, next to the
-    chain's length (a bound). ``options``: :func:`load_robot`'s keywords (a case file's
-    ``[robot]``).
-
-    What a case would have to add is supplied here so that any robot can be described, and
-    said: a mimic joint is locked at 0 (or its nearest limit), a joint without a position range
-    gets +-pi, joints without motor data get a placeholder motor; joints without motor data
-    that carry every motorized joint (a wheeled base: x, y, heading) are shown as prescribed.
-    """
-    text, path, _ = urdf_file.read_source(source, options.get("package_dirs"))
-    root = urdf_file.parse(text, path)
-    options = {"inertia_check": "warn", **options}  # describe what no rigid body has, and say
-    notes, options = _info_options(root, options)
-    frames = _frame_names(text, options)
-    if payload_frame:
-        chosen, why = payload_frame, "given"
-    else:
-        chosen, why = _pick_frame(frames)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        robot = load_robot(source, payload_frame=chosen, **options)
-    notes += [str(w.message) for w in caught]
-    return _describe(robot, why, notes, frames, q, seed, q_label)
-
-
-def _info_options(root: ET.Element, options: dict) -> tuple[list[str], dict]:
-    """Fill in what loading needs and a URDF may lack; (notes saying what, the options)."""
-    notes = []
-    locked = dict(options.get("locked_joints") or {})
-    limits = {k: tuple(v) for k, v in (options.get("joint_limits") or {}).items()}
-    motors = dict(options.get("motors") or {})
-    prescribed = list(options.get("prescribed") or ())
-    joints = {j.get("name"): j for j in root.findall("joint")}  # not <transmission>'s
-    parent_of = {j.find("child").get("link"): j for j in joints.values()
-                 if j.find("child") is not None}
-    moving = [n for n, j in joints.items() if j.get("type") not in ("fixed", "floating", "planar")
-              and n not in locked]
-
-    def number(element, key):
-        try:
-            return float(element.get(key)) if element is not None and element.get(key) else 0.0
-        except ValueError:
-            return 0.0
-
-    for name, joint in joints.items():
-        mimic = joint.find("mimic")
-        if mimic is None or joint.get("type") == "fixed" or name in locked:
-            continue
-        pair = [n for n in (mimic.get("joint"), name) if n in joints and n not in locked]
-        for n in pair:  # a mimic pair is a gripper: both locked
-            lim = joints[n].find("limit")
-            lo, hi = number(lim, "lower"), number(lim, "upper")
-            locked[n] = min(max(0.0, lo), hi) if hi > lo else 0.0
-        notes.append(f"{name} mimics {mimic.get('joint')} (a gripper): "
-                     + ", ".join(f"{n} locked at {locked[n]:g}" for n in pair)
-                     + " here (a case needs [robot] locked_joints = { "
-                     + ", ".join(f"{n} = ..." for n in pair) + " })")
-    for name in urdf_file.massless_joints(root):
-        if name in moving and name not in locked:
-            lim = joints[name].find("limit")
-            lo, hi = number(lim, "lower"), number(lim, "upper")
-            locked[name] = min(max(0.0, lo), hi) if hi > lo else 0.0
-            notes.append(f"{name} moves no mass (no <inertial> beyond it): locked at "
-                         f"{locked[name]:g} here (a case needs [robot] locked_joints = "
-                         f"{{ {name} = ... }})")
-    moving = [n for n in moving if n not in locked]
-    bare = []
-    for name in moving:
-        joint, lim = joints[name], joints[name].find("limit")
-        if name in motors or name in prescribed:
-            continue
-        if number(lim, "effort") <= 0 or number(lim, "velocity") <= 0:
-            bare.append(name)
-    # joints without motors that carry every motorized joint: a base, prescribed
-    motorized = [n for n in moving if n not in bare and n not in prescribed]
-
-    def ancestors(name):
-        out, link = [], joints[name].find("parent").get("link")
-        while link in parent_of:
-            out.append(parent_of[link].get("name"))
-            link = parent_of[link].find("parent").get("link")
-        return out
-
-    if motorized:
-        common = set(ancestors(motorized[0]))
-        for name in motorized[1:]:
-            common &= set(ancestors(name))
-        base = [n for n in bare if n in common]
-        if base:
-            prescribed += base
-            notes.append(f"{', '.join(base)}: no motor data, and they carry every motorized joint "
-                         "(a base): shown as prescribed (a case gives [robot] prescribed = "
-                         f"{json_list(base)} and the base's motion in [task.base])")
-        bare = [n for n in bare if n not in base]
-    for name in bare:
-        motors[name] = MotorSpec("box", effort=1.0, velocity=1.0)
-        notes.append(f"{name}: no motor data in the URDF (effort / velocity 0): a case needs "
-                     f"[robot.motors.{name}]; a placeholder is used here")
-    for name in moving:
-        joint = joints[name]
-        if joint.get("type") in ("revolute", "prismatic") and name not in prescribed and \
-                name not in limits:
-            lim = joint.find("limit")
-            lo, hi = number(lim, "lower"), number(lim, "upper")
-            if not hi > lo:
-                limits[name] = (-np.pi, np.pi)
-                notes.append(f"{name}: no position range in the URDF (limits {lo:g} and {hi:g}): "
-                             f"a case needs [robot] joint_limits = {{ {name} = [lower, upper] }};"
-                             " +-pi is used here")
-    options.update(locked_joints=locked, joint_limits=limits, motors=motors,
-                   prescribed=tuple(prescribed))
-    return notes, options
-
-
-def json_list(names) -> str:
-    return "[" + ", ".join(f'"{n}"' for n in names) + "]"
-
-
-def _frame_names(text: str, options: dict) -> list[tuple[str, int]]:
-    """(name, parent joint) of every frame of the model the options would build."""
-    root = urdf_file.parse(text, None)
-    if options.get("locked_joints"):
-        urdf_file.lock(root, options["locked_joints"])
-    urdf_file.drop_fixed_mimics(root)
-    parser: list[str] = []
-    with urdf_file.captured_stderr(parser):
-        model = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
-    return [(f.name, int(f.parentJoint)) for f in model.frames]
-
-
-def _pick_frame(frames: list[tuple[str, int]]) -> tuple[str, str]:
+def pick_frame(frames: list[tuple[str, int]]) -> tuple[str, str]:
+    """(frame, why) the payload frame when none is given, among (name, parent joint) pairs:
+    PAYLOAD_FRAMES, then the last frame named like TOOL_NAMES, else the last frame of the last
+    moving link."""
     names = [n for n, parent in frames if parent > 0]
     for name in PAYLOAD_FRAMES:
         if name in names:
@@ -574,143 +437,3 @@ def _pick_frame(frames: list[tuple[str, int]]) -> tuple[str, str]:
     name = [n for n, parent in frames if parent == last][-1]
     return name, (f"the last frame of the last moving link (no {' or '.join(PAYLOAD_FRAMES)}); "
                   "choose another with payload_frame or --frame")
-
-
-def _pose(robot: Robot, q: np.ndarray) -> str:
-    M = robot.frame_pose(q)
-    rpy = pin.rpy.matrixToRpy(M.rotation)
-    return (f"position [{', '.join(f'{x:.4f}' for x in M.translation)}] m, rpy "
-            f"[{', '.join(f'{x:.4f}' for x in rpy)}] rad")
-
-
-def _angles(robot: Robot, q: np.ndarray) -> list[float]:
-    out = []
-    for name in robot.controlled:
-        j = robot.model.getJointId(name)
-        iq, nq = robot.model.idx_qs[j], robot.model.nqs[j]
-        out.append(float(np.arctan2(q[iq + 1], q[iq])) if nq == 2 else float(q[iq]))
-    return out
-
-
-def _reach(robot: Robot, seed: int) -> tuple[str, float, float]:
-    """(first controlled joint, the largest sampled distance of the payload frame from its
-    axis, the chain's length from it to the frame: a bound on that distance)."""
-    model, data = robot.model, robot.model.createData()
-    first = robot.controlled[0]
-    j = model.getJointId(first)
-    q0 = robot.neutral()
-    pin.framesForwardKinematics(model, data, q0)
-    origin = data.oMi[j].translation.copy()
-    axis = _axis(model, j, data)
-    limits = {n: (lo, hi) for n, _, lo, hi in robot.position_limits()}
-    rng = np.random.default_rng(seed)
-    best = 0.0
-    for _ in range(REACH_SAMPLES):
-        angles = [rng.uniform(*limits.get(n, (-np.pi, np.pi))) for n in robot.controlled]
-        q = robot.configuration(angles, q0)
-        pin.framesForwardKinematics(model, data, q)
-        r = data.oMf[robot.frame_id].translation - origin
-        if axis is not None:
-            r = r - (r @ axis) * axis
-        best = max(best, float(np.linalg.norm(r)))
-    length, k = 0.0, model.frames[robot.frame_id].parentJoint
-    length += float(np.linalg.norm(model.frames[robot.frame_id].placement.translation))
-    while k > j:
-        length += float(np.linalg.norm(model.jointPlacements[k].translation))
-        k = model.parents[k]
-    return first, best, length
-
-
-def _axis(model: pin.Model, j: int, data: pin.Data):
-    """The world axis of a revolute joint (None for other kinds)."""
-    kind = model.joints[j].shortname()
-    letter = kind[-1].lower() if kind.startswith(("JointModelR", "JointModelRUB")) else None
-    if kind.startswith("JointModelRevoluteUnaligned") or kind.startswith(
-            "JointModelRevoluteUnboundedUnaligned"):
-        local = np.asarray(model.joints[j].extract().axis, float)
-    elif letter in ("x", "y", "z"):
-        local = np.eye(3)["xyz".index(letter)]
-    else:
-        return None
-    axis = data.oMi[j].rotation @ local
-    return axis / np.linalg.norm(axis)
-
-
-def _kind(model: pin.Model, name: str) -> str:
-    j = model.getJointId(name)
-    short = model.joints[j].shortname()
-    if model.nqs[j] == 2 and model.nvs[j] == 1:
-        return "continuous"
-    return "prismatic" if "Prismatic" in short or short.startswith("JointModelP") else "revolute"
-
-
-def _describe(robot: Robot, why: str, notes, frames, q, seed: int, q_label: str) -> str:
-    model = robot.model
-    moving_mass = float(sum(i.mass for i in model.inertias[1:]))
-    lines = [f"robot {robot.name}: {len(robot.controlled)} controlled joints, "
-             f"nq = {model.nq}, nv = {model.nv}, moving mass {moving_mass:.3f} kg",
-             f"source {robot.source['path']} (sha256 {robot.source['sha256'][:12]})",
-             f"payload frame '{robot.payload_frame}': {why}", "", "joints:"]
-    limits = {n: (lo, hi) for n, _, lo, hi in robot.position_limits()}
-    given = robot.source.get("joint_limits", {})
-    specs = dict(zip(robot.motors.names, robot.motors.specs))
-    for name, torque, speed in zip(robot.motors.names, robot.motors.torque_scale,
-                                   robot.motors.speed_limit):
-        kind = _kind(model, name)
-        unit = "m" if kind == "prismatic" else "rad"
-        rng = (f"[{limits[name][0]:.4g}, {limits[name][1]:.4g}] {unit}" if name in limits
-               else "none (continuous)")
-        if name in given:
-            rng += " (set here, not in the URDF)"
-        spec = specs[name]
-        used = ENVELOPE_FIELDS[spec.envelope]
-        data = {k: v for k, v in spec.as_dict().items() if k in used or (
-            k in ("rated_torque", "speed_limit") and v is not None) or (
-            k in ("efficiency", "gear_ratio") and v != 1.0) or (
-            k in ("rotor_inertia", "viscous_friction", "coulomb_friction") and v != 0.0)}
-        fields = ", ".join(f"{k} {v:g}" for k, v in data.items() if isinstance(v, float))
-        force = "N" if kind == "prismatic" else "N m"
-        lines.append(f"  {name:<24} {kind:<10} range {rng:<28} motor {spec.envelope}: {fields} "
-                     f"({torque:.4g} {force} at rest, speed limit {speed:.4g} "
-                     f"{'m' if kind == 'prismatic' else 'rad'}/s)")
-    for name in robot.prescribed:
-        lines.append(f"  {name:<24} {_kind(model, name):<10} prescribed (follows a given motion; "
-                     "no motor)")
-    for name, value in robot.source.get("locked_joints", {}).items():
-        lines.append(f"  {name:<24} locked at {value:g}")
-    moving = [n for n, parent in frames if parent > 0]
-    lines += ["", f"frames on moving links ({len(moving)}; any can be the payload frame):"]
-    lines += _wrapped(moving, robot.payload_frame)
-    q0 = robot.neutral()
-    lines += ["", "payload frame pose:"]
-    lines.append(f"  at the neutral configuration (q = {_fmt(_angles(robot, q0))}): "
-                 f"{_pose(robot, q0)}")
-    outside = [n for n, (lo, hi) in limits.items()
-               if not lo <= _angles(robot, q0)[list(robot.controlled).index(n)] <= hi]
-    if outside:
-        lines.append(f"    (outside the range of {', '.join(outside)}: not a pose it can take)")
-    if q is not None:
-        lines.append(f"  at {q_label} {_fmt(q)}: {_pose(robot, robot.configuration(q, q0))}")
-    first, reach, bound = _reach(robot, seed)
-    lines += ["", f"reach from {first}'s axis: {reach:.4f} m (largest over {REACH_SAMPLES} "
-              f"configurations inside the limits; the chain from {first} to the frame is "
-              f"{bound:.4f} m long, a bound)"]
-    if notes:
-        lines += ["", "notes:"] + [f"  {n}" for n in notes]
-    return "\n".join(lines)
-
-
-def _fmt(values) -> str:
-    return "[" + ", ".join(f"{float(v):.4g}" for v in values) + "]"
-
-
-def _wrapped(names, mark: str, width: int = 96) -> list[str]:
-    lines, line = [], " "
-    for n in names:
-        item = f" {n}{' (payload)' if n == mark else ''},"
-        if len(line) + len(item) > width:
-            lines.append(line)
-            line = " "
-        line += item
-    lines.append(line.rstrip(","))
-    return lines

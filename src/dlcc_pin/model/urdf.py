@@ -231,12 +231,28 @@ def check_joint_kinds(root: ET.Element) -> None:
                                    f"{', '.join(sorted(SUPPORTED))}")
 
 
+# Published models carry inertias rounded to three or four digits, which can break the triangle
+# inequality by a fraction of a percent (a simulator package's 6-joint arm: 0.003058 + 0.023644 <
+# 0.0269 kg m^2, 0.74 %); violations up to this share of the largest principal moment are kept
+# with a warning at the default inertia_check = "error" (models/urdf/README.md).
+INERTIA_ROUND_OFF = 0.02
+
+
+def inertia_violation(eig: np.ndarray) -> float:
+    """How far principal moments ``eig`` are from a rigid body's, as a share of the largest: the
+    most negative moment, or the largest moment's excess over the sum of the other two."""
+    largest = max(abs(eig).max(), 1e-300)
+    return float(max(-eig.min(), 2 * eig.max() - eig.sum(), 0.0) / largest)
+
+
 def check_link_inertias(root: ET.Element, mode: str = "error") -> list[str]:
     """Each link's inertia is a rigid body's: principal moments >= 0, triangle inequality.
 
-    ``mode="error"`` raises InertiaError at the first that is not; ``"warn"`` returns a note per
-    such link (published models carry round-off and negligible links that break the rules; the
-    Cholesky solves on M(q) still refuse a mass matrix that is not positive definite).
+    A violation within INERTIA_ROUND_OFF of the largest moment (round-off in a published model)
+    is kept with a note naming the link and the amount; a larger one raises InertiaError with
+    ``mode="error"`` and is kept with a note with ``"warn"`` (published models with negligible
+    links that break the rules; the Cholesky solves on M(q) still refuse a mass matrix that is
+    not positive definite). Returns the notes.
     """
     notes = []
     for link in root.findall("link"):
@@ -246,16 +262,19 @@ def check_link_inertias(root: ET.Element, mode: str = "error") -> list[str]:
         tag = inertial.find("inertia")
         ixx, ixy, ixz, iyy, iyz, izz = (float(tag.get(k, 0)) if tag is not None else 0.0
                                         for k in INERTIA_KEYS)
-        inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        eig = np.linalg.eigvalsh(inertia)
-        tol = 1e-12 * max(1.0, abs(eig).max())
-        if eig.min() < -tol or any(2 * e > eig.sum() + tol for e in eig):
-            text = (f"link '{link.get('name')}': inertia with principal moments "
-                    f"{np.round(eig, 6).tolist()} kg m^2 is not a rigid body's (must be >= 0 and "
-                    "obey the triangle inequality)")
-            if mode != "warn":
-                raise InertiaError(f"{text}; fix its <inertia> or load with inertia_check = "
-                                   "\"warn\" to keep it")
+        eig = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+        off = inertia_violation(eig)
+        if off <= 1e-12:
+            continue
+        text = (f"link '{link.get('name')}': inertia with principal moments "
+                f"{np.round(eig, 6).tolist()} kg m^2 is not a rigid body's (must be >= 0 and obey "
+                f"the triangle inequality; off by {off:.2%} of the largest)")
+        if off <= INERTIA_ROUND_OFF:
+            notes.append(f"{text}; kept as round-off (within {INERTIA_ROUND_OFF:.0%})")
+        elif mode != "warn":
+            raise InertiaError(f"{text}; fix its <inertia> or load with inertia_check = \"warn\" "
+                               "to keep it")
+        else:
             notes.append(f"{text}; kept (inertia_check = \"warn\"; a mass matrix that is not "
                          "positive definite is still refused where it occurs)")
     return notes
