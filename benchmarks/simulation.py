@@ -103,7 +103,7 @@ def run(name: str, kind: str, mode: str) -> dict:
     case = paper.case(name, controller=ControllerSpec(kind=kind))
     plant = case.robot.with_payload(2.0)
     model = SDCModel(plant)
-    Q, R = case.weights(plant)
+    Q, R = case.weights()
     controller = build_controller(ControllerSpec(kind=kind), model, case.desired, Q, R)
     clocks = {}
     if mode == "pinocchio":

@@ -37,7 +37,7 @@ def one(args):
         spec = replace(spec, **{study: value})
     case = paper.case(name, dt, dt, spec)
     if study == "delta":  # hold Q and R at the paper's delta: only the constraint moves
-        Q, R = case.weights(case.robot)
+        Q, R = case.weights()
         case = replace(case, delta=case.delta * value,
                        controller=replace(spec, Q=Q, R=R))
     row = {"case": name, "study": study, "value": value}

@@ -8,7 +8,7 @@ from dlcc_pin import load_robot, paper
 from dlcc_pin.control.sdc import SDCModel
 from dlcc_pin.control.sdre import ControllerSpec, build_controller
 from dlcc_pin.control.weights import bryson
-from dlcc_pin.errors import ControllerError, SimulationDiverged, TaskError
+from dlcc_pin.errors import SimulationDiverged, TaskError
 from dlcc_pin.sim.simulate import Plant, SimResult, SimSettings, _check_divergence, simulate
 from dlcc_pin.task.trajectory import time_grid
 
@@ -117,14 +117,6 @@ def test_saturation_keeps_torque_in_the_envelope(sixr, sixr_desired_1ms):
     result = simulate(heavy, ctrl, model, sixr_desired_1ms, settings)
     assert np.any(result.tau == result.upper) or np.any(result.tau == result.lower)
     assert np.all(result.tau <= result.upper + 1e-12) and np.all(result.tau >= result.lower - 1e-12)
-
-
-def test_too_slow_control_rate_is_refused(sixr, sixr_desired_2ms):
-    model = SDCModel(sixr)
-    Q, R = bryson(sixr, sixr_desired_2ms, 0.022)
-    ctrl = build_controller(ControllerSpec(kind="exact"), model, sixr_desired_2ms, Q, R)
-    with pytest.raises(ControllerError, match="fastest mode.*period <="):
-        simulate(sixr, ctrl, model, sixr_desired_2ms, SimSettings(2e-3, 2e-3))
 
 
 def test_mismatched_grids_are_refused(sixr, sixr_desired_2ms, mobile, mobile_desired_2ms):

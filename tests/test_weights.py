@@ -36,13 +36,13 @@ def test_a_joint_that_only_turns_the_tool_gets_its_weight_from_the_angle_toleran
     assert np.allclose(np.diag(tight)[:6], 1e4)  # 0.01 rad binds every revolute joint
     assert holds_orientation(sixr_desired_2ms)  # the 6R's tool orientation is prescribed
     case = Case(sixr, sixr_desired_2ms, 0.022)
-    assert case.weights(sixr)[0][5, 5] == pytest.approx(1 / ORIENTATION_TOLERANCE**2)
+    assert case.weights()[0][5, 5] == pytest.approx(1 / ORIENTATION_TOLERANCE**2)
 
 
 def test_a_planar_task_keeps_the_position_weights(mobile, mobile_desired_2ms):
     assert not holds_orientation(mobile_desired_2ms)
     case = Case(mobile, mobile_desired_2ms, 0.02, orientation_tolerance=1e-3)
-    assert np.allclose(case.weights(mobile)[0], bryson(mobile, mobile_desired_2ms, 0.02)[0])
+    assert np.allclose(case.weights()[0], bryson(mobile, mobile_desired_2ms, 0.02)[0])
 
 
 def test_rotation_angle_is_the_norm_of_log3(rng):

@@ -61,6 +61,10 @@ class ControllerError(DlccError):
     """Bad weights or shapes, or a pair (A, B) that cannot be stabilized."""
 
 
+class SampledLoopError(ControllerError):
+    """A gain that the zero-order hold at the control period cannot hold (control/sampled.py)."""
+
+
 class SimulationDiverged(DlccError):
     """The closed loop blew up (NaN or runaway speed)."""
 

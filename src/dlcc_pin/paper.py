@@ -121,6 +121,15 @@ PAPER_RESULTS = {
 }
 
 
+# The paper's control law as written: eq. 20 (with eqs. 41 and 46) is pure state feedback,
+# u = -R^-1 B^T X x, no feedforward. The one setting the paper does not print, the weights, is
+# fitted: R = scale x Bryson's R (why this base: fit.py), per robot, to the paper's DLCC.
+AS_WRITTEN = "none"  # the feedforward of the paper-faithful runs
+# Their weights are Bryson's times the fitted scale, as fitted: never softened for the control
+# rate (a scale too stiff for 1 kHz is refused, and the fit and the weight curve say so).
+AS_WRITTEN_WEIGHTS = "none"
+
+
 def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
          controller: ControllerSpec | None = None, robot: Robot | None = None,
          task: str = "rest_to_rest", blend: float | None = None,
@@ -131,7 +140,7 @@ def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
     rounding (:func:`mobile_path`); unused for the 6R. ``desired``: the desired motion when it is
     already solved (at ``control_period``, for the same robot and task), else it is solved here.
     """
-    controller = controller or ControllerSpec()
+    controller = controller or ControllerSpec(soften=AS_WRITTEN_WEIGHTS)
     if name not in CASES:
         raise SearchError(f"unknown paper case '{name}'; choose one of {', '.join(CASES)}")
     settings = SimSettings(dt, control_period)
@@ -147,10 +156,6 @@ def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
                 name="mobile" if task == "rest_to_rest" else f"mobile_{task}")
 
 
-# The paper's control law as written: eq. 20 (with eqs. 41 and 46) is pure state feedback,
-# u = -R^-1 B^T X x, no feedforward. The one setting the paper does not print, the weights, is
-# fitted: R = scale x Bryson's R (why this base: fit.py), per robot, to the paper's DLCC.
-AS_WRITTEN = "none"  # the feedforward of the paper-faithful runs
 # Warm start of the weight fit: the scale fitted last with the defaults (1 ms, exact SDRE, tol
 # 0.01 kg; README "The paper's results next to ours"). Only a starting point: the fit still
 # brackets the crossing and reports its own scale, so a stale value costs searches, not
@@ -239,7 +244,8 @@ def reproduce(name: str, folder: Path, controllers=("exact", "series"), dt: floa
     folder = Path(folder)
     kind = controllers[0]
     target = PAPER_RESULTS[name]["dlcc_kg"]
-    base = case(name, dt, control_period, ControllerSpec(kind=kind, feedforward=AS_WRITTEN))
+    base = case(name, dt, control_period, ControllerSpec(kind=kind, feedforward=AS_WRITTEN,
+                                                         soften=AS_WRITTEN_WEIGHTS))
     _say(progress, f"{name}: fitting the weight scale to the paper's {target} kg (warm start R x "
                    f"{FITTED_SCALE[name]:g})")
     fit = fit_weight_scale(base, target, tol=tol, ftol=2 * tol, scale0=FITTED_SCALE[name],

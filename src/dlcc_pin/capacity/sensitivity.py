@@ -151,7 +151,7 @@ def retimed(case, factor: float):
 
 def held_weights(case):
     """``case`` with its Q and R written out, so that a change of motors or delta keeps them."""
-    Q, R = case.weights(case.robot)
+    Q, R = case.weights()
     return replace(case, controller=replace(case.controller, Q=Q, R=R))
 
 

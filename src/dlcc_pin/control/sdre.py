@@ -58,6 +58,7 @@ LAW_FEEDFORWARD = {"computed_torque": "inverse_dynamics", "pd_gravity": "gravity
 Expansion = Literal["trajectory", "split"]
 SplitKind = Literal["exact", "compact"]
 CareSolver = Literal["newton", "scipy"]
+Soften = Literal["rate", "none"]
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,10 @@ class ControllerSpec:
             +20 % (only with ``knows_payload``).
         compensate_friction: the feedforward adds the joint friction at the desired speed.
         Q, R: weights; None gives Bryson's rule (:mod:`weights`) times ``q_scale``/``r_scale``.
+        soften: ``rate`` softens Bryson's R on the joints whose modes the zero-order hold at the
+            control period cannot follow, the least that makes the sampled loop hold
+            (:func:`weights.design`); ``none`` keeps Bryson's R and refuses such a loop, saying
+            which r_scale or control period would hold. Given weights (Q, R) are never softened.
         order: series order.
         expansion: series about the desired trajectory (in the tracking error) or on the
             paper's split of A(x).
@@ -99,6 +104,7 @@ class ControllerSpec:
     R: np.ndarray | None = field(default=None, metadata={IN_FILES: False})
     q_scale: float = 1.0
     r_scale: float = 1.0
+    soften: Soften = "rate"
     order: int = 1
     expansion: Expansion = "trajectory"
     spacing: float = 0.02
@@ -204,10 +210,10 @@ class Controller:
         return {"kind": self.name, "Q_diag": np.diag(self.Q).tolist(),
                 "R_diag": np.diag(self.R).tolist()}
 
-    def fastest_mode(self, A: np.ndarray, B: np.ndarray) -> float:
-        """|lambda| (rad/s) of the fastest closed-loop mode at (A, B)."""
-        K = self.Rinv @ B.T @ self.riccati(A, B, B @ self.Rinv @ B.T)
-        return float(np.abs(np.linalg.eigvals(A - B @ K)).max())
+    def gain_at(self, k: int, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """The feedback gain K (u = -K e at e = 0) at control step k, where the SDC matrices
+        are A, B: what the sampled-data check holds over a control period."""
+        return self.Rinv @ B.T @ self.riccati(A, B, B @ self.Rinv @ B.T)
 
 
 class FrozenLQR(Controller):
@@ -223,8 +229,8 @@ class FrozenLQR(Controller):
     def riccati(self, A, B, G):
         return self.X0
 
-    def fastest_mode(self, A, B):
-        return float(np.abs(np.linalg.eigvals(A - B @ self.K0)).max())
+    def gain_at(self, k, A, B):
+        return self.K0
 
     def control(self, e, A, B):
         if self.diagnose:
@@ -344,8 +350,8 @@ class TrajectorySeries(Controller):
     def control(self, e, A, B):
         raise ControllerError("the trajectory series needs the control step: call feedback()")
 
-    def fastest_mode(self, A, B):
-        return float(np.abs(np.linalg.eigvals(A - B @ self.K0[0])).max())
+    def gain_at(self, k, A, B):
+        return self.K0[k]
 
     def check_grid(self, t):
         if len(t) != len(self.t) or not np.allclose(t, self.t, rtol=0, atol=1e-9):
@@ -391,7 +397,6 @@ class _ClassicalLaw(Controller):
         self.model, self.desired = model, desired
         self.ic, self.nc = model.ic, model.nc
         self.gains = matched_gains(model, desired, self.Q, self.R)
-        self.fastest = float(np.abs(self.gains["poles"]).max())
         self.reference = np.array([self.law_at_desired(k) for k in range(len(desired.t))])
 
     def law_at_desired(self, k: int) -> np.ndarray:
@@ -413,9 +418,6 @@ class _ClassicalLaw(Controller):
 
     def riccati(self, A, B, G):
         raise ControllerError(f"{self.name} solves no Riccati equation")
-
-    def fastest_mode(self, A, B):
-        return self.fastest
 
     def check_grid(self, t):
         if len(t) != len(self.desired.t) or not np.allclose(t, self.desired.t, rtol=0, atol=1e-9):
@@ -441,6 +443,10 @@ class ComputedTorque(_ClassicalLaw):
         d, m = self.desired, self.model
         return pin.rnea(m.model, m.data, d.q[k], d.v[k], d.a[k])[self.ic].copy()
 
+    def gain_at(self, k, A, B):
+        """M(q) [Kp, Kd], M from B's lower block: the loop [[0, I], [-Kp, -Kd]]."""
+        return np.linalg.solve(B[self.nc:], np.hstack([self.gains["Kp"], self.gains["Kd"]]))
+
     def law(self, k, q, v, e):
         m, nc = self.model, self.nc
         a = self.desired.a[k].copy()
@@ -459,6 +465,9 @@ class PDGravity(_ClassicalLaw):
     def law_at_desired(self, k):
         m = self.model
         return pin.computeGeneralizedGravity(m.model, m.data, self.desired.q[k])[self.ic].copy()
+
+    def gain_at(self, k, A, B):
+        return np.hstack([self.gains["Kp_torque"], self.gains["Kd_torque"]])
 
     def law(self, k, q, v, e):
         m, nc = self.model, self.nc

@@ -14,14 +14,30 @@
 
 Q = diag(1/e_q^2, 1/e_v^2) and R = diag(1/U_s^2), each multiplied by the user's ``q_scale`` and
 ``r_scale``.
+
+Bryson's rule knows nothing of the control rate: on a light wrist it gives modes far faster than
+a zero-order hold at 1 kHz can follow. :func:`design` therefore checks the sampled-data loop
+(:mod:`sampled`) at a few states along the desired motion and, when it does not hold, softens R
+on the joints that are too fast, the least that passes: each joint's decoupled LQR bandwidth
+w_i = (Q_ii b_i^2 / R_ii)^(1/4) (b_i = (M^-1)_ii, 1/s) is capped at one w_max, R_ii x
+max(1, (w_i / w_max)^4), and w_max is bisected (to 2 %) to the largest cap whose loop holds.
+Joints below the cap keep Bryson's weights. Given weights, or ``soften = "none"``, are never
+changed: a loop that does not hold is refused, with the r_scale and the control period that would
+hold, computed.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
+from ..errors import ControllerError
 from ..model.robot import Robot
 from ..task.ik import DesiredTrajectory
+from .riccati import care
+from .sampled import SampledLoop, check_indices, rate_text, sampled_loop
+from .sdc import SDCModel
 
 LEVER_FLOOR = 1e-3  # m: a joint whose axis passes through the frame still gets a finite e_q
 ORIENTATION_TOLERANCE = 0.15  # rad: default angle_tol of a held orientation (models/urdf/README.md)
@@ -73,3 +89,171 @@ def bryson(robot: Robot, desired: DesiredTrajectory, delta: float, settle_time: 
     Q = q_scale * np.diag(np.concatenate([1 / e_q**2, rate_weight]))
     R = r_scale * np.diag(1 / robot.motors.torque_scale**2)
     return Q, R
+
+
+# ============================================================ weights that fit the control rate
+
+BANDWIDTH_TOL = 1.02  # the bisection of the bandwidth cap stops within this ratio
+MAX_HALVINGS = 40
+
+
+@dataclass(frozen=True)
+class Design:
+    """The weights a case's controller uses, and what they were checked against.
+
+    ``rule``: ``bryson`` (Bryson's rule x q_scale, r_scale) or ``given`` (the spec's Q, R);
+    ``softened``: {joint: factor on R} applied so that the sampled loop holds (empty: none);
+    ``loops``: the sampled loop at ``times`` (s) with the final weights; ``period``: the control
+    period (s).
+    """
+
+    Q: np.ndarray
+    R: np.ndarray
+    rule: str
+    period: float
+    times: tuple[float, ...]
+    loops: tuple[SampledLoop, ...]
+    softened: dict = field(default_factory=dict)
+    bandwidth: dict = field(default_factory=dict)
+
+    def note(self) -> str | None:
+        """'R x 8.6 on joint_7 so the loop holds at 1 kHz', or None when nothing was softened."""
+        if not self.softened:
+            return None
+        parts = [f"x {f:.3g} on {name}" for name, f in sorted(self.softened.items(),
+                                                               key=lambda item: -item[1])]
+        fastest = max(self.bandwidth[name] for name in self.softened)
+        return (f"R {', '.join(parts)} so the sampled loop holds at {rate_text(self.period)} "
+                f"(Bryson's rule gives {'it' if len(parts) == 1 else 'them'} a bandwidth of up "
+                f"to {fastest:.0f} rad/s)")
+
+    def as_dict(self) -> dict:
+        worst = max(range(len(self.loops)), key=lambda i: self.loops[i].radius / self.loops[i].limit)
+        return {"rule": self.rule, "softened_r": dict(self.softened),
+                "bryson_bandwidth_rad_s": dict(self.bandwidth), "note": self.note(),
+                "control_period_s": self.period,
+                "sampled_loop": {"times_s": list(self.times),
+                                 "spectral_radius": [L.radius for L in self.loops],
+                                 "allowed_radius": [L.limit for L in self.loops],
+                                 "worst_time_s": self.times[worst]}}
+
+
+class _Checker:
+    """The SDC matrices at the check states, and the sampled loop of the LQR gain of (Q, R)
+    there: the exact SDRE's gain at the desired state."""
+
+    def __init__(self, model: SDCModel, desired: DesiredTrajectory, period: float, ratio: float):
+        self.ks = check_indices(len(desired.t))
+        self.times = tuple(float(desired.t[k]) for k in self.ks)
+        self.matrices = [model.matrices(desired.q[k], desired.v[k], desired.q[k], desired.v[k],
+                                        desired.a[k]) for k in self.ks]
+        self.period, self.ratio, self.nc = period, ratio, model.nc
+
+    def loops(self, Q, R, period: float | None = None) -> list[SampledLoop]:
+        out = []
+        for A, B in self.matrices:
+            K = np.linalg.solve(R, B.T @ care(A, B, Q, R))
+            out.append(sampled_loop(A, B, K, period or self.period, self.ratio))
+            if not out[-1].holds:
+                break  # one failing state decides
+        return out
+
+    def holds(self, Q, R, period: float | None = None) -> bool:
+        return all(L.holds for L in self.loops(Q, R, period))
+
+    def bandwidth(self, Q, R) -> np.ndarray:
+        """Each joint's decoupled LQR bandwidth (Q_ii b_i^2 / R_ii)^(1/4) (1/s), b_i the largest
+        (M^-1)_ii over the check states."""
+        b = np.max([np.diag(B[self.nc:]) for _, B in self.matrices], axis=0)
+        return (np.diag(Q)[: self.nc] * b**2 / np.diag(R)) ** 0.25
+
+
+def design(model: SDCModel, desired: DesiredTrajectory, Q, R, period: float, ratio: float,
+           soften: bool, rule: str) -> Design:
+    """The weights to use at control period ``period`` (s): (Q, R) when the sampled loop holds at
+    every check state, else (with ``soften``) R softened on the fastest joints (the module
+    docstring). Raises ControllerError when it does not hold and may not be softened, with the
+    uniform r_scale factor and the period that would hold."""
+    checker = _Checker(model, desired, period, ratio)
+    names = model.robot.controlled
+    bandwidth = checker.bandwidth(Q, R)
+    loops = checker.loops(Q, R)
+    softened = {}
+    if not all(L.holds for L in loops):
+        if not soften:
+            raise ControllerError(_refusal(checker, Q, R, loops, rule))
+        R, factors = _softened(checker, Q, R, bandwidth)
+        softened = {n: float(f) for n, f in zip(names, factors) if f > 1}
+        loops = checker.loops(Q, R)
+    return Design(Q, R, rule, period, checker.times[: len(loops)], tuple(loops), softened,
+                  {n: float(w) for n, w in zip(names, bandwidth)})
+
+
+def _softened(checker: _Checker, Q, R, bandwidth) -> tuple[np.ndarray, np.ndarray]:
+    """(R softened, the factors): the largest bandwidth cap (within BANDWIDTH_TOL) that holds."""
+
+    def factors(cap):
+        return np.maximum(1.0, (bandwidth / cap) ** 4)
+
+    cap = _bisect(lambda c: checker.holds(Q, _scaled(R, factors(c))), float(bandwidth.max()),
+                  up=False)
+    if cap is None:
+        raise ControllerError(f"no softening of Bryson's R lets the sampled loop hold at a "
+                              f"{checker.period * 1e3:g} ms control period; shorten "
+                              "simulation.control_period (and dt)")
+    return _scaled(R, factors(cap)), factors(cap)
+
+
+def _scaled(R, factors) -> np.ndarray:
+    """R with row and column i scaled by sqrt(factors_i): R_ii x factors_i on a diagonal R."""
+    s = np.sqrt(factors)
+    return R * s[:, None] * s[None, :]
+
+
+def _refusal(checker: _Checker, Q, R, loops, rule: str) -> str:
+    """Why the loop does not hold, and the computed fixes: the uniform factor on R and the
+    control period that would hold."""
+    bad = loops[-1]
+    when = checker.times[len(loops) - 1]
+    scale = _bisect(lambda s: checker.holds(Q, R * s), 1.0, up=True)
+    period = _bisect(lambda T: checker.holds(Q, R, T), checker.period, up=False)
+    weights = ("Bryson's weights (soften = \"none\")" if rule == "bryson"
+               else "the given weights")
+    fixes = []
+    if scale is not None:
+        fixes.append(f"R x {scale:.3g} on every joint ({'r_scale' if rule == 'bryson' else 'R'} "
+                     f"x {scale:.3g})")
+    if rule == "bryson":
+        fixes.append('controller.soften = "rate" (R softened only on the fastest joints)')
+    if period is not None:
+        fixes.append(f"a control period <= {period * 1e3:.3g} ms (simulation.control_period and "
+                     "dt)")
+    return (f"with {weights} the closed loop does not hold at a {checker.period * 1e3:g} ms "
+            f"control period: the sampled loop's spectral radius at t = {when:.3f} s is "
+            f"{bad.radius:.4g}, above the {bad.limit:.4g} allowed (half the decay of the "
+            f"design's slowest mode, {bad.design_decay:.3g} 1/s); " + " or ".join(fixes)
+            + " would hold")
+
+
+def _bisect(holds, start: float, up: bool) -> float | None:
+    """The value nearest ``start`` (within BANDWIDTH_TOL) at which ``holds`` is true, searching
+    up (a factor on R) or down (a period, a bandwidth cap) by doublings first, then bisecting in
+    the log; None when MAX_HALVINGS doublings fail."""
+    step = 2.0 if up else 0.5
+    failing, passing = start, None
+    value = start
+    for _ in range(MAX_HALVINGS):
+        value *= step
+        if holds(value):
+            passing = value
+            break
+        failing = value
+    if passing is None:
+        return None
+    while max(failing, passing) / min(failing, passing) > BANDWIDTH_TOL:
+        middle = (failing * passing) ** 0.5
+        if holds(middle):
+            passing = middle
+        else:
+            failing = middle
+    return passing

@@ -85,7 +85,7 @@ class Study:
         if not self.hold_weights:
             return None
         case = config.build(self.base, self.folder).case
-        Q, R = case.weights(case.robot)
+        Q, R = case.weights()
         return Q.tolist(), R.tolist()
 
     def points(self) -> list[dict]:

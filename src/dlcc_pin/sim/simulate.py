@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..control.sampled import DEFAULT_DECAY_RATIO, check_indices, rate_text, sampled_loop
 from ..control.sdc import SDCModel
 from ..control.sdre import Controller
-from ..errors import ControllerError, SimulationDiverged, TaskError, WorkTooLarge
+from ..errors import SampledLoopError, SimulationDiverged, TaskError, WorkTooLarge
 from ..linalg import index, joint_block, spd_solve
 from ..model.robot import Robot, frame_index
 from ..model.zmp import along, margins, support_polygons
@@ -40,17 +41,20 @@ class SimSettings:
     saturate: bool = False
     max_joint_error: float = np.pi  # rad: larger is divergence
     max_speed_factor: float = 10.0  # a joint faster than this times its no-load speed is runaway
-    max_mode_period: float = 1.0  # refuse |lambda|_max * control_period above this
+    min_decay_ratio: float = DEFAULT_DECAY_RATIO  # the sampled loop's test (control/sampled.py)
     check_every: int = 100  # control steps between the checks of a run that may stop early
     memory_budget_gib: float = 4.0  # refuse a run whose arrays would need more (GiB)
 
     def __post_init__(self):
         check_types(self, TaskError)
         for name in ("dt", "control_period", "max_joint_error", "max_speed_factor",
-                     "max_mode_period", "memory_budget_gib"):
+                     "memory_budget_gib"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise TaskError(f"simulation {name} must be a positive number, got {value}")
+        if not 0 < self.min_decay_ratio <= 1:
+            raise TaskError(f"simulation min_decay_ratio must be in (0, 1] (the sampled loop's "
+                            f"slowest decay over the design's), got {self.min_decay_ratio}")
         if self.check_every < 1:
             raise TaskError(f"simulation check_every must be >= 1, got {self.check_every}")
         _ = self.substeps
@@ -243,9 +247,9 @@ def simulate(plant_robot: Robot, controller: Controller, model: SDCModel,
     records = _Records(plant_robot, desired, contacts)
     q, v = desired.q[0].copy(), desired.v[0].copy()
     fid, K, status = plant_robot.frame_id, len(desired.t), "completed"
-    controller.reset()
-    _check_rate(controller, model, desired, settings)
     controller.check_grid(desired.t)
+    _check_rate(controller, model, desired, settings)
+    controller.reset()
     speed_limit = (settings.max_speed_factor * motors.speed_scale).tolist()
     records.tau_ff[:] = [model.feedforward(*d) for d in zip(desired.q, desired.v, desired.a)]
     for k in range(K):
@@ -376,15 +380,18 @@ def _check_grids(desired, settings, robot, base, nsub):
 
 
 def _check_rate(controller: Controller, model: SDCModel, desired, settings: SimSettings) -> None:
-    """A zero-order hold cannot follow modes much faster than 1 / control_period: say so."""
-    A, B = model.matrices(desired.q[0], desired.v[0], desired.q[0], desired.v[0], desired.a[0])
-    fastest = controller.fastest_mode(A, B)
-    if fastest * settings.control_period > settings.max_mode_period:
-        limit = settings.max_mode_period / fastest
-        raise ControllerError(
-            f"the closed loop's fastest mode, |lambda| = {fastest:.0f} rad/s, is too fast for a "
-            f"control period of {settings.control_period * 1e3:g} ms; use a period <= "
-            f"{limit * 1e3:.3g} ms or soften the gains (larger R / r_scale)")
+    """Raise SampledLoopError unless the controller's gain, held over a control period, keeps
+    the loop stable at the checked states along the desired motion (:mod:`control.sampled`)."""
+    for k in check_indices(len(desired.t)):
+        d = (desired.q[k], desired.v[k], desired.a[k])
+        A, B = model.matrices(d[0], d[1], *d)
+        loop = sampled_loop(A, B, controller.gain_at(k, A, B), settings.control_period,
+                            settings.min_decay_ratio)
+        if not loop.holds:
+            raise SampledLoopError(
+                f"the {controller.name} loop does not hold at {rate_text(settings.control_period)}"
+                f": at t = {desired.t[k]:.3f} s the sampled loop's spectral radius is "
+                f"{loop.radius:.4g}, above the {loop.limit:.4g} allowed")
 
 
 def add_zmp(result: SimResult, robot: Robot, contacts: Sequence[str]) -> None:
