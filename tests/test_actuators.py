@@ -3,6 +3,7 @@ kinds, thermal, speed and position limits, payloads with size, published models 
 
 import math
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -133,7 +134,7 @@ def test_thermal_constraint_binds_a_static_hold_at_its_closed_form():
     assert bounds["thermal"].mass == pytest.approx(expected, rel=1e-9)
     result = search(case, tol=0.02)
     assert result.binding.constraint == "thermal" and abs(result.dlcc - expected) <= 0.03
-    cycled = Case(**{**case.__dict__, "dwell": 3.0})  # a quarter of the time loaded
+    cycled = replace(case, dwell=3.0)  # a quarter of the time loaded
     assert OpenLoop(cycled, cycled.constraints()).bounds()["thermal"].mass == pytest.approx(
         (2 * 9.0 / GRAVITY - M_LINK * L / 2) / L, rel=1e-9)
 
@@ -152,7 +153,7 @@ def test_a_sagging_arm_leaves_its_position_range_with_joint_and_time():
     robot = load_robot(one_link_urdf(M_LINK, L, stall=8.0), payload_frame="tip",
                        joint_limits={"shoulder": (-3.0, 0.02)})  # sagging is q growing
     case = swing(robot, start=0.0, angle=0.0, delta=1.0)
-    case = Case(**{**case.__dict__, "sim": SimSettings(DT, DT, saturate=True)})
+    case = replace(case, sim=SimSettings(DT, DT, saturate=True))
     trial = run(case, 1.5)  # 12.3 N m of gravity against 8 N m: it sags
     assert not trial.feasible
     first = trial.check.violations[0]
@@ -337,7 +338,8 @@ dwell = 1.0
     assert case.robot.model.armature[0] == pytest.approx(0.1)
     assert case.payload(2.0).rotational_inertia()[2, 2] == pytest.approx(2.0 * 0.05**2 / 2)
     assert case.dwell == 1.0 and "thermal" in [c.name for c in case.constraints()]
-    expected = (math.sqrt(2) * 20.0 / GRAVITY - M_LINK * L / 2) / L  # held 1 s of a 2 s cycle
+    # held 1.5 s (the 1 s motion and the 0.5 s hold at its end) of a 2.5 s cycle
+    expected = (math.sqrt(2.5 / 1.5) * 20.0 / GRAVITY - M_LINK * L / 2) / L
     assert OpenLoop(case, case.constraints()).bounds()["thermal"].mass == pytest.approx(
         expected, rel=1e-9)
 

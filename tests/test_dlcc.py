@@ -30,6 +30,32 @@ def one_link_case(stall=STALL, delta=0.02, kind="exact"):
                 name="one_link")
 
 
+def test_the_hold_at_the_end_keeps_friction_from_carrying_more_than_rest_holds():
+    """Lowering onto the horizontal with Coulomb friction: the smoothed friction carries load while
+    the arm still creeps at the last sample, so without a hold the DLCC exceeds what the motor
+    holds at rest there (the analytic static capacity); with a hold it does not, and the
+    payloads above are judged in closed form, without a run."""
+    from dlcc_pin.model.motors import MotorSpec
+
+    robot = load_robot(one_link_urdf(M_LINK, L, STALL), payload_frame="tip", motors={
+        "shoulder": MotorSpec("box", effort=STALL, velocity=10.0, coulomb_friction=4.0)})
+    analytic = (STALL - M_LINK * GRAVITY * L / 2) / (GRAVITY * L)
+    found = {}
+    for hold in (0.0, 0.5):
+        task = Task(waypoints([[-0.6], [0.0]], [3.0]), joint_space=True, hold=hold)
+        desired = desired_trajectory(robot, task, time_grid(task.duration, 2e-3))
+        case = Case(robot, desired, 0.05, sim=SimSettings(2e-3, 2e-3))
+        found[hold] = search(case, tol=0.01, sensitivities="off")
+    assert found[0.0].dlcc > analytic + 0.2 and found[0.0].above_rest
+    held = found[0.5]
+    assert held.bounds["rest"].mass == pytest.approx(analytic, rel=1e-9)
+    assert held.dlcc <= analytic and held.dlcc >= analytic - 0.02 and not held.above_rest
+    closed_form = [h for h in held.history if h["status"].startswith("closed form")]
+    assert closed_form and all(not h["feasible"] and h["mass"] > analytic for h in closed_form)
+    assert held.simulations == len(held.history) - len(closed_form)
+    assert [v.constraint for v in held.next_failure] == ["hold"]
+
+
 def test_one_link_dlcc_meets_the_analytic_boundary():
     case = one_link_case()
     analytic = (STALL - M_LINK * GRAVITY * L / 2) / (GRAVITY * L)  # gravity at q = 0 vs stall
@@ -66,7 +92,7 @@ def test_the_rest_bound_is_the_hold_at_the_end_poses_and_a_dlcc_above_it_is_said
                                      rel=1e-12)
     assert end.binding.time == pytest.approx(1.0)
     result = search(case([[0.0], [-0.01]]), tol=0.02)
-    assert not result.above_rest and "NOTE" not in result.summary()
+    assert not result.above_rest and "above what the motors hold" not in result.summary()
     lifted = DLCCResult(**{**result.__dict__, "dlcc": result.bounds["rest"].mass + 0.1})
     assert lifted.above_rest and "above what the motors hold at rest" in lifted.summary()
 

@@ -207,7 +207,8 @@ def test_optimize_command_writes_a_task_that_dlcc_run_reproduces(tmp_path, capsy
     opt = optimize_motion(tr_case, intervals=3)
     chosen = opt.candidates[record["chosen"]]
     assert set(record["candidates"]) == {"most payload", "least effort"}
-    assert np.abs(written.desired.q - moved(tr_case, chosen).desired.q).max() < 1e-9
+    motion = moved(tr_case, chosen).desired.q  # the written case adds the default hold after it
+    assert np.abs(written.desired.q[: len(motion)] - motion).max() < 1e-9
     assert main(["run", str(folder / "optimized.toml"), "--out", str(out)]) == 0  # beside it
     rerun = json.loads((out / "swing_optimum" / "dlcc.json").read_text())
     first = json.loads((folder / "optimized" / "dlcc.json").read_text())

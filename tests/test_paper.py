@@ -38,7 +38,8 @@ def test_the_fitted_scale_meets_the_paper_and_the_dlcc_is_a_boundary(reproduced,
     above, below = f["bracket"]
     assert above <= f["weight_scale"] <= below
     curve = summary["weight_fit"]["curve"]
-    assert f["searches"] == len(curve) <= 6 and curve[0]["scale"] == paper.FITTED_SCALE[name]
+    assert f["searches"] == len(curve) <= 6
+    assert curve[0]["scale"] == pytest.approx(paper.FITTED_SCALE[name], rel=1e-12)
     for point in curve:
         assert isinstance(point["scale"], float) and isinstance(point["dlcc"], float)
         assert point["binding"] in ("torque", "tracking", "zmp")

@@ -170,6 +170,56 @@ def test_redundant_arm_follows_the_path_with_a_null_space_posture(hold):
             assert np.linalg.norm(pin.log3(R.T @ traj.rotation[k])) <= 1e-6
 
 
+def _panda_line(**task):
+    from dlcc_pin import load_robot
+
+    panda = load_robot("panda", payload_frame="panda_hand_tcp",
+                       locked_joints={"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})
+    seed = [0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8]
+    start = panda.frame_pose(panda.configuration(seed)).translation
+    return panda, Task(line(start, start + [0.1, 0.2, -0.1], 1.0), seed=seed, **task)
+
+
+def test_the_redundant_motion_on_knots_equals_the_integration_at_every_sample(monkeypatch):
+    """RK4 on knots REDUNDANT_STEP apart, the samples between on the quintic Hermite
+    interpolant, against RK4 at every 1 ms sample."""
+    import dlcc_pin.task.ik as ik
+
+    panda, task = _panda_line()
+    t = time_grid(1.0, 1e-3)
+    coarse = desired_trajectory(panda, task, t)
+    monkeypatch.setattr(ik, "REDUNDANT_STEP", 1e-3)
+    fine = desired_trajectory(panda, task, t)
+    assert np.abs(coarse.q - fine.q).max() < 1e-6 and np.abs(coarse.v - fine.v).max() < 1e-5
+    assert np.abs(coarse.x_task - task.path(t)[0]).max() < 1e-7  # on the path, to 0.1 um
+
+
+def test_the_redundancy_rule_is_recorded_and_the_posture_pull_bounds_the_drift():
+    t = time_grid(1.5, 2e-3)
+    drift = {}
+    for rule in ("posture", "least_acceleration"):
+        panda, task = _panda_line(redundancy=rule, hold=0.5)
+        info = desired_trajectory(panda, task, t).info["redundancy"]
+        assert info["rule"] == rule and info["largest_null_space_drift"] > 0
+        drift[rule] = info["largest_null_space_drift"]
+    assert drift["posture"] < drift["least_acceleration"]
+    with pytest.raises(TaskError, match="redundancy = 'free' is not a rule"):
+        _panda_line(redundancy="free")
+
+
+def test_the_hold_keeps_the_end_pose_at_rest_after_the_path(sixr):
+    task = replace(paper.sixr_task(sixr), hold=0.4)
+    assert task.duration == pytest.approx(paper.SIXR_DURATION + 0.4)
+    d = desired_trajectory(sixr, task, time_grid(task.duration, 2e-3))
+    after = d.t >= paper.SIXR_DURATION
+    assert after.sum() == 201 and np.abs(d.v[after]).max() < 1e-9
+    assert np.abs(d.a[after]).max() < 1e-6 and np.ptp(d.q[after], axis=0).max() < 1e-9
+    assert np.allclose(d.x_task[after], paper.SIXR_PF, atol=1e-9)
+    assert d.info["motion_s"] == paper.SIXR_DURATION and d.info["hold_s"] == 0.4
+    with pytest.raises(TaskError, match="hold must be a time >= 0"):
+        replace(task, hold=-1.0)
+
+
 @pytest.mark.parametrize("guard", [1e-3, 0.0])
 def test_a_redundant_arm_pulled_out_straight_is_stopped_with_a_message(guard):
     """The Panda's hand pulled 1.2 m out from the shoulder (its reach is about 0.86 m): the

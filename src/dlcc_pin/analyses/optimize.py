@@ -74,9 +74,10 @@ class Optimum:
 
 
 def moved(case: Case, path: SplinePath) -> Case:
-    """``case`` following the joint path ``path`` instead of its own motion."""
-    t = time_grid(path.duration, case.sim.control_period)
-    desired = desired_trajectory(case.robot, Task(path, joint_space=True), t)
+    """``case`` following the joint path ``path`` instead of its own motion (and its hold)."""
+    task = Task(path, joint_space=True, hold=case.desired.info.get("hold_s", 0.0))
+    t = time_grid(task.duration, case.sim.control_period)
+    desired = desired_trajectory(case.robot, task, t)
     return replace(case, desired=desired, name=f"{case.name}_optimized")
 
 
@@ -418,8 +419,9 @@ def optimized_case_file(data: dict, folder: Path, path: SplinePath, name: str) -
     if "package_dirs" in robot:
         robot["package_dirs"] = [str((Path(folder) / p).resolve()) for p in robot["package_dirs"]]
     data["name"] = name
+    hold = {"hold": data["task"]["hold"]} if "hold" in data["task"] else {}
     data["task"] = {"kind": "joint", "timing": "spline",
-                    "points": path.points.tolist(), "durations": path.durations.tolist()}
+                    "points": path.points.tolist(), "durations": path.durations.tolist(), **hold}
     head = ("# The motion that carries the most between this case's end points (dlcc optimize):\n"
             "# one quintic spline through these joint points, at rest at both ends.\n"
             "# Rerun it with: dlcc run optimized.toml --out OUT\n")

@@ -84,7 +84,10 @@ class TimeScaling:
     def __init__(self, case):
         self.case, robot, d = case, case.robot, case.desired
         self.t = d.t - d.t[0]
-        self.T0 = float(self.t[-1])
+        # the motion is timed, the hold at its end (at rest, v = a = 0) keeps its length
+        self.T0 = float(d.info.get("motion_s", self.t[-1]))
+        self.hold = float(self.t[-1] - self.T0)
+        self.moving = self.t <= self.T0 + 1e-9
         payload = case.payload(1.0)
         G0, G1 = cached_payload_torques(robot, payload, d, moving=False)
         M0, M1 = cached_payload_torques(robot, payload, d)
@@ -106,8 +109,10 @@ class TimeScaling:
         self.rated = self.dwell = None
         if "thermal" in constraints:
             self.rated, self.dwell = motors.rated_torque, constraints["thermal"].dwell
-            t = self.t
-            self.weights = np.r_[t[1] - t[0], t[2:] - t[:-2], t[-1] - t[-2]] / 2
+            # trapezoidal weights of the motion's samples (at the case's own timing) and of
+            # the hold's (whose length does not scale)
+            self.weights = _trapezoid_weights(self.t, self.moving)
+            self.held = _trapezoid_weights(self.t, ~self.moving | (self.t >= self.T0 - 1e-9))
         self.zmp = None
         if "zmp" in constraints:
             rest = replace(case, desired=replace(d, v=np.zeros_like(d.v), a=np.zeros_like(d.a)))
@@ -120,6 +125,19 @@ class TimeScaling:
 
     def ratio(self, duration: float) -> float:
         return self.T0 / duration
+
+    def time(self, k: int, r: float) -> float:
+        """When sample k comes at the speed ratio r (s): the motion scaled, the hold not."""
+        t = float(self.t[k])
+        return t / r if self.moving[k] else self.T0 / r + (t - self.T0)
+
+    def _cycle(self, r: float) -> float:
+        """r x the duty cycle's length at the speed ratio r: T0 + r (hold + dwell)."""
+        return self.T0 + r * (self.hold + self.dwell)
+
+    def _heat_weights(self, r: float) -> np.ndarray:
+        """r x the trapezoidal weights of every sample at the speed ratio r."""
+        return self.weights + r * self.held
 
     def friction(self, r: float) -> np.ndarray:
         return self.motors.friction(r * self.v, self.smoothing)
@@ -138,7 +156,7 @@ class TimeScaling:
     def _rms(self, r: float, mass: float) -> np.ndarray:
         tau0, tau1 = self.torques(r)
         tau = tau0 + mass * tau1
-        return np.sqrt((self.weights[:, None] * tau**2).sum(axis=0) / (self.T0 + self.dwell * r))
+        return np.sqrt((self._heat_weights(r)[:, None] * tau**2).sum(axis=0) / self._cycle(r))
 
     # --------------------------------------------------------------------------- margins
     def margin(self, constraint: str, mass: float, r: float) -> float | None:
@@ -173,32 +191,32 @@ class TimeScaling:
         tau0, tau1 = self.torques(r)
         lower, upper = self.motors.bounds(r * self.v)
         m, k, j = affine_bound(tau0, tau1, lower, upper)
-        found.append((m, Binding("torque", self.names[j], float(self.t[k] / r))))
+        found.append((m, Binding("torque", self.names[j], self.time(k, r))))
         if self.speed_limit is not None:
             over = r * np.abs(self.v) - self.speed_limit
             k, j = np.unravel_index(np.argmax(over), over.shape)
             found.append((0.0 if over[k, j] > 0 else INF,
-                          Binding("speed", self.names[j], float(self.t[k] / r))))
+                          Binding("speed", self.names[j], self.time(k, r))))
         if self.position is not None:
             p = self.position
             found.append((0.0 if p.value < 0 else INF,
                           replace(p.where, time=p.where.time / r if math.isfinite(p.where.time)
                                   else p.where.time)))
         if self.rated is not None:
-            w = self.weights[:, None]
+            w = self._heat_weights(r)[:, None]
             a, b, c = ((w * x).sum(axis=0) for x in (tau0**2, tau0 * tau1, tau1**2))
-            limit = self.rated**2 * (self.T0 + self.dwell * r) - a
+            limit = self.rated**2 * self._cycle(r) - a
             with np.errstate(divide="ignore", invalid="ignore"):
                 root = np.where(c > 0, (-b + np.sqrt(np.maximum(b * b + c * limit, 0))) / c,
                                 np.where(b < 0, INF, np.where(b > 0, limit / (2 * b), INF)))
             root = np.where(limit < 0, 0.0, np.where(np.isfinite(self.rated), root, INF))
             j = int(np.argmin(root))
             found.append((max(float(root[j]), 0.0),
-                          Binding("thermal", self.names[j], float(self.t[-1] / r))))
+                          Binding("thermal", self.names[j], self.time(len(self.t) - 1, r))))
         if self.zmp is not None:
             g0, g1, _, _ = self._zmp_terms(r)
             m, k, _ = affine_bound(g0, g1, np.zeros_like(g0), np.full_like(g0, INF))
-            found.append((m, Binding("zmp", "", float(self.t[k] / r))))
+            found.append((m, Binding("zmp", "", self.time(k, r))))
         mass, where = min(found, key=lambda f: f[0])
         return MassBound(duration, mass, where)
 
@@ -209,25 +227,24 @@ class TimeScaling:
 
         Closed form per sample and joint (module docstring); with Coulomb friction its tanh is
         taken at r* itself, by fixed-point iteration from the case's own timing."""
-        r, where = self._ratio_bound(mass, self._coulomb(1.0))
+        r, where, k = self._ratio_bound(mass, self._coulomb(1.0))
         if self.coulomb.any():
             for _ in range(iterations):
                 guess = min(r, 1e6)
-                r_next, where = self._ratio_bound(mass, self._coulomb(guess))
+                r_next, where, k = self._ratio_bound(mass, self._coulomb(guess))
                 if abs(r_next - r) <= 1e-12 * max(r, 1.0) or not math.isfinite(r_next):
                     r = r_next
                     break
                 r = r_next
-        time = where.time
-        return DurationBound(self.duration(r), r, mass,
-                             replace(where, time=time / r if r > 0 and math.isfinite(r) else time))
+        time = self.time(k, r) if k is not None and r > 0 and math.isfinite(r) else where.time
+        return DurationBound(self.duration(r), r, mass, replace(where, time=time))
 
     def _coulomb(self, r: float) -> np.ndarray:
         return self.coulomb * np.tanh(r * self.v / self.smoothing)
 
-    def _ratio_bound(self, mass: float, coulomb: np.ndarray) -> tuple[float, Binding]:
-        """(r*, where) with the Coulomb torque held at ``coulomb`` (K, nc); the binding's time
-        is the sample's time at the case's own timing."""
+    def _ratio_bound(self, mass: float, coulomb: np.ndarray) -> tuple[float, Binding, int | None]:
+        """(r*, where, the binding sample or None) with the Coulomb torque held at ``coulomb``
+        (K, nc); the binding's time is the sample's time at the case's own timing."""
         G = self.G0 + mass * self.G1 + coulomb
         D = self.D0 + mass * self.D1
         B = self.viscous * self.v
@@ -243,32 +260,34 @@ class TimeScaling:
             with np.errstate(divide="ignore"):
                 candidates.append((np.where(np.abs(self.v) > 0, self.speed_limit / np.abs(self.v),
                                             INF), "speed"))
-        best, where = INF, Binding("torque", "", math.nan)
+        best, where, at = INF, Binding("torque", "", math.nan), None
         for r, kind in candidates:
             k, j = np.unravel_index(np.argmin(r), r.shape)
             if r[k, j] < best:
-                best, where = float(r[k, j]), Binding(kind, self.names[j], float(self.t[k]))
+                best, where, at = float(r[k, j]), Binding(kind, self.names[j], float(self.t[k])), k
         if self.position is not None and self.position.value < 0:
-            best, where = 0.0, self.position.where
+            best, where, at = 0.0, self.position.where, None
         if self.rated is not None:
             r, j = self._thermal_ratio(G, D, B)
             if r < best:
-                best, where = r, Binding("thermal", self.names[j], self.T0)
+                best, where, at = r, Binding("thermal", self.names[j], self.T0), len(self.t) - 1
         if self.zmp is not None:
             rest, moving = self.zmp
             ga, gb = rest.g0 + mass * rest.g1, (moving.g0 - rest.g0) + mass * (moving.g1 - rest.g1)
             u, k, _ = affine_bound(ga, gb, np.zeros_like(ga), np.full_like(ga, INF))
             if math.sqrt(u) < best:
-                best, where = math.sqrt(u), Binding("zmp", "", float(self.t[k]))
-        return max(best, 0.0), where
+                best, where, at = math.sqrt(u), Binding("zmp", "", float(self.t[k])), k
+        return max(best, 0.0), where, at
 
     def _thermal_ratio(self, G, D, B) -> tuple[float, int]:
         """Largest r with the RMS torque over the cycle below every rated torque on [0, r]:
-        sum w (G + B r + D r^2)^2 - rated^2 (T0 + dwell r) <= 0, a quartic per joint."""
-        w = self.weights[:, None]
+        sum w (G + B r + D r^2)^2 + r sum w_hold G^2 - rated^2 (T0 + (hold + dwell) r) <= 0
+        (the hold at rest: B = D = 0 there), a quartic per joint."""
+        w, h = self.weights[:, None], self.held[:, None]
         coefficients = np.array([(w * D * D).sum(0), 2 * (w * B * D).sum(0),
                                  (w * (B * B + 2 * G * D)).sum(0),
-                                 2 * (w * G * B).sum(0) - self.rated**2 * self.dwell,
+                                 2 * (w * G * B).sum(0) + (h * G * G).sum(0)
+                                 - self.rated**2 * (self.hold + self.dwell),
                                  (w * G * G).sum(0) - self.rated**2 * self.T0])
         out = np.full(len(self.names), INF)
         for j in range(len(self.names)):
@@ -276,6 +295,17 @@ class TimeScaling:
                 out[j] = first_polynomial_root(coefficients[:, j])
         j = int(np.argmin(out))
         return float(out[j]), j
+
+
+def _trapezoid_weights(t: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """Trapezoidal weights (s) of the samples ``inside`` (one consecutive run), zero elsewhere."""
+    w = np.zeros(len(t))
+    k = np.flatnonzero(inside)
+    if len(k) > 1:
+        dt = np.diff(t[k])
+        w[k[:-1]] += dt / 2
+        w[k[1:]] += dt / 2
+    return w
 
 
 def first_root(A, B, C) -> np.ndarray:

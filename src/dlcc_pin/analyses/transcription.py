@@ -159,7 +159,7 @@ class Transcription:
             raise TaskError("optimizing the motion does not model the ZMP constraint; drop "
                             "constraints.contacts")
         d = case.desired
-        T = float(d.t[-1] - d.t[0])
+        T = float(d.info.get("motion_s", d.t[-1] - d.t[0]))  # the motion, not the hold after it
         self.case, self.robot = case, robot
         self.motion = RestToRest(d.q[0].copy(), d.q[-1].copy(), T, intervals)
         if samples is None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
@@ -24,16 +25,30 @@ import numpy as np
 from ..binding import Binding, Violation
 from ..control.sdc import SDCModel
 from ..control.sdre import ControllerSpec, build_controller
-from ..control.weights import ORIENTATION_TOLERANCE, bryson, holds_orientation
-from ..errors import FrameNotFound, ResultFolderError, SearchError, SimulationDiverged
+from ..control.weights import ORIENTATION_TOLERANCE, Design, bryson, design, holds_orientation
+from ..errors import (
+    FrameNotFound,
+    ResultFolderError,
+    SampledLoopError,
+    SearchError,
+    SimulationDiverged,
+)
 from ..model.payload import Payload
 from ..model.robot import Robot
+from ..model.survey import limit_warnings
 from ..options import check_types
 from ..provenance import dumps, provenance
 from ..sim.simulate import SimResult, SimSettings, simulate
 from ..task.base import BaseMotion
 from ..task.ik import DesiredTrajectory
-from .bounds import HOLD_BOUNDS, Bound, OpenLoop, rest_bound, static_bound
+from .bounds import (
+    HOLD_BOUNDS,
+    Bound,
+    OpenLoop,
+    cached_payload_torques,
+    rest_bound,
+    static_bound,
+)
 from .constraints import (
     Check,
     OrientationTracking,
@@ -172,19 +187,36 @@ class Case:
         tracking of the real robot needs (the open-loop bounds)."""
         return self if self.plant is None else replace(self, robot=self.plant, plant=None)
 
-    def weights(self, robot: Robot):
+    @cached_property
+    def design(self) -> Design:
+        """The controller's weights (:func:`weights.design`): Bryson's rule x q_scale, r_scale
+        (or the spec's Q, R), checked at the control period on the model without payload, and
+        with ``soften = "rate"`` Bryson's R softened on the joints that are too fast for it."""
         spec = self.controller
-        if spec.Q is not None and spec.R is not None:
-            return np.asarray(spec.Q, float), np.asarray(spec.R, float)
-        angle_tol = self.orientation_tolerance if holds_orientation(self.desired) else None
-        Q, R = bryson(robot, self.desired, self.delta, q_scale=spec.q_scale, r_scale=spec.r_scale,
-                      angle_tol=angle_tol)
-        return (Q if spec.Q is None else np.asarray(spec.Q, float),
-                R if spec.R is None else np.asarray(spec.R, float))
+        Q, R = spec.Q, spec.R
+        if Q is None or R is None:
+            angle_tol = self.orientation_tolerance if holds_orientation(self.desired) else None
+            Q0, R0 = bryson(self.robot, self.desired, self.delta, q_scale=spec.q_scale,
+                            r_scale=spec.r_scale, angle_tol=angle_tol)
+            Q, R = Q0 if Q is None else Q, R0 if R is None else R
+        given = spec.R is not None
+        model = SDCModel(self.robot, spec.feedforward, spec.nodes)
+        return design(model, self.desired, np.asarray(Q, float), np.asarray(R, float),
+                      self.sim.control_period, self.sim.min_decay_ratio,
+                      soften=spec.soften == "rate" and not given,
+                      rule="given" if given else "bryson")
+
+    def weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Q, R) of the controller (:attr:`design`)."""
+        return self.design.Q, self.design.R
 
     def describe(self) -> dict:
         """The settings of this case, for records."""
+        motion = {k: self.desired.info[k] for k in ("motion_s", "hold_s", "redundancy")
+                  if k in self.desired.info}
         return {"case": self.name, "delta_m": self.delta, "controller": self.controller.as_dict(),
+                "weights": self.design.as_dict(), "motion": motion,
+                "limit_warnings": limit_warnings(self.robot),
                 "orientation_tolerance_rad": self.orientation_tolerance,
                 "delta_angle_rad": self.delta_angle,
                 "sim": {"dt": self.sim.dt, "control_period": self.sim.control_period,
@@ -197,20 +229,45 @@ class Case:
 
 @dataclass
 class Trial:
-    """One simulated payload."""
+    """One payload tried: simulated (``result``: its run, None when it diverged), or judged in
+    closed form without a run (``status``, e.g. more than the motors hold at rest)."""
 
     mass: float
     check: Check
-    result: SimResult | None  # None when the run diverged
+    result: SimResult | None
+    status: str | None = None
 
     @property
     def feasible(self) -> bool:
         return self.check.feasible
 
+    @property
+    def simulated(self) -> bool:
+        return self.status is None
+
     def as_dict(self) -> dict:
+        status = self.status or (self.result.status if self.result else "diverged")
         return {"mass": self.mass, "feasible": self.feasible, "margin": self.check.margin,
-                "binding": self.check.tightest,
-                "status": self.result.status if self.result else "diverged"}
+                "binding": self.check.tightest, "status": status}
+
+
+def held_at_rest(case: Case, mass: float) -> Trial:
+    """The closed-form trial of a payload above what the motors hold at rest at the motion's
+    first and last poses (:func:`bounds.rest_bound`): with a hold at the end it cannot be
+    carried, whatever friction or the closing motion do in a run; margins as the torque's."""
+    d, robot = case.desired, case.robot
+    tau0, tau1 = cached_payload_torques(robot, case.payload(1.0), d, moving=False)
+    ends = [0, len(d.t) - 1]
+    rest = robot.motors.torque_scale
+    over = (np.abs(tau0[ends] + mass * tau1[ends]) - rest) / rest  # (2, joints) > 0 fails
+    k, j = np.unravel_index(np.argmax(over), over.shape)
+    t = float(d.t[ends[k]])
+    joint = robot.controlled[j]
+    excess = float(over[k, j] * rest[j])
+    check = Check({"hold": float(-over[k, j])}, [Violation("hold", joint, t, t, excess, "N m")],
+                  {"hold": Binding("hold", joint, t)})
+    return Trial(mass, check, None, "closed form: more than the motors hold at rest at the "
+                                    f"{'last' if k else 'first'} pose")
 
 
 def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool = False,
@@ -232,7 +289,7 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
         model_robot = plant if exact else case.robot.with_payload(case.payload(believed))
     friction = case.robot.friction_smoothing(case.sim.dt) if spec.compensate_friction else None
     model = SDCModel(model_robot, spec.feedforward, spec.nodes, friction)
-    Q, R = case.weights(model_robot)
+    Q, R = case.weights()
     controller = build_controller(spec, model, case.desired, Q, R, diagnose=diagnose)
     constraints = case.constraints()
 
@@ -244,6 +301,8 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
                           contacts=case.contacts, monitor=monitor, progress=progress)
     except SimulationDiverged as exc:
         return Trial(mass, unstable(exc.time, exc.reason), None)
+    except SampledLoopError as exc:  # this payload's loop is too fast for the control rate
+        return Trial(mass, unstable(0.0, f"with {mass:.4g} kg {exc}"), None)
     return Trial(mass, check(result, constraints, result.status == "completed"), result)
 
 
@@ -323,8 +382,8 @@ class DLCCResult:
             d = json.loads(Path(path).read_text())
             case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com",
                                       "dwell_s", "motors")}
-            case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad", "plant")
-                     if k in d}
+            case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad", "plant",
+                                       "weights", "motion", "limit_warnings") if k in d}
             return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
                        [Violation(**v) for v in d["fails_above_with"]],
                        {k: Bound.from_dict(b) for k, b in d["bounds"].items()},
@@ -332,6 +391,31 @@ class DLCCResult:
                        d.get("sensitivities"))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ResultFolderError(f"{path} is not a DLCC record of this version ({exc!r})") from None
+
+    def notes(self) -> list[str]:
+        """What the reader of this DLCC should know besides it: placeholder motor limits, a DLCC
+        above what the motors hold at rest, the weights softened for the control rate, a
+        binding in the hold at the end, how a redundant arm chose its self-motion."""
+        out = [f"NOTE: {w}" for w in self.case.get("limit_warnings", ())]
+        if self.above_rest:
+            r = self.bounds["rest"]
+            out.append(f"NOTE: above what the motors hold at rest at the end poses, "
+                       f"{r.mass:.3f} kg ({r.binding.joint} at t = {r.binding.time:.3f} s): the "
+                       "run ends while the arm still settles, friction or motion carrying the "
+                       "rest; at rest there the load would sag")
+        softened = (self.case.get("weights") or {}).get("note")
+        if softened:
+            out.append(f"weights: {softened}")
+        motion, b = self.case.get("motion") or {}, self.binding
+        if motion.get("hold_s") and b.time > motion["motion_s"] + 1e-9:
+            out.append(f"it binds in the hold at the end ({motion['hold_s']:g} s at rest after "
+                       f"the {motion['motion_s']:g} s motion)")
+        if "redundancy" in motion:
+            r = motion["redundancy"]
+            out.append(f"redundancy: {r['rule']} ({r['description']}); largest null-space "
+                       f"drift {r['largest_null_space_drift']:.3g} rad on {r['drift_joint']} at "
+                       f"t = {r['drift_time_s']:.2f} s")
+        return out
 
     def summary(self) -> str:
         """The lines the command prints."""
@@ -342,12 +426,7 @@ class DLCCResult:
                  + f", static {self.static.mass:.3f} kg; {self.simulations} simulations"]
         if b.reason:
             lines.append(f"  infeasible even without payload: {b.reason}")
-        if self.above_rest:
-            r = self.bounds["rest"]
-            lines.append(f"  NOTE: above what the motors hold at rest at the end poses, "
-                         f"{r.mass:.3f} kg ({r.binding.joint} at t = {r.binding.time:.3f} s): the "
-                         "run ends while the arm still settles, friction or motion carrying the "
-                         "rest; at rest there the load would sag")
+        lines += [f"  {note}" for note in self.notes()]
         if self.sensitivities:
             from .sensitivity import summary_lines
 
@@ -412,7 +491,11 @@ class _Search:
 
     def evaluate(self, mass: float, closing: bool = False) -> Trial:
         """Run ``mass``; ``closing``: a failure would end the search, so stop at the first one."""
-        if len(self.trials) >= self.settings.max_simulations:
+        if self.case.desired.info.get("hold_s") and mass > self.bounds["rest"].mass:
+            trial = held_at_rest(self.case.truth, mass)  # no run: the hold cannot carry it
+            self.trials.append(trial)
+            return trial
+        if sum(t.simulated for t in self.trials) >= self.settings.max_simulations:
             raise SearchError(f"no convergence within {self.settings.max_simulations} simulations; "
                               "raise max_simulations or tol")
         trial = run(self.case, mass, first_violation=closing,
@@ -483,7 +566,7 @@ class _Search:
             binding=Binding(where.constraint, where.joint, where.time, reason),
             margins=lo.check.margins,
             next_failure=list(hi.check.violations) if hi is not lo else [],
-            bounds=self.bounds, simulations=len(self.trials),
+            bounds=self.bounds, simulations=sum(t.simulated for t in self.trials),
             history=[t.as_dict() for t in self.trials], at_dlcc=lo, case=self.case.describe(),
             provenance=provenance(self.case.robot))
 

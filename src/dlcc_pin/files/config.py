@@ -33,7 +33,7 @@ from ..model.robot import load_robot
 from ..options import Mismatch, UnknownKey, conform, fields_of, parameters_of
 from ..sim.simulate import SimSettings, check_memory
 from ..task.base import base_motion
-from ..task.ik import Task, desired_trajectory
+from ..task.ik import Redundancy, Task, desired_trajectory
 from ..task.trajectory import (
     SplinePath,
     TimingName,
@@ -46,8 +46,12 @@ from ..task.trajectory import (
 )
 
 TaskKind = Literal["line", "polygon", "waypoints", "square", "joint"]
-CARTESIAN = ("orientation", "orientation_tolerance", "seed", "min_singular_value", "relative")
-TASK_KEYS = {  # besides kind, timing and base: the keys each kind of task reads
+CARTESIAN = ("orientation", "orientation_tolerance", "seed", "min_singular_value", "relative",
+             "redundancy")
+# The end pose is held this long (s) after the path: a run ends settled, so no DLCC exceeds what
+# the arm holds at rest there (models/urdf/README.md). Five time constants of a 10 rad/s mode.
+DEFAULT_HOLD = 0.5
+TASK_KEYS = {  # besides kind, timing, hold and base: the keys each kind of task reads
     "line": ("points", "duration", *CARTESIAN), "polygon": ("points", "duration", *CARTESIAN),
     "waypoints": ("points", "durations", *CARTESIAN), "joint": ("points", "durations"),
     "square": ("upper_left", "side", "duration", "clockwise", *CARTESIAN)}
@@ -69,7 +73,9 @@ class TaskSection:
     """``[task]``: what the payload frame does (see examples/cases/ur5_line.toml);
     ``orientation_tolerance`` (rad) weighs the joint errors when the orientation is held;
     ``relative``: ``points`` (or a square's ``upper_left``) are offsets (m) from the payload
-    frame's position at ``seed`` (which it then needs)."""
+    frame's position at ``seed`` (which it then needs); ``hold`` (s): the end pose held at rest
+    after the path, every constraint still applied; ``redundancy``: how an arm with more joints
+    than task coordinates chooses its self-motion (task.ik.REDUNDANCY_RULES)."""
 
     kind: TaskKind
     points: list[list[float]] | None = None
@@ -85,6 +91,8 @@ class TaskSection:
     base: BaseSection | None = None
     orientation_tolerance: float = ORIENTATION_TOLERANCE
     relative: bool = False
+    hold: float = DEFAULT_HOLD
+    redundancy: Redundancy = "posture"
 
 
 @dataclass(frozen=True)
@@ -308,10 +316,10 @@ def _motion(data: dict, folder: Path, source):
             spec_data = absolute(spec_data, base_data, robot, source)
         path = _path(spec_data, source)
         _unused_keys(spec_data, source)
-        check_memory(robot, path.duration, sim)
+        check_memory(robot, path.duration + spec_data.hold, sim)
         task = _task(spec_data, base_data, path, robot, sim, source)
         desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
-        base = _base(base_data, task.duration, sim.dt / 2) if task.base else None
+        base = _base(base_data, task.duration, sim.dt / 2, task.hold) if task.base else None
     return robot, sim, spec_data, desired, base
 
 
@@ -428,13 +436,13 @@ def _unused_keys(t: TaskSection, source) -> None:
     """A task key its kind does not read is an error (it would be silently ignored)."""
     for f in dataclasses.fields(t):
         if getattr(t, f.name) != f.default and f.name not in (*TASK_KEYS[t.kind], "kind",
-                                                               "timing", "base"):
+                                                               "timing", "hold", "base"):
             raise CaseFileError(f"{source}: task.{f.name} does not apply to a '{t.kind}' task "
                                 f"(it reads {', '.join(TASK_KEYS[t.kind])}); remove it")
 
 
 def _task(t: TaskSection, b: BaseSection | None, path, robot, sim: SimSettings, source) -> Task:
-    base = _base(b, path.duration, sim.control_period) if b is not None else None
+    base = _base(b, path.duration + t.hold, sim.control_period, t.hold) if b is not None else None
     seed = None
     if t.seed is not None:
         if len(t.seed) != len(robot.controlled):
@@ -444,9 +452,11 @@ def _task(t: TaskSection, b: BaseSection | None, path, robot, sim: SimSettings, 
         seed = np.asarray(t.seed, float)
     extra = {} if t.min_singular_value is None else {"min_singular_value": t.min_singular_value}
     return Task(path, hold_orientation=t.orientation == "hold", seed=seed, base=base,
-                joint_space=t.kind == "joint", **extra)
+                joint_space=t.kind == "joint", hold=t.hold, redundancy=t.redundancy, **extra)
 
 
-def _base(b: BaseSection, duration: float, step: float):
-    """The prescribed base motion of a case file's [task.base], sampled every ``step`` s."""
-    return base_motion(waypoints(b.points, b.durations), time_grid(duration, step), b.L0, b.theta0)
+def _base(b: BaseSection, duration: float, step: float, hold: float):
+    """The prescribed base motion of a case file's [task.base], sampled every ``step`` s over
+    ``duration`` s (its path, then ``hold`` s at rest)."""
+    return base_motion(waypoints(b.points, b.durations), time_grid(duration, step), b.L0, b.theta0,
+                       hold)

@@ -205,11 +205,8 @@ def _verdict(saved, series: dict) -> str:
     else:
         parts.append(f'<div class="bind">bound by <b>{_e(b.constraint)}</b>{where} at t = '
                      f"{b.time:.3f} s</div>")
-    if r.above_rest:
-        rest = r.bounds["rest"]
-        parts.append(f'<div class="bind bad">above what the motors hold at rest at the end poses '
-                     f"({rest.mass:.3f} kg, {_e(rest.binding.joint)}): the run ends while the arm "
-                     "still settles; at rest there the load would sag</div>")
+    parts += [f'<div class="bind{" bad" if note.startswith("NOTE") else ""}">{_e(note)}</div>'
+              for note in r.notes()]
     rows, classes = [], []
     for name, margin in sorted(r.margins.items(), key=lambda kv: kv[1]):
         t_min = ""

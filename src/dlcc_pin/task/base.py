@@ -42,7 +42,8 @@ def heading_rate(theta, xy_dot, L0: float):
 HEADING_STEP = 5e-4  # s: the largest RK4 step of the heading's integration
 
 
-def base_motion(path: PiecewisePath, t: np.ndarray, L0: float, theta0: float = 0.0) -> BaseMotion:
+def base_motion(path: PiecewisePath, t: np.ndarray, L0: float, theta0: float = 0.0,
+                hold: float = 0.0) -> BaseMotion:
     """Follow ``path`` (2-D, point F) at times ``t`` (s) with the heading integrated from eq. 31.
 
     Args:
@@ -50,13 +51,14 @@ def base_motion(path: PiecewisePath, t: np.ndarray, L0: float, theta0: float = 0
         t: sample times (s), increasing, from 0.
         L0: distance from F back to the driving-wheel axle (m), > 0.
         theta0: heading at t = 0 (rad).
+        hold: time (s) the base rests at the path's end after it (the task's hold).
     """
     if not L0 > 0:
         raise TaskError(f"L0 must be positive for eq. 31, got {L0} m")
     if path.points.shape[1] != 2:
         raise TaskError(f"a base path is planar (x, y); got {path.points.shape[1]} coordinates")
-    if t[-1] > path.duration + 1e-9:
-        raise TaskError(f"the base path lasts {path.duration} s, the task {t[-1]} s")
+    if t[-1] > path.duration + hold + 1e-9:
+        raise TaskError(f"the base path lasts {path.duration} s, the task {t[-1] - hold} s")
 
     theta = _heading(path, t, L0, theta0, min(HEADING_STEP, min(path.durations) / 50))
     xy, xy_dot, xy_ddot = path(t)

@@ -11,6 +11,7 @@ sample. A prescribed base enters through its own columns of J: J_c qdot_c = V - 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import pinocchio as pin
@@ -23,6 +24,16 @@ from .base import BaseMotion
 from .trajectory import PiecewisePath
 
 WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+# How a task with fewer coordinates than controlled joints chooses the self-motion:
+# ``posture``: minimum-norm resolved acceleration plus a null-space pull back to the first pose
+# (POSTURE_GAINS); ``least_acceleration``: minimum-norm resolved acceleration with the
+# null-space motion only damped, so the posture drifts.
+Redundancy = Literal["posture", "least_acceleration"]
+REDUNDANCY_RULES = {
+    "posture": "minimum-norm joint acceleration for the task, plus a null-space PD pull back to "
+               "the first pose",
+    "least_acceleration": "minimum-norm joint acceleration for the task; the null-space motion "
+                          "is only damped (the posture may drift)"}
 
 
 @dataclass(frozen=True)
@@ -40,6 +51,10 @@ class Task:
         base: prescribed base motion (a wheeled base), or None.
         joint_space: the path is in joint space.
         min_singular_value: smallest allowed singular value of the task Jacobian.
+        hold: time (s) the path's end pose is held, at rest, after the path: the motion lasts
+            ``path.duration + hold`` and every constraint applies to the hold too.
+        redundancy: the rule that chooses the self-motion of an arm with more controlled joints
+            than task coordinates (REDUNDANCY_RULES).
     """
 
     path: PiecewisePath
@@ -49,15 +64,24 @@ class Task:
     base: BaseMotion | None = None
     joint_space: bool = False
     min_singular_value: float = 1e-3
+    hold: float = 0.0
+    redundancy: Redundancy = "posture"
 
     def __post_init__(self):
         if not (np.isfinite(self.min_singular_value) and self.min_singular_value >= 0):
             raise TaskError(f"min_singular_value must be a number >= 0 (0 turns the singularity "
                             f"guard off), got {self.min_singular_value}")
+        if not (np.isfinite(self.hold) and self.hold >= 0):
+            raise TaskError(f"hold must be a time >= 0 s (the end pose held after the path), got "
+                            f"{self.hold}")
+        if self.redundancy not in REDUNDANCY_RULES:
+            raise TaskError(f"redundancy = {self.redundancy!r} is not a rule; choose one of "
+                            f"{', '.join(REDUNDANCY_RULES)}")
 
     @property
     def duration(self) -> float:
-        return self.path.duration
+        """The whole motion (s): the path, then the hold."""
+        return self.path.duration + self.hold
 
 
 @dataclass(frozen=True)
@@ -233,7 +257,9 @@ def desired_trajectory(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajec
         _check_reached(ok, 0.0, p[0])
         Q, V, A, sigma = _resolved_redundancy(solver, task, t, q,
                                               None if R_des is None else R_des[0])
-        return _finish(robot, t, Q, V, A, R_des, sigma, rows, task)
+        out = _finish(robot, t, Q, V, A, R_des, sigma, rows, task)
+        out.info["redundancy"] = self_motion(robot, solver, task, out)
+        return out
     xd, xdd = np.hstack([pd, w_des])[:, rows], np.hstack([pdd, dw_des])[:, rows]
     poses = _Poses(solver, task, t, p, R_des, xd, xdd, q)
     poses.solve_knots()
@@ -271,7 +297,7 @@ class _Poses:
 
     def solve_knots(self) -> None:
         N = len(self.t)
-        pieces = np.searchsorted(self.t, self.task.path.starts)
+        pieces = np.searchsorted(self.t, np.r_[self.task.path.starts, self.task.path.duration])
         knots = np.unique(np.r_[np.arange(0, N, KNOT_STRIDE), pieces[pieces < N], N - 1])
         self._solve(knots)
         self._interpolate(knots)
@@ -385,80 +411,137 @@ def _finish(robot, t, Q, V, A, R_des, sigma, rows, task, poses=None,
         poses = (np.array([p.translation for p in placed]), np.array([p.rotation for p in placed]))
     x, rotations = poses
     R = R_des if R_des is not None else rotations
-    info = {"task_rows": rows.tolist(), "pose_solves": len(t) if solves is None else solves}
+    info = {"task_rows": rows.tolist(), "pose_solves": len(t) if solves is None else solves,
+            **_timing(task)}
     return DesiredTrajectory(t, Q, V, A, x, R, sigma, info)
 
 
+def _timing(task: Task) -> dict:
+    return {"motion_s": task.path.duration, "hold_s": task.hold}
+
+
 TASK_GAINS = (100.0, 20.0)  # 1/s^2, 1/s: task-error feedback of the redundant resolution
-POSTURE_GAINS = (10.0, 6.3)  # 1/s^2, 1/s: null-space pull back to the first pose
+POSTURE_GAINS = (10.0, 6.3)  # 1/s^2, 1/s: null-space pull back to the first pose (``posture``)
+DAMPING_GAIN = 6.3  # 1/s: null-space velocity damping of ``least_acceleration``
+REDUNDANT_STEP = 0.01  # s: the largest RK4 step of the resolved accelerations (poles ~10 rad/s)
 
 
 def _resolved_redundancy(solver: _Solver, task: Task, t: np.ndarray, q0: np.ndarray, R_hold):
     """A redundant arm: second-order resolved acceleration, minimum norm, integrated by RK4.
 
     qdd_c = J+ (xdd_d - Jdot qd + kd (xd_d - J qd) + kp e) + (I - J+ J)(-kd' qd_c - kp' (q_c - q0))
-    The null-space term holds the arm near its first pose; q, qd, qdd come from one integration,
-    so they are consistent by construction.
+    With ``task.redundancy = "posture"`` the null-space term holds the arm near its first pose
+    (kp', kd' = POSTURE_GAINS); with ``least_acceleration`` only its velocity is damped (kp' = 0,
+    kd' = DAMPING_GAIN). q, qd, qdd come from one integration, so they are consistent by
+    construction.
     """
     model, ic, rows = solver.model, solver.ic, solver.rows
     kp, kd = TASK_GAINS
-    kp0, kd0 = POSTURE_GAINS
-    rest = q0.copy()
-
-    def targets(time):
-        p, pd, pdd = (_pad(x) for x in task.path(np.array([time])))
-        R, w, dw = orientation_profile(task, np.array([time]), R_hold if R_hold is not None
-                                       else np.eye(3))
-        xd = np.concatenate([pd[0], w[0]])[rows]
-        xdd = np.concatenate([pdd[0], dw[0]])[rows]
-        return p[0], (R[0] if R_hold is not None else None), xd, xdd
-
+    kp0, kd0 = POSTURE_GAINS if task.redundancy == "posture" else (0.0, DAMPING_GAIN)
+    rest, eye = q0.copy(), np.eye(len(ic))
+    # RK4 steps of at most REDUNDANT_STEP from knot to knot (the path's pieces included), the
+    # samples between on the knots' quintic Hermite interpolant (as _Poses fills them)
+    stride = max(1, int(round(REDUNDANT_STEP / (t[1] - t[0]))))
+    pieces = np.searchsorted(t, np.r_[task.path.starts, task.path.duration])
+    knots = np.unique(np.r_[np.arange(0, len(t), stride), pieces[pieces < len(t)], len(t) - 1])
+    tk = t[knots]
+    # the targets at every knot (even grid index) and every RK4 midpoint (odd), at once
+    grid = np.append(np.column_stack([tk[:-1], (tk[:-1] + tk[1:]) / 2]).ravel(), tk[-1])
+    p, pd, pdd = (_pad(x) for x in task.path(grid))
+    R, w, dw = orientation_profile(task, grid, R_hold if R_hold is not None else np.eye(3))
+    xd, xdd = np.hstack([pd, w])[:, rows], np.hstack([pdd, dw])[:, rows]
     least = {"sigma": np.inf, "t": t[0]}  # the smallest singular value met so far, and when
 
-    def accel(q, v, time):
-        """(joint accelerations, the task Jacobian's smallest singular value, the target point);
+    def accel(q, v, i: int):
+        """(joint accelerations, the task Jacobian's smallest singular value) at grid point i;
         every evaluation (RK4's substeps too) is held to the singularity guard."""
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
-            raise TaskError(f"at t = {time:.3f} s the redundant arm's motion diverged: the task "
+            raise TaskError(f"at t = {grid[i]:.3f} s the redundant arm's motion diverged: the task "
                             f"Jacobian's smallest singular value fell to {least['sigma']:.2e} at "
                             f"t = {least['t']:.3f} s, so the arm is near a singularity (stretched "
                             "out at the edge of its reach, or folded), where the resolved "
                             "accelerations grow without bound; move the path closer to the robot "
                             "or away from that pose (task.min_singular_value, now "
                             f"{task.min_singular_value:g}, stops it sooner)")
-        p, R, xd, xdd = targets(time)
-        e = solver.error(q, p, R)
+        e = solver.error(q, p[i], R[i] if R_hold is not None else None)
         J = solver.jacobian(q)
         Jc = J[:, ic]
-        sigma = np.linalg.svd(Jc, compute_uv=False).min()
+        U, S, Vt = np.linalg.svd(Jc, full_matrices=False)
+        sigma = S.min()
         if sigma < least["sigma"]:
-            least.update(sigma=sigma, t=time)
-        _check_singular(sigma, task, time, p)
+            least.update(sigma=sigma, t=grid[i])
+        _check_singular(sigma, task, grid[i], p[i])
         pin.forwardKinematics(model, solver.data, q, v, np.zeros(model.nv))
         drift = pin.getFrameClassicalAcceleration(model, solver.data, solver.fid, WORLD).vector
-        pinv = np.linalg.pinv(Jc)
+        pinv = (Vt.T / S) @ U.T
         posture = -kd0 * v[ic] - kp0 * pin.difference(model, rest, q)[ic]
         a = np.zeros(model.nv)
-        a[ic] = pinv @ (xdd - drift[rows] + kd * (xd - J @ v) + kp * e) + (
-            np.eye(len(ic)) - pinv @ Jc) @ posture
-        return a, sigma, p
+        a[ic] = pinv @ (xdd[i] - drift[rows] + kd * (xd[i] - J @ v) + kp * e) + (
+            eye - pinv @ Jc) @ posture
+        return a, sigma
 
-    def acceleration(q, v, time):
-        return accel(q, v, time)[0]
+    def acceleration(q, v, i):
+        return accel(q, v, i)[0]
 
-    N = len(t)
-    Q, V, A = np.zeros((N, model.nq)), np.zeros((N, model.nv)), np.zeros((N, model.nv))
+    Q, V, A = (np.zeros((len(knots), n)) for n in (model.nq, model.nv, model.nv))
     q, v, sigma = q0.copy(), np.zeros(model.nv), np.inf
-    v[ic] = np.linalg.pinv(solver.jacobian(q)[:, ic]) @ targets(t[0])[2]
-    for k in range(N):
-        a, s, _ = accel(q, v, t[k])
+    v[ic] = np.linalg.pinv(solver.jacobian(q)[:, ic]) @ xd[0]
+    for k in range(len(knots)):
+        a, s = accel(q, v, 2 * k)
         sigma = min(sigma, s)
         Q[k], V[k], A[k] = q, v, a
-        if k == N - 1:
+        if k == len(knots) - 1:
             break
-        h = t[k + 1] - t[k]
-        q, v = rk4_step(model, q, v, h, a, acceleration, (t[k] + h / 2,), (t[k] + h,))
-    return Q, V, A, sigma
+        q, v = rk4_step(model, q, v, tk[k + 1] - tk[k], a, acceleration, (2 * k + 1,),
+                        (2 * k + 2,))
+    return (*_hermite(model, ic, t, knots, Q, V, A), sigma)
+
+
+def _hermite(model, ic, t, knots, Qk, Vk, Ak):
+    """Every sample's q, v, a from the knots': each controlled joint on the quintic Hermite
+    interpolant of its knots' q, v, a (the others at their knot values)."""
+    N = len(t)
+    Q, V, A = np.zeros((N, model.nq)), np.zeros((N, model.nv)), np.zeros((N, model.nv))
+    Q[knots], V[knots], A[knots] = Qk, Vk, Ak
+    i, j = np.arange(len(knots) - 1), np.arange(1, len(knots))
+    T = (t[knots[j]] - t[knots[i]])[:, None]
+    y1 = np.array([pin.difference(model, Qk[a], Qk[b])[ic] for a, b in zip(i, j)])
+    c = _quintic(y1, T * Vk[i][:, ic], T * Vk[j][:, ic], T**2 * Ak[i][:, ic], T**2 * Ak[j][:, ic])
+    inner = np.setdiff1d(np.arange(N), knots)
+    n = np.searchsorted(knots, inner) - 1
+    tau = (t[inner] - t[knots[n]])[:, None] / T[n]
+    y = sum(c[p, n] * tau ** p for p in range(6))
+    V[inner[:, None], ic] = sum(p * c[p, n] * tau ** (p - 1) for p in range(1, 6)) / T[n]
+    A[inner[:, None], ic] = sum(p * (p - 1) * c[p, n] * tau ** (p - 2) for p in range(2, 6)) / (
+        T[n] ** 2)
+    step = np.zeros(model.nv)
+    for row, k in enumerate(inner):
+        step[ic] = y[row]
+        Q[k] = pin.integrate(model, Qk[n[row]], step)
+    return Q, V, A
+
+
+def self_motion(robot: Robot, solver: _Solver, task: Task, desired: DesiredTrajectory) -> dict:
+    """The redundancy rule, its gains, and how far the self-motion took the arm: the largest
+    null-space component of q - q0 (rad or m) over the motion, its joint and time, and each
+    joint's largest departure from the first pose q0."""
+    ic, q0 = robot.ic, desired.q[0]
+    worst, where = 0.0, (robot.controlled[0], 0.0)
+    step = max(1, len(desired.t) // 200)  # 200 samples are enough to find the largest
+    for k in range(0, len(desired.t), step):
+        J = solver.jacobian(desired.q[k])[:, ic]
+        away = pin.difference(robot.model, q0, desired.q[k])[ic]
+        null = away - np.linalg.pinv(J) @ (J @ away)
+        i = int(np.argmax(np.abs(null)))
+        if abs(null[i]) > worst:
+            worst, where = float(abs(null[i])), (robot.controlled[i], float(desired.t[k]))
+    departure = np.abs(np.array([pin.difference(robot.model, q0, q)[ic] for q in desired.q])).max(0)
+    gains = POSTURE_GAINS if task.redundancy == "posture" else (0.0, DAMPING_GAIN)
+    return {"rule": task.redundancy, "description": REDUNDANCY_RULES[task.redundancy],
+            "null_space_gains": {"kp_per_s2": gains[0], "kd_per_s": gains[1]},
+            "task_gains": {"kp_per_s2": TASK_GAINS[0], "kd_per_s": TASK_GAINS[1]},
+            "largest_null_space_drift": worst, "drift_joint": where[0], "drift_time_s": where[1],
+            "largest_departure": dict(zip(robot.controlled, departure.tolist()))}
 
 
 def solve_position(robot: Robot, point, seed: np.ndarray, free: list[str]) -> np.ndarray:
@@ -521,4 +604,4 @@ def _joint_space(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
     poses = [robot.frame_pose(q, data=data) for q in Q]
     x = np.array([pose.translation for pose in poses])
     R = np.array([pose.rotation for pose in poses])
-    return DesiredTrajectory(t, Q, V, A, x, R, np.nan, {})
+    return DesiredTrajectory(t, Q, V, A, x, R, np.nan, _timing(task))
