@@ -87,6 +87,17 @@ def _whole_number(minimum: int):
 _positive_int, _seed = _whole_number(1), _whole_number(0)
 
 
+def _positive(text: str) -> float:
+    """An argparse type: a positive, finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
 def _folder(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("must name a folder, got an empty string")
@@ -266,6 +277,23 @@ def _parser() -> argparse.ArgumentParser:
     play.add_argument("--live", action="store_true",
                       help="also serve it on a live meshcat server until Ctrl-C")
     play.set_defaults(func=_play)
+
+    init = sub.add_parser("init", help="write a ready, commented case file for a robot: payload "
+                          "frame, locked joints, a seed pose far from singularities, a move in "
+                          "reach (then `dlcc run` it)")
+    init.add_argument("robot", help="a URDF path, a models/urdf name or an example-robot-data "
+                      "name (see `dlcc robots`)")
+    init.add_argument("--out", type=_folder, help="the case file to write (default: "
+                      "<robot name>.toml in this folder)")
+    init.add_argument("--frame", help="payload frame (default: picked as `dlcc info` picks it)")
+    init.add_argument("--move", help="the payload frame's move, dx,dy,dz in m (default: a fifth "
+                      "of the reach along the best-conditioned axis)")
+    init.add_argument("--duration", type=_positive, help="time of the move, s (default 1.5, "
+                      "longer when the joints' speed limits need it)")
+    init.add_argument("--orientation", choices=["hold", "free"], help="hold the tool's "
+                      "orientation (default with 6 or more joints) or leave it free")
+    init.add_argument("--force", action="store_true", help="replace an existing case file")
+    init.set_defaults(func=_init)
 
     info = sub.add_parser("info", help="describe a robot: joints, limits, motors, frames, mass, "
                           "the payload frame's pose and the reach")
@@ -563,9 +591,36 @@ def _play(args) -> int:
     return EXIT_OK
 
 
+def _init(args) -> int:
+    from .files.scaffold import scaffold, write
+
+    move = None
+    if args.move is not None:
+        try:
+            move = [float(x) for x in args.move.replace(" ", "").split(",")]
+        except ValueError:
+            move = []
+        if len(move) != 3 or not all(abs(x) < 100 for x in move):
+            raise DlccError(f"--move {args.move!r}: give dx,dy,dz in m (three numbers, e.g. "
+                            "0,0.2,-0.1)")
+    out = args.out
+    folder = out.parent if out is not None else Path(".")
+    plan = scaffold(args.robot, frame=args.frame, move=move, duration=args.duration,
+                    orientation=args.orientation, folder=folder)
+    path = write(plan, out if out is not None else Path(f"{plan.name}.toml"),
+                 "dlcc init " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["init"] else
+                 f"dlcc init {args.robot}", args.force)
+    print(f"wrote {path} for {plan.robot.name}: {len(plan.robot.controlled)} controlled joints, "
+          f"payload frame '{plan.robot.payload_frame}'"
+          + (f", locked {', '.join(plan.locked)}" if plan.locked else "")
+          + f"; a {plan.kind} task of {plan.duration:g} s ({plan.move_why})")
+    print(f"  run it: dlcc run {path}")
+    return EXIT_OK
+
+
 def _info(args) -> int:
     from .files import config
-    from .model.robot import describe
+    from .model.survey import describe
 
     q = None
     if args.q is not None:

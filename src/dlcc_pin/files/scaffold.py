@@ -1,0 +1,491 @@
+"""A ready, commented case file for any robot arm: what ``dlcc init ROBOT`` writes.
+
+Every choice a new user would have to make is made here and written down beside its value:
+
+* the payload frame, picked as ``dlcc info`` picks it;
+* the joints that are locked: a gripper's (a mimic pair, or named like one), those that move no
+  mass, those without motor data (a motorless base too: it stands still), and every moving joint
+  off the chain from the root to the payload frame (another arm, a head, wheels);
+* a seed pose well inside the joint ranges, far from singularities, where the motors hold the
+  arm with torque to spare: of SEED_SAMPLES poses drawn inside the middle of every range, with
+  the frame between 30 % and 85 % of the reach, the one with the largest product of its task
+  Jacobian's smallest singular value (linear rows over the chain's length, angular rows as they
+  are), the smallest joint's distance from its limits (over half its range) and the smallest
+  share of a motor's torque left after holding the empty arm;
+* a relative straight move from there: ``--move`` or, by default, MOVE_SHARE of the reach (within
+  MOVE_RANGE) along the axis-aligned direction whose path stays farthest from singularities;
+* its duration (``--duration``, default DURATION, lengthened until no joint needs more than
+  SPEED_SHARE of its speed limit), the orientation held where the arm has six or more joints;
+* a step that RK4 can integrate with the URDF's viscous friction.
+
+What is not an arm is refused with its reason: a model with a free-flying base and further
+limbs (legged robots, humanoids), one with two or more limbs besides the payload chain (hands,
+multi-arm robots), one without motor data on its chain.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import DlccError, InertiaError, ResultExists, RobotFileError, TaskError
+from ..model import urdf as urdf_file
+from ..model.motors import RK4_REAL_LIMIT
+from ..model.robot import Robot, load_robot
+from ..model.survey import chain_reach, rest_position, survey
+from ..task.ik import Task, desired_trajectory
+from ..task.trajectory import line, time_grid, waypoints
+from .config import DEFAULT_HOLD
+
+SEED_SAMPLES = 400
+SEED_RANGE = 0.7  # seeds are drawn inside the middle 70 % of every joint range
+DURATION = 1.5  # s
+MOVE_SHARE, MOVE_RANGE = 0.2, (0.05, 0.3)  # m: a fifth of the reach, 5 to 30 cm
+SPEED_SHARE = 0.5  # the task may use this share of a joint's speed limit; the rest is feedback's
+DELTA = 0.01  # m: the tracking tolerance written (a pick-and-place centimetre)
+LIMB_JOINTS = 3  # a branch with this many moving joints in a row is a limb (arm, leg, finger)
+STEPS = (1, 2, 4, 5, 8, 10)  # RK4 steps per control period tried for friction
+MIN_STEP = 1e-4  # s: the smallest RK4 step written; stiffer URDF damping is capped to it
+CONTROL_PERIOD = 1e-3
+
+
+class NotAnArm(DlccError):
+    """The robot is not one fixed-base arm (a legged robot, a humanoid, a hand, ...)."""
+
+
+@dataclass
+class Scaffold:
+    """What ``dlcc init`` chose, each with its reason, and the case file it writes."""
+
+    name: str
+    urdf: str
+    robot: Robot
+    locked: dict = field(default_factory=dict)  # joint -> (position, why)
+    frame_why: str = ""
+    seed: list = field(default_factory=list)
+    seed_why: str = ""
+    points: list = field(default_factory=list)
+    move_why: str = ""
+    kind: str = "line"
+    duration: float = DURATION
+    duration_why: str = ""
+    orientation: str = "hold"
+    orientation_why: str = ""
+    dt: float = CONTROL_PERIOD
+    dt_why: str = ""
+    joint_limits: dict = field(default_factory=dict)  # joint -> ((lo, hi), why)
+    motors: dict = field(default_factory=dict)  # joint -> ({field: value}, why)
+    inertia_check: str = "error"
+    notes: list = field(default_factory=list)
+
+    def text(self, command: str) -> str:
+        """The case file (TOML), every chosen value with its reason."""
+        lines = [f"# Written by `{command}` on {datetime.date.today()}. Run it with",
+                 f"#   dlcc run {self.name}.toml",
+                 "# Every value was chosen by `dlcc init`; the comment beside it says why. Edit any",
+                 "# of them (examples/cases/ur5_line.toml documents every key).",
+                 *(f"# NOTE: {n}" for n in self.notes), "",
+                 f"name = {_toml(self.name)}", "", "[robot]",
+                 f"urdf = {_toml(self.urdf)}",
+                 f"payload_frame = {_toml(self.robot.payload_frame)}  # {self.frame_why}"]
+        if self.inertia_check != "error":
+            lines.append(f'inertia_check = "{self.inertia_check}"  # the URDF has inertias no '
+                         "rigid body has (named in the warnings); kept")
+        lines.append("locked_joints = {" + ", ".join(
+            f"{_key(j)} = {_toml(p)}" for j, (p, _) in self.locked.items()) + "}")
+        lines += [f"#   {j} locked at {p:g}: {why}" for j, (p, why) in self.locked.items()]
+        if self.joint_limits:
+            lines.append("joint_limits = {" + ", ".join(
+                f"{_key(j)} = {_toml(list(r))}" for j, (r, _) in self.joint_limits.items()) + "}")
+            lines += [f"#   {j}: {why}" for j, (_, why) in self.joint_limits.items()]
+        lines += ["# motors: each joint's URDF <limit effort velocity> as a box envelope and its",
+                  "# <dynamics> friction; give [robot.motors.<joint>] from the datasheet to "
+                  "override"]
+        for joint, (values, why) in self.motors.items():
+            lines += ["", f"[robot.motors.{_key(joint)}]  # {why}"]
+            lines += [f"{k} = {_toml(v)}" for k, v in values.items()]
+        lines += ["", "[task]", f'kind = "{self.kind}"']
+        if self.kind == "line":
+            lines += ["relative = true  # points are offsets (m) from the frame's position at "
+                      "seed",
+                      f"seed = {_toml(self.seed)}  # {self.seed_why}",
+                      f"points = {_toml(self.points)}  # {self.move_why}",
+                      f"duration = {_toml(self.duration)}  # s: {self.duration_why}",
+                      f'orientation = "{self.orientation}"  # {self.orientation_why}']
+        else:
+            lines += [f"points = {_toml(self.points)}  # rad, from the seed pose: "
+                      f"{self.seed_why}; {self.move_why}",
+                      f"durations = [{_toml(self.duration)}]  # s: {self.duration_why}"]
+        lines += [f"hold = {_toml(DEFAULT_HOLD)}  # s at rest at the end pose, every constraint "
+                  "applied (the default)", "", "[constraints]",
+                  f"delta = {_toml(DELTA)}  # m: the largest tracking error allowed (eq. 24)"]
+        if self.dt != CONTROL_PERIOD:
+            lines += ["", "[simulation]", f"dt = {_toml(self.dt)}  # s: {self.dt_why}",
+                      f"control_period = {_toml(CONTROL_PERIOD)}  # s: 1 kHz control"]
+        return "\n".join(lines) + "\n"
+
+
+def _toml(value) -> str:
+    if isinstance(value, float):
+        return repr(round(float(value), 12))
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return json.dumps(value)
+
+
+def _key(name: str) -> str:
+    return name if name.replace("_", "").replace("-", "").isalnum() else json.dumps(name)
+
+
+def scaffold(source: str, *, frame: str | None = None, move=None, duration: float | None = None,
+             orientation: str | None = None, name: str | None = None,
+             folder: Path = Path(".")) -> Scaffold:
+    """The case a new user would write for ``source`` (a URDF path, a models/urdf name or an
+    example-robot-data name), as the module docstring describes. ``folder``: where the case
+    file goes (a URDF path is written relative to it). Raises NotAnArm, or the error loading
+    the robot gives."""
+    text, path, _ = urdf_file.read_source(source, None)
+    root = urdf_file.parse(text, path)
+    locked = _locks(root)
+    robot, inertia_check = _load(source, frame, {j: p for j, (p, _) in locked.items()})
+    off_chain = _off_chain(robot, locked, _free_flyer(source))
+    if off_chain:
+        locked |= off_chain
+        robot, inertia_check = _load(source, robot.payload_frame,
+                                     {j: p for j, (p, _) in locked.items()})
+    urdf = str(source) if path is None or _is_name(source) else _relative(path, folder)
+    out = Scaffold(name or _name(source, robot), urdf, robot, locked, inertia_check=inertia_check)
+    out.frame_why = "given" if frame else robot.source["payload_frame"]
+    _friction_step(out)
+    if out.motors:
+        out.robot, _ = _load(source, robot.payload_frame, {j: p for j, (p, _) in locked.items()},
+                             {j: v for j, (v, _) in out.motors.items()}, inertia_check)
+    _task(out, move, duration, orientation)
+    return out
+
+
+def _free_flyer(source: str) -> bool:
+    import example_robot_data as erd
+
+    loader = erd.ROBOTS.get(str(source))
+    return bool(getattr(loader, "free_flyer", False))
+
+
+def _relative(path: Path, folder: Path) -> str:
+    import os
+
+    return os.path.relpath(path, Path(folder).resolve())
+
+
+def _is_name(source) -> bool:
+    """A shipped or example-robot-data name (``ur5``), not a path or a URDF string."""
+    text = str(source)
+    return not Path(text).suffix and len(Path(text).parts) == 1 and not text.lstrip().startswith(
+        "<")
+
+
+def _name(source: str, robot: Robot) -> str:
+    """The case's name: a robot name as given (``ur5``), else the URDF's robot name."""
+    stem = str(source) if _is_name(source) else robot.name
+    return "".join(c if c.isalnum() or c in "_-" else "_" for c in stem) or "robot"
+
+
+def _locks(root) -> dict:
+    """{joint: (position, why)} of the joints a case locks before anything moves."""
+    found = survey(root, {})
+    joints = {j.get("name"): j for j in root.findall("joint")}
+    out = {}
+    for n, p in found.grippers.items():
+        out[n] = (p, "a gripper joint (a mimic pair): the payload is held, the fingers still")
+    for n, p in found.gripper_like.items():
+        out.setdefault(n, (p, "named like a gripper joint: the payload is held, the gripper "
+                              "still"))
+    for n, p in found.massless.items():
+        out.setdefault(n, (p, "moves no mass (no <inertial> beyond it)"))
+    for n in found.bare:
+        why = ("no motor data, and it carries every motorized joint (a base): it stands still"
+               if n in found.base else "no motor data in the URDF (give [robot.motors."
+               f"{n}] and remove it here to move it)")
+        out.setdefault(n, (rest_position(joints[n]), why))
+    return out
+
+
+def _load(source, frame, locked: dict, motors=None, check: str | None = None):
+    """(the robot with these locks and motors, its inertia_check): inertias no rigid body has
+    kept, and said, when the URDF has them; raises NotAnArm when no joint is left to move."""
+    tries = (check,) if check else ("error", "warn")
+    for attempt in tries:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return load_robot(source, payload_frame=frame, locked_joints=locked,
+                                  motors=motors, inertia_check=attempt), attempt
+        except InertiaError:
+            if attempt == tries[-1]:
+                raise
+        except RobotFileError as exc:
+            if "no moving joint" in str(exc):
+                raise NotAnArm(f"{source}: every joint is locked (grippers, joints without motor "
+                               f"data: {', '.join(locked)}): nothing with a motor moves; give "
+                               "[robot.motors] for the joints a case should move") from None
+            raise
+    raise AssertionError("unreachable: the last try raises")
+
+
+def _off_chain(robot: Robot, locked: dict, free_flyer: bool) -> dict:
+    """{joint: (position, why)} of the moving joints off the chain from the root to the payload
+    frame; raises NotAnArm when those form limbs (LIMB_JOINTS moving joints in a row; the
+    fingers of a hand branching from the payload frame's joint are not limbs): two or more, or
+    one on a free-flying base."""
+    model = robot.model
+    chain, k = set(), model.frames[robot.frame_id].parentJoint
+    while k > 0:
+        chain.add(k)
+        k = model.parents[k]
+    depth, limbs = {}, {}
+    for k in range(1, model.njoints):  # parents come before their children
+        if k in chain:
+            continue
+        parent = model.parents[k]
+        depth[k] = depth.get(parent, 0) + 1
+        top = k if parent in chain or parent == 0 else limbs[parent][0]
+        limbs[k] = (top, depth[k])
+    tops = {}
+    for top, d in limbs.values():
+        tops[top] = max(tops.get(top, 0), d)
+    hand = model.frames[robot.frame_id].parentJoint  # branches from it are the hand's fingers
+    long_limbs = [model.names[t] for t, d in tops.items()
+                  if d >= LIMB_JOINTS and model.parents[t] != hand]
+    what = (f"besides the chain to '{robot.payload_frame}' it has {len(long_limbs)} limb"
+            f"{'s' if len(long_limbs) > 1 else ''} of {LIMB_JOINTS} or more joints (from "
+            f"{', '.join(long_limbs)})")
+    if free_flyer and long_limbs:
+        raise NotAnArm(f"{robot.name}: not a fixed-base arm: example-robot-data gives it a "
+                       f"free-flying base, and {what}: a legged robot, humanoid or aerial robot")
+    if len(long_limbs) >= 2:
+        raise NotAnArm(f"{robot.name}: not one arm: {what}: a hand, a humanoid or a multi-arm "
+                       "robot; give the URDF of one arm, or write a case that locks the rest")
+    out = {}
+    for k, (top, _) in limbs.items():
+        name = model.names[k]
+        j = model.idx_qs[k]
+        lo, hi = model.lowerPositionLimit[j], model.upperPositionLimit[j]
+        position = float(min(max(0.0, lo), hi)) if model.nqs[k] == model.nvs[k] and hi > lo \
+            else 0.0
+        out[name] = (position, "a finger of the hand at the payload frame: held still"
+                     if model.parents[top] == hand else f"off the chain to "
+                     f"'{robot.payload_frame}' (another limb, a head, a wheel): held still")
+    return out
+
+
+def _friction_step(out: Scaffold) -> None:
+    """The largest RK4 step in STEPS per control period that the URDF's viscous friction
+    allows; a joint whose friction would need a step below MIN_STEP gets the viscous friction a
+    MIN_STEP step follows (written in the case, with the URDF's value)."""
+    robot = out.robot
+    inertia = np.diag(robot.mass_matrix(robot.neutral()))[robot.ic]
+    viscous = robot.motors.viscous
+    needed = RK4_REAL_LIMIT * inertia / np.maximum(viscous, 1e-300)  # the step each joint needs
+    for j in np.flatnonzero(needed < MIN_STEP):
+        name, capped = robot.motors.names[j], float(RK4_REAL_LIMIT * inertia[j] / MIN_STEP)
+        out.motors[name] = ({"viscous_friction": round(capped, 6)}, (
+            f"the URDF's damping {viscous[j]:g} N m s/rad on a joint of inertia {inertia[j]:.3g} kg "
+            f"m^2 brakes it in {1e3 * inertia[j] / viscous[j]:.3g} ms (a simulator's numerical "
+            f"damping, not a drive's): capped at what a {MIN_STEP * 1e3:g} ms RK4 step follows; "
+            "give the drive's friction"))
+    largest = float(np.maximum(needed, MIN_STEP).min()) if viscous.any() else np.inf
+    if largest >= CONTROL_PERIOD:
+        return
+    n = next(n for n in STEPS if CONTROL_PERIOD / n <= largest)
+    out.dt = CONTROL_PERIOD / n
+    out.dt_why = (f"the URDF's viscous friction brakes a joint faster than RK4 follows at 1 ms: "
+                  f"RK4 needs a step <= {largest * 1e3:.3g} ms")
+
+
+# ======================================================================== the task
+
+
+def _task(out: Scaffold, move, duration, orientation) -> None:
+    robot = out.robot
+    nc = len(robot.ic)
+    if orientation not in (None, "hold", "free"):
+        raise TaskError(f"--orientation {orientation!r}: give hold or free")
+    if nc < 3:
+        return _joint_task(out, duration, "an arm of fewer than three joints moves in joint space")
+    out.orientation = orientation or ("hold" if nc >= 6 else "free")
+    out.orientation_why = (
+        "given" if orientation else f"{nc} controlled joints: "
+        + ("the tool's orientation is held" if nc >= 6 else
+           "too few to hold the tool's orientation as well as its position"))
+    if out.orientation == "hold" and nc < 6:
+        raise TaskError(f"--orientation hold needs 6 or more controlled joints; {robot.name} has "
+                        f"{nc} ({', '.join(robot.controlled)}): use --orientation free")
+    _, reach, length = chain_reach(robot)
+    rows = np.arange(6) if out.orientation == "hold" else np.arange(3)
+    seeds = _seeds(robot, rows, length, reach)
+    if not seeds:
+        raise TaskError(f"{robot.name}: no pose inside the joint ranges holds the frame between "
+                        f"30 % and 85 % of its reach away from singularities; give a case by hand")
+    size = float(np.clip(MOVE_SHARE * reach, *MOVE_RANGE))
+    axes = np.vstack([np.eye(3)[[1, 0, 2]], -np.eye(3)[[1, 0, 2]]])  # +y, +x, +z, -y, -x, -z
+    moves = [np.asarray(move, float)] if move is not None else list(size * axes)
+    T = DURATION if duration is None else float(duration)
+    best = None
+    for score, angles in seeds[:5]:
+        for delta in moves:
+            found = _try_line(robot, angles, delta, T, out.orientation)
+            if found is not None and (best is None or found[0] > best[0]):
+                best = (found[0], angles, delta, score)
+        if best is not None:
+            break
+    if best is None and move is not None:
+        raise TaskError(f"{robot.name}: the move {list(move)} m from the five best-conditioned "
+                        "poses leaves the reach, a joint range or the singularity guard; give "
+                        "another --move (m)")
+    if best is None:  # e.g. joints in one plane: no straight line in space
+        return _joint_task(out, duration, f"no straight {size:.3g} m move in any axis direction "
+                           "stays in reach and away from singularities (are the joints' axes in "
+                           "one plane?)", seeds[0][1])
+    sigma, angles, delta, score = best
+    out.seed = [round(float(a), 4) for a in angles]
+    out.seed_why = (f"of {SEED_SAMPLES} poses inside the middle {SEED_RANGE:.0%} of the ranges, "
+                    "the one farthest from singularities and limits with the most torque to "
+                    f"spare (score {score:.3g})")
+    out.points = [[0.0, 0.0, 0.0], [round(float(x), 4) for x in delta]]
+    out.move_why = ("given (--move)" if move is not None else
+                    f"a {np.linalg.norm(delta):.3g} m move ({MOVE_SHARE:.0%} of the {reach:.3g} m "
+                    "reach): of the six axis directions, the one that stays farthest from "
+                    f"singularities (smallest singular value {sigma:.3g} along it)")
+    _timed(out, duration)
+
+
+def _seeds(robot: Robot, rows, length: float, reach: float) -> list:
+    """(score, joint values) of the SEED_SAMPLES candidate seeds that hold the frame between
+    30 % and 85 % of the reach, best first."""
+    rng = np.random.default_rng(0)
+    ranges = _ranges(robot)
+    data = robot.model.createData()
+    first = robot.model.getJointId(robot.controlled[0])
+    out = []
+    for _ in range(SEED_SAMPLES):
+        angles = np.array([rng.uniform(lo + (1 - SEED_RANGE) / 2 * (hi - lo),
+                                       hi - (1 - SEED_RANGE) / 2 * (hi - lo)) for lo, hi in ranges])
+        q = robot.configuration(angles)
+        pin.framesForwardKinematics(robot.model, data, q)
+        distance = np.linalg.norm(data.oMf[robot.frame_id].translation
+                                  - data.oMi[first].translation)
+        if not 0.3 * reach <= distance <= 0.85 * reach:
+            continue
+        J = robot.frame_jacobian(q, data=data)[:, robot.ic]
+        J[:3] /= length
+        sigma = float(np.linalg.svd(J[rows], compute_uv=False).min())
+        out.append((sigma * _margin(angles, ranges) * _spare(robot, q, data), angles))
+    return sorted(out, key=lambda item: -item[0])
+
+
+def _spare(robot: Robot, q, data) -> float:
+    """The smallest share of a motor's torque at rest left once it holds the empty arm at q
+    (0 where a motor cannot hold it)."""
+    held = np.abs(robot.gravity(q, data=data)[robot.ic]) / robot.motors.torque_scale
+    return float(max(0.0, 1.0 - held.max()))
+
+
+def _ranges(robot: Robot) -> list[tuple[float, float]]:
+    limits = {n: (lo, hi) for n, _, lo, hi in robot.position_limits()}
+    return [limits.get(n, (-np.pi, np.pi)) for n in robot.controlled]
+
+
+def _margin(angles, ranges) -> float:
+    """The smallest distance of a joint from its nearest limit, as a share of half its range."""
+    return float(min(2 * min(a - lo, hi - a) / (hi - lo) for a, (lo, hi) in zip(angles, ranges)))
+
+
+def _try_line(robot: Robot, angles, delta, duration: float, orientation: str):
+    """(smallest singular value along it,) of a relative line from ``angles`` by ``delta`` (m), or
+    None when it leaves the reach, a range or the singularity guard (sampled every 10 ms)."""
+    start = robot.frame_pose(robot.configuration(angles)).translation
+    task = Task(line(start, start + delta, duration), hold_orientation=orientation == "hold",
+                seed=np.asarray(angles))
+    try:
+        desired = desired_trajectory(robot, task, time_grid(duration, duration / 150))
+    except TaskError:
+        return None
+    return (float(desired.min_singular_value),)
+
+
+def _timed(out: Scaffold, duration) -> None:
+    """The duration: given, or DURATION lengthened until no joint needs more than SPEED_SHARE of
+    its speed limit (in 0.1 s steps)."""
+    robot = out.robot
+    T = DURATION if duration is None else float(duration)
+    start = robot.frame_pose(robot.configuration(out.seed)).translation
+    task = Task(line(start, start + np.array(out.points[1]), T),
+                hold_orientation=out.orientation == "hold", seed=np.asarray(out.seed))
+    desired = desired_trajectory(robot, task, time_grid(T, T / 150))
+    use = float((np.abs(desired.v[:, robot.ic]) / robot.motors.speed_limit).max())
+    out.duration = T
+    if duration is not None:
+        out.duration_why = "given (--duration)"
+    elif use > SPEED_SHARE:
+        out.duration = float(np.ceil(T * use / SPEED_SHARE * 10) / 10)
+        out.duration_why = (f"{DURATION:g} s needed {use:.0%} of a joint's speed limit; lengthened "
+                            f"so the task needs at most {SPEED_SHARE:.0%}, the rest is the "
+                            "feedback's")
+    else:
+        out.duration_why = (f"the default; the task needs at most {use:.0%} of any joint's speed "
+                            "limit")
+
+
+def _joint_task(out: Scaffold, duration, why: str, seed=None) -> None:
+    """A joint move: each joint a quarter of its range (at most 0.5 rad) towards the middle of
+    its range, from ``seed`` (default: the middle of every range)."""
+    robot = out.robot
+    ranges = _ranges(robot)
+    middle = [0.5 * (lo + hi) for lo, hi in ranges]
+    start = middle if seed is None else [float(a) for a in seed]
+    steps = [np.copysign(min(0.25 * (hi - lo), 0.5), m - a + 1e-12)
+             for a, m, (lo, hi) in zip(start, middle, ranges)]
+    out.kind = "joint"
+    out.seed = [round(a, 4) for a in start]
+    out.points = [out.seed, [round(a + d, 4) for a, d in zip(start, steps)]]
+    out.seed_why = "the middle of every range" if seed is None else (
+        "the pose farthest from singularities and limits of those sampled")
+    out.move_why = f"{why}: each joint a quarter of its range (at most 0.5 rad)"
+    T = DURATION if duration is None else float(duration)
+    speed = np.abs(waypoints(out.points, [T])(time_grid(T, T / 150))[1]).max(0)
+    use = float((speed / robot.motors.speed_limit).max())
+    out.duration = T if duration is not None or use <= SPEED_SHARE else float(
+        np.ceil(T * use / SPEED_SHARE * 10) / 10)
+    out.duration_why = "given (--duration)" if duration is not None else (
+        f"the task needs at most {SPEED_SHARE:.0%} of any joint's speed limit")
+
+
+def write(scaffold_: Scaffold, path: Path, command: str, force: bool = False) -> Path:
+    """Write the case file once it reads back as a case (its desired motion solved, its weights
+    checked at the control period); an existing file is kept unless ``force``."""
+    from . import config
+
+    path = Path(path)
+    if path.is_dir():
+        raise DlccError(f"{path} is a folder; give a .toml file name with --out")
+    if path.exists() and not force:
+        raise ResultExists(f"{path} exists; give another --out, or --force to replace it")
+    work = path.with_name(f".{path.name}.init")
+    work.write_text(scaffold_.text(command))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            config.read(work)
+    except DlccError as exc:
+        work.unlink()
+        raise DlccError(f"dlcc init could not write a case that runs for {scaffold_.robot.name}: "
+                        f"{exc}") from None
+    work.replace(path)
+    return path
+
