@@ -38,7 +38,7 @@ from ..errors import DlccError, InertiaError, ResultExists, RobotFileError, Task
 from ..model import urdf as urdf_file
 from ..model.motors import RK4_REAL_LIMIT
 from ..model.robot import Robot, load_robot
-from ..model.survey import chain_reach, rest_position, survey
+from ..model.survey import chain_reach, limit_warnings, rest_position, survey
 from ..task.ik import Task, desired_trajectory
 from ..task.trajectory import line, time_grid, waypoints
 from .config import DEFAULT_HOLD
@@ -63,9 +63,9 @@ class NotAnArm(DlccError):
 class Scaffold:
     """What ``dlcc init`` chose, each with its reason, and the case file it writes."""
 
-    name: str
-    urdf: str
-    robot: Robot
+    robot: Robot | None = None
+    name: str = ""
+    urdf: str = ""
     locked: dict = field(default_factory=dict)  # joint -> (position, why)
     frame_why: str = ""
     seed: list = field(default_factory=list)
@@ -82,7 +82,13 @@ class Scaffold:
     joint_limits: dict = field(default_factory=dict)  # joint -> ((lo, hi), why)
     motors: dict = field(default_factory=dict)  # joint -> ({field: value}, why)
     inertia_check: str = "error"
-    notes: list = field(default_factory=list)
+    notes: list = field(default_factory=list)  # the robot's placeholder limits, said on top
+
+    def options(self) -> dict:
+        """The load_robot keywords of what was chosen (locks, assumed ranges, motor fields)."""
+        return {"locked_joints": {j: p for j, (p, _) in self.locked.items()},
+                "joint_limits": {j: r for j, (r, _) in self.joint_limits.items()},
+                "motors": {j: v for j, (v, _) in self.motors.items()}}
 
     def text(self, command: str) -> str:
         """The case file (TOML), every chosen value with its reason."""
@@ -152,20 +158,18 @@ def scaffold(source: str, *, frame: str | None = None, move=None, duration: floa
     the robot gives."""
     text, path, _ = urdf_file.read_source(source, None)
     root = urdf_file.parse(text, path)
-    locked = _locks(root)
-    robot, inertia_check = _load(source, frame, {j: p for j, (p, _) in locked.items()})
-    off_chain = _off_chain(robot, locked, _free_flyer(source))
+    out = Scaffold(locked=_locks(root), joint_limits=_assumed_ranges(root))
+    out.robot, out.inertia_check = _load(source, frame, out)
+    off_chain = _off_chain(out.robot, _free_flyer(source))
     if off_chain:
-        locked |= off_chain
-        robot, inertia_check = _load(source, robot.payload_frame,
-                                     {j: p for j, (p, _) in locked.items()})
-    urdf = str(source) if path is None or _is_name(source) else _relative(path, folder)
-    out = Scaffold(name or _name(source, robot), urdf, robot, locked, inertia_check=inertia_check)
-    out.frame_why = "given" if frame else robot.source["payload_frame"]
-    _friction_step(out)
-    if out.motors:
-        out.robot, _ = _load(source, robot.payload_frame, {j: p for j, (p, _) in locked.items()},
-                             {j: v for j, (v, _) in out.motors.items()}, inertia_check)
+        out.locked |= off_chain
+        out.robot, out.inertia_check = _load(source, out.robot.payload_frame, out)
+    out.name = name or _name(source, out.robot)
+    out.urdf = str(source) if path is None or _is_name(source) else _relative(path, folder)
+    out.frame_why = "given" if frame else out.robot.source["payload_frame"]
+    if _friction_step(out):
+        out.robot, _ = _load(source, out.robot.payload_frame, out, out.inertia_check)
+    out.notes = limit_warnings(out.robot)
     _task(out, move, duration, orientation)
     return out
 
@@ -216,16 +220,18 @@ def _locks(root) -> dict:
     return out
 
 
-def _load(source, frame, locked: dict, motors=None, check: str | None = None):
-    """(the robot with these locks and motors, its inertia_check): inertias no rigid body has
-    kept, and said, when the URDF has them; raises NotAnArm when no joint is left to move."""
+def _load(source, frame, plan: Scaffold, check: str | None = None):
+    """(the robot with the plan's locks, ranges and motors, its inertia_check): inertias no
+    rigid body has kept, and said, when the URDF has them; raises NotAnArm when no joint is left
+    to move."""
     tries = (check,) if check else ("error", "warn")
+    locked = plan.options()["locked_joints"]
     for attempt in tries:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                return load_robot(source, payload_frame=frame, locked_joints=locked,
-                                  motors=motors, inertia_check=attempt), attempt
+                return load_robot(source, payload_frame=frame, inertia_check=attempt,
+                                  **plan.options()), attempt
         except InertiaError:
             if attempt == tries[-1]:
                 raise
@@ -238,7 +244,16 @@ def _load(source, frame, locked: dict, motors=None, check: str | None = None):
     raise AssertionError("unreachable: the last try raises")
 
 
-def _off_chain(robot: Robot, locked: dict, free_flyer: bool) -> dict:
+def _assumed_ranges(root) -> dict:
+    """{joint: ((lo, hi), why)}: +-pi for a revolute joint with motor data and no range."""
+    found = survey(root, {})
+    joints = {j.get("name"): j for j in root.findall("joint")}
+    return {n: ((-round(np.pi, 6), round(np.pi, 6)), "no position range in the URDF: +-pi "
+                "assumed; give the joint's range") for n in found.no_range
+            if n not in found.bare and joints[n].get("type") == "revolute"}
+
+
+def _off_chain(robot: Robot, free_flyer: bool) -> dict:
     """{joint: (position, why)} of the moving joints off the chain from the root to the payload
     frame; raises NotAnArm when those form limbs (LIMB_JOINTS moving joints in a row; the
     fingers of a hand branching from the payload frame's joint are not limbs): two or more, or
@@ -284,10 +299,11 @@ def _off_chain(robot: Robot, locked: dict, free_flyer: bool) -> dict:
     return out
 
 
-def _friction_step(out: Scaffold) -> None:
+def _friction_step(out: Scaffold) -> bool:
     """The largest RK4 step in STEPS per control period that the URDF's viscous friction
     allows; a joint whose friction would need a step below MIN_STEP gets the viscous friction a
-    MIN_STEP step follows (written in the case, with the URDF's value)."""
+    MIN_STEP step follows (written in the case, with the URDF's value). True when a joint's
+    friction was so capped (the robot is loaded again with it)."""
     robot = out.robot
     inertia = np.diag(robot.mass_matrix(robot.neutral()))[robot.ic]
     viscous = robot.motors.viscous
@@ -300,12 +316,12 @@ def _friction_step(out: Scaffold) -> None:
             f"damping, not a drive's): capped at what a {MIN_STEP * 1e3:g} ms RK4 step follows; "
             "give the drive's friction"))
     largest = float(np.maximum(needed, MIN_STEP).min()) if viscous.any() else np.inf
-    if largest >= CONTROL_PERIOD:
-        return
-    n = next(n for n in STEPS if CONTROL_PERIOD / n <= largest)
-    out.dt = CONTROL_PERIOD / n
-    out.dt_why = (f"the URDF's viscous friction brakes a joint faster than RK4 follows at 1 ms: "
-                  f"RK4 needs a step <= {largest * 1e3:.3g} ms")
+    if largest < CONTROL_PERIOD:
+        n = next(n for n in STEPS if CONTROL_PERIOD / n <= largest)
+        out.dt = CONTROL_PERIOD / n
+        out.dt_why = (f"the URDF's viscous friction brakes a joint faster than RK4 follows at "
+                      f"1 ms: RK4 needs a step <= {largest * 1e3:.3g} ms")
+    return bool(out.motors)
 
 
 # ======================================================================== the task
