@@ -171,3 +171,27 @@ def test_warm_start_on_long_chains_stops_at_what_rounding_allows(links, angle, f
         check = check_solution(warm(A, G), A, G, Q)
         assert check.ok, check.failures()
     assert fallbacks is None or warm.fallbacks == fallbacks
+
+
+def test_warm_start_takes_the_robust_solves_accuracy_where_rounding_limits_it():
+    """example-robot-data's planar two-joint arm carrying 300 kg: cond(X) ~ 5e7, and even the
+    robust solve's relative residual (~1e-9) is above WarmCare's 1e-10, so before, every step
+    fell back to it (381 of 400). After one robust solve the warm solve accepts twice what it
+    reached: no fallback, and X within what the conditioning allows of the robust one."""
+    robot = load_robot("asr_twodof", payload_frame="Tip").with_payload(300.0)
+    model = SDCModel(robot)
+    t = time_grid(0.2, 1e-3)
+    desired = desired_trajectory(robot, Task(waypoints([[0.0, 0.0], [0.1, 0.1]], [0.2]),
+                                             joint_space=True), t)
+    Q, R = bryson(robot, desired, 0.01)
+    Rinv = np.linalg.inv(R)
+    warm = WarmCare(Q)
+    for k in range(0, len(t), 2):
+        q, v, a = desired.q[k], desired.v[k], desired.a[k]
+        A, B = model.matrices(q, v, q, v, a)
+        G = B @ Rinv @ B.T
+        X, robust = warm(A, G), care_g(A, G, Q)
+        assert np.abs(X - robust).max() <= 1e-5 * np.abs(robust).max()
+        assert check_solution(X, A, G, Q).ok
+    assert np.linalg.cond(robust) > 1e6 and warm.reached > warm.tol
+    assert warm.fallbacks == 0

@@ -402,7 +402,9 @@ class WarmCare:
     make x^T X x a Lyapunov function of A - G X. When the certificate does not apply (W or X
     only semi-definite) the eigenvalues decide. When the residual is still above ``tol`` after
     ``max_steps`` corrections, or a closed loop is not Hurwitz, the robust solve
-    (:func:`care_g`) takes over and ``fallbacks`` counts it.
+    (:func:`care_g`) takes over and ``fallbacks`` counts it. When even that solve's residual is
+    above ``tol`` (an X so ill-conditioned that rounding leaves more), the later calls accept
+    twice the residual it reached (``reached``) instead of falling back at every step.
 
     Counters: ``steps`` (corrections), ``refreshes`` (stored inverses taken), ``fallbacks``;
     ``last_residual`` is the relative residual of the last X (in the sense above).
@@ -419,6 +421,7 @@ class WarmCare:
         self.newton = _SchurInverse(n)  # Schur form of the current closed loop, in a call
         self.fallbacks = self.steps = self.refreshes = 0
         self.last_residual = np.nan
+        self.reached = 0.0  # the residual a robust solve reached above tol, doubled (see __call__)
         self.reset()
 
     def reset(self) -> None:
@@ -442,7 +445,11 @@ class WarmCare:
         X = care_g(A, G, self.Q, max(self.tol, 1e-8))
         self.ready = self._refresh(A - G @ X)
         self.depth = 0  # a jump: extrapolating it would mislead the next predictions
-        return self._accept(X, _relative(X, A, G, self.Q, self.Q_norm))
+        res = _relative(X, A, G, self.Q, self.Q_norm)
+        # what the robust solve reached is what this problem's conditioning allows: the next
+        # warm solves accept twice that (else every step falls back on a badly conditioned X)
+        self.reached = max(self.reached, 2 * res) if res > self.tol else self.reached
+        return self._accept(X, res)
 
     def _solve(self, A, G) -> np.ndarray | None:
         depth, X = self.depth, self.X
@@ -452,7 +459,8 @@ class WarmCare:
                 X = X + self.sums[order]
         Gf, tg = _fortran(G)
         At = A.T if A.flags.c_contiguous else np.asfortranarray(A.T)  # F-ordered A^T
-        tol, Q_full, Q_norm, solve = self.tol, self.Q_full, self.Q_norm, self.inverse.solve
+        tol, Q_full, Q_norm, solve = (max(self.tol, self.reached), self.Q_full, self.Q_norm,
+                                      self.inverse.solve)
         n, previous, newton, far = self.n, self.jump / self.rate, 0, False
         for used in range(self.max_steps + 1):
             Xf, tx = (X.T, 1) if X.flags.c_contiguous else (X, 0)  # X is exactly symmetric
