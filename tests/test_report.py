@@ -2,6 +2,7 @@
 (plot, play, report from anywhere), the figures levels, the report page in headless Chromium,
 the margins along the run, motor sizing's record."""
 
+import contextlib
 import json
 import os
 import re
@@ -299,6 +300,30 @@ def test_the_charts_carry_the_run_itself(one_link_result):
                                     saved.record.margins.items()):
         assert line["label"] == name
         assert decoded(line["y"]).min() == pytest.approx(margin, abs=1e-5)
+
+
+@pytest.mark.parametrize("robot", ["ur5", "kinova"])  # kinova: materials named and renamed
+def test_the_playbacks_visuals_are_placed_as_pinocchios_urdf_reader_places_them(robot):
+    """The playback reads the URDF's visuals without loading a mesh; Pinocchio's reader (which
+    loads every mesh) places, names, scales and colours the same ones."""
+    import pinocchio as pin
+
+    from dlcc_pin import load_robot
+    from dlcc_pin.report.viz import _visual_model
+
+    with pytest.warns(UserWarning) if robot == "kinova" else contextlib.nullcontext():
+        r = load_robot(robot)
+    ours = {g.name: g for g in _visual_model(r).geometryObjects}
+    theirs = {g.name: g for g in pin.buildGeomFromUrdfString(
+        r.model, r.urdf, pin.GeometryType.VISUAL,
+        package_dirs=[str(d) for d in r.source["package_dirs"]]).geometryObjects}
+    assert set(ours) == set(theirs) and len(ours) >= 7
+    for name, a in ours.items():
+        b = theirs[name]
+        assert (a.parentJoint, a.parentFrame, a.meshPath, a.overrideMaterial) == (
+            b.parentJoint, b.parentFrame, b.meshPath, b.overrideMaterial), name
+        assert np.allclose(a.placement.homogeneous, b.placement.homogeneous, atol=1e-9), name
+        assert np.allclose(a.meshScale, b.meshScale) and np.allclose(a.meshColor, b.meshColor)
 
 
 def test_report_page_has_the_verdict_first_and_is_self_contained(one_link_result):

@@ -122,6 +122,15 @@ PAPER_RESULTS = {
 }
 
 
+# The paper's control law as written: eq. 20 (with eqs. 41 and 46) is pure state feedback,
+# u = -R^-1 B^T X x, no feedforward. The one setting the paper does not print, the weights, is
+# fitted: R = scale x Bryson's R (why this base: fit.py), per robot, to the paper's DLCC.
+AS_WRITTEN = "none"  # the feedforward of the paper-faithful runs
+# Their weights are Bryson's times the fitted scale, as fitted: never softened for the control
+# rate (a scale too stiff for 1 kHz is refused, and the fit and the weight curve say so).
+AS_WRITTEN_WEIGHTS = "none"
+
+
 def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
          controller: ControllerSpec | None = None, robot: Robot | None = None,
          task: str = "rest_to_rest", blend: float | None = None,
@@ -132,7 +141,7 @@ def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
     rounding (:func:`mobile_path`); unused for the 6R. ``desired``: the desired motion when it is
     already solved (at ``control_period``, for the same robot and task), else it is solved here.
     """
-    controller = controller or ControllerSpec()
+    controller = controller or ControllerSpec(soften=AS_WRITTEN_WEIGHTS)
     if name not in CASES:
         raise SearchError(f"unknown paper case '{name}'; choose one of {', '.join(CASES)}")
     settings = SimSettings(dt, control_period)
@@ -148,10 +157,6 @@ def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
                 name="mobile" if task == "rest_to_rest" else f"mobile_{task}")
 
 
-# The paper's control law as written: eq. 20 (with eqs. 41 and 46) is pure state feedback,
-# u = -R^-1 B^T X x, no feedforward. The one setting the paper does not print, the weights, is
-# fitted: R = scale x Bryson's R (why this base: fit.py), per robot, to the paper's DLCC.
-AS_WRITTEN = "none"  # the feedforward of the paper-faithful runs
 # Warm start of the weight fit: the scale fitted last with the defaults (1 ms, exact SDRE, tol
 # 0.01 kg; README "The paper's results next to ours"). Only a starting point: the fit still
 # brackets the crossing and reports its own scale, so a stale value costs searches, not
@@ -241,7 +246,8 @@ class _Plan:
     @classmethod
     def of(cls, name, folder, controllers, dt, control_period, tol, variants, figures):
         base = case(name, dt, control_period,
-                    ControllerSpec(kind=controllers[0], feedforward=AS_WRITTEN))
+                    ControllerSpec(kind=controllers[0], feedforward=AS_WRITTEN,
+                                   soften=AS_WRITTEN_WEIGHTS))
         cases = {}
         for variant in CASE_VARIANTS[name] if variants else ():
             what, feedforward, r_scale, timing = VARIANTS[variant]
