@@ -105,7 +105,7 @@ def test_a_resized_case_is_the_case_file_with_the_scaled_motors(study_file):
     d["robot"]["motors"] = {"shoulder": case.robot.motors.specs[0].scaled(1.37).as_dict()}
     rebuilt = config.build(d, folder).case
     assert scaled.robot.motors.as_dict() == rebuilt.robot.motors.as_dict()
-    assert np.allclose(scaled.weights(scaled.robot)[1], rebuilt.weights(rebuilt.robot)[1])
+    assert np.allclose(scaled.weights()[1], rebuilt.weights()[1])
     assert scaled.desired is case.desired  # nothing solved again
     a, b = run(scaled, 3.5), run(rebuilt, 3.5)
     assert a.check.margin == pytest.approx(b.check.margin, abs=1e-12)
