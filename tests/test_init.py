@@ -81,7 +81,8 @@ def test_init_caps_damping_no_drive_has_and_says_so(tmp_path):
     plan = scaffold(str(tmp_path / "damped.urdf"), folder=tmp_path)
     values, why = plan.motors["shoulder"]
     inertia = plan.robot.mass_matrix(plan.robot.neutral())[0, 0]
-    assert values["viscous_friction"] == pytest.approx(RK4_REAL_LIMIT * inertia / MIN_STEP, 1e-4)
+    follows = RK4_REAL_LIMIT * inertia / MIN_STEP  # what a MIN_STEP step follows
+    assert 0.98 * follows <= values["viscous_friction"] < follows
     assert "damping 5000 N m s/rad" in why and plan.dt == pytest.approx(MIN_STEP)
     case = read(write_case(plan, tmp_path / "damped.toml"))
     assert case.robot.motors.viscous[0] == pytest.approx(values["viscous_friction"])
@@ -96,6 +97,7 @@ def write_case(plan, path):
 
 @pytest.mark.parametrize("name, what", [("allegro_right_hand", "not one arm"),
                                         ("solo12", "not a fixed-base arm"),
+                                        ("solo8", "not a fixed-base arm"),  # two-joint legs
                                         ("double_pendulum", "nothing with a motor moves")])
 def test_what_is_not_an_arm_is_refused_with_its_reason(name, what, tmp_path, capsys):
     with pytest.raises(NotAnArm, match=what):

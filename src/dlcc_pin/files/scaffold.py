@@ -255,9 +255,9 @@ def _assumed_ranges(root) -> dict:
 
 def _off_chain(robot: Robot, free_flyer: bool) -> dict:
     """{joint: (position, why)} of the moving joints off the chain from the root to the payload
-    frame; raises NotAnArm when those form limbs (LIMB_JOINTS moving joints in a row; the
-    fingers of a hand branching from the payload frame's joint are not limbs): two or more, or
-    one on a free-flying base."""
+    frame; raises NotAnArm when those form limbs (LIMB_JOINTS moving joints in a row, two on a
+    free-flying base; the fingers of a hand branching from the payload frame's joint are not
+    limbs): two or more, or one on a free-flying base."""
     model = robot.model
     chain, k = set(), model.frames[robot.frame_id].parentJoint
     while k > 0:
@@ -275,10 +275,11 @@ def _off_chain(robot: Robot, free_flyer: bool) -> dict:
     for top, d in limbs.values():
         tops[top] = max(tops.get(top, 0), d)
     hand = model.frames[robot.frame_id].parentJoint  # branches from it are the hand's fingers
+    least = 2 if free_flyer else LIMB_JOINTS  # a legged robot's legs may have two joints
     long_limbs = [model.names[t] for t, d in tops.items()
-                  if d >= LIMB_JOINTS and model.parents[t] != hand]
+                  if d >= least and model.parents[t] != hand]
     what = (f"besides the chain to '{robot.payload_frame}' it has {len(long_limbs)} limb"
-            f"{'s' if len(long_limbs) > 1 else ''} of {LIMB_JOINTS} or more joints (from "
+            f"{'s' if len(long_limbs) > 1 else ''} of {least} or more joints (from "
             f"{', '.join(long_limbs)})")
     if free_flyer and long_limbs:
         raise NotAnArm(f"{robot.name}: not a fixed-base arm: example-robot-data gives it a "
@@ -309,8 +310,10 @@ def _friction_step(out: Scaffold) -> bool:
     viscous = robot.motors.viscous
     needed = RK4_REAL_LIMIT * inertia / np.maximum(viscous, 1e-300)  # the step each joint needs
     for j in np.flatnonzero(needed < MIN_STEP):
-        name, capped = robot.motors.names[j], float(RK4_REAL_LIMIT * inertia[j] / MIN_STEP)
-        out.motors[name] = ({"viscous_friction": round(capped, 6)}, (
+        name = robot.motors.names[j]
+        capped = float(np.format_float_positional(0.99 * RK4_REAL_LIMIT * inertia[j] / MIN_STEP,
+                                                  precision=4, fractional=False))
+        out.motors[name] = ({"viscous_friction": capped}, (
             f"the URDF's damping {viscous[j]:g} N m s/rad on a joint of inertia {inertia[j]:.3g} kg "
             f"m^2 brakes it in {1e3 * inertia[j] / viscous[j]:.3g} ms (a simulator's numerical "
             f"damping, not a drive's): capped at what a {MIN_STEP * 1e3:g} ms RK4 step follows; "
