@@ -236,6 +236,9 @@ def _load(source, frame, plan: Scaffold, check: str | None = None):
             if attempt == tries[-1]:
                 raise
         except RobotFileError as exc:
+            if "no moving joint" in str(exc) and not locked:
+                raise NotAnArm(f"{source}: no joint moves (a rigid body: a drone, a box)") \
+                    from None
             if "no moving joint" in str(exc):
                 raise NotAnArm(f"{source}: every joint is locked (grippers, joints without motor "
                                f"data: {', '.join(locked)}): nothing with a motor moves; give "
@@ -462,20 +465,35 @@ def _timed(out: Scaffold, duration) -> None:
 
 
 def _joint_task(out: Scaffold, duration, why: str, seed=None) -> None:
-    """A joint move: each joint a quarter of its range (at most 0.5 rad) towards the middle of
-    its range, from ``seed`` (default: the middle of every range)."""
+    """A joint move of each joint by a quarter of its range (at most 0.5 rad), from ``seed``
+    (default: the middle of every range), towards or away from the middle of each range: of
+    those, and of the same at half and a quarter of the size, the one whose end pose leaves the
+    motors the most torque to spare holding the empty arm."""
     robot = out.robot
     ranges = _ranges(robot)
-    middle = [0.5 * (lo + hi) for lo, hi in ranges]
-    start = middle if seed is None else [float(a) for a in seed]
-    steps = [np.copysign(min(0.25 * (hi - lo), 0.5), m - a + 1e-12)
-             for a, m, (lo, hi) in zip(start, middle, ranges)]
+    middle = np.array([0.5 * (lo + hi) for lo, hi in ranges])
+    start = middle if seed is None else np.asarray(seed, float)
+    size = np.array([min(0.25 * (hi - lo), 0.5) for lo, hi in ranges])
+    toward = np.where(middle >= start, 1.0, -1.0)
+    lo, hi = np.array(ranges).T
+    data = robot.model.createData()
+    best = None
+    for share in (1.0, 0.5, 0.25):
+        for sign in (toward, -toward):
+            end = start + share * sign * size
+            if np.all((end >= lo) & (end <= hi)):
+                spare = _spare(robot, robot.configuration(end), data)
+                if best is None or spare > best[0] + 1e-9:
+                    best = (spare, end, share)
+    _, end, share = best
     out.kind = "joint"
-    out.seed = [round(a, 4) for a in start]
-    out.points = [out.seed, [round(a + d, 4) for a, d in zip(start, steps)]]
+    out.seed = [round(float(a), 4) for a in start]
+    out.points = [out.seed, [round(float(a), 4) for a in end]]
     out.seed_why = "the middle of every range" if seed is None else (
-        "the pose farthest from singularities and limits of those sampled")
-    out.move_why = f"{why}: each joint a quarter of its range (at most 0.5 rad)"
+        "the pose farthest from singularities and limits, with the most torque to spare, of "
+        "those sampled")
+    out.move_why = (f"{why}: each joint {share:g} x a quarter of its range (at most 0.5 rad), "
+                    "the way that leaves the motors the most torque to spare at the end")
     T = DURATION if duration is None else float(duration)
     speed = np.abs(waypoints(out.points, [T])(time_grid(T, T / 150))[1]).max(0)
     use = float((speed / robot.motors.speed_limit).max())

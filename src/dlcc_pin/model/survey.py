@@ -147,9 +147,12 @@ def limit_warnings(robot: Robot) -> list[str]:
     _, _, length = chain_reach(robot, samples=0)
     holding = 9.81 * sum(inertia.mass for inertia in robot.model.inertias[1:]) * length
     for name, torque, speed in zip(m.names, m.torque_scale, m.speed_limit):
-        if speed > ABSURD_SPEED or torque > ABSURD_TORQUE * holding:
-            out.append(f"joint '{name}': {torque:g} N m and {speed:g} rad/s are not a real "
-                       f"motor's (the whole arm stretched out needs {holding:.3g} N m); the DLCC "
+        odd = ([f"a speed limit of {speed:g} rad/s (no joint turns faster than "
+                f"{ABSURD_SPEED:g})"] if speed > ABSURD_SPEED else []) + (
+            [f"{torque:g} N m (the whole arm stretched out needs {holding:.3g})"]
+            if torque > ABSURD_TORQUE * holding else [])
+        if odd:
+            out.append(f"joint '{name}': {' and '.join(odd)} is not a real drive's; the DLCC "
                        f"reflects the URDF's numbers; give [robot.motors.{name}]")
     return out
 
