@@ -303,7 +303,10 @@ def test_joint_names_that_are_mathtext_still_plot(folder, capsys):
     (folder / "one_link.urdf").write_text(urdf)
     (folder / "case.toml").write_text(CASE)
     assert main(["run", str(folder / "case.toml"), "--out", str(folder / "out")]) == 0
+    assert main(["plot", str(folder / "out" / "one_link")]) == 0
     assert len(list((folder / "out" / "one_link" / "figures").glob("*.png"))) == 5
+    page = (folder / "out" / "one_link" / "report.html").read_text()
+    assert r'j2_$\\bad$' in page  # the page's charts show the name as written
 
 
 def _dlcc(*args, **kwargs):
@@ -1368,6 +1371,19 @@ def _hud_whole(ctx):
     return None if "<!--" not in script and "info.text" in script else "the HUD script is cut"
 
 
+def _charts_whole(ctx):
+    """The report's chart data is one JSON block that holds the joint's name."""
+    page = (ctx.out / "one_link" / "report.html").read_text()
+    block = re.search(r'id="dlcc-charts">(.*?)</script>', page, re.S)
+    if block is None:
+        return "no chart data in the page"
+    try:
+        data = json.loads(block.group(1))
+    except ValueError as exc:
+        return f"the chart data is cut: {exc}"
+    return None if "a<!--<script>b" in json.dumps(data, ensure_ascii=False) else "no joint name"
+
+
 def _then_play(ctx):
     assert main(["run", str(ctx.case), "--out", str(ctx.out), "--figures", "none"]) == 0
 
@@ -1389,6 +1405,10 @@ BEHAVIOUR_ROWS = [
         lambda ctx: ((ctx.folder / "one_link.urdf").write_text(
             one_link_urdf().replace('name="shoulder"', 'name="a&lt;!--b"')), _then_play(ctx)),
         _hud_whole),
+    Row("answers", "'<!--<script>' in a joint name, the report's charts", (
+        "run", "{case}", "--out", "{out}"), OK, lambda ctx: (ctx.folder / "one_link.urdf").write_text(
+            one_link_urdf().replace('name="shoulder"', 'name="a&lt;!--&lt;script&gt;b"')),
+        _charts_whole),
     Row("answers", "'</script>' in a joint name", ("play", "{out}/one_link"), OK,
         lambda ctx: ((ctx.folder / "one_link.urdf").write_text(
             one_link_urdf().replace('name="shoulder"', 'name="a&lt;/script&gt;b"')),

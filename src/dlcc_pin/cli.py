@@ -145,6 +145,8 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--dt", type=_positive, default=1e-3, help="integration step and control "
                        "period, s (default 1e-3)")
     paper.add_argument("--tol", type=_positive, default=0.01, help="search tolerance, kg")
+    paper.add_argument("--workers", type=_positive_int,
+                       help="local processes (default: one per core, at most 2; 1: serial)")
     paper.set_defaults(func=_paper)
 
     run = sub.add_parser("run", help="DLCC of any robot and task described by a case file")
@@ -296,6 +298,23 @@ def _parser() -> argparse.ArgumentParser:
                       help="also serve it on a live meshcat server until Ctrl-C")
     play.set_defaults(func=_play)
 
+    init = sub.add_parser("init", help="write a ready, commented case file for a robot: payload "
+                          "frame, locked joints, a seed pose far from singularities, a move in "
+                          "reach (then `dlcc run` it)")
+    init.add_argument("robot", help="a URDF path, a models/urdf name or an example-robot-data "
+                      "name (see `dlcc robots`)")
+    init.add_argument("--out", type=_folder, help="the case file to write (default: "
+                      "<robot name>.toml in this folder)")
+    init.add_argument("--frame", help="payload frame (default: picked as `dlcc info` picks it)")
+    init.add_argument("--move", help="the payload frame's move, dx,dy,dz in m (default: a fifth "
+                      "of the reach along the best-conditioned axis)")
+    init.add_argument("--duration", type=_positive, help="time of the move, s (default 1.5, "
+                      "longer when the joints' speed limits need it)")
+    init.add_argument("--orientation", choices=["hold", "free"], help="hold the tool's "
+                      "orientation (default with 6 or more joints) or leave it free")
+    init.add_argument("--force", action="store_true", help="replace an existing case file")
+    init.set_defaults(func=_init)
+
     info = sub.add_parser("info", help="describe a robot: joints, limits, motors, frames, mass, "
                           "the payload frame's pose and the reach")
     info.add_argument("robot", help="a URDF path, a models/urdf name (sixr, mobile_2link), an "
@@ -315,10 +334,10 @@ def _output_options(parser: argparse.ArgumentParser) -> None:
                         help="replace an existing result folder (only one this tool wrote)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--figures", choices=["none", "basic", "all"], default="basic",
-                        help="basic: the core figures and report.html; all: also the margins "
-                        "along the run, joint errors, the search, the arm at eight instants; "
-                        "none: no figures, no report (fastest; `dlcc plot` / `dlcc report` make "
-                        "them later) (default basic)")
+                        help="basic: report.html, its figures drawn in the page from the run's "
+                        "data (`dlcc plot` writes them as PNG); all: also every figure as PNG in "
+                        "figures/, the arm at eight instants among them; none: no report "
+                        "(fastest; `dlcc plot` / `dlcc report` make them later) (default basic)")
 
 
 def _paper(args) -> int:
@@ -332,7 +351,8 @@ def _paper(args) -> int:
                         "lqr, separated by commas")
     summaries = paper.reproduce_all(cases, args.out, kinds, args.force, dt=args.dt,
                                     control_period=args.dt, tol=args.tol, progress=_Progress(),
-                                    variants=not args.no_variants, figures=args.figures)
+                                    variants=not args.no_variants, figures=args.figures,
+                                    workers=args.workers)
     if args.json:
         _print_json(summaries)
     else:
@@ -521,12 +541,17 @@ def _run(args) -> int:
             section, name = key.split(".")
             overrides.setdefault(section, {})[name] = value
             flags[key] = flag
+
+    def verdict(result, folder):  # the moment the search ends; the folder is written next
+        if not args.json:
+            print(f"{result.summary()} -> {folder}", flush=True)
+
     result, folder = run_case(args.case, args.out, overrides, args.force, _Progress(),
-                              figures=args.figures, flags=flags)
+                              figures=args.figures, announce=verdict, flags=flags)
     if args.json:
         _print_json(result.as_dict())
-    else:
-        print(f"{result.summary()} -> {folder}")
+    elif args.figures != "none":
+        print(f"  report: {folder / 'report.html'}")
     return EXIT_OK
 
 
@@ -679,9 +704,36 @@ def _play(args) -> int:
     return EXIT_OK
 
 
+def _init(args) -> int:
+    from .files.scaffold import scaffold, write
+
+    move = None
+    if args.move is not None:
+        try:
+            move = [float(x) for x in args.move.replace(" ", "").split(",")]
+        except ValueError:
+            move = []
+        if len(move) != 3 or not all(abs(x) < 100 for x in move):
+            raise DlccError(f"--move {args.move!r}: give dx,dy,dz in m (three numbers, e.g. "
+                            "0,0.2,-0.1)")
+    out = args.out
+    folder = out.parent if out is not None else Path(".")
+    plan = scaffold(args.robot, frame=args.frame, move=move, duration=args.duration,
+                    orientation=args.orientation, folder=folder)
+    path = write(plan, out if out is not None else Path(f"{plan.name}.toml"),
+                 "dlcc init " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["init"] else
+                 f"dlcc init {args.robot}", args.force)
+    print(f"wrote {path} for {plan.robot.name}: {len(plan.robot.controlled)} controlled joints, "
+          f"payload frame '{plan.robot.payload_frame}'"
+          + (f", locked {', '.join(plan.locked)}" if plan.locked else "")
+          + f"; a {plan.kind} task of {plan.duration:g} s ({plan.move_why})")
+    print(f"  run it: dlcc run {path}")
+    return EXIT_OK
+
+
 def _info(args) -> int:
     from .files import config
-    from .model.robot import describe
+    from .model.survey import describe
 
     q = None
     if args.q is not None:

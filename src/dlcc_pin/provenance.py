@@ -40,6 +40,16 @@ def dumps(obj) -> str:
     return json.dumps(finite(obj), indent=2, default=jsonable, allow_nan=False)
 
 
+def script_json(obj, **options) -> str:
+    """``json.dumps(obj, **options)`` safe inside an HTML ``<script>``: every ``<``, ``>`` and
+    ``&`` written as a \\u escape (the same JSON), so no ``</script>`` or ``<!--`` in a joint or
+    case name ends or stalls the script."""
+    import json
+
+    return json.dumps(obj, **options).replace("<", "\\u003c").replace(">", "\\u003e").replace(
+        "&", "\\u0026")
+
+
 def versions() -> dict:
     """Versions of this package, its numerical dependencies and Python."""
     import pinocchio as pin

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
 
@@ -25,17 +26,26 @@ from .. import records
 from ..binding import Binding, Violation
 from ..control.sdc import SDCModel
 from ..control.sdre import ControllerSpec, build_controller
-from ..control.weights import ORIENTATION_TOLERANCE, bryson, holds_orientation
-from ..errors import FrameNotFound, SearchError, SimulationDiverged
+from ..control.weights import ORIENTATION_TOLERANCE, Design, bryson, design, holds_orientation
+from ..errors import FrameNotFound, RecordError, SampledLoopError, SearchError, SimulationDiverged
 from ..model.motors import MotorSpec
 from ..model.payload import Payload
 from ..model.robot import Robot
+from ..model.survey import limit_warnings
 from ..options import check_types
 from ..provenance import dumps, provenance
 from ..sim.simulate import SimResult, SimSettings, simulate
 from ..task.base import BaseMotion
 from ..task.ik import DesiredTrajectory
-from .bounds import HOLD_BOUNDS, Bound, OpenLoop, StoredBound, rest_bound, static_bound
+from .bounds import (
+    HOLD_BOUNDS,
+    Bound,
+    OpenLoop,
+    StoredBound,
+    cached_payload_torques,
+    rest_bound,
+    static_bound,
+)
 from .constraints import (
     Check,
     OrientationTracking,
@@ -174,19 +184,36 @@ class Case:
         tracking of the real robot needs (the open-loop bounds)."""
         return self if self.plant is None else replace(self, robot=self.plant, plant=None)
 
-    def weights(self, robot: Robot):
+    @cached_property
+    def design(self) -> Design:
+        """The controller's weights (:func:`weights.design`): Bryson's rule x q_scale, r_scale
+        (or the spec's Q, R), checked at the control period on the model without payload, and
+        with ``soften = "rate"`` Bryson's R softened on the joints that are too fast for it."""
         spec = self.controller
-        if spec.Q is not None and spec.R is not None:
-            return np.asarray(spec.Q, float), np.asarray(spec.R, float)
-        angle_tol = self.orientation_tolerance if holds_orientation(self.desired) else None
-        Q, R = bryson(robot, self.desired, self.delta, q_scale=spec.q_scale, r_scale=spec.r_scale,
-                      angle_tol=angle_tol)
-        return (Q if spec.Q is None else np.asarray(spec.Q, float),
-                R if spec.R is None else np.asarray(spec.R, float))
+        Q, R = spec.Q, spec.R
+        if Q is None or R is None:
+            angle_tol = self.orientation_tolerance if holds_orientation(self.desired) else None
+            Q0, R0 = bryson(self.robot, self.desired, self.delta, q_scale=spec.q_scale,
+                            r_scale=spec.r_scale, angle_tol=angle_tol)
+            Q, R = Q0 if Q is None else Q, R0 if R is None else R
+        given = spec.R is not None
+        model = SDCModel(self.robot, spec.feedforward, spec.nodes)
+        return design(model, self.desired, np.asarray(Q, float), np.asarray(R, float),
+                      self.sim.control_period, self.sim.min_decay_ratio,
+                      soften=spec.soften == "rate" and not given,
+                      rule="given" if given else "bryson")
+
+    def weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Q, R) of the controller (:attr:`design`)."""
+        return self.design.Q, self.design.R
 
     def describe(self) -> dict:
         """The settings of this case, for records."""
+        motion = {k: self.desired.info[k] for k in ("motion_s", "hold_s", "redundancy")
+                  if k in self.desired.info}
         return {"case": self.name, "delta_m": self.delta, "controller": self.controller.as_dict(),
+                "weights": self.design.as_dict(), "motion": motion,
+                "limit_warnings": limit_warnings(self.robot),
                 "orientation_tolerance_rad": self.orientation_tolerance,
                 "delta_angle_rad": self.delta_angle,
                 "sim": {"dt": self.sim.dt, "control_period": self.sim.control_period,
@@ -199,20 +226,45 @@ class Case:
 
 @dataclass
 class Trial:
-    """One simulated payload."""
+    """One payload tried: simulated (``result``: its run, None when it diverged), or judged in
+    closed form without a run (``status``, e.g. more than the motors hold at rest)."""
 
     mass: float
     check: Check
-    result: SimResult | None  # None when the run diverged
+    result: SimResult | None
+    status: str | None = None
 
     @property
     def feasible(self) -> bool:
         return self.check.feasible
 
+    @property
+    def simulated(self) -> bool:
+        return self.status is None
+
     def as_dict(self) -> dict:
+        status = self.status or (self.result.status if self.result else "diverged")
         return {"mass": self.mass, "feasible": self.feasible, "margin": self.check.margin,
-                "binding": self.check.tightest,
-                "status": self.result.status if self.result else "diverged"}
+                "binding": self.check.tightest, "status": status}
+
+
+def held_at_rest(case: Case, mass: float) -> Trial:
+    """The closed-form trial of a payload above what the motors hold at rest at the motion's
+    first and last poses (:func:`bounds.rest_bound`): with a hold at the end it cannot be
+    carried, whatever friction or the closing motion do in a run; margins as the torque's."""
+    d, robot = case.desired, case.robot
+    tau0, tau1 = cached_payload_torques(robot, case.payload(1.0), d, moving=False)
+    ends = [0, len(d.t) - 1]
+    rest = robot.motors.torque_scale
+    over = (np.abs(tau0[ends] + mass * tau1[ends]) - rest) / rest  # (2, joints) > 0 fails
+    k, j = np.unravel_index(np.argmax(over), over.shape)
+    t = float(d.t[ends[k]])
+    joint = robot.controlled[j]
+    excess = float(over[k, j] * rest[j])
+    check = Check({"hold": float(-over[k, j])}, [Violation("hold", joint, t, t, excess, "N m")],
+                  {"hold": Binding("hold", joint, t)})
+    return Trial(mass, check, None, "closed form: more than the motors hold at rest at the "
+                                    f"{'last' if k else 'first'} pose")
 
 
 def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool = False,
@@ -234,7 +286,7 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
         model_robot = plant if exact else case.robot.with_payload(case.payload(believed))
     friction = case.robot.friction_smoothing(case.sim.dt) if spec.compensate_friction else None
     model = SDCModel(model_robot, spec.feedforward, spec.nodes, friction)
-    Q, R = case.weights(model_robot)
+    Q, R = case.weights()
     controller = build_controller(spec, model, case.desired, Q, R, diagnose=diagnose)
     constraints = case.constraints()
 
@@ -246,6 +298,8 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
                           contacts=case.contacts, monitor=monitor, progress=progress)
     except SimulationDiverged as exc:
         return Trial(mass, unstable(exc.time, exc.reason), None)
+    except SampledLoopError as exc:  # this payload's loop is too fast for the control rate
+        return Trial(mass, unstable(0.0, f"with {mass:.4g} kg {exc}"), None)
     return Trial(mass, check(result, constraints, result.status == "completed"), result)
 
 
@@ -275,6 +329,33 @@ class _StoredProvenance:
 
 
 @dataclass(frozen=True)
+class _StoredRedundancy:
+    """How a redundant arm chose its self-motion, as the record keeps it (task/ik.py)."""
+
+    rule: str
+    description: str
+    largest_null_space_drift: float
+    drift_joint: str
+    drift_time_s: float
+
+
+@dataclass(frozen=True)
+class _StoredMotion:
+    """The motion's own length, its hold at the end and its redundancy rule (:meth:`describe`)."""
+
+    motion_s: float | None = None
+    hold_s: float | None = None
+    redundancy: _StoredRedundancy | None = None
+
+
+@dataclass(frozen=True)
+class _StoredWeights:
+    """What the record's notes read of the weights' design (:meth:`weights.Design.as_dict`)."""
+
+    note: str | None = None
+
+
+@dataclass(frozen=True)
 class _StoredRecord:
     """What ``dlcc.json`` holds (:meth:`DLCCResult.as_dict`): the types :meth:`DLCCResult.load`
     holds it against (keys it does not know, as a newer writer's, are kept unchecked)."""
@@ -299,6 +380,9 @@ class _StoredRecord:
     delta_angle_rad: float | None = None
     plant: str | None = None
     sensitivities: dict[str, Any] | None = None
+    weights: _StoredWeights | None = None
+    motion: _StoredMotion = _StoredMotion()
+    limit_warnings: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -379,15 +463,42 @@ class DLCCResult:
         records.within(d, "simulations", 0, 10**9, path)
         for i, row in enumerate(d["history"]):
             records.within(row, "mass", 0.0, MAX_PAYLOAD, f"{path}: history[{i}]")
+        if "hold_s" in d.get("motion", {}) and "motion_s" not in d["motion"]:
+            raise RecordError(f"{path}: 'motion' has hold_s without motion_s; {records.RERUN}")
         case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com",
                                   "dwell_s", "motors")}
-        case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad", "plant")
-                 if k in d}
+        case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad", "plant",
+                                   "weights", "motion", "limit_warnings") if k in d}
         return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
                    [Violation(**v) for v in d["fails_above_with"]],
                    {k: Bound.from_dict(b) for k, b in d["bounds"].items()},
                    d["simulations"], d["history"], None, case, d["provenance"],
                    d.get("sensitivities"))
+
+    def notes(self) -> list[str]:
+        """What the reader of this DLCC should know besides it: placeholder motor limits, a DLCC
+        above what the motors hold at rest, the weights softened for the control rate, a
+        binding in the hold at the end, how a redundant arm chose its self-motion."""
+        out = [f"NOTE: {w}" for w in self.case.get("limit_warnings", ())]
+        if self.above_rest:
+            r = self.bounds["rest"]
+            out.append(f"NOTE: above what the motors hold at rest at the end poses, "
+                       f"{r.mass:.3f} kg ({r.binding.joint} at t = {r.binding.time:.3f} s): the "
+                       "run ends while the arm still settles, friction or motion carrying the "
+                       "rest; at rest there the load would sag")
+        softened = (self.case.get("weights") or {}).get("note")
+        if softened:
+            out.append(f"weights: {softened}")
+        motion, b = self.case.get("motion") or {}, self.binding
+        if motion.get("hold_s") and b.time > motion["motion_s"] + 1e-9:
+            out.append(f"it binds in the hold at the end ({motion['hold_s']:g} s at rest after "
+                       f"the {motion['motion_s']:g} s motion)")
+        if "redundancy" in motion:
+            r = motion["redundancy"]
+            out.append(f"redundancy: {r['rule']} ({r['description']}); largest null-space "
+                       f"drift {r['largest_null_space_drift']:.3g} rad on {r['drift_joint']} at "
+                       f"t = {r['drift_time_s']:.2f} s")
+        return out
 
     def summary(self) -> str:
         """The lines the command prints."""
@@ -398,12 +509,7 @@ class DLCCResult:
                  + f", static {self.static.mass:.3f} kg; {self.simulations} simulations"]
         if b.reason:
             lines.append(f"  infeasible even without payload: {b.reason}")
-        if self.above_rest:
-            r = self.bounds["rest"]
-            lines.append(f"  NOTE: above what the motors hold at rest at the end poses, "
-                         f"{r.mass:.3f} kg ({r.binding.joint} at t = {r.binding.time:.3f} s): the "
-                         "run ends while the arm still settles, friction or motion carrying the "
-                         "rest; at rest there the load would sag")
+        lines += [f"  {note}" for note in self.notes()]
         if self.sensitivities:
             from .sensitivity import summary_lines
 
@@ -471,7 +577,11 @@ class _Search:
 
     def evaluate(self, mass: float, closing: bool = False) -> Trial:
         """Run ``mass``; ``closing``: a failure would end the search, so stop at the first one."""
-        if len(self.trials) >= self.settings.max_simulations:
+        if self.case.desired.info.get("hold_s") and mass > self.bounds["rest"].mass:
+            trial = held_at_rest(self.case.truth, mass)  # no run: the hold cannot carry it
+            self.trials.append(trial)
+            return trial
+        if sum(t.simulated for t in self.trials) >= self.settings.max_simulations:
             raise SearchError(f"no convergence within {self.settings.max_simulations} simulations; "
                               "raise max_simulations or tol")
         trial = run(self.case, mass, first_violation=closing,
@@ -542,7 +652,7 @@ class _Search:
             binding=Binding(where.constraint, where.joint, where.time, reason),
             margins=lo.check.margins,
             next_failure=list(hi.check.violations) if hi is not lo else [],
-            bounds=self.bounds, simulations=len(self.trials),
+            bounds=self.bounds, simulations=sum(t.simulated for t in self.trials),
             history=[t.as_dict() for t in self.trials], at_dlcc=lo, case=self.case.describe(),
             provenance=provenance(self.case.robot))
 
