@@ -352,20 +352,33 @@ base = "case.toml"
 
 def test_study_figures_draw_any_axis_values(folder, capsys):
     (folder / "case.toml").write_text(CASE)
-    (folder / "study.toml").write_text(STUDY + '"controller.kind" = ["lqr", "1"]\n')
+    (folder / "study.toml").write_text(STUDY + '"controller.kind" = ["lqr", "exact"]\n')
     assert main(["study", str(folder / "study.toml"), "--out", str(folder / "out"),
                  "--workers", "1"]) == 0
     assert len(list((folder / "out" / "grid" / "figures").glob("*.png"))) == 2
 
 
-def test_a_bad_point_is_an_error_row_and_the_study_goes_on(folder, capsys):
+def test_a_bad_point_is_refused_before_anything_runs(folder, capsys):
+    """A value of the wrong type at one grid point: exit 2 naming the point and the key, and
+    nothing written (issue 27: a 10,000-point study would find out at the end)."""
     (folder / "case.toml").write_text(CASE)
-    (folder / "study.toml").write_text(STUDY + '"constraints.delta" = [0.02, "wide"]\n')
+    (folder / "study.toml").write_text(STUDY + '"constraints.delta" = [0.02, ["0.02"]]\n')
+    assert main(["study", str(folder / "study.toml"), "--out", str(folder / "out"),
+                 "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'constraints.delta': ['0.02']" in err, err
+    assert "'constraints.delta' must be a finite number" in err
+    assert not (folder / "out" / "grid").exists()
+
+
+def test_a_point_that_fails_when_it_runs_is_an_error_row_and_the_study_goes_on(folder, capsys):
+    (folder / "case.toml").write_text(CASE)
+    (folder / "study.toml").write_text(STUDY + '"search.max_mass" = [10.0, 0.6]\n')
     assert main(["study", str(folder / "study.toml"), "--out", str(folder / "out"),
                  "--workers", "1"]) == 0
     rows = (folder / "out" / "grid" / "results.csv").read_text().splitlines()
     assert len(rows) == 5 and sum("error: " in r for r in rows) == 2
-    assert any("'constraints.delta' must be a finite number, got 'wide'" in r for r in rows)
+    assert sum("still feasible at max_mass = 0.6 kg" in r for r in rows) == 2
     assert "2 failed" in capsys.readouterr().out
 
 
@@ -466,7 +479,8 @@ def test_torn_row_is_discarded_and_recomputed_on_resume(folder):
 
 def test_rerun_with_other_axes_is_refused_and_failed_rows_are_retried(folder, capsys):
     (folder / "case.toml").write_text(CASE)
-    (folder / "study.toml").write_text(STUDY.replace("[1.0, 1.5]", "[1.0, -1.0]"))
+    (folder / "study.toml").write_text(STUDY.replace('"motors.scale" = [1.0, 1.5]',
+                                                     '"search.max_mass" = [10.0, 0.6]'))
     out, rows = ["--out", str(folder / "out"), "--workers", "1"], folder / "out" / "grid" / "rows.jsonl"
     assert main(["study", str(folder / "study.toml"), *out]) == 0
     assert len(rows.read_text().splitlines()) == 3  # header, one ok row, one error row
@@ -477,4 +491,4 @@ def test_rerun_with_other_axes_is_refused_and_failed_rows_are_retried(folder, ca
     (folder / "study.toml").write_text(STUDY.replace('"motors.scale"', '"controller.r_scale"'))
     capsys.readouterr()
     assert main(["study", str(folder / "study.toml"), *out]) == 2
-    assert "holds a study over the axes ['motors.scale']" in capsys.readouterr().err
+    assert "holds a study over the axes ['search.max_mass']" in capsys.readouterr().err

@@ -9,6 +9,7 @@ case-file reader checks every key with it), :func:`check_choices` checks an inst
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -18,6 +19,13 @@ from pathlib import Path
 from .errors import DlccError
 
 IN_FILES = "case_file"  # field metadata key: False keeps a field out of case files
+
+
+@functools.cache
+def type_hints(obj) -> dict:
+    """``typing.get_type_hints`` of a class or function, evaluated once (settings are built per
+    run and per study point; evaluating string annotations costs about 0.1 ms each time)."""
+    return typing.get_type_hints(obj)
 
 
 def literal_choices(hint) -> tuple | None:
@@ -33,7 +41,7 @@ def literal_choices(hint) -> tuple | None:
 
 def check_choices(instance, error: type[DlccError]) -> None:
     """Raise ``error`` naming the field and the valid values when a ``Literal`` field is off."""
-    hints = typing.get_type_hints(type(instance))
+    hints = type_hints(type(instance))
     for f in dataclasses.fields(instance):
         choices = literal_choices(hints[f.name])
         value = getattr(instance, f.name)
@@ -45,7 +53,7 @@ def check_choices(instance, error: type[DlccError]) -> None:
 def check_types(instance, error: type[DlccError], skip=()) -> None:
     """Raise ``error`` naming the field when a field's value is not of its annotated type
     (numbers finite, bools not numbers, ``Literal`` choices); ``skip``: fields not to check."""
-    hints = typing.get_type_hints(type(instance))
+    hints = type_hints(type(instance))
     for f in dataclasses.fields(instance):
         if f.name in skip:
             continue
@@ -58,7 +66,7 @@ def check_types(instance, error: type[DlccError], skip=()) -> None:
 
 def fields_of(cls) -> dict:
     """{name: type} of a dataclass's fields that case files may set."""
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     return {f.name: hints[f.name] for f in dataclasses.fields(cls) if f.metadata.get(IN_FILES, True)}
 
 
@@ -66,7 +74,7 @@ def parameters_of(function, skip: Sequence[str] = ()) -> dict:
     """{name: type} of a function's keyword parameters (those with a default)."""
     import inspect
 
-    hints = typing.get_type_hints(function)
+    hints = type_hints(function)
     return {name: hints[name] for name, p in inspect.signature(function).parameters.items()
             if p.default is not inspect.Parameter.empty and name not in skip}
 

@@ -18,7 +18,6 @@ points each.
 from __future__ import annotations
 
 import contextlib
-import copy
 import math
 import time
 from dataclasses import dataclass, field
@@ -106,18 +105,21 @@ class ComStudy(Study):
     """A study whose axes ``payload.com_x``, ``payload.com_y``, ``payload.com_z`` (m) set one
     coordinate of the payload's centre of mass in the payload frame."""
 
+    what = "chart point"
+
     def label(self, axis: str) -> str:
         return f"{axis} (m, payload frame)" if axis.startswith("payload.com_") else axis
 
     def case_data(self, point: dict) -> dict:
-        data = copy.deepcopy(self.base)
-        payload = data.setdefault("payload", {})
-        old = data.get("search", {}).pop("payload_com", None)  # the older spelling
+        search = dict(self.base.get("search", {}))
+        old = search.pop("payload_com", None)  # the older spelling
+        payload = dict(self.base.get("payload", {}))
         com = [float(c) for c in payload.get("com", old if old is not None else (0, 0, 0))]
         for axis, value in point.items():
             com["xyz".index(axis[-1])] = float(value)
         payload["com"] = com
-        return config.checked(data, f"chart point {point}")
+        data = {**self.base, "payload": payload} | ({"search": search} if search else {})
+        return config.checked(data, f"{self.what} {point}", only={"payload", "search"})
 
 
 @dataclass

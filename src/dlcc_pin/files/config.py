@@ -188,19 +188,23 @@ def read(path: str | Path, overrides: dict | None = None) -> CaseFile:
     return build(checked(data, path), path.parent, path)
 
 
-def checked(data: dict, source) -> dict:
-    """``data`` with every key known, every required key given and every value of its type."""
+def checked(data: dict, source, only=None) -> dict:
+    """``data`` with every key known, every required key given and every value of its type.
+    ``only``: the sections to check (the others are known to be checked: a study point's
+    sections that its axes leave as they are in the base case)."""
     out = {}
     for section, values in data.items():
-        if section == "name":
+        if only is not None and section not in only:
+            out[section] = values
+        elif section == "name":
             out["name"] = _conform(values, str, "name", source)
-            continue
-        if section not in SECTIONS:
+        elif section not in SECTIONS:
             raise CaseFileError(f"{source}: unknown key '{section}'; valid keys here: name, "
                                 f"{', '.join(SECTIONS)}")
-        if not isinstance(values, dict):
+        elif not isinstance(values, dict):
             raise CaseFileError(f"{source}: '{section}' must be a table ([{section}])")
-        out[section] = _section(values, keys_of(section), section, source)
+        else:
+            out[section] = _section(values, keys_of(section), section, source)
     for section, keys in REQUIRED.items():
         for key in keys:
             if key not in out.get(section, {}):
@@ -297,7 +301,18 @@ def motion(data: dict, folder: Path, source=None):
 
 
 def _motion(data: dict, folder: Path, source):
-    robot = robot_from(data, folder, source)
+    robot, sim, spec_data, base_data, task = _task_parts(data, folder, source)
+    with _Where(source, "task"):
+        desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
+        base = _base(base_data, task.duration, sim.dt / 2) if task.base else None
+    return robot, sim, spec_data, desired, base
+
+
+def _task_parts(data: dict, folder: Path, source, robot=None):
+    """(robot, simulation settings, task section, base section, task) of checked data: all
+    that the desired motion is solved from."""
+    if robot is None:
+        robot = robot_from(data, folder, source)
     with _Where(source, "simulation"):
         sim = SimSettings(**data.get("simulation", {}))
     spec_data = TaskSection(**{**data["task"], "base": None})
@@ -310,23 +325,41 @@ def _motion(data: dict, folder: Path, source):
         _unused_keys(spec_data, source)
         check_memory(robot, path.duration, sim)
         task = _task(spec_data, base_data, path, robot, sim, source)
-        desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
-        base = _base(base_data, task.duration, sim.dt / 2) if task.base else None
-    return robot, sim, spec_data, desired, base
+    return robot, sim, spec_data, base_data, task
+
+
+def check(data: dict, folder: Path, source=None, memo: dict | None = None) -> None:
+    """Everything :func:`build` checks short of solving the desired motion (the pose solves and
+    the bounds and runs that follow): a study checks every point with it before its first
+    simulation. ``memo``: a dict kept across calls, so that each group of sections is checked,
+    and each robot loaded, once per distinct content."""
+    source = source or folder
+
+    def text(section: str) -> str:  # its JSON, made once per object
+        value = data.get(section)
+        found = memo.get(id(value))
+        if found is None or found[0] is not value:
+            found = memo[id(value)] = (value, json.dumps(value, sort_keys=True, default=str))
+        return found[1]
+
+    def once(sections: tuple, make):
+        if memo is None:
+            return make()
+        key = (sections, *map(text, sections))
+        if key not in memo:
+            memo[key] = make()
+        return memo[key]
+
+    robot = once(("robot",), lambda: robot_from(data, folder, source))
+    once(("robot", "task", "simulation"), lambda: _task_parts(data, folder, source, robot)[1:])
+    _settings(data, source, once)
 
 
 def build(data: dict, folder: Path, source=None) -> CaseFile:
     """Turn checked case-file data into a :class:`Case` (paths relative to ``folder``)."""
     source = source or folder
     robot, sim, spec_data, desired, base = motion(data, folder, source)
-    with _Where(source, "controller"):
-        spec = ControllerSpec(**data.get("controller", {}))
-    with _Where(source, "search"):
-        search = SearchSection(**data.get("search", {}))
-    with _Where(source, "payload"):
-        payload = _payload(data.get("payload", {}), search.payload_com, source)
-    constraints = ConstraintsSection(**data["constraints"])
-    duty = DutySection(**data.get("duty", {}))
+    spec, search, payload, constraints, duty = _settings(data, source)
     with _Where(source, "constraints"):
         case = Case(robot, desired, constraints.delta, spec, sim, base, constraints.contacts,
                     payload, data.get("name", "case"), duty.dwell,
@@ -335,6 +368,28 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
     return CaseFile(case, SearchSettings(search.tol, search.max_mass, search.max_simulations,
                                          search.sensitivities),
                     data)
+
+
+def _settings(data: dict, source, once=lambda sections, make: make()):
+    """The controller, search, payload, constraints and duty sections of checked data, built
+    (``once(sections, make)``: how each group is made, e.g. remembered by :func:`check`)."""
+
+    def controller():
+        with _Where(source, "controller"):
+            return ControllerSpec(**data.get("controller", {}))
+
+    def search():
+        with _Where(source, "search"):
+            return SearchSection(**data.get("search", {}))
+
+    def payload():
+        with _Where(source, "payload"):
+            return _payload(data.get("payload", {}), settings.payload_com, source)
+
+    settings = once(("search",), search)
+    return (once(("controller",), controller), settings, once(("search", "payload"), payload),
+            once(("constraints",), lambda: ConstraintsSection(**data["constraints"])),
+            once(("duty",), lambda: DutySection(**data.get("duty", {}))))
 
 
 def _payload(table: dict, old_com, source) -> Payload:

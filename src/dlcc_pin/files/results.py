@@ -161,7 +161,7 @@ def _clean_stale(out: Path, name: str) -> None:
         if marker is None:  # killed before its marker: only ours if it holds nothing else
             if all(p.name.startswith(f".{MARKER}.") for p in path.iterdir()):
                 shutil.rmtree(path, ignore_errors=True)
-        elif _alive(marker.get("pid")):
+        elif alive(marker.get("pid")):
             if not marker.get("complete"):
                 raise ResultExists(f"another dlcc (pid {marker['pid']}) is writing {out / name}; "
                                    "wait for it or choose another name")
@@ -177,7 +177,7 @@ def _clean_stale(out: Path, name: str) -> None:
             shutil.rmtree(path, ignore_errors=True)
 
 
-def _alive(pid) -> bool:
+def alive(pid) -> bool:
     """A live process with this pid that is a dlcc (Python) process, as far as /proc tells."""
     if not isinstance(pid, int) or pid <= 0 or pid == os.getpid():
         return False
