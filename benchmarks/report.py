@@ -91,15 +91,54 @@ def cli(data) -> list[str]:
 
 
 def study(data) -> list[str]:
-    lines = ["Studies with and without reusing what their points share, one worker, in the same "
-             "run (`benchmarks/study.py`):", "",
-             "| study | mode | points | simulations per point | wall (s) | outside simulations | "
-             "speed-up |", "|---|---|---|---|---|---|---|"]
-    for r in data["rows"]:
-        lines.append(f"| {r['study']} | {r['mode']} | {r['points']} | "
-                     f"{r['simulations_per_point']:.2f} | {r['wall_s']:.1f} | "
-                     f"{r['outside_simulations']:.0%} | {r['speedup']:.2f}x |")
-    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+    lines = ["Studies at scale (`benchmarks/study.py`). The coordinator with instant points (a "
+             "row made at once in place of a search: what is left is its own work), in this "
+             "process and on a Dask LocalCluster; *client* is the coordinating thread's CPU, "
+             "*process* all of that process's (a LocalCluster's scheduler runs in it):", "",
+             "| run | points | points/s | client (ms/point) | client share of the wall time | "
+             "process (ms/point) |", "|---|---|---|---|---|---|"]
+    for r in data["scale"]:
+        lines.append(f"| {r['run']} | {r['points']} | {r['points_per_s']:.0f} | "
+                     f"{r['client_ms_per_point']:.2f} | {r['client_share']:.0%} | "
+                     f"{r['process_ms_per_point']:.2f} |")
+    lines += ["", "The 7 x 7 UR5 load chart of `examples/cases/ur5_line.toml` in one process, its "
+              "points sharing what they can (desired motions, open-loop terms, controllers whose "
+              "model carries no trial payload, first-wave hints) or each a lone search, against "
+              "lone `dlcc run --figures none` runs of the same case (fresh interpreters):", "",
+              "| chart | mode | simulations per point | CPU per point (s) | of a lone run | "
+              "lone run CPU (s) | largest DLCC change (kg) |", "|---|---|---|---|---|---|---|"]
+    for r in data["charts"]:
+        lines.append(f"| {r['chart']} | {r['mode']} | {r['simulations_per_point']:.2f} | "
+                     f"{r['cpu_s_per_point']:.2f} | {r['of_lone_run']:.2f}x | "
+                     f"{r['lone_run_cpu_s']:.2f} | {r['gap_kg']:.4f} |")
+    lines += ["", *projection(data), ""]
+    return lines + [f"- {t}" for t in data.get("targets", [])] + [""]
+
+
+def projection(data, points: int = 10_000) -> list[str]:
+    """How long ``points`` UR5 chart points take on N cores: the points' CPU shared out, or the
+    coordinating process's own cost per point on Dask, whichever is longer."""
+    cpu = next(r for r in data["charts"] if r["mode"] == "points share what they can")
+    dask = max((r for r in data["scale"] if r["run"].startswith("Dask")),
+               key=lambda r: r["process_ms_per_point"])
+    client = points * dask["process_ms_per_point"] / 1e3
+    lines = [f"From these: {points:,} points of that chart on N cores take about N = "
+             f"{points:,} x {cpu['cpu_s_per_point']:.2f} s / N of computing, and the "
+             f"coordinating process needs at least {client:.0f} s ({dask['process_ms_per_point']:.1f}"
+             " ms per point with the scheduler beside it, measured above):", "",
+             "| cores | 10,000 points | bound by |", "|---|---|---|"]
+    for cores in (2, 8, 64, 256, 1024):
+        compute = points * cpu["cpu_s_per_point"] / cores
+        took = max(compute, client)
+        lines.append(f"| {cores}{' (this machine)' if cores == 2 else ''} | {_duration(took)} | "
+                     f"{'the points' if compute >= client else 'the coordinator'} |")
+    return lines
+
+
+def _duration(seconds: float) -> str:
+    if seconds >= 3600:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
 
 
 def _threads(by_setting: dict) -> str:

@@ -48,9 +48,12 @@ def test_the_simulation_benchmark_times_pinocchio_inside_a_run(bench):
     assert row["steps"] > 0 and 0 < row["pin"] < row["wall"]
 
 
-def test_the_study_benchmark_reads_its_studies(bench):
-    studies = bench("study").studies()
-    assert [len(s.points()) for s in studies.values()] == [9, 10]
+def test_the_study_benchmark_sizes_its_chart_and_runs_instant_points(bench):
+    study = bench("study")
+    chart = study.chart_study(2)
+    assert chart.axes == {"payload.com_z": [0.0, 0.25], "payload.com_x": [-0.25, 0.25]}
+    row = study.coordinator(16)
+    assert row["points"] == 16 and 0 < row["client_ms_per_point"] <= row["wall_s"] * 1e3
 
 
 @pytest.mark.parametrize("name", ["controllers", "simulation", "dlcc", "scaling", "cli", "study"])

@@ -111,3 +111,22 @@ def _column(folder, name):
 
     with (folder / "results.csv").open() as f:
         return [row[name] for row in csv.DictReader(f)]
+
+
+def test_chart_points_carry_what_lone_searches_of_their_cases_carry(tmp_path):
+    """What the points share (the motion, the open-loop terms of every payload shape from one
+    regressor, the hints) changes no DLCC by more than the tolerance."""
+    from dlcc_pin.analyses.chart import ComStudy
+    from dlcc_pin.capacity.dlcc import search
+
+    path = write_case(tmp_path, "pan_arm", PAN_ARM, "[[0.0, -0.5], [0.3, 0.5]]", 0.6)
+    data = config.load_toml(path)
+    values = ([0.0, 0.1], [-0.1, 0.05])
+    with executor(1) as pool:
+        result = chart(data, tmp_path, tmp_path / "table", ("z", "y"), values, pool)
+    study = ComStudy(data, tmp_path, {"payload.com_z": values[0], "payload.com_y": values[1]})
+    for n, point in enumerate(study.points()):
+        cf = config.build(study.case_data(point), tmp_path)
+        lone = search(cf.case, cf.tol, cf.max_mass, sensitivities="off")
+        assert abs(result.dlcc.flat[n] - lone.dlcc) <= cf.tol, point
+        assert result.rows[n]["binding"] == lone.binding.constraint

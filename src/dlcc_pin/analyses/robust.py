@@ -34,7 +34,6 @@ import itertools
 import math
 import shutil
 import time
-from concurrent.futures import as_completed
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -189,23 +188,30 @@ def evaluate(case: Case, point: Point, tol: float, max_mass: float, max_simulati
              start: float | None = None) -> dict:
     """One point's row (never raises: the status says what went wrong)."""
     began = time.perf_counter()
-    row = {"point": point.name, "payload_error": point.payload_error,
-           "link_factor_min": min(point.link_factors, default=1.0),
-           "link_factor_max": max(point.link_factors, default=1.0),
-           "friction_factor": point.friction_factor, "link_factors": list(point.link_factors)}
     try:
         result = search(perturbed(case, point), tol, max_mass, max_simulations, start=start,
                         sensitivities="off")
-        open_loop = min(b.mass for name, b in result.bounds.items() if name not in HOLD_BOUNDS)
-        row |= {"dlcc_kg": result.dlcc, "open_loop_kg": open_loop,
-                "binding": result.binding.constraint,
-                "joint": result.binding.joint, "time_s": result.binding.time,
-                "simulations": result.simulations, "status": "ok"}
     except DlccError as exc:
-        row |= {"dlcc_kg": None, "open_loop_kg": None, "binding": "", "joint": "",
-                "time_s": None, "simulations": None,
-                "status": f"error: {exc}".replace("\n", " ")}
-    return row | {"wall_s": time.perf_counter() - began}
+        return failed(point, f"error: {exc}") | {"wall_s": time.perf_counter() - began}
+    open_loop = min(b.mass for name, b in result.bounds.items() if name not in HOLD_BOUNDS)
+    return _described(point) | {
+        "dlcc_kg": result.dlcc, "open_loop_kg": open_loop, "binding": result.binding.constraint,
+        "joint": result.binding.joint, "time_s": result.binding.time,
+        "simulations": result.simulations, "status": "ok", "wall_s": time.perf_counter() - began}
+
+
+def failed(point: Point, status: str) -> dict:
+    """The row of a point whose search ended in an error (``status``: what happened)."""
+    return _described(point) | {"dlcc_kg": None, "open_loop_kg": None, "binding": "",
+                                "joint": "", "time_s": None, "simulations": None,
+                                "status": status.replace("\n", " "), "wall_s": None}
+
+
+def _described(point: Point) -> dict:
+    return {"point": point.name, "payload_error": point.payload_error,
+            "link_factor_min": min(point.link_factors, default=1.0),
+            "link_factor_max": max(point.link_factors, default=1.0),
+            "friction_factor": point.friction_factor, "link_factors": list(point.link_factors)}
 
 
 def _file_point(data: dict, folder: str, point: dict, tol: float, max_mass: float,
@@ -329,22 +335,18 @@ def _links(case: Case) -> int:
 
 
 def robust(case: Case, box: Uncertainty, tol: float = 0.01, max_mass: float = 1000.0,
-           max_simulations: int = 30, submit=None) -> Robustness:
-    """The nominal and worst DLCC of ``case`` over ``box`` (module docstring). ``submit(point,
-    start)``: returns a future of the point's row (an executor's); default: each point in this
-    process."""
+           max_simulations: int = 30, evaluate_all=None) -> Robustness:
+    """The nominal and worst DLCC of ``case`` over ``box`` (module docstring).
+    ``evaluate_all(points, start)``: their rows, in order (default: each in this process)."""
     active, notes = active_dimensions(case)
     nominal = evaluate(case, points(box, _links(case), active)[0], tol, max_mass, max_simulations)
     start = nominal["dlcc_kg"] if nominal["status"] == "ok" and nominal["dlcc_kg"] else None
     adverse = adverse_links(case, nominal["binding"], box.links) if start else None
     todo = points(box, _links(case), active, adverse)
-    if submit is None:
+    if evaluate_all is None:
         rows = [evaluate(case, p, tol, max_mass, max_simulations, start) for p in todo[1:]]
     else:
-        futures = {submit(p, start): i for i, p in enumerate(todo[1:])}
-        rows = [None] * len(futures)
-        for future in as_completed(futures):
-            rows[futures[future]] = future.result()
+        rows = evaluate_all(todo[1:], start)
     return Robustness(case.name, box, [nominal, *rows], notes)
 
 
@@ -358,7 +360,7 @@ def robust_case_file(case_path: str | Path, out: str | Path, box: Uncertainty,
 
     matplotlib.use("Agg")
     from ..files import config, results
-    from ..files.study import executor
+    from ..files.study import executor, failure
 
     case_path = Path(case_path).resolve()
     data = config.load_toml(case_path)
@@ -372,11 +374,15 @@ def robust_case_file(case_path: str | Path, out: str | Path, box: Uncertainty,
         cf = config.build(data, case_path.parent, case_path)
         s = cf.search
         with executor(workers, scheduler) as pool:
-            def submit(point, start):
-                return pool.submit(_file_point, data, str(case_path.parent), asdict(point),
-                                   s.tol, s.max_mass, s.max_simulations, start)
+            def evaluate_all(todo, start):  # on the pool, rows taken as they finish
+                calls = ((n, (data, str(case_path.parent), asdict(p), s.tol, s.max_mass,
+                              s.max_simulations, start)) for n, p in enumerate(todo))
+                rows = [None] * len(todo)
+                for n, row in pool.stream(_file_point, calls):
+                    rows[n] = row if isinstance(row, dict) else failed(todo[n], failure(row))
+                return rows
 
-            outcome = robust(cf.case, box, s.tol, s.max_mass, s.max_simulations, submit)
+            outcome = robust(cf.case, box, s.tol, s.max_mass, s.max_simulations, evaluate_all)
         outcome.save(writer.folder)
         shutil.copyfile(case_path, writer.folder / "case.toml")
         return outcome, writer.commit()

@@ -44,23 +44,28 @@ class Bound:
                                                         float(d["time"]), d.get("reason", "")))
 
 
-TERMS: dict = {}  # the last few payload_torques, by robot, motion and payload (studies reuse them)
+TERMS: dict = {}  # the last few payload regressors, by robot and motion (studies reuse them)
 TERMS_KEPT = 8
+TERMS_BYTES = 2**27  # a regressor larger than this is not kept
 
 
 def cached_payload_torques(robot: Robot, payload: Payload, desired, moving: bool = True):
-    """:func:`payload_torques` along ``desired`` (at rest when not ``moving``), kept for the next
-    search on the same robot, motion and payload shape (the objects themselves are kept with the
-    result, so their identities stay valid)."""
-    key = (id(robot.model), id(desired), repr(payload.with_mass(1.0)), moving)
+    """:func:`payload_torques` along ``desired`` (at rest when not ``moving``). What does not
+    depend on the payload (the torques without it and the payload's regressor) is kept for the
+    next search on the same robot and motion, whatever its payload (the objects themselves are
+    kept with it, so their identities stay valid)."""
+    key = (id(robot.model), id(desired), moving)
     found = TERMS.get(key)
     if found is None:
         zeros = np.zeros_like(desired.v)
         v, a = (desired.v, desired.a) if moving else (zeros, zeros)
-        found = TERMS[key] = (payload_torques(robot, payload, desired.q, v, a), robot, desired)
-        while len(TERMS) > TERMS_KEPT:
-            TERMS.pop(next(iter(TERMS)))
-    return found[0]
+        found = (*payload_regressor(robot, desired.q, v, a), robot, desired)
+        if found[1].nbytes <= TERMS_BYTES:
+            TERMS[key] = found
+            while len(TERMS) > TERMS_KEPT:
+                TERMS.pop(next(iter(TERMS)))
+    tau0, Y = found[:2]
+    return tau0, Y @ payload_parameters(robot, payload)
 
 
 def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.ndarray, np.ndarray]:
@@ -71,17 +76,28 @@ def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.nd
     parameters of 1 kg of the payload (its inertia scaled to 1 kg), in its parent joint's frame.
     The reflected rotor inertia (``model.armature``) is in tau_0 (RNEA has it, the regressor not).
     """
+    tau0, Y = payload_regressor(robot, qs, vs, accs)
+    return tau0, Y @ payload_parameters(robot, payload)
+
+
+def payload_regressor(robot: Robot, qs, vs, accs) -> tuple[np.ndarray, np.ndarray]:
+    """tau_0 (K, nc) without payload and the regressor (K, nc, 10) of the payload's parent joint
+    on the controlled joints: the payload's torques are that times its dynamic parameters."""
     model, data = robot.model, robot.model.createData()
-    frame = model.frames[robot.frame_id]
-    j = frame.parentJoint
-    pi = frame.placement.act(payload.with_mass(1.0).spatial_inertia()).toDynamicParameters()
-    columns = slice(10 * (j - 1), 10 * j)
-    tau0, tau1 = [], []
-    for q, v, a in zip(qs, vs, accs):
-        tau0.append(pin.rnea(model, data, q, v, a)[robot.ic])
-        Y = np.reshape(pin.computeJointTorqueRegressor(model, data, q, v, a), (model.nv, -1))
-        tau1.append((Y[:, columns] @ pi)[robot.ic])
-    return np.array(tau0), np.array(tau1)
+    columns = slice(10 * (model.frames[robot.frame_id].parentJoint - 1),
+                    10 * model.frames[robot.frame_id].parentJoint)
+    tau0, Y = np.empty((len(qs), len(robot.ic))), np.empty((len(qs), len(robot.ic), 10))
+    for k, (q, v, a) in enumerate(zip(qs, vs, accs)):
+        tau0[k] = pin.rnea(model, data, q, v, a)[robot.ic]
+        regressor = pin.computeJointTorqueRegressor(model, data, q, v, a)
+        Y[k] = np.reshape(regressor, (model.nv, -1))[robot.ic, columns]
+    return tau0, Y
+
+
+def payload_parameters(robot: Robot, payload: Payload) -> np.ndarray:
+    """The dynamic parameters (10) of 1 kg of ``payload`` in its parent joint's frame."""
+    frame = robot.model.frames[robot.frame_id]
+    return frame.placement.act(payload.with_mass(1.0).spatial_inertia()).toDynamicParameters()
 
 
 def affine_bound(tau0: np.ndarray, tau1: np.ndarray, lower: np.ndarray, upper: np.ndarray):

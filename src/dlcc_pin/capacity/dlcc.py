@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
@@ -230,10 +231,7 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
         believed = mass * (1 + spec.payload_error)
         exact = spec.payload_error == 0 and case.plant is None
         model_robot = plant if exact else case.robot.with_payload(case.payload(believed))
-    friction = case.robot.friction_smoothing(case.sim.dt) if spec.compensate_friction else None
-    model = SDCModel(model_robot, spec.feedforward, spec.nodes, friction)
-    Q, R = case.weights(model_robot)
-    controller = build_controller(spec, model, case.desired, Q, R, diagnose=diagnose)
+    model, controller = _controller(case, model_robot, diagnose)
     constraints = case.constraints()
 
     def monitor(rows: SimResult) -> str | None:
@@ -245,6 +243,33 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
     except SimulationDiverged as exc:
         return Trial(mass, unstable(exc.time, exc.reason), None)
     return Trial(mass, check(result, constraints, result.status == "completed"), result)
+
+
+CONTROLLERS: dict = {}  # the last few controllers whose model carries no trial payload
+CONTROLLERS_KEPT = 4
+
+
+def _controller(case: Case, model_robot: Robot, diagnose: bool):
+    """The SDC model and the controller of a run on ``model_robot``. One that does not model the
+    trial's payload (``model_robot`` is the case's robot) is kept, and reused by the next runs
+    in this thread that would build it alike: the other masses of a search, the other points of
+    a study (a series controller's anchors cost about as much as a run)."""
+    spec = case.controller
+    friction = case.robot.friction_smoothing(case.sim.dt) if spec.compensate_friction else None
+    Q, R = case.weights(model_robot)
+    key = None if diagnose or model_robot is not case.robot else (
+        threading.get_ident(), id(model_robot.model), id(case.desired), repr(spec), Q.tobytes(),
+        R.tobytes(), None if friction is None else friction.tobytes())
+    found = CONTROLLERS.get(key)
+    if found is None:
+        model = SDCModel(model_robot, spec.feedforward, spec.nodes, friction)
+        found = (model, build_controller(spec, model, case.desired, Q, R, diagnose=diagnose),
+                 model_robot, case.desired)  # the objects keep their identities valid
+        if key is not None:
+            CONTROLLERS[key] = found
+            while len(CONTROLLERS) > CONTROLLERS_KEPT:
+                CONTROLLERS.pop(next(iter(CONTROLLERS)))
+    return found[:2]
 
 
 # ======================================================================================= search

@@ -61,7 +61,7 @@ import time
 import warnings
 from collections import Counter, deque
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, CancelledError, Executor, Future, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from concurrent.futures.process import BrokenProcessPool, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -306,12 +306,11 @@ def error_row(status: str) -> dict:
     return {k: "" for k in OUTPUTS} | {"status": status.replace("\n", " ")}
 
 
-def failure_row(failure: BaseException) -> dict:
-    """The row of a point whose computation did not return one (its worker lost, or an error
-    the executor raised)."""
-    text = str(failure) if isinstance(failure, WorkerLost) else (
-        f"{type(failure).__name__}: {failure}")
-    return error_row(f"error: {text}")
+def failure(exc: BaseException) -> str:
+    """The status of a point whose computation did not return its row: its worker lost
+    (:class:`WorkerLost`), or an error the executor raised (Dask: ``KilledWorker``)."""
+    text = str(exc) if isinstance(exc, WorkerLost) else f"{type(exc).__name__}: {exc}"
+    return f"error: {text}".replace("\n", " ")
 
 
 # ======================================================================================= pools
@@ -335,43 +334,35 @@ class SerialExecutor(Executor):
 
 MAX_DEATHS = 2  # a call whose local worker died this many times is given up
 MAX_LOSSES = 3  # a call lost with its Dask scheduler this many times is given up
+DASK_WIDTH = 64  # tasks kept in flight on a Dask cluster, at least (results come in batches)
 
 
 @dataclass
 class Pool:
     """An Executor, the number of tasks worth keeping in flight, and how to replace it when its
-    worker processes died (``restart``) or reach its Dask cluster (``client``)."""
+    worker processes died (``restart``: a fresh one)."""
 
     executor: Executor
     width: int
-    client: object = None
     restart: Callable[[], Executor] | None = None
     generation: int = 0  # executors replaced so far
-
-    def submit(self, fn, *args) -> Future:
-        return self.executor.submit(fn, *args)
 
     def stream(self, fn, calls: Iterable[tuple[object, tuple]]) -> Iterator[tuple[object, object]]:
         """Run ``fn(*args)`` for each ``(tag, args)`` of ``calls``, at most :attr:`width` at a
         time, and yield ``(tag, result)`` as each finishes (``calls`` is read as room frees up).
 
-        A call whose local worker died is run again, alone (so that a point that kills its worker
-        is told apart from those that ran beside it); a call lost with a Dask scheduler
-        connection is submitted again. The result of a call that fails so too often, or raises,
-        is the exception.
+        A call whose worker process died is run again, alone (so that a point that kills its
+        worker is told apart from those that ran beside it); when it dies again, or raises, its
+        result is the exception (:class:`WorkerLost`).
         """
-        queue, alone, again = iter(calls), deque(), deque()  # alone: after a worker died
+        queue, alone = iter(calls), deque()  # alone: in flight when a worker died
         pending: dict[Future, tuple] = {}
-        deaths, losses = Counter(), Counter()
-        refreshed = time.monotonic()
+        deaths = Counter()
         while True:
-            suspect = any(deaths[tag] for tag, _, _ in pending.values())
             if alone and not pending:
                 self._submit(pending, fn, alone.popleft())
-            while not (alone or suspect) and len(pending) < self.width:
-                item = again.popleft() if again else next(queue, None)
-                if item is None:
-                    break
+            while not alone and not any(deaths[t] for t, _, _ in pending.values()) and len(
+                    pending) < self.width and (item := next(queue, None)) is not None:
                 self._submit(pending, fn, item)
             if not pending:
                 return
@@ -389,23 +380,13 @@ class Pool:
                         continue
                     result = WorkerLost(f"the worker process computing it died {deaths[tag]} "
                                         "times (killed, out of memory, or a crash in a library)")
-                except CancelledError:
-                    losses[tag] += 1
-                    self._check_client()
-                    if losses[tag] < MAX_LOSSES:
-                        again.append((tag, args))
-                        continue
-                    result = WorkerLost(f"it was lost {losses[tag]} times with the connection "
-                                        "to the Dask scheduler")
-                except Exception as exc:  # the executor's own failure (Dask: KilledWorker)
+                except Exception as exc:
                     result = exc
                 yield tag, result
-            if self.client is not None and time.monotonic() - refreshed > 5.0:
-                self.width, refreshed = _dask_width(self.client, self.width), time.monotonic()
 
     def _submit(self, pending: dict, fn, item: tuple) -> None:
         tag, args = item
-        pending[self.submit(fn, *args)] = (tag, args, self.generation)
+        pending[self.executor.submit(fn, *args)] = (tag, args, self.generation)
 
     def _replace(self) -> None:
         """A fresh executor in place of one whose worker processes died."""
@@ -414,26 +395,71 @@ class Pool:
         self.executor.shutdown(wait=False, cancel_futures=True)
         self.executor, self.generation = self.restart(), self.generation + 1
 
-    def _check_client(self) -> None:
-        if self.client is not None and self.client.status in ("closing", "closed"):
-            raise DlccError(f"lost the Dask scheduler at {self.client.scheduler.address} and it "
-                            f"did not come back within {SCHEDULER_TIMEOUT:g} s; rerun the "
-                            "study to resume it (the finished rows are kept)")
-
     def close(self, cancel: bool = False) -> None:
         """Shut the executor down (``cancel``: drop the queued tasks, do not wait for them)."""
-        if self.client is None:
-            self.executor.shutdown(wait=not cancel, cancel_futures=cancel)
-            return
-        if not cancel:  # a Dask client's tasks end with it
-            self.executor.shutdown()
-        self.client.close()
+        self.executor.shutdown(wait=not cancel, cancel_futures=cancel)
 
     def __enter__(self) -> Pool:
         return self
 
     def __exit__(self, kind, exc, tb) -> None:
         self.close(cancel=kind is not None)
+
+
+class DaskPool(Pool):
+    """A Dask cluster through its client: tasks submitted in batches, results taken in batches
+    as they finish. A worker that dies is the scheduler's to replace (its tasks rerun; after the
+    scheduler's allowed failures the result is ``KilledWorker``); tasks lost with the scheduler
+    connection are submitted again once the client reconnects."""
+
+    def __init__(self, client):
+        super().__init__(None, _dask_width(client))
+        self.client = client
+
+    def stream(self, fn, calls):
+        from distributed import as_completed
+
+        queue, again = iter(calls), deque()  # again: lost with the scheduler
+        pending: dict = {}  # future: (tag, args)
+        losses = Counter()
+        finished = as_completed(with_results=True, raise_errors=False)
+        refreshed = time.monotonic()
+        while True:
+            if len(pending) <= self.width // 2:  # room for a batch
+                batch = [again.popleft() for _ in range(min(len(again), self.width))]
+                batch += itertools.islice(queue, self.width - len(pending) - len(batch))
+                if batch:
+                    futures = self.client.map(fn, *zip(*(args for _, args in batch)),
+                                              pure=False)
+                    pending.update(zip(futures, batch))
+                    finished.update(futures)
+            if not pending:
+                return
+            for future, result in finished.next_batch(block=True):
+                tag, args = pending.pop(future)
+                if future.status not in ("finished", "error"):  # cancelled with the connection
+                    losses[tag] += 1
+                    self._check_client()
+                    if losses[tag] < MAX_LOSSES:
+                        again.append((tag, args))
+                        continue
+                    result = WorkerLost(f"it was lost {losses[tag]} times with the connection "
+                                        "to the Dask scheduler")
+                elif future.status == "error":
+                    result = result[1]  # (type, exception, traceback)
+                future.release()
+                yield tag, result
+            if time.monotonic() - refreshed > 5.0:
+                self.width, refreshed = _dask_width(self.client, self.width), time.monotonic()
+
+    def _check_client(self) -> None:
+        if self.client.status in ("closing", "closed"):
+            raise DlccError(f"lost the Dask scheduler at {self.client.scheduler.address} and it "
+                            f"did not come back within {SCHEDULER_TIMEOUT:g} s; rerun the "
+                            "study to resume it (the finished rows are kept)")
+
+    def close(self, cancel: bool = False) -> None:
+        self.client.close()  # its tasks end with it
 
 
 def executor(workers: int | None = None, scheduler: str | None = None) -> Pool:
@@ -453,7 +479,7 @@ def executor(workers: int | None = None, scheduler: str | None = None) -> Pool:
     return Pool(processes(), 2 * count, restart=processes)
 
 
-def _dask(scheduler: str) -> Pool:
+def _dask(scheduler: str) -> DaskPool:
     try:
         from distributed import Client
     except ImportError:
@@ -465,16 +491,16 @@ def _dask(scheduler: str) -> Pool:
         raise DlccError(f"no Dask scheduler answers at {scheduler} within "
                         f"{SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}); start one or check "
                         "--scheduler") from None
-    return Pool(client.get_executor(pure=False), _dask_width(client), client)
+    return DaskPool(client)
 
 
-def _dask_width(client, width: int = 2) -> int:
-    """Tasks worth keeping in flight on a Dask cluster: two per worker thread (``width`` while
-    the scheduler does not answer)."""
+def _dask_width(client, width: int = DASK_WIDTH) -> int:
+    """Tasks worth keeping in flight on a Dask cluster: two per worker thread, at least
+    DASK_WIDTH (``width`` while the scheduler does not answer)."""
     if client.status != "running":
         return width
     try:
-        return 2 * max(1, sum(client.nthreads().values()))
+        return max(DASK_WIDTH, 2 * sum(client.nthreads().values()))
     except OSError:  # the connection went meanwhile
         return width
 
@@ -745,7 +771,8 @@ def run_study(study: Study, folder: str | Path, pool: Pool | None = None,
                                   _hint(p, by_index, table) if n else None, weights))
                              for p in wave)
                     for p, outcome in pool.stream(compute, calls):
-                        row = outcome if isinstance(outcome, dict) else failure_row(outcome)
+                        row = outcome if isinstance(outcome, dict) else error_row(
+                            failure(outcome))
                         table.add(p.key, p.point, row)
                         table.checkpoint(points, labels)
                         bar.update()
