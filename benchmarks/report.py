@@ -122,10 +122,11 @@ def projection(data, points: int = 10_000) -> list[str]:
     dask = max((r for r in data["scale"] if r["run"].startswith("Dask")),
                key=lambda r: r["process_ms_per_point"])
     client = points * dask["process_ms_per_point"] / 1e3
-    lines = [f"From these: {points:,} points of that chart on N cores take about N = "
-             f"{points:,} x {cpu['cpu_s_per_point']:.2f} s / N of computing, and the "
-             f"coordinating process needs at least {client:.0f} s ({dask['process_ms_per_point']:.1f}"
-             " ms per point with the scheduler beside it, measured above):", "",
+    lines = [f"From these: {points:,} points of that chart on N cores take about {points:,} x "
+             f"{cpu['cpu_s_per_point']:.2f} s / N of computing, and the coordinating process "
+             f"needs at least {client:.0f} s of its own ({dask['process_ms_per_point']:.1f} ms per "
+             "point with a LocalCluster's scheduler beside it, the slower Dask row above), "
+             "whichever is longer:", "",
              "| cores | 10,000 points | bound by |", "|---|---|---|"]
     for cores in (2, 8, 64, 256, 1024):
         compute = points * cpu["cpu_s_per_point"] / cores

@@ -144,15 +144,22 @@ def lone_run(case: Path, repeat: int = 3) -> float:
     return statistics.median(spent)
 
 
+def shown(row: dict) -> dict:
+    """``row``, printed as it is measured (the whole script takes minutes)."""
+    print({k: v for k, v in row.items() if k != "dlcc_kg"}, flush=True)
+    return row
+
+
 def main():
-    scale = [coordinator(1000), coordinator(POINTS), on_dask(1, POINTS), on_dask(2, POINTS)]
+    scale = [shown(coordinator(1000)), shown(coordinator(POINTS)), shown(on_dask(1, POINTS)),
+             shown(on_dask(2, POINTS))]
     charts = []
     with tempfile.TemporaryDirectory() as folder:
         for label, variant in (("exact SDRE (the case)", {}),
                                ("series, payload not modelled", SERIES)):
             case = case_file(Path(folder), variant)
             lone = lone_run(case)
-            pair = [chart_row(label, chart_study(7, case), reuse) for reuse in (True, False)]
+            pair = [shown(chart_row(label, chart_study(7, case), reuse)) for reuse in (True, False)]
             gap = max(abs(a - b) for a, b in zip(pair[0]["dlcc_kg"], pair[1]["dlcc_kg"])
                       if a and b)
             for row in pair:

@@ -50,10 +50,16 @@ TERMS_BYTES = 2**27  # a regressor larger than this is not kept
 
 
 def cached_payload_torques(robot: Robot, payload: Payload, desired, moving: bool = True):
-    """:func:`payload_torques` along ``desired`` (at rest when not ``moving``). What does not
-    depend on the payload (the torques without it and the payload's regressor) is kept for the
-    next search on the same robot and motion, whatever its payload (the objects themselves are
-    kept with it, so their identities stay valid)."""
+    """tau_0 (no payload) and tau_1 (per kg of payload) on the controlled joints at each sample
+    of ``desired`` (at rest when not ``moving``), (K, nc): the torque is tau_0 + m tau_1.
+
+    tau_1 = Y(q, v, a) pi_1, with Y Pinocchio's joint-torque regressor and pi_1 the dynamic
+    parameters of 1 kg of the payload (its inertia scaled to 1 kg), in its parent joint's frame.
+    The reflected rotor inertia (``model.armature``) is in tau_0 (RNEA has it, the regressor not).
+    tau_0 and Y do not depend on the payload: they are kept for the next search on the same
+    robot and motion, whatever its payload (the objects themselves are kept with them, so their
+    identities stay valid).
+    """
     key = (id(robot.model), id(desired), moving)
     found = TERMS.get(key)
     if found is None:
@@ -68,24 +74,12 @@ def cached_payload_torques(robot: Robot, payload: Payload, desired, moving: bool
     return tau0, Y @ payload_parameters(robot, payload)
 
 
-def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.ndarray, np.ndarray]:
-    """tau_0 (no payload) and tau_1 (per kg of payload) on the controlled joints at each sample
-    (K, nc): the torque is tau_0 + m tau_1.
-
-    tau_1 = Y(q, v, a) pi_1, with Y Pinocchio's joint-torque regressor and pi_1 the dynamic
-    parameters of 1 kg of the payload (its inertia scaled to 1 kg), in its parent joint's frame.
-    The reflected rotor inertia (``model.armature``) is in tau_0 (RNEA has it, the regressor not).
-    """
-    tau0, Y = payload_regressor(robot, qs, vs, accs)
-    return tau0, Y @ payload_parameters(robot, payload)
-
-
 def payload_regressor(robot: Robot, qs, vs, accs) -> tuple[np.ndarray, np.ndarray]:
     """tau_0 (K, nc) without payload and the regressor (K, nc, 10) of the payload's parent joint
     on the controlled joints: the payload's torques are that times its dynamic parameters."""
     model, data = robot.model, robot.model.createData()
-    columns = slice(10 * (model.frames[robot.frame_id].parentJoint - 1),
-                    10 * model.frames[robot.frame_id].parentJoint)
+    joint = model.frames[robot.frame_id].parentJoint
+    columns = slice(10 * (joint - 1), 10 * joint)
     tau0, Y = np.empty((len(qs), len(robot.ic))), np.empty((len(qs), len(robot.ic), 10))
     for k, (q, v, a) in enumerate(zip(qs, vs, accs)):
         tau0[k] = pin.rnea(model, data, q, v, a)[robot.ic]
@@ -125,7 +119,8 @@ class OpenLoop:
     @cached_property
     def payload_torques(self) -> tuple[np.ndarray, np.ndarray]:
         """Motor torques tau_0 and tau_1 (K, nc) along the desired motion: the inverse dynamics
-        of :func:`payload_torques` plus, in tau_0, the joint friction at the desired speeds."""
+        of :func:`cached_payload_torques` plus, in tau_0, the joint friction at the desired
+        speeds."""
         d = self.case.desired
         tau0, tau1 = cached_payload_torques(self.robot, self.case.payload(1.0), d)
         motors = self.robot.motors

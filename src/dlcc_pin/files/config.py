@@ -335,17 +335,10 @@ def check(data: dict, folder: Path, source=None, memo: dict | None = None) -> No
     and each robot loaded, once per distinct content."""
     source = source or folder
 
-    def text(section: str) -> str:  # its JSON, made once per object
-        value = data.get(section)
-        found = memo.get(id(value))
-        if found is None or found[0] is not value:
-            found = memo[id(value)] = (value, json.dumps(value, sort_keys=True, default=str))
-        return found[1]
-
     def once(sections: tuple, make):
         if memo is None:
             return make()
-        key = (sections, *map(text, sections))
+        key = (sections, *(json_text(data.get(s), memo) for s in sections))
         if key not in memo:
             memo[key] = make()
         return memo[key]
@@ -353,6 +346,15 @@ def check(data: dict, folder: Path, source=None, memo: dict | None = None) -> No
     robot = once(("robot",), lambda: robot_from(data, folder, source))
     once(("robot", "task", "simulation"), lambda: _task_parts(data, folder, source, robot)[1:])
     _settings(data, source, once)
+
+
+def json_text(value, memo: dict) -> str:
+    """``value`` as sorted JSON, made once per object while ``memo`` holds it (the sections a
+    study's points share are the same objects)."""
+    found = memo.get(id(value))
+    if found is None or found[0] is not value:
+        found = memo[id(value)] = (value, json.dumps(value, sort_keys=True, default=str))
+    return found[1]
 
 
 def build(data: dict, folder: Path, source=None) -> CaseFile:

@@ -220,31 +220,29 @@ def _number(axis: str, value) -> None:
         raise CaseFileError(f"axis '{axis}': value {value!r} must be a finite number")
 
 
-def case_key(data: dict, folder: Path, texts: dict | None = None) -> str:
+def case_key(data: dict, folder: Path, memo: dict | None = None) -> str:
     """A hash of the case: its data, and the bytes of the URDF file it names (so editing the
-    robot file recomputes the point). ``texts``: a dict kept across calls (a study's points)
-    in which each section's JSON is made once per section object."""
-    if texts is None:
+    robot file recomputes the point). ``memo``: a dict kept across calls (a study's points), in
+    which each section's JSON is made once per section object (:func:`config.json_text`)."""
+    if memo is None:
         text = json.dumps(data, sort_keys=True, default=str)
     else:  # the same text as above, from the sections' own
-        text = "{" + ", ".join(f"{json.dumps(k)}: {_text(v, texts)}"
+        text = "{" + ", ".join(f"{json.dumps(k)}: {config.json_text(v, memo)}"
                                for k, v in sorted(data.items())) + "}"
     digest = hashlib.sha256(text.encode())
-    urdf = _urdf_file(str(data.get("robot", {}).get("urdf", "")), Path(folder))
+    name = str(data.get("robot", {}).get("urdf", ""))
+    urdf = config.urdf_file(name, Path(folder)) if memo is None else _once(
+        memo, ("urdf", name, str(folder)), lambda: config.urdf_file(name, Path(folder)))
     if urdf is not None:
         info = urdf.stat()
         digest.update(_file_digest(urdf, info.st_size, info.st_mtime_ns))
     return digest.hexdigest()[:16]
 
 
-def _text(value, texts: dict) -> str:
-    found = texts.get(id(value))
-    if found is None or found[0] is not value:
-        found = texts[id(value)] = (value, json.dumps(value, sort_keys=True, default=str))
-    return found[1]
-
-
-_urdf_file = functools.lru_cache(maxsize=16)(config.urdf_file)
+def _once(memo: dict, key, make):
+    if key not in memo:
+        memo[key] = make()
+    return memo[key]
 
 
 @functools.lru_cache(maxsize=16)
@@ -267,19 +265,19 @@ def prepare(study: Study) -> list[GridPoint]:
     """Every grid point of ``study`` with its case checked (:func:`config.check`: everything
     short of solving its motion) and keyed; a bad point is a CaseFileError naming it and the
     key, before anything runs."""
-    memo, texts, out = {}, {}, []
+    memo, out = {}, []  # the sections' JSON and their checks, shared by the points
     for index, point in study.grid():
         data = study.case_data(point)
         config.check(data, study.folder, f"{study.what} {point}", memo)
-        out.append(GridPoint(case_key(data, study.folder, texts), point, index, data))
+        out.append(GridPoint(case_key(data, study.folder, memo), point, index, data))
     return out
 
 
 def run_point(data: dict, folder: str, start: float | None = None, weights=None) -> dict:
     """DLCC of one case; never raises (the row's status says what went wrong).
 
-    ``start``: a neighbour's DLCC to try first (kg); ``weights``: (Q, R) to use instead of
-    Bryson's rule for this point.
+    ``start``: the payload to try first (kg; the study's hint from neighbours); ``weights``:
+    (Q, R) to use instead of Bryson's rule for this point.
     """
     from dataclasses import replace
 
@@ -334,6 +332,8 @@ class SerialExecutor(Executor):
 
 MAX_DEATHS = 2  # a call whose local worker died this many times is given up
 MAX_LOSSES = 3  # a call lost with its Dask scheduler this many times is given up
+DIED = "the worker process computing it died {} times (killed, out of memory, or a crash in a library)"
+LOST = "it was lost {} times with the connection to the Dask scheduler"
 DASK_WIDTH = 64  # tasks kept in flight on a Dask cluster, at least (results come in batches)
 
 
@@ -372,14 +372,11 @@ class Pool:
                 try:
                     result = future.result()
                 except BrokenProcessPool:
-                    deaths[tag] += 1
                     if generation == self.generation:
                         self._replace()
-                    if deaths[tag] < MAX_DEATHS:
-                        alone.append((tag, args))
+                    result = _again(deaths, (tag, args), alone, MAX_DEATHS, DIED)
+                    if result is None:
                         continue
-                    result = WorkerLost(f"the worker process computing it died {deaths[tag]} "
-                                        "times (killed, out of memory, or a crash in a library)")
                 except Exception as exc:
                     result = exc
                 yield tag, result
@@ -438,13 +435,10 @@ class DaskPool(Pool):
             for future, result in finished.next_batch(block=True):
                 tag, args = pending.pop(future)
                 if future.status not in ("finished", "error"):  # cancelled with the connection
-                    losses[tag] += 1
                     self._check_client()
-                    if losses[tag] < MAX_LOSSES:
-                        again.append((tag, args))
+                    result = _again(losses, (tag, args), again, MAX_LOSSES, LOST)
+                    if result is None:
                         continue
-                    result = WorkerLost(f"it was lost {losses[tag]} times with the connection "
-                                        "to the Dask scheduler")
                 elif future.status == "error":
                     result = result[1]  # (type, exception, traceback)
                 future.release()
@@ -460,6 +454,16 @@ class DaskPool(Pool):
 
     def close(self, cancel: bool = False) -> None:
         self.client.close()  # its tasks end with it
+
+
+def _again(count: Counter, item: tuple, queue: deque, limit: int, what: str) -> WorkerLost | None:
+    """Count a call lost with its worker: queue it again below ``limit`` tries, else the
+    WorkerLost that is its result (``what``: the message, formatted with the count)."""
+    count[item[0]] += 1
+    if count[item[0]] < limit:
+        queue.append(item)
+        return None
+    return WorkerLost(what.format(count[item[0]]))
 
 
 def executor(workers: int | None = None, scheduler: str | None = None) -> Pool:
