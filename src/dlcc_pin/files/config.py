@@ -268,19 +268,23 @@ def refuse_unread_controller_keys(case_file: CaseFile, source, flags: dict | Non
                                 "the controller")
 
 
-def checked(data: dict, source) -> dict:
-    """``data`` with every key known, every required key given and every value of its type."""
+def checked(data: dict, source, only=None) -> dict:
+    """``data`` with every key known, every required key given and every value of its type.
+    ``only``: the sections to check (the others are known to be checked: a study point's
+    sections that its axes leave as they are in the base case)."""
     out = {}
     for section, values in data.items():
-        if section == "name":
+        if only is not None and section not in only:
+            out[section] = values
+        elif section == "name":
             out["name"] = _conform(values, str, "name", source)
-            continue
-        if section not in SECTIONS:
+        elif section not in SECTIONS:
             raise CaseFileError(f"{source}: unknown key '{section}'; valid keys here: name, "
                                 f"{', '.join(SECTIONS)}")
-        if not isinstance(values, dict):
+        elif not isinstance(values, dict):
             raise CaseFileError(f"{source}: '{section}' must be a table ([{section}])")
-        out[section] = _section(values, keys_of(section), section, source)
+        else:
+            out[section] = _section(values, keys_of(section), section, source)
     for section, keys in REQUIRED.items():
         for key in keys:
             if key not in out.get(section, {}):
@@ -398,7 +402,18 @@ def motion(data: dict, folder: Path, source=None):
 
 
 def _motion(data: dict, folder: Path, source):
-    robot = robot_from(data, folder, source)
+    robot, sim, spec_data, base_data, task = _task_parts(data, folder, source)
+    with _Where(source, "task"):
+        desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
+        base = _base(base_data, task.duration, sim.dt / 2, task.hold) if task.base else None
+    return robot, sim, spec_data, desired, base
+
+
+def _task_parts(data: dict, folder: Path, source, robot=None):
+    """(robot, simulation settings, task section, base section, task) of checked data: all
+    that the desired motion is solved from."""
+    if robot is None:
+        robot = robot_from(data, folder, source)
     with _Where(source, "simulation"):
         sim = SimSettings(**data.get("simulation", {}))
     spec_data = TaskSection(**{**data["task"], "base": None})
@@ -412,17 +427,57 @@ def _motion(data: dict, folder: Path, source):
         check_memory(robot, path.duration + spec_data.hold, sim)
         check_work(path.duration + spec_data.hold, sim, data.get("search", {}), source)
         task = _task(spec_data, base_data, path, robot, sim, source)
-        desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
-        base = _base(base_data, task.duration, sim.dt / 2, task.hold) if task.base else None
-    return robot, sim, spec_data, desired, base
+    return robot, sim, spec_data, base_data, task
+
+
+def check(data: dict, folder: Path, source=None, memo: dict | None = None) -> None:
+    """Everything :func:`build` checks short of solving the desired motion (the pose solves and
+    the bounds and runs that follow): a study checks every point with it before its first
+    simulation. ``memo``: a dict kept across calls, so that each group of sections is checked,
+    and each robot loaded, once per distinct content."""
+    source = source or folder
+
+    def once(sections: tuple, make):
+        if memo is None:
+            return make()
+        key = (sections, *(json_text(data.get(s), memo) for s in sections))
+        if key not in memo:
+            memo[key] = make()
+        return memo[key]
+
+    robot = once(("robot",), lambda: robot_from(data, folder, source))
+    once(("robot", "task", "simulation"), lambda: _task_parts(data, folder, source, robot)[1:])
+    refuse_idle_settings(data, _settings(data, source, once)[0], robot, source)
+
+
+def json_text(value, memo: dict) -> str:
+    """``value`` as sorted JSON, made once per object while ``memo`` holds it (the sections a
+    study's points share are the same objects)."""
+    found = memo.get(id(value))
+    if found is None or found[0] is not value:
+        found = memo[id(value)] = (value, json.dumps(value, sort_keys=True, default=str))
+    return found[1]
 
 
 def build(data: dict, folder: Path, source=None) -> CaseFile:
     """Turn checked case-file data into a :class:`Case` (paths relative to ``folder``)."""
     source = source or folder
     robot, sim, spec_data, desired, base = motion(data, folder, source)
-    with _Where(source, "controller"):
-        spec = ControllerSpec(**data.get("controller", {}))
+    spec, search, payload, constraints, duty = _settings(data, source)
+    refuse_idle_settings(data, spec, robot, source)
+    with _Where(source, "constraints"):
+        case = Case(robot, desired, constraints.delta, spec, sim, base, constraints.contacts,
+                    payload, data.get("name", "case"), duty.dwell,
+                    orientation_tolerance=spec_data.orientation_tolerance,
+                    delta_angle=constraints.delta_angle)
+    return CaseFile(case, SearchSettings(search.tol, search.max_mass, search.max_simulations,
+                                         search.sensitivities),
+                    data)
+
+
+def refuse_idle_settings(data: dict, spec: ControllerSpec, robot, source) -> None:
+    """A payload error the controller does not know of, or a dwell where no motor has a rated
+    torque, is an error: either would do nothing."""
     if data.get("controller", {}).get("payload_error", 0.0) and not spec.knows_payload:
         raise CaseFileError(f"{source}: controller.payload_error is the error of the payload "
                             "the controller knows; with knows_payload = false it does nothing: "
@@ -433,20 +488,28 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
                             "constraint, which only joints with a rated_torque have; no motor "
                             "has one, so it does nothing: give [robot.motors.<joint>] "
                             "rated_torque, or remove dwell")
-    with _Where(source, "search"):
-        search = SearchSection(**data.get("search", {}))
-    with _Where(source, "payload"):
-        payload = _payload(data.get("payload", {}), search.payload_com, source)
-    constraints = ConstraintsSection(**data["constraints"])
-    duty = DutySection(**data.get("duty", {}))
-    with _Where(source, "constraints"):
-        case = Case(robot, desired, constraints.delta, spec, sim, base, constraints.contacts,
-                    payload, data.get("name", "case"), duty.dwell,
-                    orientation_tolerance=spec_data.orientation_tolerance,
-                    delta_angle=constraints.delta_angle)
-    return CaseFile(case, SearchSettings(search.tol, search.max_mass, search.max_simulations,
-                                         search.sensitivities),
-                    data)
+
+
+def _settings(data: dict, source, once=lambda sections, make: make()):
+    """The controller, search, payload, constraints and duty sections of checked data, built
+    (``once(sections, make)``: how each group is made, e.g. remembered by :func:`check`)."""
+
+    def controller():
+        with _Where(source, "controller"):
+            return ControllerSpec(**data.get("controller", {}))
+
+    def search():
+        with _Where(source, "search"):
+            return SearchSection(**data.get("search", {}))
+
+    def payload():
+        with _Where(source, "payload"):
+            return _payload(data.get("payload", {}), settings.payload_com, source)
+
+    settings = once(("search",), search)
+    return (once(("controller",), controller), settings, once(("search", "payload"), payload),
+            once(("constraints",), lambda: ConstraintsSection(**data["constraints"])),
+            once(("duty",), lambda: DutySection(**data.get("duty", {}))))
 
 
 def _payload(table: dict, old_com, source) -> Payload:

@@ -211,7 +211,7 @@ def _clean_stale(out: Path, name: str) -> None:
         if found is None:  # killed before its marker: only ours if it holds nothing else
             if all(p.name.startswith(f".{MARKER}.") for p in path.iterdir()):
                 shutil.rmtree(path, ignore_errors=True)
-        elif _alive(found.get("pid")):
+        elif alive(found.get("pid")):
             if not found["complete"]:
                 raise ResultExists(f"another dlcc (pid {found['pid']}) is writing {out / name}; "
                                    "wait for it or choose another name")
@@ -227,7 +227,7 @@ def _clean_stale(out: Path, name: str) -> None:
             shutil.rmtree(path, ignore_errors=True)
 
 
-def _alive(pid) -> bool:
+def alive(pid) -> bool:
     """A live process with this pid that is a dlcc (Python) process, as far as /proc tells."""
     if not isinstance(pid, int) or pid <= 0 or pid == os.getpid():
         return False
