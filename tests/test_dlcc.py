@@ -30,6 +30,7 @@ def one_link_case(stall=STALL, delta=0.02, kind="exact"):
                 name="one_link")
 
 
+@pytest.mark.filterwarnings("ignore::dlcc_pin.capacity.dlcc.FrictionSmoothingWarning")
 def test_the_hold_at_the_end_keeps_friction_from_carrying_more_than_rest_holds():
     """Lowering onto the horizontal with Coulomb friction: the smoothed friction carries load while
     the arm still creeps at the last sample, so without a hold the DLCC exceeds what the motor

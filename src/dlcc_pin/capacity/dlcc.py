@@ -700,12 +700,15 @@ def _binding(lo: Trial, hi: Trial) -> Binding:
     """Where the DLCC binds: the tightest constraint of the feasible run ``lo``, unless it is
     not one of those that fail at ``hi`` just above (a DLCC of 0 whose smallest margin is a
     position limit while the torque is what fails with a payload): then the one of those with
-    the smallest margin at ``hi``, where it is tightest in ``lo``."""
+    the smallest margin at ``hi``, where it is tightest in ``lo``. A closed-form ``hold`` failure
+    (:func:`held_at_rest`) is the torque's."""
     where = lo.check.binding
-    failing = {v.constraint for v in hi.check.violations} & set(lo.check.where)
+    failing = {"torque" if v.constraint == "hold" else v.constraint
+               for v in hi.check.violations} & set(lo.check.where)
     if hi is lo or not lo.feasible or not failing or where.constraint in failing:
         return where
-    return lo.check.where[min(failing, key=lambda c: hi.check.margins.get(c, -math.inf))]
+    margins = {"torque": hi.check.margins.get("hold", -math.inf), **hi.check.margins}
+    return lo.check.where[min(failing, key=lambda c: margins.get(c, -math.inf))]
 
 
 def _aim(root: float, lo: float, hi: float, tol: float) -> float:
