@@ -10,12 +10,13 @@ import pytest
 from conftest import one_link_urdf
 
 from dlcc_pin import Case, ControllerSpec, SimSettings, Task, desired_trajectory, load_robot
-from dlcc_pin.analyses.optimize import moved, open_loop_capacity, optimize_motion, toml_text
+from dlcc_pin.analyses.optimize import moved, open_loop_capacity, optimize_motion
 from dlcc_pin.analyses.transcription import Transcription
 from dlcc_pin.capacity.dlcc import search
 from dlcc_pin.cli import main
 from dlcc_pin.errors import CaseFileError
 from dlcc_pin.files import config
+from dlcc_pin.files.config import toml_text
 from dlcc_pin.model.payload import Payload
 from dlcc_pin.model.robot import GRAVITY
 from dlcc_pin.task.trajectory import SplinePath, time_grid, waypoints
@@ -145,26 +146,71 @@ def test_closed_loop_at_the_optimum_is_its_open_loop_value_when_tracking_is_tigh
 
 def test_a_candidate_that_cannot_run_in_closed_loop_is_reported_and_the_other_kept(
         one_link, monkeypatch):
-    """The least-effort motion's search refused (as a too-fast closed loop is): the comparison
-    keeps the most-payload motion and says why the other has no closed-loop value."""
+    """The least-effort motion's closed loop refused (as a too-fast closed loop is): the
+    comparison keeps the most-payload motion and says why the other has no closed-loop value."""
     from dlcc_pin.analyses import optimize
     from dlcc_pin.errors import ControllerError
 
     case, _ = one_link
-    searched = []
+    made, refused = [], set()
 
-    def refusing(c, *args, **kwargs):
-        searched.append(c)
-        if len(searched) == 3:  # own motion, most payload, then least effort
-            raise ControllerError("the closed loop's fastest mode is too fast")
-        return search(c, *args, **kwargs)
+    def moved_(c, path):  # most payload first, then least effort
+        out = moved(c, path)
+        made.append(out)
+        if len(made) == 2:
+            refused.add(id(out))
+        return out
 
-    monkeypatch.setattr(optimize, "search", refusing)
-    comparison = optimize.compare(case, intervals=3, tol=0.05)
-    assert comparison.chosen == "most payload"
-    assert comparison.candidates["least effort"]["closed_loop_kg"] is None
-    assert "too fast" in comparison.candidates["least effort"]["reason"]
+    def refusing(real):
+        def call(c, *args, **kwargs):
+            if id(c) in refused:
+                raise ControllerError("the closed loop's fastest mode is too fast")
+            return real(c, *args, **kwargs)
+        return call
+
+    monkeypatch.setattr(optimize, "moved", moved_)
+    monkeypatch.setattr(optimize, "run", refusing(optimize.run))
+    monkeypatch.setattr(optimize, "search", refusing(optimize.search))
+    comparison = optimize.compare(case, intervals=3, tol=0.05, reserve=0.0)
+    assert comparison.chosen.name == "most payload"
+    dropped = comparison.candidates["least effort"]
+    assert dropped.dlcc is None and "too fast" in dropped.reason
     assert "least effort cannot run (the closed loop" in comparison.summary()
+    assert comparison.chosen.carries > comparison.own.carries
+
+
+def test_the_own_motion_is_written_when_no_candidate_carries_more(tmp_path, monkeypatch, capsys):
+    """Every candidate made to fail in closed loop (its motors at a tenth of their torque, as a
+    motion that leaves the feedback no room fails): dlcc optimize says the own motion carries the
+    most, drops each candidate with its reason and writes the own motion, which reruns to the
+    same DLCC."""
+    from dlcc_pin.analyses import optimize
+
+    def weakened(c, path):
+        out = moved(c, path)
+        weak = load_robot(one_link_urdf(M_LINK, L), payload_frame="tip", motors={
+            "shoulder": {"envelope": "box", "effort": EFFORT / 10, "velocity": 50.0}})
+        return Case(weak, out.desired, out.delta, out.controller, out.sim,
+                    payload_spec=out.payload_spec, name=out.name)
+
+    monkeypatch.setattr(optimize, "moved", weakened)
+    case_file = swing_case_file(tmp_path)
+    out = tmp_path / "out"
+    assert main(["optimize", str(case_file), "--out", str(out), "--intervals", "3"]) == 0
+    printed = capsys.readouterr().out
+    assert "your own motion carries the most" in printed and "dropped (fails" in printed
+    folder = out / "swing_optimized"
+    record = json.loads((folder / "optimize.json").read_text())
+    assert record["kept_own_motion"] and record["chosen"] == "own motion"
+    for name, candidate in record["candidates"].items():
+        assert candidate["closed_loop_kg"] is None and candidate["fails_at_kg"] is not None, name
+    assert not (folder / "optimized").exists()
+    written = config.read(folder / "optimized.toml").case
+    assert np.abs(written.desired.q - swing().desired.q).max() < 1e-12  # the own motion
+    assert main(["run", str(folder / "optimized.toml"), "--out", str(out)]) == 0
+    rerun = json.loads((out / "swing_optimum" / "dlcc.json").read_text())
+    assert rerun["dlcc_kg"] == pytest.approx(record["closed_loop"]["own_kg"], abs=1e-12)
+    assert main(["plot", str(folder)]) == 0  # the collection shows its own member
 
 
 def test_ur5_line_optimized_carries_at_least_its_straight_line():
@@ -183,28 +229,37 @@ def test_ur5_line_optimized_carries_at_least_its_straight_line():
     assert opt.record["optimality"]["by_kind"]["torque_peak"]["multiplier_sum"] > 0
 
 
-def test_optimize_command_writes_a_task_that_dlcc_run_reproduces(tmp_path, capsys):
-    urdf = tmp_path / "one_link.urdf"
-    urdf.write_text(one_link_urdf(M_LINK, L))
-    case_file = tmp_path / "swing.toml"
+def swing_case_file(folder: Path) -> Path:
+    """The swing of :func:`swing` as a case file in ``folder`` (inverse-dynamics feedforward)."""
+    (folder / "one_link.urdf").write_text(one_link_urdf(M_LINK, L))
+    case_file = folder / "swing.toml"
     case_file.write_text(toml_text({
         "name": "swing",
         "robot": {"urdf": "one_link.urdf", "payload_frame": "tip",
                   "motors": {"shoulder": {"envelope": "box", "effort": EFFORT, "velocity": 50.0}}},
         "task": {"kind": "joint", "points": [[START], [END]], "durations": [T]},
-        "controller": {"feedforward": "inverse_dynamics"},
+        "controller": {"feedforward": "inverse_dynamics", "compensate_friction": True},
         "constraints": {"delta": 0.005}, "search": {"tol": 0.05}}))
+    return case_file
+
+
+def test_optimize_command_writes_a_task_that_dlcc_run_reproduces(tmp_path, capsys):
+    """At the default reserve the written motion carries more than the own one in closed loop
+    (verified, never less), and dlcc run reruns it to the same DLCC."""
+    case_file = swing_case_file(tmp_path)
     out = tmp_path / "out"
     assert main(["optimize", str(case_file), "--out", str(out), "--intervals", "3"]) == 0
     printed = capsys.readouterr().out
     folder = out / "swing_optimized"
-    assert "optimized motion carries" in printed and str(folder) in printed
+    assert "the optimized motion (" in printed and str(folder) in printed
     record = json.loads((folder / "optimize.json").read_text())
-    assert record["open_loop"]["gained_kg"] > 0 and record["solver"]["success"]
+    cl = record["closed_loop"]
+    assert cl["chosen_kg"] > cl["own_kg"] + 0.5 and record["solver"]["success"]
+    assert record["solver"]["reserve"] == 0.05
     assert {"joint_paths.png", "torque_use.png"} <= {p.name for p in (folder / "figures").iterdir()}
     written = config.read(folder / "optimized.toml").case
     tr_case = swing()
-    opt = optimize_motion(tr_case, intervals=3)
+    opt = optimize_motion(tr_case, intervals=3, reserve=0.05)
     chosen = opt.candidates[record["chosen"]]
     assert set(record["candidates"]) == {"most payload", "least effort"}
     assert np.abs(written.desired.q - moved(tr_case, chosen).desired.q).max() < 1e-9
@@ -212,6 +267,7 @@ def test_optimize_command_writes_a_task_that_dlcc_run_reproduces(tmp_path, capsy
     rerun = json.loads((out / "swing_optimum" / "dlcc.json").read_text())
     first = json.loads((folder / "optimized" / "dlcc.json").read_text())
     assert rerun["dlcc_kg"] == pytest.approx(first["dlcc_kg"], abs=1e-12)
+    assert first["dlcc_kg"] == pytest.approx(cl["chosen_kg"], abs=1e-12)
     assert main(["plot", str(folder)]) == 0  # the collection shows its optimized member
 
 

@@ -170,8 +170,13 @@ def _parser() -> argparse.ArgumentParser:
     pareto.add_argument("--range", help="lo:hi:n factors instead of --scales")
     pareto.add_argument("--payload", type=float, help="also find the shortest duration for this "
                         "payload, kg")
-    pareto.add_argument("--tol-time", type=float, default=0.01,
-                        help="duration tolerance of that search, s (default 0.01)")
+    pareto.add_argument("--tol-time", type=float,
+                        help="duration tolerance of that search, s (default 0.01; with --timing "
+                        "optimal 1 %% of the open-loop optimum)")
+    pareto.add_argument("--timing", choices=("uniform", "optimal"), default="uniform",
+                        help="uniform: scale the case's own timing law; optimal: also the "
+                        "time-optimal law along the path for --payload, verified in closed "
+                        "loop (writes shortest.toml)")
     pareto.add_argument("--workers", type=_positive_int,
                         help="local processes (default: all cores; 1: serial)")
     pareto.add_argument("--scheduler", type=_text, help="a Dask scheduler address")
@@ -202,9 +207,9 @@ def _parser() -> argparse.ArgumentParser:
     optimize.add_argument("--duration", type=float, help="time of the motion, s (override)")
     optimize.add_argument("--max-iter", type=_positive_int, default=300,
                           help="SLSQP iterations per solve (default 300)")
-    optimize.add_argument("--reserve", type=float, default=0.0,
-                          help="share of every torque and speed limit the motion leaves for the "
-                          "feedback (default 0: the whole envelope)")
+    optimize.add_argument("--reserve", type=float, default=0.05,
+                          help="share of every torque, speed and position limit an optimized "
+                          "motion leaves for the feedback (default 0.05; 0: the whole envelope)")
     optimize.add_argument("--tol", type=float, help="closed-loop search tolerance, kg (override)")
     optimize.set_defaults(func=_optimize)
 
@@ -444,7 +449,8 @@ def _pareto(args) -> int:
 
     result, folder = pareto_case(args.case, args.out, args.scales, args.payload, args.tol_time,
                                  args.workers, args.scheduler, args.keep_failed, _Progress(),
-                                 bar=sys.stderr.isatty(), scale_range=args.range)
+                                 bar=sys.stderr.isatty(), scale_range=args.range,
+                                 timing=args.timing)
     print(f"{result.summary()}\n-> {folder}")
     return EXIT_OK
 

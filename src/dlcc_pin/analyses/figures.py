@@ -180,3 +180,61 @@ def payload_duration(result, *, ax=None):
     ax.grid(True, which="major", alpha=0.3)
     ax.legend(fontsize=7.5, loc="lower right")
     return ax
+
+
+def path_speed(record: dict, *, ax=None):
+    """Path speed ds/dt along the path fraction s of a time-optimal timing record
+    (:class:`timing.OptimalTiming`): the largest speed any timing has at each s (the maximum
+    velocity curve), the open-loop optimum, the time-optimal law backed off to its closed-loop
+    time, and the case's own law scaled to its own closed-loop time."""
+    ax = _axes(ax, (7.0, 4.6))
+    p, cl, un = record["profiles"], record["closed_loop"], record["uniform"]
+    s = np.asarray(p["s"])
+    shown = [np.asarray(p["open_loop"])]
+    ax.plot(s, p["open_loop"], color="tab:red", lw=1.6,
+            label=f"time-optimal, open loop (TOPP-RA): {record['open_loop']['topp_s']:.3f} s")
+    if "closed_loop" in p:
+        ax.plot(s, p["closed_loop"], color="tab:blue", lw=1.6,
+                label=f"time-optimal law, closed-loop feasible: {cl['duration_s']:.3f} s")
+        shown.append(np.asarray(p["closed_loop"]))
+    if "uniform" in p:
+        ax.plot(p["uniform_s"], p["uniform"], color="tab:green", lw=1.4, ls="--",
+                label=f"the case's own law scaled uniformly, closed loop: {un['duration_s']:.3f} s")
+        shown.append(np.asarray(p["uniform"]))
+    top = 1.25 * max(float(x.max()) for x in shown)
+    limit = np.minimum(np.asarray(p["limit"], float), 2 * top)
+    ax.plot(s, limit, color="0.45", lw=0.9, ls=":", label="the largest speed any timing has "
+            "at s (perfect tracking)")
+    ax.set(xlabel="path fraction s", ylabel="path speed ds/dt (1/s)", xlim=(0, 1),
+           ylim=(0, top))
+    ax.set_title(label(f"{record['case']}: {record['payload_kg']:g} kg, path speed along the "
+                       "path"), fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7.5, loc="lower center")
+    return ax
+
+
+def path_torque_use(record: dict, *, ax=None):
+    """Each motor's torque over its envelope limit on its side (1 and -1: the envelope) along
+    the path fraction s: the open-loop optimum (perfect tracking) beside the closed-loop run at
+    the time-optimal law's feasible time. ``ax``: two axes, or None for a new figure."""
+    use = record["torque_use"]
+    axes = ax if ax is not None else plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)[1]
+    panels = [("open_loop", use["s"], f"open-loop optimum, {record['open_loop']['topp_s']:.3f} s")]
+    if "closed_loop" in use:
+        panels.append(("closed_loop", use["closed_loop_s"], "closed-loop run at "
+                       f"{record['closed_loop']['duration_s']:.3f} s"))
+    for a, (key, s, title) in zip(axes, panels):
+        values = np.asarray(use[key])
+        for j, name in enumerate(use["joints"]):
+            a.plot(s, values[:, j], lw=1.1, label=label(name))
+        for level in (1.0, -1.0):
+            a.axhline(level, color="k", lw=0.8, ls=":")
+        a.set(xlabel="path fraction s", xlim=(0, 1), ylim=(-1.15, 1.15))
+        a.set_title(label(title), fontsize=10)
+        a.grid(True, alpha=0.3)
+    axes[0].set_ylabel("torque / limit")
+    axes[0].legend(fontsize=7, ncol=2, loc="lower left")
+    axes[0].figure.suptitle(label(f"{record['case']}: {record['payload_kg']:g} kg, torque use "
+                                  "along the path"), fontsize=10)
+    return axes[0]

@@ -35,8 +35,9 @@ import numpy as np
 from scipy.optimize import minimize, nnls
 
 from ..capacity.bounds import Bound, OpenLoop
-from ..capacity.dlcc import Case, DLCCResult, search
+from ..capacity.dlcc import Case, DLCCResult, run, search
 from ..errors import DlccError
+from ..files.config import case_text
 from ..provenance import jsonable
 from ..task.ik import Task, desired_trajectory
 from ..task.trajectory import SplinePath, time_grid
@@ -150,11 +151,12 @@ def optimize_motion(case: Case, intervals: int = 8, samples: int | None = None,
 
         def least(tr, C):
             return _slsqp(tr, tr.pack(C, keep), lambda x: tr.effort(x)[0],
-                          lambda x: tr.effort(x)[1], (keep, keep), max_iter, ftol), None
+                          lambda x: tr.effort(x)[1], (keep, keep), max_iter, EFFORT_FTOL), None
 
         effort = fine.effort(fine.pack(C, keep))[0]
-        tr2, (polished, _), rounds2 = _refined(case, tr, fine, C, least, refinements, max_mass,
-                                               keep)
+        polish = Transcription(case, intervals, tr.t, reserve, EFFORT_BACKOFF)
+        tr2, (polished, _), rounds2 = _refined(case, polish, fine, C, least, refinements,
+                                               max_mass, keep)
         C2 = tr2.unpack(polished.x)[0]
         mass2 = fine.largest_mass(C2, max_mass)
         record["least_effort"] = {
@@ -186,25 +188,60 @@ def _refined(case, tr: Transcription, fine: Transcription, C, solve, refinements
         solution = out[0]
         C = tr.unpack(solution.x)[0]
         m = mass if mass is not None else min(float(solution.x[-1]), tr.largest_mass(C, max_mass))
-        g = fine.constraints(fine.pack(C, m))
+        g = fine.evaluate(fine.pack(C, m), jacobian=False)[0]
         failing = np.unique(fine.row_samples[(g < FEASIBLE) & (fine.row_samples >= 0)])
         rounds.append({"samples": len(tr.t), "status": int(solution.status),
                        "message": str(solution.message), "iterations": int(solution.nit),
                        "function_evaluations": int(solution.nfev),
+                       "working_rows": int(solution.working_rows),
                        "solver_mass_kg": float(solution.x[-1]),
                        "failing_check_samples": int(len(failing))})
         if not len(failing) or len(rounds) > refinements:
             return tr, out, rounds
-        tr = Transcription(case, tr.motion.intervals, np.r_[tr.t, fine.t[failing]], tr.reserve)
+        tr = Transcription(case, tr.motion.intervals, np.r_[tr.t, fine.t[failing]], tr.reserve,
+                           tr.backoff)
     return tr, out, rounds
+
+
+RESERVE = 0.05  # the share of every limit an optimized motion leaves to the feedback by default
+EFFORT_FTOL = 1e-6  # the least-effort polish stops when the mean squared use gains less than this
+EFFORT_BACKOFF = 1e-5  # its rows' margin beyond the reserve: above SLSQP's tolerance there
+WORKING = 0.25  # rows farther than this (normalized margin) from binding wait outside the QP
+WORKING_ROUNDS = 4  # solves per call that may bring rows from outside the working set in
 
 
 def _slsqp(tr: Transcription, x0: np.ndarray, objective, gradient, mass_bounds, max_iter: int,
            ftol: float):
-    return minimize(objective, x0, jac=gradient, method="SLSQP",
-                    bounds=[(None, None)] * (tr.size - 1) + [mass_bounds],
-                    constraints=[{"type": "ineq", "fun": tr.constraints, "jac": tr.jacobian}],
-                    options={"maxiter": max_iter, "ftol": ftol})
+    """scipy's SLSQP on the program's working set: the rows within ``WORKING`` of binding at the
+    start; when the solution breaks a row left out, the rows near binding there join and it is
+    solved again from that point. The result's ``nit``, ``nfev`` and ``multipliers`` (one per
+    row of the whole program, 0 off the working set) cover every solve."""
+    x, working, spent = np.asarray(x0, float), np.zeros(0, int), np.zeros(2, int)
+    for _ in range(WORKING_ROUNDS):
+        g = tr.evaluate(x, jacobian=False)[0]
+        working = np.union1d(working, np.flatnonzero(g <= WORKING))
+        tr.working = working
+        try:
+            out = minimize(objective, x, jac=gradient, method="SLSQP",
+                           bounds=[(None, None)] * (tr.size - 1) + [mass_bounds],
+                           constraints=[{"type": "ineq", "fun": tr.constraints,
+                                         "jac": tr.jacobian}],
+                           options={"maxiter": max_iter, "ftol": ftol})
+        finally:
+            tr.working = None
+        spent += (out.nit, out.nfev)
+        g = tr.evaluate(out.x, jacobian=False)[0]
+        outside = np.setdiff1d(np.arange(len(g)), working)
+        x = out.x
+        if not (g[outside] < FEASIBLE).any():
+            break
+    out.nit, out.nfev = int(spent[0]), int(spent[1])
+    multipliers = getattr(out, "multipliers", None)
+    if multipliers is not None and len(np.ravel(multipliers)) == len(working):
+        out.multipliers = np.zeros(len(g))
+        out.multipliers[working] = np.ravel(multipliers)
+    out.working_rows = len(working)
+    return out
 
 
 def spline_path(tr: Transcription, x: np.ndarray, refine: int = 2) -> SplinePath:
@@ -245,120 +282,187 @@ def first_order(tr: Transcription, x: np.ndarray, multipliers=None, scale: float
 # ==================================================================================== the job
 
 
-@dataclass
-class Comparison:
-    """The optimized motion against the case's own, open loop and closed loop."""
+OWN = "own motion"
 
-    optimum: Optimum
-    own: Case
-    optimized: Case
-    own_open_loop: Bound
-    optimized_open_loop: Bound
-    own_dlcc: DLCCResult
-    optimized_dlcc: DLCCResult
-    wall_s: dict = field(default_factory=dict)
-    path: SplinePath | None = None  # the chosen candidate's motion
-    chosen: str = ""
-    candidates: dict = field(default_factory=dict)  # name -> its open- and closed-loop payloads
+
+@dataclass
+class Verified:
+    """One motion checked in closed loop with the case's controller.
+
+    Attributes:
+        name: ``own motion`` or the candidate's (``most payload``, ``least effort``).
+        case: the case following it; ``path``: its joint spline (None for the own motion).
+        open_loop: its open-loop bound (perfect tracking, the case's time grid).
+        dlcc: its DLCC search, or None when it was dropped before one: it failed where the
+            motion to beat holds (``below``: that payload, kg; 0: it fails even without payload),
+            or its closed loop cannot be run (``reason`` says which).
+    """
+
+    name: str
+    case: Case
+    path: SplinePath | None
+    open_loop: Bound
+    dlcc: DLCCResult | None = None
+    reason: str = ""
+    below: float | None = None
+
+    @property
+    def carries(self) -> float:
+        """Its DLCC (kg); -inf when it was dropped."""
+        return self.dlcc.dlcc if self.dlcc is not None else -np.inf
 
     def as_dict(self) -> dict:
-        o, own = self.optimized_dlcc, self.own_dlcc
+        out = {"open_loop_kg": self.open_loop.mass,
+               "closed_loop_kg": None if self.dlcc is None else self.dlcc.dlcc}
+        if self.dlcc is not None:
+            out |= {"binding": self.dlcc.binding.as_dict(), "simulations": self.dlcc.simulations}
+        else:
+            out |= {"reason": self.reason, "fails_at_kg": self.below}
+        return out
+
+    def describe(self) -> str:
+        if self.dlcc is not None:
+            return f"{self.name} {self.dlcc.dlcc:.3f} kg"
+        if self.below is None:
+            return f"{self.name} cannot run ({self.reason})"
+        return f"{self.name} dropped ({self.reason})"
+
+
+@dataclass
+class Comparison:
+    """The case's own motion and the optimized candidates, each verified in closed loop; the one
+    that carries the most (the own motion unless a candidate carries more) is ``chosen``."""
+
+    optimum: Optimum
+    own: Verified
+    chosen: Verified
+    candidates: dict  # name -> Verified
+    wall_s: dict = field(default_factory=dict)
+
+    @property
+    def kept_own(self) -> bool:
+        return self.chosen is self.own
+
+    def as_dict(self) -> dict:
+        o, own = self.chosen, self.own
+        motion = self.optimum.transcription.motion
         return {
-            "case": self.own.name,
-            "motion": {"end_points_rad": [self.optimum.transcription.motion.q0.tolist(),
-                                          self.optimum.transcription.motion.qf.tolist()],
-                       "duration_s": self.optimum.transcription.motion.duration,
-                       "intervals": self.optimum.transcription.motion.intervals,
-                       "written_points": len(self.path.points)},
+            "case": own.case.name,
+            "motion": {"end_points_rad": [motion.q0.tolist(), motion.qf.tolist()],
+                       "duration_s": motion.duration, "intervals": motion.intervals,
+                       "written_points": None if o.path is None else len(o.path.points)},
             "program_mass_kg": self.optimum.mass,
-            "chosen": self.chosen, "candidates": self.candidates,
+            "chosen": o.name, "kept_own_motion": self.kept_own,
+            "candidates": {n: v.as_dict() for n, v in self.candidates.items()},
             "start": self.optimum.start,
-            "open_loop": {"own_kg": self.own_open_loop.mass,
-                          "own_binding": self.own_open_loop.as_dict(),
-                          "optimized_kg": self.optimized_open_loop.mass,
-                          "optimized_binding": self.optimized_open_loop.as_dict(),
-                          "gained_kg": self.optimized_open_loop.mass - self.own_open_loop.mass},
-            "closed_loop": {"controller": self.own.controller.kind, "tol_kg": o.tol,
-                            "own_kg": own.dlcc, "own_binding": own.binding.as_dict(),
-                            "own_simulations": own.simulations,
-                            "optimized_kg": o.dlcc, "optimized_binding": o.binding.as_dict(),
-                            "optimized_simulations": o.simulations,
-                            "gained_kg": o.dlcc - own.dlcc,
-                            "optimized_below_open_loop_kg": self.optimized_open_loop.mass - o.dlcc},
+            "open_loop": {"own_kg": own.open_loop.mass, "own_binding": own.open_loop.as_dict(),
+                          "chosen_kg": o.open_loop.mass, "chosen_binding": o.open_loop.as_dict(),
+                          "gained_kg": o.open_loop.mass - own.open_loop.mass},
+            "closed_loop": {"controller": own.case.controller.kind, "tol_kg": own.dlcc.tol,
+                            "own_kg": own.dlcc.dlcc, "own_binding": own.dlcc.binding.as_dict(),
+                            "own_simulations": own.dlcc.simulations,
+                            "chosen_kg": o.dlcc.dlcc, "chosen_binding": o.dlcc.binding.as_dict(),
+                            "chosen_simulations": o.dlcc.simulations,
+                            "gained_kg": o.dlcc.dlcc - own.dlcc.dlcc,
+                            "chosen_below_open_loop_kg": o.open_loop.mass - o.dlcc.dlcc},
             "solver": self.optimum.record, "wall_s": self.wall_s,
         }
 
     def summary(self) -> str:
         d = self.as_dict()
         ol, cl, s = d["open_loop"], d["closed_loop"], d["solver"]
-        b = self.optimized_dlcc.binding
-        return "\n".join([
-            f"{d['case']}: the optimized motion carries {ol['optimized_kg']:.3f} kg open loop "
-            f"(its own motion {ol['own_kg']:.3f} kg: {ol['gained_kg']:+.3f} kg)",
-            f"  closed loop ({cl['controller']}, +- {cl['tol_kg']} kg): {cl['optimized_kg']:.3f} kg,"
-            f" bound by {b} (own motion {cl['own_kg']:.3f} kg: {cl['gained_kg']:+.3f} kg; "
-            f"{cl['optimized_below_open_loop_kg']:.3f} kg below its open-loop bound)",
-            "  candidates in closed loop: " + ", ".join(
-                f"{n} {v['closed_loop_kg']:.3f} kg" if v["closed_loop_kg"] is not None
-                else f"{n} cannot run ({v['reason']})" for n, v in d["candidates"].items())
-            + f" (kept: {d['chosen']})",
+        tried = "  candidates in closed loop: " + ", ".join(
+            v.describe() for v in self.candidates.values())
+        if self.kept_own:
+            head = [f"{d['case']}: your own motion carries the most: {cl['own_kg']:.3f} kg in "
+                    f"closed loop ({cl['controller']}, +- {cl['tol_kg']} kg), bound by "
+                    f"{self.own.dlcc.binding}; no optimized motion carried more, so "
+                    "optimized.toml is your own motion",
+                    f"  the program's best carries {self.optimum.mass:.3f} kg open loop "
+                    f"(your motion {ol['own_kg']:.3f} kg)", tried]
+        else:
+            head = [
+                f"{d['case']}: the optimized motion ({d['chosen']}) carries {cl['chosen_kg']:.3f} kg "
+                f"in closed loop ({cl['controller']}, +- {cl['tol_kg']} kg), bound by "
+                f"{self.chosen.dlcc.binding}; your own motion {cl['own_kg']:.3f} kg: "
+                f"{cl['gained_kg']:+.3f} kg",
+                f"  open loop: {ol['chosen_kg']:.3f} kg (your own motion {ol['own_kg']:.3f} kg); "
+                f"{cl['chosen_below_open_loop_kg']:.3f} kg lost to the closed loop", tried]
+        return "\n".join(head + [
             f"  {s['solver']}: {s['message']} after {s['iterations']} iterations"
             + (f" (+ {s['least_effort']['iterations']} for the least effort)"
                if s.get("least_effort", {}).get("used") else "")
             + f", {s['wall_s']:.1f} s; stationarity {s['optimality']['stationarity_nnls']:.1e}, "
-            f"largest violation {s['max_violation']:.1e}",
+            f"largest violation {s['max_violation']:.1e}; reserve {s['reserve']:g}",
         ] + ([] if s["success"] else [
-            f"  NOTE: SLSQP did not converge (status {s['status']}): the motion written is where it "
-            "stopped, not an optimum; the numbers above are that motion's, verified as they are "
-            "(try a smaller --reserve, more --max-iter or fewer --intervals)"]))
+            f"  NOTE: SLSQP did not converge (status {s['status']}): the candidates are where it "
+            "stopped, not optima, verified as they are (try more --max-iter or fewer "
+            "--intervals)"]))
 
 
 def compare(case: Case, intervals: int = 8, samples: int | None = None, tol: float = 0.01,
             max_mass: float = 1000.0, max_simulations: int = 30, max_iter: int = 300,
-            reserve: float = 0.0, progress=None) -> Comparison:
-    """Optimize the motion of ``case`` (:func:`optimize_motion`), verify each of its candidate
-    motions (most payload, least effort) in closed loop and keep the one with the larger DLCC
-    (then the larger open-loop bound); the same two numbers for the case's own motion."""
+            reserve: float = RESERVE, progress=None) -> Comparison:
+    """Optimize the motion of ``case`` (:func:`optimize_motion`) and verify the case's own motion
+    and each candidate (most payload, least effort) in closed loop with the case's controller:
+    the own motion by its DLCC search; a candidate first by one run at what the best motion so
+    far carries plus ``tol`` (stopping at its first violation), dropped with its reason when
+    that fails (and said so when it fails even without payload), else by its search. The chosen
+    motion is the one that carries the most; a candidate must carry more than the own motion."""
     began = time.perf_counter()
     optimum = optimize_motion(case, intervals, samples, max_iter, max_mass=max_mass,
                               reserve=reserve)
     wall = {"optimize": time.perf_counter() - began}
     began = time.perf_counter()
-    own_bound, own = open_loop_capacity(case), search(case, tol, max_mass, max_simulations,
-                                                      progress=progress)
+    own = Verified(OWN, case, None, open_loop_capacity(case),
+                   search(case, tol, max_mass, max_simulations, progress=progress))
     wall["own_search"] = time.perf_counter() - began
     began = time.perf_counter()
-    verified, table = {}, {}
+    best, candidates = own, {}
     for name, path in optimum.candidates.items():
-        c = moved(case, path)
-        bound = open_loop_capacity(c)
-        try:
-            result = search(c, tol, max_mass, max_simulations, progress=progress)
-        except DlccError as exc:  # e.g. a motion whose closed loop is too fast to sample
-            table[name] = {"open_loop_kg": bound.mass, "closed_loop_kg": None, "reason": str(exc)}
-            continue
-        verified[name] = (c, bound, result, path)
-        table[name] = {"open_loop_kg": bound.mass, "closed_loop_kg": result.dlcc,
-                       "binding": result.binding.as_dict()}
-    wall["optimized_searches"] = time.perf_counter() - began
-    if not verified:
-        raise DlccError("no optimized motion can be searched in closed loop: " + "; ".join(
-            f"{n}: {v['reason']}" for n, v in table.items()))
-    chosen = max(verified, key=lambda n: (verified[n][2].dlcc, verified[n][1].mass))
-    c, bound, result, path = verified[chosen]
-    return Comparison(optimum, case, c, own_bound, bound, own, result, wall, path, chosen, table)
+        found = candidates[name] = _verify(case, name, path, best.carries + tol, tol, max_mass,
+                                           max_simulations, progress)
+        if found.carries > best.carries:
+            best = found
+    wall["candidates"] = time.perf_counter() - began
+    return Comparison(optimum, own, best, candidates, wall)
+
+
+def _verify(case: Case, name: str, path: SplinePath, beat: float, tol: float, max_mass: float,
+            max_simulations: int, progress) -> Verified:
+    """The candidate ``path`` in closed loop (:func:`compare`): one run at ``beat`` kg, then its
+    search when that holds."""
+    c = moved(case, path)
+    found = Verified(name, c, path, open_loop_capacity(c))
+    say = getattr(progress, "stage", lambda text: None)
+    try:
+        say(f"  {name}: a run at {beat:.3f} kg (it must carry that to beat the best so far)")
+        trial = run(c, beat, first_violation=True)
+        if not trial.feasible:
+            empty = run(c, 0.0, first_violation=True)
+            found.below = beat if empty.feasible else 0.0
+            found.reason = (f"fails at {beat:.3f} kg: {trial.check.violations[0]}" if empty.feasible
+                            else f"fails even without payload: {empty.check.violations[0]}")
+            say(f"  {name}: {found.reason}")
+            return found
+        found.dlcc = search(c, tol, max_mass, max_simulations, progress=progress)
+    except DlccError as exc:  # e.g. a motion whose closed loop is too fast to sample
+        found.reason = str(exc)
+    return found
 
 
 def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, intervals: int = 8,
                   samples: int | None = None, tol: float | None = None, max_iter: int = 300,
-                  duration: float | None = None, reserve: float = 0.0,
+                  duration: float | None = None, reserve: float = RESERVE,
                   progress=None) -> tuple[Comparison, Path]:
     """``dlcc optimize``: :func:`compare` on a case file (its motion's time ``duration`` s when
     given; ``reserve``: :func:`optimize_motion`), written atomically to ``out/<name>_optimized``:
-    a collection of the result folders ``optimized/`` (the primary one, which ``dlcc plot`` and
-    ``dlcc play`` show) and ``own/``, the optimized motion as the case file ``optimized.toml``,
-    the record ``optimize.json`` and ``figures/`` (joint paths, torque use). The output folder
-    is checked before anything runs.
+    a collection of the result folders ``own/`` and, when a candidate carries more,
+    ``optimized/`` (the primary one is the chosen motion's, with its run figures: ``dlcc plot``
+    and ``dlcc play`` show it, and ``dlcc plot`` draws the other's on demand), the chosen motion
+    as the case file ``optimized.toml`` (the case's own motion when it carries the most), the
+    record ``optimize.json`` and ``figures/`` (joint paths, torque use).
+    The output folder is checked before anything runs.
 
     Returns (the comparison, the result folder).
     """
@@ -388,20 +492,26 @@ def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, i
         folder = writer.folder
         shutil.copyfile(case_path, folder / "case.toml")
         (folder / "overrides.json").write_text(json.dumps(overrides, indent=2))
-        text = optimized_case_file(config.read_toml(case_path, "case file"), case_path.parent,
-                                   result.path, f"{data.get('name', 'case')}_optimum")
+        raw = config.read_toml(case_path, "case file")
+        for section, values in overrides.items():
+            raw[section] = {**raw.get(section, {}), **values}
+        optimum_name = f"{data.get('name', 'case')}_optimum"
+        text = (own_case_file(raw, case_path.parent, optimum_name) if result.kept_own else
+                optimized_case_file(raw, case_path.parent, result.chosen.path, optimum_name))
         results.write_text(folder / "optimized.toml", text)
-        for member, c, r in (("optimized", result.optimized, result.optimized_dlcc),
-                             ("own", result.own, result.own_dlcc)):
-            def fill(f, c=c, r=r):
-                results.write_run(f, c.robot, r, c.delta)
-                if r.at_dlcc is not None and r.at_dlcc.result is not None:
+        members = [("own", result.own)] + ([] if result.kept_own else [("optimized",
+                                                                        result.chosen)])
+        for member, verified in members:
+            def fill(f, v=verified):  # the run figures of the chosen motion (dlcc plot: others)
+                results.write_run(f, v.case.robot, v.dlcc, v.case.delta)
+                if v is result.chosen and v.dlcc.at_dlcc is not None and \
+                        v.dlcc.at_dlcc.result is not None:
                     draw(f / "figures", results.read(f, writing=True))
             results.commit_member(folder, member, fill)
         comparison_figures(result, folder / "figures")
         results.write_text(folder / "optimize.json",
                            json.dumps(result.as_dict(), indent=2, default=jsonable))
-        return result, writer.commit(primary="optimized")
+        return result, writer.commit(primary="own" if result.kept_own else "optimized")
 
 
 # ============================================================================== the case file
@@ -410,67 +520,36 @@ def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, i
 def optimized_case_file(data: dict, folder: Path, path: SplinePath, name: str) -> str:
     """The case file ``data`` (as read, relative paths from ``folder``) with its task replaced by
     the joint-space spline ``path``: ``dlcc run`` reruns, plots and plays the optimized motion."""
-    data = json.loads(json.dumps(data))  # a deep copy
-    robot = data["robot"]
-    urdf = robot["urdf"]
-    if urdf.endswith(".urdf") and not Path(urdf).is_absolute():
-        robot["urdf"] = str((Path(folder) / urdf).resolve())
-    if "package_dirs" in robot:
-        robot["package_dirs"] = [str((Path(folder) / p).resolve()) for p in robot["package_dirs"]]
-    data["name"] = name
-    data["task"] = {"kind": "joint", "timing": "spline",
-                    "points": path.points.tolist(), "durations": path.durations.tolist()}
-    head = ("# The motion that carries the most between this case's end points (dlcc optimize):\n"
-            "# one quintic spline through these joint points, at rest at both ends.\n"
-            "# Rerun it with: dlcc run optimized.toml --out OUT\n")
-    return head + toml_text(data)
+    task = {"kind": "joint", "timing": "spline", "points": path.points.tolist(),
+            "durations": path.durations.tolist()}
+    return case_text({**data, "task": task}, folder, name,
+                     "The motion that carries the most between this case's end points (dlcc "
+                     "optimize):\none quintic spline through these joint points, at rest at both "
+                     "ends.\nRerun it with: dlcc run optimized.toml --out OUT")
 
 
-def toml_text(data: dict) -> str:
-    """A TOML document of ``data`` (tables of strings, numbers, booleans, arrays and tables)."""
-    lines: list[str] = []
-    _table(data, [], lines)
-    return "\n".join(lines).strip() + "\n"
-
-
-def _table(table: dict, where: list[str], lines: list[str]) -> None:
-    plain = {k: v for k, v in table.items() if not (isinstance(v, dict) and v)}
-    nested = {k: v for k, v in table.items() if isinstance(v, dict) and v}
-    if where and (plain or not nested):
-        lines += ["", f"[{'.'.join(_key(k) for k in where)}]"]
-    lines += [f"{_key(k)} = {_value(v)}" for k, v in plain.items()]
-    for key, value in nested.items():
-        _table(value, [*where, key], lines)
-
-
-def _key(key: str) -> str:
-    return key if key.replace("_", "").replace("-", "").isalnum() else json.dumps(key)
-
-
-def _value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(float(value)) if isinstance(value, float) else str(value)
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_value(v)}" for k, v in value.items()) + "}"
-    return "[" + ", ".join(_value(v) for v in value) + "]"
+def own_case_file(data: dict, folder: Path, name: str) -> str:
+    """The case file ``data`` as it is (its own motion carried the most), named ``name``."""
+    return case_text(data, folder, name,
+                     "This case's own motion (dlcc optimize): no optimized motion between its end "
+                     "points carried more in closed loop,\nso the motion to use is the one given."
+                     "\nRerun it with: dlcc run optimized.toml --out OUT")
 
 
 # ================================================================================== figures
 
 
-def joint_paths(t, own: np.ndarray, optimized: np.ndarray, names, *, ax=None):
+def joint_paths(t, own: np.ndarray, optimized: np.ndarray, names, title: str = "optimized", *,
+                ax=None):
     """The joint angles of the case's own motion (dashed) and of the optimized one (rad)."""
     from ..report.plots import _axes, label
 
     ax = _axes(ax)
     for j, name in enumerate(names):
-        (line,) = ax.plot(t, optimized[:, j], label=label(f"{name} optimized"))
+        (line,) = ax.plot(t, optimized[:, j], label=label(f"{name} {title}"))
         ax.plot(t, own[:, j], "--", color=line.get_color(), label=label(f"{name} own"))
-    ax.set(xlabel="time (s)", ylabel="angle (rad)", title="joint paths: own (dashed), optimized")
+    ax.set(xlabel="time (s)", ylabel="angle (rad)", title=label(f"joint paths: own (dashed), "
+                                                                 f"{title}"))
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     return ax
@@ -499,7 +578,9 @@ def torque_use(case: Case, mass: float, title: str, *, ax=None):
 
 
 def comparison_figures(result: Comparison, out: Path) -> list[Path]:
-    """``joint_paths.png`` and ``torque_use.png`` (each motion at its open-loop capacity)."""
+    """``joint_paths.png`` and ``torque_use.png`` (each motion at its open-loop capacity): the
+    own motion against the chosen one, or against the program's first candidate when the own
+    motion was kept."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -509,12 +590,15 @@ def comparison_figures(result: Comparison, out: Path) -> list[Path]:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    ic = result.own.robot.ic
-    files = [save(joint_paths(result.own.desired.t, result.own.desired.q[:, ic],
-                              result.optimized.desired.q[:, ic], result.own.robot.controlled),
-                  out / "joint_paths.png")]
+    own = result.own
+    other = result.chosen if not result.kept_own else next(iter(result.candidates.values()))
+    title = "optimized" if not result.kept_own else f"{other.name} (not kept)"
+    ic = own.case.robot.ic
+    files = [save(joint_paths(own.case.desired.t, own.case.desired.q[:, ic],
+                              other.case.desired.q[:, ic], own.case.robot.controlled,
+                              title), out / "joint_paths.png")]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
-    torque_use(result.own, result.own_open_loop.mass, "own motion", ax=axes[0])
-    torque_use(result.optimized, result.optimized_open_loop.mass, "optimized", ax=axes[1])
+    torque_use(own.case, own.open_loop.mass, "own motion", ax=axes[0])
+    torque_use(other.case, other.open_loop.mass, title, ax=axes[1])
     files.append(save(axes[0], out / "torque_use.png"))
     return files

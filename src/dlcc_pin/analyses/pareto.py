@@ -87,6 +87,7 @@ class ShortestDuration:
         open_loop: the closed-form shortest duration with perfect tracking.
         simulations, history: the closed-loop runs.
         reason: why there is no feasible duration, when there is none.
+        at_duration: the run at ``duration`` (a :class:`dlcc.Trial`), when one holds.
     """
 
     payload: float
@@ -99,6 +100,7 @@ class ShortestDuration:
     simulations: int
     history: list
     reason: str = ""
+    at_duration: object = field(default=None, repr=False)
 
     def as_dict(self) -> dict:
         return {"payload_kg": self.payload, "duration_s": self.duration,
@@ -279,7 +281,7 @@ class _DurationSearch:
         return ShortestDuration(
             self.payload, hi.duration, lo.duration if lo is not None else 0.0, self.tol,
             hi.trial.check.binding, list(lo.trial.check.violations) if lo is not None else [],
-            ol, len(self.trials), [t.as_dict() for t in self.trials])
+            ol, len(self.trials), [t.as_dict() for t in self.trials], at_duration=hi.trial)
 
 
 def _secant(a, b, fa, fb) -> float:
@@ -322,6 +324,7 @@ class ParetoResult:
     provenance: dict = field(default_factory=dict)
     table: str = ""  # the study table's results.csv
     dwell: float = 0.0  # s at rest after the motion in the thermal duty cycle (not scaled)
+    optimal: object = None  # timing.OptimalTiming with --timing optimal
 
     @property
     def own(self) -> dict | None:
@@ -333,6 +336,7 @@ class ParetoResult:
                 "payload": self.payload,
                 "durations": self.rows, "own": self.own, "open_loop_curve": self.curve,
                 "shortest": self.shortest.as_dict() if self.shortest else None,
+                "optimal_timing": "timing.json" if self.optimal is not None else None,
                 "simulations": self.simulations, "wall_s": self.wall_s, "table": self.table,
                 "provenance": self.provenance}
 
@@ -349,15 +353,19 @@ class ParetoResult:
                          f"{r['dlcc_kg']:.3f} kg, {r['binding']}{where} (open loop "
                          f"{r['open_loop_bound_kg']:.3f} kg; {r['simulations']} simulations)"
                          + mark)
-        if self.shortest is not None:
+        if self.shortest is not None and self.optimal is None:
             lines.append("  " + self.shortest.summary())
+        if self.optimal is not None:
+            lines.append("  " + self.optimal.summary())
         return "\n".join(lines)
 
     def save(self, folder: str | Path) -> list[Path]:
-        """``pareto.json`` and ``figures/pareto.png`` in ``folder``."""
+        """``pareto.json`` and ``figures/pareto.png`` in ``folder`` (and with the time-optimal
+        timing, what :meth:`timing.OptimalTiming.save` writes)."""
         from . import write_result
 
-        return write_result(folder, "pareto", self.as_dict(), self.plot)
+        written = write_result(folder, "pareto", self.as_dict(), self.plot)
+        return written + (self.optimal.save(folder) if self.optimal is not None else [])
 
     def plot(self, what: str = "pareto", *, ax=None):
         """``pareto``: payload against duration (:func:`figures.payload_duration`)."""
@@ -378,20 +386,33 @@ def default_durations(scaling: TimeScaling, step: float, count: int = 10) -> lis
     return sorted({snap(T, step) for T in (*below, 1.4 * T0, 2 * T0)})
 
 
+TIMINGS = ("uniform", "optimal")
+
+
 def pareto(data: dict, folder: str | Path, table: str | Path, durations: list[float],
-           payload: float | None = None, tol_time: float = 0.01, pool=None,
-           keep_failed: bool = False, progress=None, bar: bool = False) -> ParetoResult:
+           payload: float | None = None, tol_time: float | None = None, pool=None,
+           keep_failed: bool = False, progress=None, bar: bool = False,
+           timing: str = "uniform") -> ParetoResult:
     """Payload against duration for checked case-file ``data`` (paths relative to ``folder``):
     the DLCC at each of ``durations`` (s; snapped to the control period) through a study whose
     table lives in ``table``, the closed-form open-loop curve, and with ``payload`` the shortest
-    duration that carries it (tolerance ``tol_time`` s). ``progress``: as for
-    :func:`shortest_duration`; ``bar``: a progress bar over the durations."""
+    duration that carries it (tolerance ``tol_time`` s, default 0.01 s). ``timing``:
+    ``uniform`` scales the case's own law; ``optimal`` also finds the time-optimal law's
+    shortest closed-loop time (:func:`timing.optimal_timing`, default tolerance 1 % of its
+    open-loop time). ``progress``: as for :func:`shortest_duration`; ``bar``: a progress bar
+    over the durations."""
     began = time.perf_counter()
     folder = Path(folder)
     case = config.build(data, folder).case
     T0, step = task_duration(data), case.sim.control_period
     scaling = TimeScaling(case)
-    if payload is not None and not (math.isfinite(tol_time) and tol_time >= step - 1e-12):
+    if timing not in TIMINGS:
+        raise DlccError(f"unknown timing {timing!r}; choose one of {', '.join(TIMINGS)}")
+    if timing == "optimal" and payload is None:
+        raise DlccError("--timing optimal needs --payload M: the time-optimal law is for one "
+                        "payload")
+    if payload is not None and tol_time is not None and not (
+            math.isfinite(tol_time) and tol_time >= step - 1e-12):
         raise SearchError(f"the duration tolerance must be at least the control period "
                           f"({step:g} s: durations lie on its grid), got {tol_time}")
     values = sorted({snap(float(T), step) for T in durations} | {T0})
@@ -418,13 +439,21 @@ def pareto(data: dict, folder: str | Path, table: str | Path, durations: list[fl
     curve = {"durations_s": grid.tolist(), "mass_kg": [b.mass for b in bounds],
              "binding": [f"{b.binding.constraint} on {b.binding.joint}" if b.binding.joint
                          else b.binding.constraint for b in bounds]}
-    shortest = None
-    if payload is not None:
-        shortest = shortest_duration(data, folder, payload, tol_time, progress=progress)
-    sims = sum(r["simulations"] for r in out) + (shortest.simulations if shortest else 0)
+    shortest = optimal = None
+    if timing == "optimal":
+        from .timing import optimal_timing
+
+        optimal = optimal_timing(data, folder, payload, tol_time, progress=progress)
+        shortest = optimal.uniform
+    elif payload is not None:
+        shortest = shortest_duration(data, folder, payload, tol_time if tol_time is not None
+                                     else 0.01, progress=progress)
+    sims = sum(r["simulations"] for r in out) + (shortest.simulations if shortest else 0) + (
+        optimal.closed.simulations if optimal is not None and optimal.closed else 0)
     return ParetoResult(data.get("name", "case"), T0, out, curve, shortest, sims,
                         time.perf_counter() - began, dict(data.get("payload", {})),
-                        provenance(case.robot), str(Path(table) / "results.csv"), case.dwell)
+                        provenance(case.robot), str(Path(table) / "results.csv"), case.dwell,
+                        optimal)
 
 
 def _number(value) -> float:
@@ -461,11 +490,13 @@ def parse_scales(scales: str | list[float] | None = None,
 
 def pareto_case(case_path: str | Path, out: str | Path,
                 scales: str | list[float] | None = None, payload: float | None = None,
-                tol_time: float = 0.01, workers: int | None = None, scheduler: str | None = None,
-                keep_failed: bool = False, progress=None, bar: bool = False,
-                scale_range: str | None = None) -> tuple[ParetoResult, Path]:
+                tol_time: float | None = None, workers: int | None = None,
+                scheduler: str | None = None, keep_failed: bool = False, progress=None,
+                bar: bool = False, scale_range: str | None = None,
+                timing: str = "uniform") -> tuple[ParetoResult, Path]:
     """``dlcc pareto``: a case file's payload against duration in ``out/<name>_pareto`` (the
-    study table results.csv, pareto.json, figures/pareto.png). ``scales``: factors on the case's
+    study table results.csv, pareto.json, figures/pareto.png; with ``timing="optimal"`` also
+    timing.json, figures/timing_*.png and shortest.toml). ``scales``: factors on the case's
     duration (default: from the closed form, :func:`default_durations`); ``payload``: also find
     its shortest duration. ``scale_range``: 'lo:hi:n' instead of ``scales``
     (:func:`parse_scales`)."""
@@ -486,6 +517,6 @@ def pareto_case(case_path: str | Path, out: str | Path,
         durations = default_durations(TimeScaling(case), case.sim.control_period)
     with executor(workers, scheduler) as pool:
         result = pareto(data, case_path.parent, folder, durations, payload, tol_time, pool,
-                        keep_failed, progress, bar)
+                        keep_failed, progress, bar, timing)
     result.save(folder)
     return result, folder

@@ -39,9 +39,10 @@ from ..errors import TaskError, WorkTooLarge
 from ..task.trajectory import Quintic
 
 DEGREE = 5
-BACKOFF = 1e-7  # every row asks for this much normalized margin (see Transcription.evaluate)
+BACKOFF = 1e-7  # every row asks for this much normalized margin by default (Transcription)
 FEASIBLE = -1e-9  # a row at or above this holds (the solver meets its rows to round-off)
 ACTIVE = 1e-6  # a row at or below this is active (first-order optimality)
+RNEA_KEPT = 4  # motions whose RNEA (and derivatives) are kept: the solver's line search revisits
 
 
 @dataclass(frozen=True)
@@ -140,16 +141,19 @@ class Transcription:
             motion's first and last configurations are the end points, its length the duration.
         intervals: B-spline intervals of the bumps (``intervals - 1`` coefficients per joint).
         samples: collocation times (s), or a count of evenly spaced ones (default 24 per interval).
-        reserve: the share of every torque and speed limit the motion leaves for the feedback:
-            the torque rows ask for a margin of ``reserve`` rest torques, the speed rows for
-            ``reserve`` speed limits (0: the whole envelope, as the open-loop bound).
+        reserve: the share of every limit the motion leaves for the feedback: the torque rows
+            ask for a margin of ``reserve`` rest torques, the speed rows for ``reserve`` speed
+            limits, the position rows for ``reserve`` of the joint's range (:attr:`reserves`;
+            0: the whole envelope, as the open-loop bound).
+        backoff: the normalized margin every row asks for beyond its reserve, at least the
+            solver's tolerance (so a solution met to it still holds strictly).
     """
 
     def __init__(self, case, intervals: int = 8, samples: int | np.ndarray | None = None,
-                 reserve: float = 0.0):
+                 reserve: float = 0.0, backoff: float = BACKOFF):
         if not (np.isfinite(reserve) and 0 <= reserve < 1):
             raise TaskError(f"the reserve is a share of the limits in [0, 1), got {reserve}")
-        self.reserve = float(reserve)
+        self.reserve, self.backoff = float(reserve), float(backoff)
         robot = case.robot
         model = robot.model
         if len(robot.ip) or model.nq != model.nv or len(robot.ic) != model.nv:
@@ -193,7 +197,9 @@ class Transcription:
         self.weights = np.r_[w[0], w[1:] + w[:-1], w[-1]] / 2  # trapezoidal rule
         self.heat_limit = rated[self.thermal] ** 2 * self.cycle
         self._cache: tuple[bytes, tuple] | None = None
-        self._rnea_cache: tuple | None = None
+        self._effort_cache: tuple[bytes, tuple] | None = None
+        self._rnea_cache: dict = {}
+        self.working: np.ndarray | None = None  # the rows handed to the solver (None: all)
 
     # --------------------------------------------------------------------------- variables
     @property
@@ -247,22 +253,32 @@ class Transcription:
     def evaluate(self, x: np.ndarray, jacobian: bool = True):
         """g(x) (rows) and its Jacobian dg/dx (rows, size), or None without ``jacobian``.
 
-        Every row is the constraint's normalized margin less ``BACKOFF``, so that a solution
-        met to the solver's round-off still holds strictly."""
+        Every row is the constraint's normalized margin less ``backoff`` and less its reserve
+        (:attr:`reserves`), so that a solution met to the solver's tolerance still holds
+        strictly."""
         key = np.asarray(x, float).tobytes()
         if self._cache is not None and self._cache[0] == key and (
                 self._cache[1][1] is not None or not jacobian):
             return self._cache[1]
         m = float(x[-1])
         q, v, a = self.trajectory(x)
-        loaded, unloaded = self._torques(q, v, a, m), self._torques(q, v, a, 0.0, False)
+        loaded = self._torques(q, v, a, m, jacobian=jacobian)
+        unloaded = self._torques(q, v, a, 0.0, False, jacobian)
         K, n, nb = len(self.t), self.n, self.nb
-        B0, B1, _ = self.basis
-        eye = np.eye(n)
-        dq, dv = (np.zeros((K, n, self.size)) for _ in range(2))  # d q_ij / dx, d v_ij / dx
-        dq[:, :, :-1] = np.einsum("jl,ik->ijlk", eye, B0).reshape(K, n, n * nb)
-        dv[:, :, :-1] = np.einsum("jl,ik->ijlk", eye, B1).reshape(K, n, n * nb)
+        dq = dv = None
+        if jacobian:
+            B0, B1, _ = self.basis
+            eye = np.eye(n)
+            dq, dv = (np.zeros((K, n, self.size)) for _ in range(2))  # d q_ij / dx, d v_ij / dx
+            dq[:, :, :-1] = np.einsum("jl,ik->ijlk", eye, B0).reshape(K, n, n * nb)
+            dv[:, :, :-1] = np.einsum("jl,ik->ijlk", eye, B1).reshape(K, n, n * nb)
         values, rows = [], []
+
+        def add(value, derivative=None):
+            values.append(value.ravel())
+            if jacobian:
+                rows.append(derivative.reshape(-1, self.size))
+
         per_torque = self.scale[None, :, None]
         for tau, dtau in (loaded, unloaded):
             for kind, limit in (("torque_peak", self.peak), ("torque_line", self.intercept)):
@@ -273,38 +289,48 @@ class Transcription:
                 # T - k w - tau >= 0 and tau + T + k w >= 0, over the rest torque
                 upper = (limit - k * v - tau) / self.scale
                 lower = (tau + limit + k * v) / self.scale
-                d_line = k[None, :, None] * dv
-                for val, der in ((upper, -(dtau + d_line)), (lower, dtau + d_line)):
-                    values.append(val[:, cols].ravel())
-                    rows.append((der / per_torque)[:, cols].reshape(-1, self.size) if jacobian
-                                else None)
+                d_line = (dtau + k[None, :, None] * dv) / per_torque if jacobian else None
+                add(upper[:, cols], -d_line[:, cols] if jacobian else None)
+                add(lower[:, cols], d_line[:, cols] if jacobian else None)
         lim = self.speed_limit
-        values += [((lim - v) / lim).ravel(), ((lim + v) / lim).ravel()]
-        rows += [(-dv / lim[None, :, None]).reshape(-1, self.size),
-                 (dv / lim[None, :, None]).reshape(-1, self.size)]
+        d_speed = dv / lim[None, :, None] if jacobian else None
+        add((lim - v) / lim, -d_speed if jacobian else None)
+        add((lim + v) / lim, d_speed)
         if len(self.iq):
             span = self.q_upper - self.q_lower
-            qi, dqi = q[:, self.iq], dq[:, self.iq] / span[None, :, None]
-            values += [((self.q_upper - qi) / span).ravel(), ((qi - self.q_lower) / span).ravel()]
-            rows += [(-dqi).reshape(-1, self.size), dqi.reshape(-1, self.size)]
+            qi = q[:, self.iq]
+            d_position = dq[:, self.iq] / span[None, :, None] if jacobian else None
+            add((self.q_upper - qi) / span, -d_position if jacobian else None)
+            add((qi - self.q_lower) / span, d_position)
         if len(self.thermal):
             j, w, limit = self.thermal, self.weights, self.heat_limit
             for tau, dtau in (loaded, unloaded):
                 heat = (w[:, None] * tau[:, j] ** 2).sum(axis=0)
-                dheat = 2 * np.einsum("i,ij,ijx->jx", w, tau[:, j], dtau[:, j])
-                values.append(1 - heat / limit)
-                rows.append(-dheat / limit[:, None])
-        out = (np.concatenate(values) - BACKOFF - self.reserve * self._reserved,
+                add(1 - heat / limit, -2 * np.einsum("i,ij,ijx->jx", w, tau[:, j], dtau[:, j])
+                    / limit[:, None] if jacobian else None)
+        out = (np.concatenate(values) - self.backoff - self.reserves,
                np.vstack(rows) if jacobian else None)
         self._cache = (key, out)
         return out
 
     @cached_property
-    def _reserved(self) -> np.ndarray:
-        """1 on the torque and speed rows (those the reserve applies to), else 0."""
+    def reserves(self) -> np.ndarray:
+        """Each row's reserve (normalized): ``reserve`` on the torque and speed rows; on the
+        position rows ``reserve`` of the joint's range, or less where an end point of the motion
+        is nearer its limit (the end points are fixed); 0 on the thermal rows."""
         kinds = self.kinds()
-        return np.array([k.endswith(("torque_peak", "torque_line")) or k == "speed"
-                         for k in kinds], float)
+        out = np.where([k.endswith(("torque_peak", "torque_line")) or k == "speed"
+                        for k in kinds], self.reserve, 0.0)
+        if len(self.iq):
+            span = self.q_upper - self.q_lower
+            ends = np.array([self.motion.q0[self.iq], self.motion.qf[self.iq]])
+            room = np.array([(self.q_upper - ends.max(0)) / span, (ends.min(0) - self.q_lower)
+                             / span]) - 2 * self.backoff
+            K = len(self.t)
+            first = int(np.flatnonzero(kinds == "position")[0])
+            out[first:first + 2 * K * len(self.iq)] = np.concatenate(
+                [np.tile(np.clip(room[side], 0.0, self.reserve), K) for side in (0, 1)])
+        return out
 
     @cached_property
     def row_samples(self) -> np.ndarray:
@@ -313,15 +339,21 @@ class Transcription:
                                for b in self.blocks])
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
-        return self.evaluate(x, jacobian=False)[0]
+        """The rows of the working set (:attr:`working`; all rows when None) at ``x``."""
+        g = self.evaluate(x, jacobian=False)[0]
+        return g if self.working is None else g[self.working]
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        return self.evaluate(x)[1]
+        J = self.evaluate(x)[1]
+        return J if self.working is None else J[self.working]
 
     def effort(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """The mean squared use of the torque and speed limits over the motion at the mass of
         ``x``: (1/T) integral of sum_j (tau_j / rest torque_j)^2 + (w_j / speed limit_j)^2 dt
         (trapezoidal rule on the samples), and its gradient with respect to x."""
+        key = np.asarray(x, float).tobytes()
+        if self._effort_cache is not None and self._effort_cache[0] == key:
+            return self._effort_cache[1]
         q, v, a = self.trajectory(x)
         tau, dtau = self._torques(q, v, a, float(x[-1]))
         B1, T, w = self.basis[1], self.motion.duration, self.weights
@@ -329,47 +361,60 @@ class Transcription:
         value = float((w[:, None] * (use**2 + speed**2)).sum() / T)
         grad = 2 * np.einsum("i,ij,ijx->x", w, use / self.scale, dtau) / T
         grad[:-1] += 2 * np.einsum("i,ij,ik->jk", w, speed / self.speed_limit, B1).ravel() / T
+        self._effort_cache = (key, (value, grad))
         return value, grad
 
     def torques(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Motor torques tau_0 (no payload, friction in) and tau_1 (per kg) at the samples."""
         q, v, a = self.trajectory(x)
-        rnea = self._rnea(q, v, a)[0]
+        rnea = self._rnea(q, v, a, derivatives=False)[0]
         tau0 = rnea[0] + (self.motors.friction(v, self.smoothing) if self.motors.has_friction
                           else 0.0)
         return tau0, rnea[1] - rnea[0]
 
-    def _rnea(self, q, v, a):
-        """RNEA of the unloaded robot and of the robot with 1 kg, with their derivatives with
-        respect to q, v and a (M), at the samples; cached for the last motion."""
+    def _rnea(self, q, v, a, derivatives: bool = True):
+        """RNEA of the unloaded robot and of the robot with 1 kg (2, K, n) and, with
+        ``derivatives``, its derivatives with respect to q, v and a (M), each (2, K, n, n), at the
+        samples (None without); the last few motions are kept."""
         key = (q.tobytes(), v.tobytes(), a.tobytes())
-        if self._rnea_cache is not None and self._rnea_cache[0] == key:
-            return self._rnea_cache[1]
+        found = self._rnea_cache.get(key)
+        if found is not None and (found[1] is not None or not derivatives):
+            return found
         K, n = len(self.t), self.n
         rnea = np.zeros((2, K, n))
-        Dq, Dv, Da = (np.zeros((2, K, n, n)) for _ in range(3))
+        D = np.zeros((3, 2, K, n, n)) if derivatives else None
         for s, (model, data) in enumerate(zip(self.models, self.datas)):
             for k in range(K):
-                pin.computeRNEADerivatives(model, data, q[k], v[k], a[k])
-                rnea[s, k] = data.tau
-                Dq[s, k], Dv[s, k] = data.dtau_dq, data.dtau_dv
-                Da[s, k] = np.triu(data.M) + np.triu(data.M, 1).T  # some versions fill the upper
-        self._rnea_cache = (key, (rnea, Dq, Dv, Da))
-        return rnea, Dq, Dv, Da
+                if derivatives:
+                    pin.computeRNEADerivatives(model, data, q[k], v[k], a[k])
+                    rnea[s, k] = data.tau
+                    D[0, s, k], D[1, s, k], D[2, s, k] = data.dtau_dq, data.dtau_dv, data.M
+                else:
+                    rnea[s, k] = pin.rnea(model, data, q[k], v[k], a[k])
+        if derivatives:  # some versions fill M's upper triangle only
+            D[2] = np.triu(D[2]) + np.swapaxes(np.triu(D[2], 1), -1, -2)
+        found = self._rnea_cache[key] = (rnea, D)
+        while len(self._rnea_cache) > RNEA_KEPT:
+            self._rnea_cache.pop(next(iter(self._rnea_cache)))
+        return found
 
-    def _torques(self, q, v, a, m: float, loaded: bool = True):
-        """Motor torque (K, n) at mass m and its derivative (K, n, size) along the motion; not
-        ``loaded``: m is a constant (the rows without payload), not the variable."""
+    def _torques(self, q, v, a, m: float, loaded: bool = True, jacobian: bool = True):
+        """Motor torque (K, n) at mass m and its derivative (K, n, size) along the motion (None
+        without ``jacobian``); not ``loaded``: m is a constant (the rows without payload), not
+        the variable."""
         K, n, nb = len(self.t), self.n, self.nb
-        B0, B1, B2 = self.basis
-        rnea, Dq, Dv, Da = self._rnea(q, v, a)
+        rnea, D = self._rnea(q, v, a, jacobian)
         weights = np.array([1.0 - m, m])
         tau = np.einsum("s,skj->kj", weights, rnea)
-        Dq, Dv, Da = (np.einsum("s,skjl->kjl", weights, D) for D in (Dq, Dv, Da))
         motors = self.motors
         if motors.has_friction:
+            tau = tau + motors.friction(v, self.smoothing)
+        if not jacobian:
+            return tau, None
+        B0, B1, B2 = self.basis
+        Dq, Dv, Da = (np.einsum("s,skjl->kjl", weights, d) for d in D)
+        if motors.has_friction:
             w_c = self.smoothing
-            tau = tau + motors.friction(v, w_c)
             slope = motors.viscous + motors.coulomb / w_c * (1 - np.tanh(v / w_c) ** 2)
             Dv = Dv + np.einsum("kj,jl->kjl", slope, np.eye(n))
         dtau = np.zeros((K, n, self.size))
@@ -383,7 +428,7 @@ class Transcription:
         """The largest m in [0, top] with every row met by the motion C; 0 when even m = 0
         fails. Each row is c0 + c1 m + c2 m^2 with c2 <= 0 (affine torque rows, constant speed,
         position and unloaded rows, a concave thermal row), read off at m = 0, 1, 2."""
-        g0, g1, g2 = (self.constraints(self.pack(C, m)) for m in (0.0, 1.0, 2.0))
+        g0, g1, g2 = (self.evaluate(self.pack(C, m), jacobian=False)[0] for m in (0.0, 1.0, 2.0))
         if g0.min() < FEASIBLE:
             return 0.0
         c0, c2 = g0 - FEASIBLE, (g2 - 2 * g1 + g0) / 2

@@ -34,6 +34,7 @@ from ..options import Mismatch, UnknownKey, conform, fields_of, parameters_of
 from ..sim.simulate import SimSettings, check_memory
 from ..task.base import base_motion
 from ..task.ik import Task, desired_trajectory
+from ..task.profile import SpeedProfile
 from ..task.trajectory import (
     SplinePath,
     TimingName,
@@ -69,7 +70,8 @@ class TaskSection:
     """``[task]``: what the payload frame does (see examples/cases/ur5_line.toml);
     ``orientation_tolerance`` (rad) weighs the joint errors when the orientation is held;
     ``relative``: ``points`` (or a square's ``upper_left``) are offsets (m) from the payload
-    frame's position at ``seed`` (which it then needs)."""
+    frame's position at ``seed`` (which it then needs); ``profile``: with ``timing =
+    "profile"``, [path fraction, speed] pairs (:class:`profile.SpeedProfile`)."""
 
     kind: TaskKind
     points: list[list[float]] | None = None
@@ -85,6 +87,7 @@ class TaskSection:
     base: BaseSection | None = None
     orientation_tolerance: float = ORIENTATION_TOLERANCE
     relative: bool = False
+    profile: list[list[float]] | None = None
 
 
 @dataclass(frozen=True)
@@ -300,6 +303,23 @@ def _motion(data: dict, folder: Path, source):
     robot = robot_from(data, folder, source)
     with _Where(source, "simulation"):
         sim = SimSettings(**data.get("simulation", {}))
+    spec_data, base_data, task = _task_parts(data, robot, sim, source)
+    with _Where(source, "task"):
+        desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
+        base = _base(base_data, task.duration, sim.dt / 2) if task.base else None
+    return robot, sim, spec_data, desired, base
+
+
+def task_of(data: dict, folder: Path, source=None):
+    """(robot, :class:`ik.Task`) of checked case-file data: the path with its timing law, as
+    :func:`build` solves it."""
+    source = source or folder
+    robot, sim = motion(data, folder, source)[:2]
+    return robot, _task_parts(data, robot, sim, source)[2]
+
+
+def _task_parts(data: dict, robot, sim: SimSettings, source):
+    """(task section, base section, Task) of checked case-file data on ``robot``."""
     spec_data = TaskSection(**{**data["task"], "base": None})
     base_data = BaseSection(**data["task"]["base"]) if "base" in data["task"] else None
     with _Where(source, "task"):
@@ -309,10 +329,7 @@ def _motion(data: dict, folder: Path, source):
         path = _path(spec_data, source)
         _unused_keys(spec_data, source)
         check_memory(robot, path.duration, sim)
-        task = _task(spec_data, base_data, path, robot, sim, source)
-        desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
-        base = _base(base_data, task.duration, sim.dt / 2) if task.base else None
-    return robot, sim, spec_data, desired, base
+        return spec_data, base_data, _task(spec_data, base_data, path, robot, sim, source)
 
 
 def build(data: dict, folder: Path, source=None) -> CaseFile:
@@ -361,7 +378,12 @@ def _path(t: TaskSection, source):
     if t.timing == "spline" and t.kind != "joint":
         raise CaseFileError(f"{source}: task.timing = 'spline' is for joint tasks (kind = "
                             f"'joint'), not '{t.kind}'; use quintic or trapezoid")
-    law = None if t.timing == "spline" else timing_law(t.timing)
+    if (t.timing == "profile") != (t.profile is not None):
+        raise CaseFileError(f"{source}: task.timing = 'profile' and task.profile go together "
+                            "(the profile lists [path fraction, speed] pairs); give both or "
+                            "neither")
+    law = None if t.timing == "spline" else (
+        SpeedProfile.of(t.profile) if t.timing == "profile" else timing_law(t.timing))
     if t.kind == "square":
         need("upper_left", "duration")
         return square(t.upper_left, t.side, t.duration, t.clockwise, law)
@@ -428,7 +450,7 @@ def _unused_keys(t: TaskSection, source) -> None:
     """A task key its kind does not read is an error (it would be silently ignored)."""
     for f in dataclasses.fields(t):
         if getattr(t, f.name) != f.default and f.name not in (*TASK_KEYS[t.kind], "kind",
-                                                               "timing", "base"):
+                                                               "timing", "base", "profile"):
             raise CaseFileError(f"{source}: task.{f.name} does not apply to a '{t.kind}' task "
                                 f"(it reads {', '.join(TASK_KEYS[t.kind])}); remove it")
 
@@ -450,3 +472,54 @@ def _task(t: TaskSection, b: BaseSection | None, path, robot, sim: SimSettings, 
 def _base(b: BaseSection, duration: float, step: float):
     """The prescribed base motion of a case file's [task.base], sampled every ``step`` s."""
     return base_motion(waypoints(b.points, b.durations), time_grid(duration, step), b.L0, b.theta0)
+
+
+# ============================================================================ writing a case
+
+
+def case_text(data: dict, folder: Path, name: str, head: str) -> str:
+    """The TOML text of case-file ``data`` (as read, relative paths from ``folder``) named
+    ``name``, its robot's files made absolute (so it runs from a result folder), under the
+    comment ``head`` (lines)."""
+    data = json.loads(json.dumps(data))  # a deep copy
+    robot = data["robot"]
+    urdf = robot["urdf"]
+    if urdf.endswith(".urdf") and not Path(urdf).is_absolute():
+        robot["urdf"] = str((Path(folder) / urdf).resolve())
+    if "package_dirs" in robot:
+        robot["package_dirs"] = [str((Path(folder) / p).resolve()) for p in robot["package_dirs"]]
+    data["name"] = name
+    return "".join(f"# {line}\n" for line in head.splitlines()) + toml_text(data)
+
+
+def toml_text(data: dict) -> str:
+    """A TOML document of ``data`` (tables of strings, numbers, booleans, arrays and tables)."""
+    lines: list[str] = []
+    _table(data, [], lines)
+    return "\n".join(lines).strip() + "\n"
+
+
+def _table(table: dict, where: list[str], lines: list[str]) -> None:
+    plain = {k: v for k, v in table.items() if not (isinstance(v, dict) and v)}
+    nested = {k: v for k, v in table.items() if isinstance(v, dict) and v}
+    if where and (plain or not nested):
+        lines += ["", f"[{'.'.join(_key(k) for k in where)}]"]
+    lines += [f"{_key(k)} = {_value(v)}" for k, v in plain.items()]
+    for key, value in nested.items():
+        _table(value, [*where, key], lines)
+
+
+def _key(key: str) -> str:
+    return key if key.replace("_", "").replace("-", "").isalnum() else json.dumps(key)
+
+
+def _value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_value(v)}" for k, v in value.items()) + "}"
+    return "[" + ", ".join(_value(v) for v in value) + "]"

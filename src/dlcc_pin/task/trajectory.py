@@ -100,7 +100,8 @@ class OutAndBack:
 
 MAX_SAMPLES = 10**8  # a time grid longer than this is an input error (800 MB of times alone)
 TIMING_LAWS = {"quintic": Quintic, "trapezoid": Trapezoid}
-TimingName = Literal["quintic", "trapezoid", "spline"]  # spline: joint tasks only (SplinePath)
+# spline: joint tasks only (SplinePath); profile: a speed along the path (profile.SpeedProfile)
+TimingName = Literal["quintic", "trapezoid", "spline", "profile"]
 PathTiming = Literal["per_segment", "perimeter"]
 
 

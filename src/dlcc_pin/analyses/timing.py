@@ -1,0 +1,301 @@
+"""The shortest time along a fixed path for a payload under closed-loop control: the path's
+time-optimal timing law with perfect tracking (:mod:`topp`), backed off until the closed loop
+holds, against the uniform scaling of the case's own law.
+
+1. The path: the case's task with its law replaced by a constant speed over 1 s (q, q_s = dq/ds
+   and q_ss at the path fractions s, from the case's own pose solver); the time-optimal timing
+   for the payload on a grid uniform in s, then again on the grid uniform in the time of that
+   first solution (dense where the path is slow, at the ends).
+2. That law (:class:`profile.SpeedProfile`) as the case's timing, at its time: its shortest
+   duration with perfect tracking on the case's own time grid, then the closed-loop search on
+   its duration (:func:`pareto.shortest_duration`: every run scales the law's time, i.e. the
+   path speed, uniformly) backs it off until every constraint holds.
+3. The same search on the case's own law (uniform scaling). The shorter of the two closed-loop
+   times is written as the case file ``shortest.toml``, which ``dlcc run`` reproduces.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DlccError, TaskError
+from ..files import config
+from ..provenance import provenance
+from ..task.ik import desired_trajectory
+from ..task.profile import SpeedProfile
+from ..task.trajectory import PiecewisePath
+from .pareto import ShortestDuration, shortest_duration
+from .timescale import TimeScaling, snap, task_duration
+from .topp import GRIDPOINTS, Parametrization, path_dynamics, time_optimal
+
+CASE_FILE = "shortest.toml"
+KEPT_SAMPLES = 400  # samples of the closed-loop run kept in the record for the figures
+
+
+def path_parametrization(data: dict, folder: Path, payload: float,
+                         gridpoints: int = GRIDPOINTS, reserve: float = 0.0):
+    """(the case, the time-optimal :class:`topp.Parametrization` of its path for ``payload``
+    kg, the path's :class:`topp.PathDynamics`, the case's own timing law) of checked case-file
+    ``data`` (module docstring, step 1)."""
+    case = config.build(data, folder).case
+    robot, task = config.task_of(data, folder)
+    path = task.path
+    if case.base is not None or len(robot.ip):
+        raise TaskError("the time-optimal timing does not move a prescribed base; drop "
+                        "[task.base] or use --timing uniform")
+    if case.contacts:
+        raise TaskError("the time-optimal timing does not model the ZMP; drop "
+                        "constraints.contacts or use --timing uniform")
+    if not isinstance(path, PiecewisePath):
+        raise TaskError("a spline timing is a motion, not a path with a timing law: the "
+                        "time-optimal timing needs a line, a polygon, waypoints or a joint task")
+    if path.timing == "per_segment" and len(path.durations) > 1:
+        raise TaskError(f"the path stops at each of its {len(path.durations) - 1} inner "
+                        "corners (one timing law per segment): the time-optimal timing is for "
+                        "one law over the path; give a line or a two-point task, or one case "
+                        "per segment")
+    if not (isinstance(gridpoints, int) and 10 <= gridpoints <= 100_000):
+        raise TaskError(f"gridpoints must be a whole number in [10, 100000], got {gridpoints}")
+    unit = replace(task, path=replace(path, law=SpeedProfile.uniform(),
+                                      durations=np.ones(len(path.durations)) / len(path.durations)))
+
+    def solve(s: np.ndarray):
+        d = desired_trajectory(robot, unit, s)
+        dynamics = path_dynamics(robot, case.payload(1.0), s, d.q, d.v, d.a)
+        return time_optimal(dynamics, robot.motors, robot.ic, payload, reserve,
+                            robot.controlled), dynamics
+
+    first, dynamics = solve(np.linspace(0.0, 1.0, gridpoints + 1))
+    if not first.feasible:
+        return case, first, dynamics, path.law
+    s = first.law()(np.linspace(0.0, 1.0, gridpoints + 1))[0]
+    s[0], s[-1] = 0.0, 1.0
+    second, dynamics = solve(np.unique(s))
+    second.wall_s += first.wall_s
+    return case, second, dynamics, path.law
+
+
+def with_law(data: dict, law: SpeedProfile, duration: float) -> dict:
+    """Case-file ``data`` with the timing law ``law`` over ``duration`` s."""
+    out = copy.deepcopy(data)
+    task = out["task"]
+    task["timing"], task["profile"] = "profile", law.points()
+    if task.get("duration") is not None:
+        task["duration"] = duration
+    else:
+        task["durations"] = [duration]
+    return config.checked(out, "the time-optimal timing")
+
+
+@dataclass
+class OptimalTiming:
+    """The shortest closed-loop time of a path for a payload (module docstring).
+
+    Attributes:
+        record: everything the figures and the summary show (:meth:`as_dict`).
+        law_data: the case-file data of the shorter timing (None when nothing carries it),
+            written as ``shortest.toml``.
+        parametrization, closed, uniform: the open-loop optimum and the two closed-loop
+            searches (the time-optimal law's, the case's own law's), when computed here.
+    """
+
+    record: dict
+    law_data: dict | None = field(default=None, repr=False)
+    source: Path | None = None  # the folder the case file's relative paths start from
+    parametrization: Parametrization | None = field(default=None, repr=False)
+    closed: ShortestDuration | None = field(default=None, repr=False)
+    uniform: ShortestDuration | None = field(default=None, repr=False)
+
+    def as_dict(self) -> dict:
+        return self.record
+
+    @property
+    def duration(self) -> float:
+        """The shortest closed-loop time found (s): the better of the two laws."""
+        r = self.record
+        return min(r["closed_loop"]["duration_s"], r["uniform"]["duration_s"])
+
+    def summary(self) -> str:
+        r = self.record
+        ol, cl, un = r["open_loop"], r["closed_loop"], r["uniform"]
+        head = f"{r['payload_kg']:g} kg along {r['case']}'s path, the time-optimal timing:"
+        if not math.isfinite(ol["topp_s"]):
+            return f"{head} none carries it ({ol['binding']['reason']})"
+        lines = [f"{head} {_time(cl)} in closed loop (TOPP-RA open loop {ol['topp_s']:.3f} s "
+                 f"on {ol['gridpoints']} gridpoints, {ol['wall_s']:.2f} s; the law with perfect "
+                 f"tracking on the control grid {ol['law_s']:.3f} s; active: "
+                 + ", ".join(f"{k} {v:.0%}" for k, v in list(ol["active"].items())[:3]) + ")",
+                 f"  the case's own law scaled uniformly: {_time(un)} in closed loop (open loop "
+                 f"{un['open_loop']['duration_s']:.3f} s)"]
+        if math.isfinite(cl["duration_s"]) and math.isfinite(un["duration_s"]):
+            lines.append(f"  time-optimal / uniform: {r['ratio']:.3f} in closed loop, "
+                         f"{ol['topp_s'] / un['open_loop']['duration_s']:.3f} open loop; the "
+                         f"closed loop keeps {r['kept']:.0%} of the open-loop optimum's speed")
+        written = r.get("case_file")
+        if written:
+            lines.append(f"  {written['file']}: the {written['law']} at {written['duration_s']:.3f}"
+                         " s (dlcc run reproduces it)" + ("" if written["law"] == "time-optimal law"
+                                                        else "; it is the faster in closed loop"))
+        return "\n".join(lines)
+
+    # ------------------------------------------------------------------------------ files
+    def save(self, folder: str | Path) -> list[Path]:
+        """``timing.json``, ``figures/timing_speed.png``, ``figures/timing_torque.png`` and the
+        case file of the shorter timing in ``folder``."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from ..files.results import write_text
+        from ..provenance import dumps
+        from ..report.plots import save
+
+        folder = Path(folder)
+        (folder / "figures").mkdir(parents=True, exist_ok=True)
+        out = [write_text(folder / "timing.json", dumps(self.record))]
+        if self.law_data is not None:
+            r = self.record
+            head = (f"The shortest closed-loop time of {r['case']}'s path for {r['payload_kg']:g}"
+                    f" kg: the {r['case_file']['law']} at {r['case_file']['duration_s']:.3f} s "
+                    "(dlcc pareto --timing optimal).\nRerun it with: dlcc run "
+                    f"{CASE_FILE} --out OUT (the payload is searched: it carries at least "
+                    f"{r['payload_kg']:g} kg)")
+            out.append(write_text(folder / CASE_FILE, config.case_text(
+                self.law_data, self.source, f"{r['case']}_shortest", head)))
+        if math.isfinite(self.record["open_loop"]["topp_s"]):
+            out += [save(self.plot("speed"), folder / "figures" / "timing_speed.png"),
+                    save(self.plot("torque"), folder / "figures" / "timing_torque.png")]
+        return out
+
+    @classmethod
+    def load(cls, folder: str | Path) -> OptimalTiming:
+        """The result :meth:`save` wrote in ``folder`` (its record: figures and summary)."""
+        path = Path(folder) / "timing.json"
+        try:
+            return cls(json.loads(path.read_text()))
+        except (OSError, ValueError) as exc:
+            raise DlccError(f"{path}: not a time-optimal timing record ({exc})") from None
+
+    def plot(self, what: str = "speed", *, ax=None):
+        """``speed``: path speed along the path (:func:`figures.path_speed`); ``torque``: the
+        motors' torque use along it (:func:`figures.path_torque_use`)."""
+        from .figures import path_speed, path_torque_use
+
+        if what == "speed":
+            return path_speed(self.record, ax=ax)
+        if what == "torque":
+            return path_torque_use(self.record, ax=ax)
+        raise ValueError(f"OptimalTiming.plot draws 'speed' or 'torque', not {what!r}")
+
+
+def _time(search: dict) -> str:
+    if not math.isfinite(search["duration_s"]):
+        return f"none ({search['reason']})"
+    return (f"{search['duration_s']:.3f} s (fails at {search['infeasible_below_s']:.3f} s: "
+            f"{search['binding']['constraint']}"
+            + (f" on {search['binding']['joint']}" if search["binding"]["joint"] else "") + ")")
+
+
+def optimal_timing(data: dict, folder: str | Path, payload: float, tol_time: float | None = None,
+                   gridpoints: int = GRIDPOINTS, progress=None) -> OptimalTiming:
+    """The shortest closed-loop time of checked case-file ``data``'s path (paths relative to
+    ``folder``) for ``payload`` kg, with the time-optimal law and with the case's own law scaled
+    (module docstring). ``tol_time`` (s): both searches' tolerance (default 1 % of the
+    open-loop optimum, at least the control period). ``progress``: ``stage(text)`` per step."""
+    began = time.perf_counter()
+    folder = Path(folder)
+    say = getattr(progress, "stage", lambda text: None)
+    case, p, dynamics, own_law = path_parametrization(data, folder, payload, gridpoints)
+    step = case.sim.control_period
+    record = {"case": data.get("name", "case"), "payload_kg": float(payload),
+              "duration_s": task_duration(data), "control_period_s": step,
+              "open_loop": {"topp_s": p.duration, "solver": "TOPP-RA (reachability analysis, "
+                            "dlcc_pin.analyses.topp)", "gridpoints": len(p.s),
+                            "wall_s": p.wall_s, "active": p.active,
+                            "binding": p.binding.as_dict()},
+              "provenance": provenance(case.robot)}
+    closed = law = None
+    if p.feasible:
+        law = p.law()
+        law_data = with_law(data, law, snap(p.duration, step, up=True))
+        law_ol = TimeScaling(config.build(law_data, folder).case).duration_bound(payload)
+        record["open_loop"] |= {"law_s": law_ol.duration, "law_binding": law_ol.binding.as_dict()}
+        tol = tol_time if tol_time is not None else max(step, 0.01 * law_ol.duration)
+        say(f"  time-optimal law: {p.duration:.4f} s open loop (TOPP-RA), {law_ol.duration:.4f} "
+            "s on the control grid; its closed loop:")
+        closed = shortest_duration(law_data, folder, payload, tol, progress=progress)
+        record["closed_loop"] = closed.as_dict()
+    else:
+        say(f"  the time-optimal timing: {p.binding.reason}")
+        tol = tol_time if tol_time is not None else 0.01
+        record["closed_loop"] = {"duration_s": math.inf, "reason": p.binding.reason}
+    say("  the case's own law, scaled uniformly:")
+    uniform = shortest_duration(data, folder, payload, max(tol, step), progress=progress)
+    record |= {"uniform": uniform.as_dict(), "tol_s": tol}
+    written = None
+    if closed is not None:
+        record["ratio"] = closed.duration / uniform.duration
+        record["kept"] = p.duration / closed.duration
+        record["profiles"] = _profiles(p, law, closed, uniform, own_law)
+        record["torque_use"] = _torque_use(p, dynamics, case, closed, law)
+        optimal = closed.duration <= uniform.duration
+        best = closed if optimal else uniform
+        if math.isfinite(best.duration):
+            written = with_law(data, law, best.duration) if optimal else _scaled(data,
+                                                                                  best.duration)
+            record["case_file"] = {"file": CASE_FILE, "duration_s": best.duration,
+                                   "law": "time-optimal law" if optimal else "case's own law"}
+    record["wall_s"] = time.perf_counter() - began
+    return OptimalTiming(record, written, folder, p, closed, uniform)
+
+
+def _scaled(data: dict, duration: float) -> dict:
+    from .timescale import scaled_data
+
+    return config.checked(scaled_data(data, duration), "the uniform scaling")
+
+
+def _profiles(p: Parametrization, law: SpeedProfile, closed: ShortestDuration,
+              uniform: ShortestDuration, own_law) -> dict:
+    """Path speed (1/s) along the path: the maximum velocity curve, the open-loop optimum, the
+    time-optimal law at its closed-loop time and the case's own law at its closed-loop time."""
+    out = {"s": p.s.tolist(), "limit": p.limit.tolist(), "open_loop": p.speed.tolist()}
+    if math.isfinite(closed.duration):
+        out["closed_loop"] = (law.rates / closed.duration).tolist()
+    if math.isfinite(uniform.duration):
+        s, rate, _ = own_law(np.linspace(0.0, 1.0, KEPT_SAMPLES + 1))
+        out["uniform_s"], out["uniform"] = s.tolist(), (rate / uniform.duration).tolist()
+    return out
+
+
+def _torque_use(p: Parametrization, dynamics, case, closed: ShortestDuration,
+                law: SpeedProfile) -> dict:
+    """Each motor's torque over its envelope limit on its side along the path: the open-loop
+    optimum (perfect tracking, at the gridpoints) and the closed-loop run at the feasible time."""
+    robot = case.robot
+    a, b, c = dynamics.at(p.mass)
+    u = np.r_[p.acceleration, 0.0]
+    w = dynamics.q_s[:, robot.ic] * p.speed[:, None]
+    tau = a * u[:, None] + b * (p.speed**2)[:, None] + c
+    if robot.motors.has_friction:
+        tau = tau + robot.motors.friction(w, robot.friction_smoothing(case.sim.dt))
+    lower, upper = robot.motors.bounds(w)
+    out = {"joints": list(robot.controlled), "s": p.s.tolist(),
+           "open_loop": _use(tau, lower, upper).tolist()}
+    run = getattr(closed.at_duration, "result", None)
+    if run is not None:
+        keep = slice(None, None, max(1, len(run.t) // KEPT_SAMPLES))
+        s = law(run.t[keep] / closed.duration)[0]
+        out["closed_loop_s"] = s.tolist()
+        out["closed_loop"] = _use(run.tau[keep], run.lower[keep], run.upper[keep]).tolist()
+    return out
+
+
+def _use(tau, lower, upper) -> np.ndarray:
+    return np.where(tau >= 0, tau / np.maximum(upper, 1e-12), tau / np.maximum(-lower, 1e-12))
