@@ -102,6 +102,45 @@ def study(data) -> list[str]:
     return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
 
 
+def optimize(data) -> list[str]:
+    lines = ["`dlcc optimize CASE` at its defaults, this tree against "
+             f"{data['baseline']} (its base on main) one right after the other; the written "
+             "motion (optimized.toml) rerun with `dlcc run` (`benchmarks/optimize.py`):", "",
+             "| case | before (s) | after (s) | speed-up | own motion (kg) | written before (kg) | "
+             "written after (kg) | rerun (kg) | written |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['case']} | {r['before_s']:.0f} | {r['after_s']:.0f} | "
+                     f"{r['speed_up']:.2f}x | {r['own_kg']:.3f} | {r['before_written_kg']:.3f} | "
+                     f"{r['after_written_kg']:.3f} | {r['after_rerun_kg']:.3f} | "
+                     f"{r['after_chosen']} |")
+    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+
+
+def topp(data) -> list[str]:
+    lines = ["The time-optimal timing along the UR5 line with 10 kg: this project's TOPP-RA "
+             "against the toppra package on the same 401 gridpoints; each law's own shortest "
+             "duration with perfect tracking on the case's 1 ms grid checks it "
+             "(`benchmarks/topp.py`):", "",
+             "| envelope | solver | TOPP time (s) | its law on the time grid (s) | wall (s) |",
+             "|---|---|---|---|---|"]
+    for r in data["toppra"]:
+        if "topp_s" in r:
+            lines.append(f"| {r['envelope']} | {r['solver']} | {r['topp_s']:.4f} | "
+                         f"{r['law_on_grid_s']:.4f} | {r['wall_s']:.3f} |")
+    lines += ["", "`dlcc pareto CASE --payload M --timing optimal`, then `dlcc run` of the written "
+              "shortest.toml and of the same timing 3 % faster:", "",
+              "| case | M (kg) | TOPP-RA open loop (s) | closed loop (s) | fails at (s) | uniform "
+              "scaling, closed loop (s) | time-optimal / uniform | share of the open-loop speed "
+              "kept | dlcc run at it (kg) | 3 % faster (kg) |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in data["closed_loop"]:
+        lines.append(f"| {r['case']} | {r['payload_kg']:g} | {r['topp_open_loop_s']:.3f} | "
+                     f"{r['closed_loop_s']:.3f} | {r['fails_below_s']:.3f} | "
+                     f"{r['uniform_s']:.3f} | {r['ratio']:.3f} | {r['kept']:.0%} | "
+                     f"{r['run_at_kg']:.3f} | {r['run_3pct_faster_kg']:.3f} |")
+    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+
+
 def _threads(by_setting: dict) -> str:
     """The BLAS threading of the scripts, e.g. ``1 (controllers), OpenBLAS default (the rest)``."""
     if len(by_setting) == 1:
@@ -112,7 +151,8 @@ def _threads(by_setting: dict) -> str:
 def main():
     parts, machine, threads = [], None, {}
     for name, render in (("controllers", controllers), ("simulation", simulation),
-                         ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study)):
+                         ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study),
+                         ("optimize", optimize), ("topp", topp)):
         data = load(name)
         if data:
             machine = machine or data["machine"]

@@ -110,3 +110,65 @@ def iiwa_urdf() -> str:
                  f'link="l7"/><child link="flange"/><origin xyz="0 0 {IIWA_FLANGE}"/></joint>'
                  "</robot>")
     return "".join(parts)
+
+
+# Case files on them (``urdf``: the file written from the functions above, beside the case):
+# a 1 s line with the orientation held and inverse-dynamics feedforward. The Puma carries the
+# paper's Table 3 DC motors (its 6R arm's), the iiwa its box motors.
+PUMA_LINE = """name = "puma_line"
+[robot]
+urdf = "{urdf}"
+payload_frame = "flange"
+[robot.motors]
+j1 = [114.0, 1.32]
+j2 = [98.0, 4.19]
+j3 = [382.2, 0.73]
+j4 = [19.0, 450.29]
+j5 = [40.4, 9.01]
+j6 = [40.4, 9.01]
+[task]
+kind = "line"
+points = [[0.5, -0.1, 0.55], [0.5, 0.1, 0.35]]
+duration = 1.0
+orientation = "hold"
+seed = [0.0, 0.785, -3.14, 0.0, 0.785, 0.0]
+[controller]
+feedforward = "inverse_dynamics"
+r_scale = 100.0
+[constraints]
+delta = 0.01
+[search]
+tol = 0.05
+"""
+IIWA_LINE = """name = "iiwa_line"
+[robot]
+urdf = "{urdf}"
+payload_frame = "flange"
+[task]
+kind = "line"
+points = [[0.6, -0.1, 0.3], [0.55, 0.2, 0.6]]
+duration = 1.0
+orientation = "hold"
+seed = [0.0, 0.6, 0.0, -1.4, 0.0, 0.9, 0.0]
+[controller]
+feedforward = "inverse_dynamics"
+[constraints]
+delta = 0.01
+[search]
+tol = 0.05
+"""
+
+
+def write_cases(folder) -> dict:
+    """Both URDFs and their line cases in ``folder``: {case name: case file path}."""
+    from pathlib import Path
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for name, urdf, text in (("puma_line", puma560_urdf(consistent_inertia=True), PUMA_LINE),
+                             ("iiwa_line", iiwa_urdf(), IIWA_LINE)):
+        (folder / f"{name}.urdf").write_text(urdf)
+        out[name] = folder / f"{name}.toml"
+        out[name].write_text(text.format(urdf=f"{name}.urdf"))
+    return out

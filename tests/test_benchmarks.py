@@ -53,7 +53,8 @@ def test_the_study_benchmark_reads_its_studies(bench):
     assert [len(s.points()) for s in studies.values()] == [9, 10]
 
 
-@pytest.mark.parametrize("name", ["controllers", "simulation", "dlcc", "scaling", "cli", "study"])
+@pytest.mark.parametrize("name", ["controllers", "simulation", "dlcc", "scaling", "cli", "study",
+                                  "optimize", "topp"])
 def test_the_report_renders_each_stored_result(bench, name):
     path = BENCHMARKS / "results" / f"{name}.json"
     if not path.exists():

@@ -172,3 +172,144 @@ def test_pareto_command_end_to_end(lift, capsys):
     assert main(["pareto", str(folder / "case.toml"), "--out", str(out), "--payload", "1",
                  "--tol-time", "1e-4", "--scales", "1", "--workers", "1"]) == 2
     assert "control period" in capsys.readouterr().err
+
+
+# ====================================================================== the time-optimal law
+
+
+def turn_case(tmp_path, motor: str, angle: float = 1.2) -> dict:
+    """The one-link arm turned about a vertical axis (no gravity torque) through ``angle`` rad,
+    as checked case-file data in ``tmp_path`` with the motor table ``motor``."""
+    (tmp_path / "turn.urdf").write_text(one_link_urdf().replace('axis xyz="0 1 0"',
+                                                                'axis xyz="0 0 1"'))
+    (tmp_path / "turn.toml").write_text(one_link_case_toml(
+        name="turn", urdf="turn.urdf", points=f"[[0.0], [{angle}]]",
+        extra=f"[robot.motors.shoulder]\n{motor}"))
+    return config.load_toml(tmp_path / "turn.toml")
+
+
+def inertia_of(data, folder) -> float:
+    case = config.build(data, folder).case
+    return float(case.robot.mass_matrix(case.desired.q[0])[0, 0])
+
+
+@pytest.mark.parametrize("motor, closed_form", [
+    # box, no speed limit: bang-bang, T = 2 sqrt(angle I / T_max)
+    ('envelope = "box"\neffort = 8.0\nvelocity = 1e6',
+     lambda inertia: 2 * math.sqrt(1.2 * inertia / 8.0)),
+    # box with a speed limit reached: accelerate, cruise at 3 rad/s, brake
+    ('envelope = "box"\neffort = 8.0\nvelocity = 3.0',
+     lambda inertia: 1.2 / 3.0 + 3.0 * inertia / 8.0),
+])
+def test_time_optimal_timing_of_a_turn_is_the_closed_form_bang_bang(tmp_path, motor, closed_form):
+    from dlcc_pin.analyses.timing import path_parametrization
+
+    data = turn_case(tmp_path, motor)
+    _, p, _, _ = path_parametrization(data, tmp_path, 0.0)
+    expected = closed_form(inertia_of(data, tmp_path))
+    assert p.duration == pytest.approx(expected, rel=2e-3)
+    assert p.duration >= expected * (1 - 1e-9) or p.duration == pytest.approx(expected, rel=1e-4)
+
+
+def test_time_optimal_timing_on_a_dc_line_is_its_exponential_bang_bang(tmp_path):
+    """A DC motor (stall 8 N m, no-load 4 rad/s): the torque falls with speed, so the turn
+    accelerates on the upper line (I w' = T_s - k w) and brakes on the lower one
+    (I w' = -T_s - k w); both in closed form, the switch where their angles add up."""
+    from scipy.optimize import brentq
+
+    from dlcc_pin.analyses.timing import path_parametrization
+
+    stall, no_load, angle = 8.0, 4.0, 1.2
+    data = turn_case(tmp_path, f'envelope = "dc"\nstall_torque = {stall}\n'
+                     f'no_load_speed = {no_load}', angle)
+    tau = inertia_of(data, tmp_path) / (stall / no_load)  # the mechanical time constant
+
+    def braking(w1):  # time and angle from w1 to rest on the lower line
+        t = tau * math.log((w1 + no_load) / no_load)
+        return t, tau * w1 - no_load * t
+
+    def short(t1):  # the angle left over after accelerating for t1 and braking
+        w1 = no_load * (1 - math.exp(-t1 / tau))
+        return no_load * (t1 - tau * (1 - math.exp(-t1 / tau))) + braking(w1)[1] - angle
+
+    t1 = brentq(short, 1e-6, 10.0, xtol=1e-14)
+    expected = t1 + braking(no_load * (1 - math.exp(-t1 / tau)))[0]
+    _, p, _, _ = path_parametrization(data, tmp_path, 0.0)
+    assert p.duration == pytest.approx(expected, rel=2e-3)
+    assert p.active["torque on shoulder"] > 0.99  # the rest: the switch from one line to the other
+
+
+def test_a_payload_the_end_pose_cannot_hold_has_no_timing(lift):
+    from dlcc_pin.analyses.timing import path_parametrization
+
+    folder, data = lift
+    hold = 20.0 / (9.81 * 0.5) - 1.0  # 20 N m holds the 2 kg link (lever 0.25 m) and this at 0.5 m
+    _, p, _, _ = path_parametrization(data, folder, hold + 0.5)
+    assert not p.feasible and "cannot hold the path's end pose" in p.binding.reason
+    assert path_parametrization(data, folder, hold - 0.5)[1].feasible
+
+
+def test_speed_profile_of_a_bang_bang_is_the_two_parabolas():
+    """Speeds sqrt(2 a s) up to the middle and sqrt(2 a (1 - s)) after: the law is
+    s = 2 tau^2, then 1 - 2 (1 - tau)^2 (constant path acceleration +-4 in tau)."""
+    from dlcc_pin.task.profile import SpeedProfile
+
+    s = np.linspace(0.0, 1.0, 41)
+    law = SpeedProfile(s, np.sqrt(np.minimum(s, 1 - s)))
+    tau = np.linspace(0.0, 1.0, 1001)
+    got, rate, acc = law(tau)
+    first = tau < 0.5
+    assert np.allclose(got, np.where(first, 2 * tau**2, 1 - 2 * (1 - tau) ** 2), atol=1e-12)
+    assert np.allclose(rate, np.where(first, 4 * tau, 4 * (1 - tau)), atol=1e-9)
+    assert np.allclose(acc[tau != 0.5], np.where(first, 4.0, -4.0)[tau != 0.5])
+    assert law(np.array([-0.1, 1.1]))[1].tolist() == [0.0, 0.0]  # at rest outside
+
+
+@pytest.mark.parametrize("points, message", [
+    ([[0.0, 0.0], [0.5, 1.0], [0.4, 1.0], [1.0, 0.0]], "rise from 0 to 1"),
+    ([[0.0, 0.0], [0.5, 0.0], [1.0, 0.0]], "cannot stop between"),
+    ([[0.0, 0.0], [0.5, -1.0], [1.0, 0.0]], "must be >= 0"),
+    ([[0.0, 1.0, 2.0]], "pairs"),
+])
+def test_a_bad_speed_profile_is_refused_by_name(lift, points, message):
+    from dlcc_pin.errors import CaseFileError
+
+    folder, data = lift
+    data["task"] |= {"timing": "profile", "profile": points}
+    with pytest.raises(CaseFileError, match=message):
+        config.build(config.checked(data, "test"), folder)
+    data["task"].pop("profile")
+    with pytest.raises(CaseFileError, match="go together"):
+        config.build(config.checked(data, "test"), folder)
+
+
+def test_pareto_timing_optimal_end_to_end(lift, capsys):
+    """The one-link lift carrying 1 kg: the time-optimal law's shortest closed-loop time holds
+    when dlcc run reruns shortest.toml and fails 3 % faster; it is no longer than the uniform
+    scaling's; the open-loop optimum is below both."""
+    folder, _ = lift
+    out = folder / "out"
+    assert main(["pareto", str(folder / "case.toml"), "--out", str(out), "--scales", "1",
+                 "--payload", "1.0", "--timing", "optimal", "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "the time-optimal timing" in printed and "TOPP-RA open loop" in printed
+    result = out / "one_link_pareto"
+    record = json.loads((result / "timing.json").read_text())
+    cl, un, ol = record["closed_loop"], record["uniform"], record["open_loop"]
+    assert ol["topp_s"] <= ol["law_s"] * (1 + 1e-9) and ol["law_s"] <= cl["duration_s"]
+    assert cl["duration_s"] <= un["duration_s"] and ol["topp_s"] < un["open_loop"]["duration_s"]
+    assert cl["duration_s"] - cl["infeasible_below_s"] <= 0.03 * cl["duration_s"]
+    assert record["case_file"]["law"] == "time-optimal law"
+    for name in ("timing_speed.png", "timing_torque.png"):
+        assert (result / "figures" / name).stat().st_size > 10_000
+    written = config.load_toml(result / "shortest.toml")
+    assert written["task"]["timing"] == "profile"
+    assert main(["run", str(result / "shortest.toml"), "--out", str(out), "--figures",
+                 "none"]) == 0
+    rerun = json.loads((out / "one_link_shortest" / "dlcc.json").read_text())
+    assert rerun["dlcc_kg"] >= 1.0
+    faster = config.checked(scaled_data(written, snap(0.97 * cl["duration_s"], 2e-3)), "test")
+    assert not run(config.build(faster, result).case, 1.0).feasible
+    assert main(["pareto", str(folder / "case.toml"), "--out", str(out), "--timing",
+                 "optimal"]) == 2
+    assert "--timing optimal needs --payload" in capsys.readouterr().err

@@ -202,9 +202,10 @@ def path_speed(record: dict, *, ax=None):
                 label=f"the case's own law scaled uniformly, closed loop: {un['duration_s']:.3f} s")
         shown.append(np.asarray(p["uniform"]))
     top = 1.25 * max(float(x.max()) for x in shown)
-    limit = np.minimum(np.asarray(p["limit"], float), 2 * top)
-    ax.plot(s, limit, color="0.45", lw=0.9, ls=":", label="the largest speed any timing has "
-            "at s (perfect tracking)")
+    limit = np.asarray(p["limit"], float)
+    above = " (above this plot everywhere)" if (limit[1:-1] > top).all() else ""
+    ax.plot(s, np.minimum(limit, 2 * top), color="0.45", lw=0.9, ls=":", label="the largest "
+            f"speed any timing has at s (perfect tracking){above}")
     ax.set(xlabel="path fraction s", ylabel="path speed ds/dt (1/s)", xlim=(0, 1),
            ylim=(0, top))
     ax.set_title(label(f"{record['case']}: {record['payload_kg']:g} kg, path speed along the "

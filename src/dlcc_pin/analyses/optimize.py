@@ -206,23 +206,22 @@ def _refined(case, tr: Transcription, fine: Transcription, C, solve, refinements
 RESERVE = 0.05  # the share of every limit an optimized motion leaves to the feedback by default
 EFFORT_FTOL = 1e-6  # the least-effort polish stops when the mean squared use gains less than this
 EFFORT_BACKOFF = 1e-5  # its rows' margin beyond the reserve: above SLSQP's tolerance there
-WORKING = 0.25  # rows farther than this (normalized margin) from binding wait outside the QP
+WORKING = 0.5  # rows farther than this (normalized margin) from binding wait outside the QP
 WORKING_ROUNDS = 4  # solves per call that may bring rows from outside the working set in
 
 
 def _slsqp(tr: Transcription, x0: np.ndarray, objective, gradient, mass_bounds, max_iter: int,
            ftol: float):
     """scipy's SLSQP on the program's working set: the rows within ``WORKING`` of binding at the
-    start; when the solution breaks a row left out, the rows near binding there join and it is
-    solved again from that point. The result's ``nit``, ``nfev`` and ``multipliers`` (one per
+    start. When the solution breaks a row left out, the rows near binding there join and it is
+    solved again from the start. The result's ``nit``, ``nfev`` and ``multipliers`` (one per
     row of the whole program, 0 off the working set) cover every solve."""
-    x, working, spent = np.asarray(x0, float), np.zeros(0, int), np.zeros(2, int)
+    x0 = np.asarray(x0, float)
+    working, spent = np.flatnonzero(tr.evaluate(x0, jacobian=False)[0] <= WORKING), np.zeros(2, int)
     for _ in range(WORKING_ROUNDS):
-        g = tr.evaluate(x, jacobian=False)[0]
-        working = np.union1d(working, np.flatnonzero(g <= WORKING))
         tr.working = working
         try:
-            out = minimize(objective, x, jac=gradient, method="SLSQP",
+            out = minimize(objective, x0, jac=gradient, method="SLSQP",
                            bounds=[(None, None)] * (tr.size - 1) + [mass_bounds],
                            constraints=[{"type": "ineq", "fun": tr.constraints,
                                          "jac": tr.jacobian}],
@@ -231,10 +230,10 @@ def _slsqp(tr: Transcription, x0: np.ndarray, objective, gradient, mass_bounds, 
             tr.working = None
         spent += (out.nit, out.nfev)
         g = tr.evaluate(out.x, jacobian=False)[0]
-        outside = np.setdiff1d(np.arange(len(g)), working)
-        x = out.x
-        if not (g[outside] < FEASIBLE).any():
+        broken = np.setdiff1d(np.flatnonzero(g < FEASIBLE), working)
+        if not len(broken):
             break
+        working = np.union1d(working, np.flatnonzero(g <= WORKING))
     out.nit, out.nfev = int(spent[0]), int(spent[1])
     multipliers = getattr(out, "multipliers", None)
     if multipliers is not None and len(np.ravel(multipliers)) == len(working):

@@ -102,14 +102,13 @@ class OptimalTiming:
         record: everything the figures and the summary show (:meth:`as_dict`).
         law_data: the case-file data of the shorter timing (None when nothing carries it),
             written as ``shortest.toml``.
-        parametrization, closed, uniform: the open-loop optimum and the two closed-loop
-            searches (the time-optimal law's, the case's own law's), when computed here.
+        closed, uniform: the two closed-loop searches (the time-optimal law's, the case's own
+            law's), when computed here.
     """
 
     record: dict
     law_data: dict | None = field(default=None, repr=False)
     source: Path | None = None  # the folder the case file's relative paths start from
-    parametrization: Parametrization | None = field(default=None, repr=False)
     closed: ShortestDuration | None = field(default=None, repr=False)
     uniform: ShortestDuration | None = field(default=None, repr=False)
 
@@ -125,13 +124,15 @@ class OptimalTiming:
     def summary(self) -> str:
         r = self.record
         ol, cl, un = r["open_loop"], r["closed_loop"], r["uniform"]
-        head = f"{r['payload_kg']:g} kg along {r['case']}'s path, the time-optimal timing:"
+        head = (f"{r['payload_kg']:g} kg (searched at {r['searched_kg']:g} kg: the DLCC search's "
+                f"tolerance above it) along {r['case']}'s path, the time-optimal timing:")
         if not math.isfinite(ol["topp_s"]):
             return f"{head} none carries it ({ol['binding']['reason']})"
         lines = [f"{head} {_time(cl)} in closed loop (TOPP-RA open loop {ol['topp_s']:.3f} s "
                  f"on {ol['gridpoints']} gridpoints, {ol['wall_s']:.2f} s; the law with perfect "
                  f"tracking on the control grid {ol['law_s']:.3f} s; active: "
-                 + ", ".join(f"{k} {v:.0%}" for k, v in list(ol["active"].items())[:3]) + ")",
+                 + ", ".join(f"{k} {v:.0%}" for k, v in list(ol["active"].items())[:3]
+                             if v >= 0.005) + ")",
                  f"  the case's own law scaled uniformly: {_time(un)} in closed loop (open loop "
                  f"{un['open_loop']['duration_s']:.3f} s)"]
         if math.isfinite(cl["duration_s"]) and math.isfinite(un["duration_s"]):
@@ -164,8 +165,7 @@ class OptimalTiming:
             head = (f"The shortest closed-loop time of {r['case']}'s path for {r['payload_kg']:g}"
                     f" kg: the {r['case_file']['law']} at {r['case_file']['duration_s']:.3f} s "
                     "(dlcc pareto --timing optimal).\nRerun it with: dlcc run "
-                    f"{CASE_FILE} --out OUT (the payload is searched: it carries at least "
-                    f"{r['payload_kg']:g} kg)")
+                    f"{CASE_FILE} --out OUT (its DLCC: at least {r['payload_kg']:g} kg)")
             out.append(write_text(folder / CASE_FILE, config.case_text(
                 self.law_data, self.source, f"{r['case']}_shortest", head)))
         if math.isfinite(self.record["open_loop"]["topp_s"]):
@@ -195,25 +195,32 @@ class OptimalTiming:
 
 
 def _time(search: dict) -> str:
+    """A duration search's result: its time and where the run just below it fails."""
     if not math.isfinite(search["duration_s"]):
         return f"none ({search['reason']})"
-    return (f"{search['duration_s']:.3f} s (fails at {search['infeasible_below_s']:.3f} s: "
-            f"{search['binding']['constraint']}"
-            + (f" on {search['binding']['joint']}" if search["binding"]["joint"] else "") + ")")
+    fails = search.get("fails_below_with") or [{}]
+    why = fails[0].get("constraint", "")
+    why += f" on {fails[0]['joint']}" if fails[0].get("joint") else ""
+    return (f"{search['duration_s']:.3f} s (fails at {search['infeasible_below_s']:.3f} s"
+            + (f": {why})" if why else ")"))
 
 
 def optimal_timing(data: dict, folder: str | Path, payload: float, tol_time: float | None = None,
                    gridpoints: int = GRIDPOINTS, progress=None) -> OptimalTiming:
     """The shortest closed-loop time of checked case-file ``data``'s path (paths relative to
     ``folder``) for ``payload`` kg, with the time-optimal law and with the case's own law scaled
-    (module docstring). ``tol_time`` (s): both searches' tolerance (default 1 % of the
-    open-loop optimum, at least the control period). ``progress``: ``stage(text)`` per step."""
+    (module docstring). Both are found for ``payload`` plus the case's search tolerance, so that
+    ``dlcc run`` of the written timing (a DLCC search to that tolerance) reports at least
+    ``payload``. ``tol_time`` (s): both searches' tolerance (default 1 % of the open-loop
+    optimum, at least the control period). ``progress``: ``stage(text)`` per step."""
     began = time.perf_counter()
     folder = Path(folder)
     say = getattr(progress, "stage", lambda text: None)
-    case, p, dynamics, own_law = path_parametrization(data, folder, payload, gridpoints)
+    target = payload + config.build(data, folder).search.tol
+    case, p, dynamics, own_law = path_parametrization(data, folder, target, gridpoints)
     step = case.sim.control_period
     record = {"case": data.get("name", "case"), "payload_kg": float(payload),
+              "searched_kg": target,
               "duration_s": task_duration(data), "control_period_s": step,
               "open_loop": {"topp_s": p.duration, "solver": "TOPP-RA (reachability analysis, "
                             "dlcc_pin.analyses.topp)", "gridpoints": len(p.s),
@@ -224,19 +231,19 @@ def optimal_timing(data: dict, folder: str | Path, payload: float, tol_time: flo
     if p.feasible:
         law = p.law()
         law_data = with_law(data, law, snap(p.duration, step, up=True))
-        law_ol = TimeScaling(config.build(law_data, folder).case).duration_bound(payload)
+        law_ol = TimeScaling(config.build(law_data, folder).case).duration_bound(target)
         record["open_loop"] |= {"law_s": law_ol.duration, "law_binding": law_ol.binding.as_dict()}
         tol = tol_time if tol_time is not None else max(step, 0.01 * law_ol.duration)
         say(f"  time-optimal law: {p.duration:.4f} s open loop (TOPP-RA), {law_ol.duration:.4f} "
             "s on the control grid; its closed loop:")
-        closed = shortest_duration(law_data, folder, payload, tol, progress=progress)
+        closed = shortest_duration(law_data, folder, target, tol, progress=progress)
         record["closed_loop"] = closed.as_dict()
     else:
         say(f"  the time-optimal timing: {p.binding.reason}")
         tol = tol_time if tol_time is not None else 0.01
         record["closed_loop"] = {"duration_s": math.inf, "reason": p.binding.reason}
     say("  the case's own law, scaled uniformly:")
-    uniform = shortest_duration(data, folder, payload, max(tol, step), progress=progress)
+    uniform = shortest_duration(data, folder, target, max(tol, step), progress=progress)
     record |= {"uniform": uniform.as_dict(), "tol_s": tol}
     written = None
     if closed is not None:
@@ -252,7 +259,7 @@ def optimal_timing(data: dict, folder: str | Path, payload: float, tol_time: flo
             record["case_file"] = {"file": CASE_FILE, "duration_s": best.duration,
                                    "law": "time-optimal law" if optimal else "case's own law"}
     record["wall_s"] = time.perf_counter() - began
-    return OptimalTiming(record, written, folder, p, closed, uniform)
+    return OptimalTiming(record, written, folder, closed, uniform)
 
 
 def _scaled(data: dict, duration: float) -> dict:

@@ -42,6 +42,7 @@ from ..task.profile import SpeedProfile
 from .timescale import first_root
 
 GRIDPOINTS = 400  # path intervals of the parametrization (convergence: benchmarks/topp.py)
+ACTIVE_MARGIN = 1e-3  # a limit within this share of binding is active (the record's shares)
 
 
 @dataclass(frozen=True)
@@ -206,7 +207,7 @@ def time_optimal(dynamics: PathDynamics, motors, ic, mass: float, reserve: float
     with np.errstate(divide="ignore"):
         duration = float(np.sum(2 * np.diff(s) / (speed[:-1] + speed[1:])))
     active = _active(rows, speed, u, s, names)
-    constraint, _, joint = next(iter(active)).partition(" on ")
+    constraint, _, joint = next(k for k in active if k != "none").partition(" on ")
     return Parametrization(mass, reserve, s, speed, u, limit, np.sqrt(x_hi), duration,
                            Binding(constraint, joint, math.nan), time.perf_counter() - began,
                            active)
@@ -291,15 +292,18 @@ def _velocity_limit(rows: _Rows) -> np.ndarray:
 
 
 def _active(rows: _Rows, speed, u, s, names) -> dict:
-    """The share of the path's time each limit is the nearest one ("torque on j2": a torque row
-    over its rest torque, "speed on j1": the speed over its limit), largest first."""
+    """The share of the path's time each limit binds ("torque on j2": a torque row within
+    ``ACTIVE_MARGIN`` of its rest torque, "speed on j1": the speed within that share of its
+    limit; "none" between, where the law switches), largest first."""
     dt = 2 * np.diff(s) / np.maximum(speed[:-1] + speed[1:], 1e-300)
     shares: dict[str, float] = {}
     for i in range(len(s) - 1):
         value = rows.value(i, speed[i], u[i]) / rows.scale
         r = int(np.argmax(value))
-        name = f"torque on {names[int(rows.joint[r])]}"
-        if math.isfinite(rows.speed[i]) and speed[i] / rows.speed[i] - 1 > value[r]:
+        name, nearest = f"torque on {names[int(rows.joint[r])]}", value[r]
+        if math.isfinite(rows.speed[i]) and speed[i] / rows.speed[i] - 1 > nearest:
             name = f"speed on {names[int(rows.speed_joint[i])]}"
-        shares[name] = shares.get(name, 0.0) + dt[i] / dt.sum()
+            nearest = speed[i] / rows.speed[i] - 1
+        key = name if nearest >= -ACTIVE_MARGIN else "none"
+        shares[key] = shares.get(key, 0.0) + dt[i] / dt.sum()
     return dict(sorted(shares.items(), key=lambda kv: -kv[1]))
