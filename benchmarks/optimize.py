@@ -9,7 +9,9 @@ Each case runs `dlcc optimize CASE --out TMP` in a fresh interpreter, once with 
 other (the machine is shared: the ratio is what counts). The motion each writes (optimized.toml)
 is rerun with `dlcc run` of this tree, and its DLCC set against the case's own motion's.
 Cases: the Puma 560 (the paper's DC motors) and the iiwa-like arm of tests/arms.py on a 1 s
-line, the iiwa at 0.8 s, and the UR5 line of examples/cases at its 3 s and at 1 s.
+line, the iiwa at 0.8 s, and the UR5 line of examples/cases at its 3 s and at 1 s; with
+`--cases 0.4` the hard one, the UR5 line's end points in 0.4 s with inverse-dynamics feedforward
+(speed limits binding over long stretches: an hour or more on this machine).
 """
 
 from __future__ import annotations
@@ -32,15 +34,22 @@ from arms import write_cases  # noqa: E402
 TARGET_S = 60.0  # issue 29: about a minute on a 1 s, 6-joint motion
 
 
+HARD = "ur5_line 0.4 s, inverse dynamics"  # an hour or more: only when --cases names it
+
+
 def cases(folder: Path) -> dict:
     """name: (case file, extra options)."""
     written = write_cases(folder)
     ur5 = ROOT / "examples" / "cases" / "ur5_line.toml"
+    ur5_id = folder / "ur5_line_id.toml"  # its robot "ur5" loads from any folder
+    ur5_id.write_text(ur5.read_text().replace('feedforward = "gravity"',
+                                              'feedforward = "inverse_dynamics"'))
     return {"puma_line 1 s": (written["puma_line"], []),
             "iiwa_line 1 s": (written["iiwa_line"], []),
             "iiwa_line 0.8 s": (written["iiwa_line"], ["--duration", "0.8"]),
             "ur5_line 3 s": (ur5, []),
-            "ur5_line 1 s": (ur5, ["--duration", "1.0"])}
+            "ur5_line 1 s": (ur5, ["--duration", "1.0"]),
+            HARD: (ur5_id, ["--duration", "0.4"])}
 
 
 def baseline_tree(rev: str, folder: Path) -> Path:
@@ -92,7 +101,7 @@ def main():
         tmp = Path(tmp)
         before = baseline_tree(rev, tmp)
         for name, (case, extra) in cases(tmp / "cases").items():
-            if pick and not any(p in name for p in pick):
+            if (pick and not any(p in name for p in pick)) or (not pick and name == HARD):
                 continue
             pair = {}
             for label, path in ((f"before ({rev})", before), ("after", None)):

@@ -12,10 +12,13 @@ Usage: python benchmarks/topp.py   (writes benchmarks/results/topp.json; the top
    shortest duration with perfect tracking on the case's 1 ms time grid says whether it is
    feasible.
 2. The grid: the time and the written law's duration on the time grid against the gridpoints.
-3. Verified in closed loop (the issue's "done when"): for the UR5 line (10 kg) and the iiwa-like
-   7-joint arm of tests/arms.py (20 kg), `dlcc pareto CASE --payload M --timing optimal`, then
-   `dlcc run` of the written shortest.toml (its DLCC must be at least M), and of the same
-   timing 3 % faster (its DLCC must be below M).
+3. Verified in closed loop (the issue's "done when"): for the UR5 line (10 kg; gravity and
+   inverse-dynamics feedforward) and the iiwa-like 7-joint arm of tests/arms.py (20 kg),
+   `dlcc pareto CASE --payload M --timing optimal`, then `dlcc run` of the written
+   shortest.toml (its DLCC must be at least M), and of the same timing 3 % faster (its DLCC
+   must be below M).
+4. The other back-off, on the UR5 line: the TOPP with a reserve off every limit, one
+   closed-loop run at its own time.
 """
 
 from __future__ import annotations
@@ -140,6 +143,24 @@ def grid(mass: float = 10.0) -> list[dict]:
     return rows
 
 
+def backoffs(case: Path, payload: float, reserves=(0.05, 0.1, 0.15, 0.2)) -> list[dict]:
+    """The other back-off: the TOPP with a reserve off every torque and speed limit, one
+    closed-loop run at its own time (the scaled law's search is in :func:`verified`)."""
+    from dlcc_pin.capacity.dlcc import run
+
+    data = config.load_toml(case)
+    target = payload + config.build(data, case.parent).search.tol
+    rows = []
+    for reserve in reserves:
+        built, p, _, _ = path_parametrization(data, case.parent, target, reserve=reserve)
+        T = snap(p.duration, built.sim.control_period, up=True)
+        trial = run(config.build(with_law(data, p.law(), T), case.parent).case, target)
+        rows.append({"case": case.stem, "reserve": reserve, "duration_s": T,
+                     "holds": trial.feasible, "binding": trial.check.tightest,
+                     "margin": trial.check.margin})
+    return rows
+
+
 def dlcc(args: list) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "dlcc_pin.cli", *args], capture_output=True,
                           text=True, check=True)
@@ -182,14 +203,21 @@ def main():
         "topp_s" in r for r in toppra_rows) else toppra_rows)
     grid_rows = grid()
     print(table(grid_rows, ["gridpoints", "topp_s", "law_on_grid_s", "wall_s"]))
-    closed = []
+    closed, backed = [], []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         arms = write_cases(tmp / "cases")
-        for name, case, payload in (("ur5_line", UR5, 10.0), ("iiwa_line", arms["iiwa_line"],
-                                                              20.0)):
-            closed.append(verified(name, case, payload, tmp / name))
+        ur5_id = tmp / "cases" / "ur5_line_id.toml"  # its robot "ur5" loads from any folder
+        ur5_id.write_text(UR5.read_text().replace('feedforward = "gravity"',
+                                                  'feedforward = "inverse_dynamics"'))
+        for name, case, payload in (("ur5_line", UR5, 10.0),
+                                    ("ur5_line, inverse dynamics", ur5_id, 10.0),
+                                    ("iiwa_line", arms["iiwa_line"], 20.0)):
+            closed.append(verified(name, case, payload, tmp / name.replace(", ", "_")))
             print(json.dumps(closed[-1]), flush=True)
+            if name.startswith("ur5"):
+                backed += backoffs(case, payload)
+    print(table(backed, ["case", "reserve", "duration_s", "holds", "binding", "margin"]))
     print(table(closed, ["case", "payload_kg", "topp_open_loop_s", "closed_loop_s", "uniform_s",
                          "ratio", "kept", "run_at_kg", "run_3pct_faster_kg"]))
     targets = [f"{r['case']}, {r['payload_kg']:g} kg: dlcc run at {r['closed_loop_s']:.3f} s "
@@ -200,7 +228,7 @@ def main():
                for r in closed]
     print("\n".join(targets))
     write("topp", {"toppra": toppra_rows, "grid": grid_rows, "closed_loop": closed,
-                   "targets": targets})
+                   "reserve_backoff": backed, "targets": targets})
 
 
 if __name__ == "__main__":

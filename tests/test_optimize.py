@@ -196,7 +196,8 @@ def test_the_own_motion_is_written_when_no_candidate_carries_more(tmp_path, monk
     monkeypatch.setattr(optimize, "moved", weakened)
     case_file = swing_case_file(tmp_path)
     out = tmp_path / "out"
-    assert main(["optimize", str(case_file), "--out", str(out), "--intervals", "3"]) == 0
+    assert main(["optimize", str(case_file), "--out", str(out), "--intervals", "3",
+                 "--figures", "none"]) == 0
     printed = capsys.readouterr().out
     assert "your own motion carries the most" in printed and "dropped (fails" in printed
     folder = out / "swing_optimized"
@@ -207,7 +208,9 @@ def test_the_own_motion_is_written_when_no_candidate_carries_more(tmp_path, monk
     assert not (folder / "optimized").exists()
     written = config.read(folder / "optimized.toml").case
     assert np.abs(written.desired.q - swing().desired.q).max() < 1e-12  # the own motion
-    assert main(["run", str(folder / "optimized.toml"), "--out", str(out)]) == 0
+    assert not (folder / "figures").exists()  # --figures none
+    assert main(["run", str(folder / "optimized.toml"), "--out", str(out), "--figures",
+                 "none"]) == 0
     rerun = json.loads((out / "swing_optimum" / "dlcc.json").read_text())
     assert rerun["dlcc_kg"] == pytest.approx(record["closed_loop"]["own_kg"], abs=1e-12)
     assert main(["plot", str(folder)]) == 0  # the collection shows its own member
@@ -263,7 +266,8 @@ def test_optimize_command_writes_a_task_that_dlcc_run_reproduces(tmp_path, capsy
     chosen = opt.candidates[record["chosen"]]
     assert set(record["candidates"]) == {"most payload", "least effort"}
     assert np.abs(written.desired.q - moved(tr_case, chosen).desired.q).max() < 1e-9
-    assert main(["run", str(folder / "optimized.toml"), "--out", str(out)]) == 0  # beside it
+    assert main(["run", str(folder / "optimized.toml"), "--out", str(out), "--figures",
+                 "none"]) == 0  # beside it
     rerun = json.loads((out / "swing_optimum" / "dlcc.json").read_text())
     first = json.loads((folder / "optimized" / "dlcc.json").read_text())
     assert rerun["dlcc_kg"] == pytest.approx(first["dlcc_kg"], abs=1e-12)

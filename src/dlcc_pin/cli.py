@@ -487,7 +487,7 @@ def _optimize(args) -> int:
 
     result, folder = optimize_case(args.case, args.out, args.force, args.intervals, args.samples,
                                    args.tol, args.max_iter, args.duration, args.reserve,
-                                   _Progress())
+                                   _Progress(), args.figures)
     if args.json:
         _print_json(result.as_dict())
     else:

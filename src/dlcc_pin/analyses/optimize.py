@@ -17,10 +17,13 @@ Pinocchio's RNEA derivatives). It is solved with scipy's SLSQP:
   path inequalities on it (whether a Crocoddyl wheel installs beside ``pin`` 4.1 was not checked).
 
 The program is not convex; SLSQP starts from the better (by the payload it carries) of the
-joint-space quintic and the least-squares fit of the case's own motion, and the result is never
-worse than its start. The optimum is checked, not trusted: the payload of the written motion is
-the case's open-loop bound on the case's own time grid (:class:`bounds.OpenLoop`, between the
-collocation samples too), and its closed-loop DLCC is the case's search (:func:`dlcc.search`).
+joint-space quintic and the least-squares fit of the case's own motion. A motion planned onto
+its limits leaves the feedback no room, so every limit keeps a reserve (torque, speed and a
+margin inside each joint's range). The candidates are checked, not trusted: each one's payload
+is its open-loop bound on the case's own time grid (:class:`bounds.OpenLoop`, between the
+collocation samples too) and its DLCC the case's closed-loop search (:func:`dlcc.search`), and
+the motion written is the one that carries the most in closed loop among the candidates and the
+case's own motion (:func:`compare`): never less than the case's own.
 """
 
 from __future__ import annotations
@@ -453,14 +456,15 @@ def _verify(case: Case, name: str, path: SplinePath, beat: float, tol: float, ma
 def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, intervals: int = 8,
                   samples: int | None = None, tol: float | None = None, max_iter: int = 300,
                   duration: float | None = None, reserve: float = RESERVE,
-                  progress=None) -> tuple[Comparison, Path]:
+                  progress=None, figures: str = "basic") -> tuple[Comparison, Path]:
     """``dlcc optimize``: :func:`compare` on a case file (its motion's time ``duration`` s when
     given; ``reserve``: :func:`optimize_motion`), written atomically to ``out/<name>_optimized``:
     a collection of the result folders ``own/`` and, when a candidate carries more,
     ``optimized/`` (the primary one is the chosen motion's, with its run figures: ``dlcc plot``
     and ``dlcc play`` show it, and ``dlcc plot`` draws the other's on demand), the chosen motion
     as the case file ``optimized.toml`` (the case's own motion when it carries the most), the
-    record ``optimize.json`` and ``figures/`` (joint paths, torque use).
+    record ``optimize.json`` and ``figures/`` (joint paths, torque use). ``figures``: the
+    chosen member's run figures and ``figures/`` at that level (``none``: neither).
     The output folder is checked before anything runs.
 
     Returns (the comparison, the result folder).
@@ -503,11 +507,13 @@ def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, i
         for member, verified in members:
             def fill(f, v=verified):  # the run figures of the chosen motion (dlcc plot: others)
                 results.write_run(f, v.case.robot, v.dlcc, v.case.delta)
-                if v is result.chosen and v.dlcc.at_dlcc is not None and \
-                        v.dlcc.at_dlcc.result is not None:
-                    draw(f / "figures", results.read(f, writing=True))
+                results.write_desired(f, v.case.desired)
+                if v is result.chosen and figures != "none" and v.dlcc.at_dlcc is not None \
+                        and v.dlcc.at_dlcc.result is not None:
+                    draw(f / "figures", results.read(f, writing=True), figures)
             results.commit_member(folder, member, fill)
-        comparison_figures(result, folder / "figures")
+        if figures != "none":
+            comparison_figures(result, folder / "figures")
         results.write_text(folder / "optimize.json",
                            json.dumps(result.as_dict(), indent=2, default=jsonable))
         return result, writer.commit(primary="own" if result.kept_own else "optimized")

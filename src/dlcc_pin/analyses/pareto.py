@@ -133,10 +133,16 @@ def shortest_duration(data: dict, folder: str | Path, payload: float, tol_time: 
                            progress).result()
 
 
+def checked_payload(payload) -> float:
+    """``payload`` (kg) as a float, or a SearchError naming it."""
+    if not (isinstance(payload, int | float) and math.isfinite(payload) and payload >= 0):
+        raise SearchError(f"payload must be a mass >= 0 kg, got {payload!r}")
+    return float(payload)
+
+
 class _DurationSearch:
     def __init__(self, data, folder, payload, tol, max_simulations, progress):
-        if not (isinstance(payload, int | float) and math.isfinite(payload) and payload >= 0):
-            raise SearchError(f"payload must be a mass >= 0 kg, got {payload!r}")
+        checked_payload(payload)
         self.data, self.folder, self.payload, self.progress = data, folder, float(payload), progress
         self.case0 = config.build(data, folder).case
         self.T0 = task_duration(data)

@@ -31,11 +31,12 @@ from ..provenance import provenance
 from ..task.ik import desired_trajectory
 from ..task.profile import SpeedProfile
 from ..task.trajectory import PiecewisePath
-from .pareto import ShortestDuration, shortest_duration
+from .pareto import ShortestDuration, checked_payload, shortest_duration
 from .timescale import TimeScaling, snap, task_duration
 from .topp import GRIDPOINTS, Parametrization, path_dynamics, time_optimal
 
 CASE_FILE = "shortest.toml"
+SELF_MOTION_ROUNDS = 3  # a redundant arm's path retaken from its motion (:func:`_path_of`)
 KEPT_SAMPLES = 400  # samples of the closed-loop run kept in the record for the figures
 
 
@@ -66,20 +67,54 @@ def path_parametrization(data: dict, folder: Path, payload: float,
     unit = replace(task, path=replace(path, law=SpeedProfile.uniform(),
                                       durations=np.ones(len(path.durations)) / len(path.durations)))
 
-    def solve(s: np.ndarray):
-        d = desired_trajectory(robot, unit, s)
-        dynamics = path_dynamics(robot, case.payload(1.0), s, d.q, d.v, d.a)
+    def solve(s, q, q_s, q_ss):
+        dynamics = path_dynamics(robot, case.payload(1.0), s, q, q_s, q_ss)
         return time_optimal(dynamics, robot.motors, robot.ic, payload, reserve,
                             robot.controlled), dynamics
 
-    first, dynamics = solve(np.linspace(0.0, 1.0, gridpoints + 1))
+    def along(s: np.ndarray):
+        d = desired_trajectory(robot, unit, s)
+        return solve(s, d.q, d.v, d.a)
+
+    first, dynamics = along(np.linspace(0.0, 1.0, gridpoints + 1))
     if not first.feasible:
         return case, first, dynamics, path.law
     s = first.law()(np.linspace(0.0, 1.0, gridpoints + 1))[0]
     s[0], s[-1] = 0.0, 1.0
-    second, dynamics = solve(np.unique(s))
-    second.wall_s += first.wall_s
-    return case, second, dynamics, path.law
+    p, dynamics = along(np.unique(s))
+    spent = first.wall_s + p.wall_s
+    if len(case.desired.info.get("task_rows", robot.ic)) < len(robot.ic):  # redundant
+        for _ in range(SELF_MOTION_ROUNDS):
+            found, dynamics_found = solve(*_path_of(data, folder, p, case.sim.control_period,
+                                                    gridpoints))
+            if not found.feasible:
+                break
+            spent += found.wall_s
+            settled = abs(found.duration - p.duration) <= 1e-3 * p.duration
+            p, dynamics = found, dynamics_found
+            if settled:
+                break
+    p.wall_s = spent
+    return case, p, dynamics, path.law
+
+
+def _path_of(data: dict, folder: Path, p: Parametrization, step: float, gridpoints: int):
+    """The joint path (s, q, q_s, q_ss) of the motion the case solves for ``p``'s law at its
+    time: a redundant arm's self-motion depends on the timing (its redundancy resolution
+    integrates accelerations), so the time-optimal law is taken again along the path it makes.
+    At the ends, where the path speed is 0, the derivatives of the nearest samples."""
+    law = p.law()
+    T = snap(p.duration, step, up=True)
+    d = config.build(with_law(data, law, T), folder).case.desired
+    pick = np.unique(np.round(np.linspace(0, len(d.t) - 1, gridpoints + 1)).astype(int))
+    s, rate, acc = law(d.t[pick] / T)
+    speed, accel = rate / T, acc / T**2
+    inside = np.clip(np.arange(len(pick)), 1, len(pick) - 2)  # the ends take their neighbour's
+    speed_in, accel_in = speed[inside], accel[inside]
+    q_s = d.v[pick][inside] / speed_in[:, None]
+    q_ss = (d.a[pick][inside] - q_s * accel_in[:, None]) / (speed_in**2)[:, None]
+    s[0], s[-1] = 0.0, 1.0
+    return s, d.q[pick], q_s, q_ss
 
 
 def with_law(data: dict, law: SpeedProfile, duration: float) -> dict:
@@ -216,7 +251,7 @@ def optimal_timing(data: dict, folder: str | Path, payload: float, tol_time: flo
     began = time.perf_counter()
     folder = Path(folder)
     say = getattr(progress, "stage", lambda text: None)
-    target = payload + config.build(data, folder).search.tol
+    target = checked_payload(payload) + config.build(data, folder).search.tol
     case, p, dynamics, own_law = path_parametrization(data, folder, target, gridpoints)
     step = case.sim.control_period
     record = {"case": data.get("name", "case"), "payload_kg": float(payload),
