@@ -207,7 +207,8 @@ def test_the_own_motion_is_written_when_no_candidate_carries_more(tmp_path, monk
         assert candidate["closed_loop_kg"] is None and candidate["fails_at_kg"] is not None, name
     assert not (folder / "optimized").exists()
     written = config.read(folder / "optimized.toml").case
-    assert np.abs(written.desired.q - swing().desired.q).max() < 1e-12  # the own motion
+    own = swing().desired.q  # the own motion (the case file adds the default hold after it)
+    assert np.abs(written.desired.q[: len(own)] - own).max() < 1e-12
     assert not (folder / "figures").exists()  # --figures none
     assert main(["run", str(folder / "optimized.toml"), "--out", str(out), "--figures",
                  "none"]) == 0
@@ -265,7 +266,8 @@ def test_optimize_command_writes_a_task_that_dlcc_run_reproduces(tmp_path, capsy
     opt = optimize_motion(tr_case, intervals=3, reserve=0.05)
     chosen = opt.candidates[record["chosen"]]
     assert set(record["candidates"]) == {"most payload", "least effort"}
-    assert np.abs(written.desired.q - moved(tr_case, chosen).desired.q).max() < 1e-9
+    motion = moved(tr_case, chosen).desired.q  # the written case adds the default hold after it
+    assert np.abs(written.desired.q[: len(motion)] - motion).max() < 1e-9
     assert main(["run", str(folder / "optimized.toml"), "--out", str(out), "--figures",
                  "none"]) == 0  # beside it
     rerun = json.loads((out / "swing_optimum" / "dlcc.json").read_text())

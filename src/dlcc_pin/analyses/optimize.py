@@ -78,9 +78,10 @@ class Optimum:
 
 
 def moved(case: Case, path: SplinePath) -> Case:
-    """``case`` following the joint path ``path`` instead of its own motion."""
-    t = time_grid(path.duration, case.sim.control_period)
-    desired = desired_trajectory(case.robot, Task(path, joint_space=True), t)
+    """``case`` following the joint path ``path`` instead of its own motion (and its hold)."""
+    task = Task(path, joint_space=True, hold=case.desired.info.get("hold_s", 0.0))
+    t = time_grid(task.duration, case.sim.control_period)
+    desired = desired_trajectory(case.robot, task, t)
     return replace(case, desired=desired, name=f"{case.name}_optimized")
 
 
@@ -525,8 +526,9 @@ def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, i
 def optimized_case_file(data: dict, folder: Path, path: SplinePath, name: str) -> str:
     """The case file ``data`` (as read, relative paths from ``folder``) with its task replaced by
     the joint-space spline ``path``: ``dlcc run`` reruns, plots and plays the optimized motion."""
+    hold = {"hold": data["task"]["hold"]} if "hold" in data["task"] else {}
     task = {"kind": "joint", "timing": "spline", "points": path.points.tolist(),
-            "durations": path.durations.tolist()}
+            "durations": path.durations.tolist(), **hold}
     return case_text({**data, "task": task}, folder, name,
                      "The motion that carries the most between this case's end points (dlcc "
                      "optimize):\none quintic spline through these joint points, at rest at both "

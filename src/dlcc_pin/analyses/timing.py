@@ -65,7 +65,8 @@ def path_parametrization(data: dict, folder: Path, payload: float,
     if not (isinstance(gridpoints, int) and 10 <= gridpoints <= 100_000):
         raise TaskError(f"gridpoints must be a whole number in [10, 100000], got {gridpoints}")
     unit = replace(task, path=replace(path, law=SpeedProfile.uniform(),
-                                      durations=np.ones(len(path.durations)) / len(path.durations)))
+                                      durations=np.ones(len(path.durations)) / len(path.durations)),
+                   hold=0.0)
 
     def solve(s, q, q_s, q_ss):
         dynamics = path_dynamics(robot, case.payload(1.0), s, q, q_s, q_ss)
@@ -106,7 +107,8 @@ def _path_of(data: dict, folder: Path, p: Parametrization, step: float, gridpoin
     law = p.law()
     T = snap(p.duration, step, up=True)
     d = config.build(with_law(data, law, T), folder).case.desired
-    pick = np.unique(np.round(np.linspace(0, len(d.t) - 1, gridpoints + 1)).astype(int))
+    moving = int(np.searchsorted(d.t - d.t[0], T + 1e-9))  # the samples before the hold
+    pick = np.unique(np.round(np.linspace(0, moving - 1, gridpoints + 1)).astype(int))
     s, rate, acc = law(d.t[pick] / T)
     speed, accel = rate / T, acc / T**2
     inside = np.clip(np.arange(len(pick)), 1, len(pick) - 2)  # the ends take their neighbour's

@@ -163,7 +163,7 @@ class Transcription:
             raise TaskError("optimizing the motion does not model the ZMP constraint; drop "
                             "constraints.contacts")
         d = case.desired
-        T = float(d.t[-1] - d.t[0])
+        T = float(d.info.get("motion_s", d.t[-1] - d.t[0]))  # the motion, not the hold after it
         self.case, self.robot = case, robot
         self.motion = RestToRest(d.q[0].copy(), d.q[-1].copy(), T, intervals)
         if samples is None:
@@ -192,9 +192,11 @@ class Transcription:
         self.q_upper = np.array([hi for *_, hi in limits])
         rated = motors.rated_torque
         self.thermal = np.flatnonzero(np.isfinite(rated))
-        self.cycle = T + case.dwell
+        total = float(d.t[-1] - d.t[0])  # the motion and the hold at its end pose after it
+        self.cycle = total + case.dwell
         w = np.diff(self.t)
         self.weights = np.r_[w[0], w[1:] + w[:-1], w[-1]] / 2  # trapezoidal rule
+        self.weights[-1] += max(total - self.t[-1], 0.0)  # the hold not sampled: at the end pose
         self.heat_limit = rated[self.thermal] ** 2 * self.cycle
         self._cache: tuple[bytes, tuple] | None = None
         self._effort_cache: tuple[bytes, tuple] | None = None
