@@ -134,7 +134,6 @@ orientation = "hold"
 seed = [0.0, 0.785, -3.14, 0.0, 0.785, 0.0]
 [controller]
 feedforward = "inverse_dynamics"
-r_scale = 100.0
 [constraints]
 delta = 0.01
 [search]
