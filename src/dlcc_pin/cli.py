@@ -201,8 +201,13 @@ def _parser() -> argparse.ArgumentParser:
     pareto.add_argument("--range", help="lo:hi:n factors instead of --scales")
     pareto.add_argument("--payload", type=_positive, help="also find the shortest duration for this "
                         "payload, kg")
-    pareto.add_argument("--tol-time", type=_positive, default=0.01,
-                        help="duration tolerance of that search, s (default 0.01)")
+    pareto.add_argument("--tol-time", type=_positive,
+                        help="duration tolerance of that search, s (default 0.01; with --timing "
+                        "optimal 1 %% of the open-loop optimum)")
+    pareto.add_argument("--timing", choices=("uniform", "optimal"), default="uniform",
+                        help="uniform: scale the case's own timing law; optimal: also the "
+                        "time-optimal law along the path for --payload, verified in closed "
+                        "loop (writes shortest.toml)")
     pareto.add_argument("--workers", type=_positive_int,
                         help="local processes (default: all cores; 1: serial)")
     pareto.add_argument("--scheduler", type=_text, help="a Dask scheduler address")
@@ -233,9 +238,9 @@ def _parser() -> argparse.ArgumentParser:
     optimize.add_argument("--duration", type=_positive, help="time of the motion, s (override)")
     optimize.add_argument("--max-iter", type=_positive_int, default=300,
                           help="SLSQP iterations per solve (default 300)")
-    optimize.add_argument("--reserve", type=_share, default=0.0,
-                          help="share of every torque and speed limit the motion leaves for the "
-                          "feedback (default 0: the whole envelope)")
+    optimize.add_argument("--reserve", type=_share, default=0.05,
+                          help="share of every torque, speed and position limit an optimized "
+                          "motion leaves for the feedback (default 0.05; 0: the whole envelope)")
     optimize.add_argument("--tol", type=_positive, help="closed-loop search tolerance, kg (override)")
     optimize.set_defaults(func=_optimize)
 
@@ -581,7 +586,8 @@ def _pareto(args) -> int:
 
     result, folder = pareto_case(args.case, args.out, args.scales, args.payload, args.tol_time,
                                  args.workers, args.scheduler, args.keep_failed, _Progress(),
-                                 bar=sys.stderr.isatty(), scale_range=args.range)
+                                 bar=sys.stderr.isatty(), scale_range=args.range,
+                                 timing=args.timing)
     print(f"{result.summary()}\n-> {folder}")
     return EXIT_OK
 
@@ -619,7 +625,7 @@ def _optimize(args) -> int:
 
     result, folder = optimize_case(args.case, args.out, args.force, args.intervals, args.samples,
                                    args.tol, args.max_iter, args.duration, args.reserve,
-                                   _Progress())
+                                   _Progress(), args.figures)
     if args.json:
         _print_json(result.as_dict())
     else:

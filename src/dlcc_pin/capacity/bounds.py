@@ -92,6 +92,13 @@ def cached_payload_torques(robot: Robot, payload: Payload, desired, moving: bool
     return tau0, Y @ payload_parameters(robot, payload)
 
 
+def payload_torques(robot: Robot, payload: Payload, qs, vs, accs) -> tuple[np.ndarray, np.ndarray]:
+    """tau_0 and tau_1 (K, nc) of :func:`cached_payload_torques` at the samples ``qs``, ``vs``,
+    ``accs`` (rad, rad/s, rad/s^2), computed afresh."""
+    tau0, Y = payload_regressor(robot, qs, vs, accs)
+    return tau0, Y @ payload_parameters(robot, payload)
+
+
 def payload_regressor(robot: Robot, qs, vs, accs, report=None) -> tuple[np.ndarray, np.ndarray]:
     """tau_0 (K, nc) without payload and the regressor (K, nc, 10) of the payload's parent joint
     on the controlled joints: the payload's torques are that times its dynamic parameters
