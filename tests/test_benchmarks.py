@@ -70,7 +70,7 @@ def test_the_sizing_benchmarks_baseline_rebuilds_the_case_it_resizes(bench):
 
 
 @pytest.mark.parametrize("name", ["controllers", "simulation", "dlcc", "scaling", "cli", "study",
-                                  "sizing", "paper"])
+                                  "sizing", "paper", "optimize", "topp"])
 def test_the_report_renders_each_stored_result(bench, name):
     path = BENCHMARKS / "results" / f"{name}.json"
     if not path.exists():

@@ -35,6 +35,7 @@ from ..records import MAX_DEPTH, nesting
 from ..sim.simulate import SimSettings, check_memory
 from ..task.base import base_motion
 from ..task.ik import Redundancy, Task, desired_trajectory
+from ..task.profile import SpeedProfile
 from ..task.trajectory import (
     SplinePath,
     TimingName,
@@ -76,7 +77,8 @@ class TaskSection:
     ``relative``: ``points`` (or a square's ``upper_left``) are offsets (m) from the payload
     frame's position at ``seed`` (which it then needs); ``hold`` (s): the end pose held at rest
     after the path, every constraint still applied; ``redundancy``: how an arm with more joints
-    than task coordinates chooses its self-motion (task.ik.REDUNDANCY_RULES)."""
+    than task coordinates chooses its self-motion (task.ik.REDUNDANCY_RULES); ``profile``: with
+    ``timing = "profile"``, [path fraction, speed] pairs (:class:`profile.SpeedProfile`)."""
 
     kind: TaskKind
     points: list[list[float]] | None = None
@@ -94,6 +96,7 @@ class TaskSection:
     relative: bool = False
     hold: float = DEFAULT_HOLD
     redundancy: Redundancy = "posture"
+    profile: list[list[float]] | None = None
 
 
 @dataclass(frozen=True)
@@ -409,6 +412,14 @@ def _motion(data: dict, folder: Path, source):
     return robot, sim, spec_data, desired, base
 
 
+def task_of(data: dict, folder: Path, source=None):
+    """(robot, :class:`ik.Task`) of checked case-file data: the path with its timing law, as
+    :func:`build` solves it."""
+    source = source or folder
+    robot = motion(data, folder, source)[0]
+    return robot, _task_parts(data, folder, source, robot)[4]
+
+
 def _task_parts(data: dict, folder: Path, source, robot=None):
     """(robot, simulation settings, task section, base section, task) of checked data: all
     that the desired motion is solved from."""
@@ -555,7 +566,12 @@ def _path(t: TaskSection, source):
     if t.timing == "spline" and t.kind != "joint":
         raise CaseFileError(f"{source}: task.timing = 'spline' is for joint tasks (kind = "
                             f"'joint'), not '{t.kind}'; use quintic or trapezoid")
-    law = None if t.timing == "spline" else timing_law(t.timing)
+    if (t.timing == "profile") != (t.profile is not None):
+        raise CaseFileError(f"{source}: task.timing = 'profile' and task.profile go together "
+                            "(the profile lists [path fraction, speed] pairs); give both or "
+                            "neither")
+    law = None if t.timing == "spline" else (
+        SpeedProfile.of(t.profile) if t.timing == "profile" else timing_law(t.timing))
     if t.kind == "square":
         need("upper_left", "duration")
         return square(t.upper_left, t.side, t.duration, t.clockwise, law)
@@ -622,7 +638,8 @@ def _unused_keys(t: TaskSection, source) -> None:
     """A task key its kind does not read is an error (it would be silently ignored)."""
     for f in dataclasses.fields(t):
         if getattr(t, f.name) != f.default and f.name not in (*TASK_KEYS[t.kind], "kind",
-                                                               "timing", "hold", "base"):
+                                                               "timing", "hold", "base",
+                                                               "profile"):
             raise CaseFileError(f"{source}: task.{f.name} does not apply to a '{t.kind}' task "
                                 f"(it reads {', '.join(TASK_KEYS[t.kind])}); remove it")
 
@@ -646,3 +663,54 @@ def _base(b: BaseSection, duration: float, step: float, hold: float):
     ``duration`` s (its path, then ``hold`` s at rest)."""
     return base_motion(waypoints(b.points, b.durations), time_grid(duration, step), b.L0, b.theta0,
                        hold)
+
+
+# ============================================================================ writing a case
+
+
+def case_text(data: dict, folder: Path, name: str, head: str) -> str:
+    """The TOML text of case-file ``data`` (as read, relative paths from ``folder``) named
+    ``name``, its robot's files made absolute (so it runs from a result folder), under the
+    comment ``head`` (lines)."""
+    data = json.loads(json.dumps(data))  # a deep copy
+    robot = data["robot"]
+    urdf = robot["urdf"]
+    if urdf.endswith(".urdf") and not Path(urdf).is_absolute():
+        robot["urdf"] = str((Path(folder) / urdf).resolve())
+    if "package_dirs" in robot:
+        robot["package_dirs"] = [str((Path(folder) / p).resolve()) for p in robot["package_dirs"]]
+    data["name"] = name
+    return "".join(f"# {line}\n" for line in head.splitlines()) + toml_text(data)
+
+
+def toml_text(data: dict) -> str:
+    """A TOML document of ``data`` (tables of strings, numbers, booleans, arrays and tables)."""
+    lines: list[str] = []
+    _table(data, [], lines)
+    return "\n".join(lines).strip() + "\n"
+
+
+def _table(table: dict, where: list[str], lines: list[str]) -> None:
+    plain = {k: v for k, v in table.items() if not (isinstance(v, dict) and v)}
+    nested = {k: v for k, v in table.items() if isinstance(v, dict) and v}
+    if where and (plain or not nested):
+        lines += ["", f"[{'.'.join(_key(k) for k in where)}]"]
+    lines += [f"{_key(k)} = {_value(v)}" for k, v in plain.items()]
+    for key, value in nested.items():
+        _table(value, [*where, key], lines)
+
+
+def _key(key: str) -> str:
+    return key if key.replace("_", "").replace("-", "").isalnum() else json.dumps(key)
+
+
+def _value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_value(v)}" for k, v in value.items()) + "}"
+    return "[" + ", ".join(_value(v) for v in value) + "]"
