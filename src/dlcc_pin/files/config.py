@@ -228,14 +228,15 @@ def read(path: str | Path, overrides: dict | None = None, flags: dict | None = N
     try:
         return build(checked(data, path), path.parent, path)
     except CaseFileError as exc:
-        given = [f"{flag} {brief(_value(overrides, key))}" for key, flag in flags.items()
+        given = [f"{flag} {brief(_overridden(overrides, key))}" for key, flag in flags.items()
                  if f"[{key.split('.')[0]}]" in str(exc) or f"'{key}'" in str(exc)]
         if not given:
             raise
         raise CaseFileError(f"{exc} (given on the command line: {', '.join(given)})") from None
 
 
-def _value(overrides: dict, key: str):
+def _overridden(overrides: dict, key: str):
+    """The value ``overrides`` give "section.key"."""
     section, name = key.split(".")
     return overrides[section][name]
 
