@@ -15,6 +15,15 @@ from dlcc_pin.task.trajectory import time_grid
 
 matplotlib.use("Agg")
 
+
+def pytest_collection_modifyitems(items):
+    """Tests run on ``-n auto`` workers (pyproject's addopts) a module at a time, so that a
+    module's fixtures are built once; the paper's two cases, the longest fixtures, apart."""
+    for item in items:
+        case = getattr(item, "callspec", None) and item.callspec.params.get("reproduced")
+        group = item.module.__name__ + (f"[{case}]" if case else "")
+        item.add_marker(pytest.mark.xdist_group(group))
+
 ONE_LINK = """<?xml version="1.0"?>
 <robot name="one_link">
   <link name="base"/>
