@@ -820,9 +820,9 @@ URDF_ROWS = [
                                                                'friction="1e300"/>'), "friction"),
     _urdf_row("200000-deep elements", _urdf('<link name="tip"/>', '<link name="tip"/>' + "<a>"
                                             * 200000 + "</a>" * 200000), "nest"),
-    _urdf_row("150-joint chain", _chain_file(150), "moving joints", argv=INFO_CHAIN),
+    _urdf_row("250-joint chain", _chain_file(250), "moving joints", argv=INFO_CHAIN),
     _urdf_row("1500-joint chain", _chain_file(1500), "moving joints", argv=INFO_CHAIN),
-    _urdf_row("101-joint chain", _chain_file(101), "moving joints", argv=INFO_CHAIN),
+    _urdf_row("201-joint chain", _chain_file(201), "moving joints", argv=INFO_CHAIN),
     _urdf_row("40-joint chain", _chain_file(40), expect=OK, argv=INFO_CHAIN),
     _urdf_row("mass 1e-300", _urdf('<mass value="2.0"/>', '<mass value="1e-300"/>'),
               expect=CLEAN),

@@ -72,7 +72,7 @@ def test_init_caps_damping_no_drive_has_and_says_so(tmp_path):
     URDF's value beside it."""
     from conftest import one_link_urdf
 
-    from dlcc_pin.files.scaffold import MIN_STEP
+    from dlcc_pin.files.scaffold import CAP_SHARE, MIN_STEP
     from dlcc_pin.model.motors import RK4_REAL_LIMIT
 
     urdf = one_link_urdf().replace('<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><dynamics '
@@ -82,7 +82,7 @@ def test_init_caps_damping_no_drive_has_and_says_so(tmp_path):
     values, why = plan.motors["shoulder"]
     inertia = plan.robot.mass_matrix(plan.robot.neutral())[0, 0]
     follows = RK4_REAL_LIMIT * inertia / MIN_STEP  # what a MIN_STEP step follows
-    assert 0.98 * follows <= values["viscous_friction"] < follows
+    assert values["viscous_friction"] == pytest.approx(CAP_SHARE * follows, rel=1e-3)
     assert "damping 5000 N m s/rad" in why and plan.dt == pytest.approx(MIN_STEP)
     case = read(write_case(plan, tmp_path / "damped.toml"))
     assert case.robot.motors.viscous[0] == pytest.approx(values["viscous_friction"])

@@ -52,6 +52,8 @@ DELTA = 0.01  # m: the tracking tolerance written (a pick-and-place centimetre)
 LIMB_JOINTS = 3  # a branch with this many moving joints in a row is a limb (arm, leg, finger)
 STEPS = (1, 2, 4, 5, 8, 10)  # RK4 steps per control period tried for friction
 MIN_STEP = 1e-4  # s: the smallest RK4 step written; stiffer URDF damping is capped to it
+CAP_SHARE = 0.5  # of the damping a MIN_STEP step follows alone: room for the arm's coupling and
+# the feedback (tiago_no_hand's wrist at 0.99 of it diverged in the first 3 ms; at 0.5 it runs)
 CONTROL_PERIOD = 1e-3
 
 
@@ -314,13 +316,13 @@ def _friction_step(out: Scaffold) -> bool:
     needed = RK4_REAL_LIMIT * inertia / np.maximum(viscous, 1e-300)  # the step each joint needs
     for j in np.flatnonzero(needed < MIN_STEP):
         name = robot.motors.names[j]
-        capped = float(np.format_float_positional(0.99 * RK4_REAL_LIMIT * inertia[j] / MIN_STEP,
+        capped = float(np.format_float_positional(CAP_SHARE * RK4_REAL_LIMIT * inertia[j] / MIN_STEP,
                                                   precision=4, fractional=False))
         out.motors[name] = ({"viscous_friction": capped}, (
             f"the URDF's damping {viscous[j]:g} N m s/rad on a joint of inertia {inertia[j]:.3g} kg "
             f"m^2 brakes it in {1e3 * inertia[j] / viscous[j]:.3g} ms (a simulator's numerical "
-            f"damping, not a drive's): capped at what a {MIN_STEP * 1e3:g} ms RK4 step follows; "
-            "give the drive's friction"))
+            f"damping, not a drive's): capped at {CAP_SHARE:g} of what a {MIN_STEP * 1e3:g} ms RK4 "
+            "step follows; give the drive's friction"))
     largest = float(np.maximum(needed, MIN_STEP).min()) if viscous.any() else np.inf
     if largest < CONTROL_PERIOD:
         n = next(n for n in STEPS if CONTROL_PERIOD / n <= largest)

@@ -30,7 +30,8 @@ SUPPORTED = {"revolute", "continuous", "prismatic", "fixed"}
 INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 MAX_URDF_BYTES = 64 * 2**20  # the largest published URDFs are a few megabytes
 MAX_DEPTH = 32  # a URDF's elements nest 4 or 5 deep (robot, joint, limit)
-MAX_MOVING_JOINTS = 100  # Pinocchio's data takes about 64 nv^3 bytes: 68 MB at 100, 4 GB at 400
+MAX_MOVING_JOINTS = 200  # Pinocchio's data takes about 64 nv^3 bytes: 0.5 GB at 200, 4 GB at 400
+# (the largest published robots: tiago_dual with both hands, 101)
 # The largest magnitude a URDF number may have, by attribute: beyond them a unit slipped (a
 # 1e300 kg link reaches the Riccati solver as an IndexError); far beyond any robot.
 LARGEST = {"mass": 1e5, "inertia": 1e5, "xyz": 1e3, "rpy": 1e3, "axis": 1e6, "limit": 1e6,
