@@ -302,3 +302,15 @@ def test_an_example_robot_data_name_that_loads_another_robot_says_so():
     with pytest.warns(UserWarning, match="'ur3' loads ur5_robot.urdf.*'ur5'"):
         ur3 = load_robot("ur3")
     assert ur3.total_mass == pytest.approx(load_robot("ur5").total_mass)
+
+
+def test_the_picked_payload_frame_is_the_palm_when_the_last_link_is_a_finger():
+    """No flange name: the last moving link's frame, unless that link is a finger of a hand
+    (three or more joints branch from one link up its chain): then the palm's."""
+    from dlcc_pin.model.robot import pick_frame
+
+    arm = [("universe", 0), ("j1", 1), ("l1", 1), ("j2", 2), ("palm", 2)]
+    fingers = [("f1", 3), ("f1_tip", 3), ("f2", 4), ("f3", 5), ("f3_tip", 5)]
+    assert pick_frame(arm + fingers, [0, 0, 1, 2, 2, 2])[0] == "j2"
+    assert pick_frame(arm + fingers[:3], [0, 0, 1, 2, 2])[0] == "f2"  # two branches: a gripper
+    assert pick_frame(arm, [0, 0, 1])[0] == "palm"

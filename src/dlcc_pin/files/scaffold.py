@@ -162,13 +162,13 @@ def scaffold(source: str, *, frame: str | None = None, move=None, duration: floa
     root = urdf_file.parse(text, path)
     out = Scaffold(locked=_locks(root), joint_limits=_assumed_ranges(root))
     out.robot, out.inertia_check = _load(source, frame, out)
+    out.frame_why = "given" if frame else out.robot.source["payload_frame"]
     off_chain = _off_chain(out.robot, _free_flyer(source))
     if off_chain:
         out.locked |= off_chain
         out.robot, out.inertia_check = _load(source, out.robot.payload_frame, out)
     out.name = name or _name(source, out.robot)
     out.urdf = str(source) if path is None or _is_name(source) else _relative(path, folder)
-    out.frame_why = "given" if frame else out.robot.source["payload_frame"]
     if _friction_step(out):
         out.robot, _ = _load(source, out.robot.payload_frame, out, out.inertia_check)
     out.notes = limit_warnings(out.robot)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import hashlib
 import warnings
 import xml.etree.ElementTree as ET
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -337,7 +338,8 @@ def _payload_frame(model: pin.Model, given: str | None, path: Path | None) -> tu
     is not a conventional flange name)."""
     if given is not None:
         return given, "given"
-    name, why = pick_frame([(f.name, int(f.parentJoint)) for f in model.frames])
+    name, why = pick_frame([(f.name, int(f.parentJoint)) for f in model.frames],
+                           list(model.parents))
     if name not in PAYLOAD_FRAMES:
         warnings.warn(f"{path or 'URDF'}: no payload_frame given: '{name}' carries the load "
                       f"({why})", RobotFileWarning, stacklevel=3)
@@ -418,12 +420,14 @@ def _set_limits(model: pin.Model, name: str, limits) -> None:
 
 PAYLOAD_FRAMES = ("tool0", "ee")  # tried in this order when no payload frame is given
 TOOL_NAMES = ("tcp", "end_effector", "flange", "tool")  # then frames named like these
+HAND_FINGERS = 3  # joints branching from one link that make it a hand's palm
 
 
-def pick_frame(frames: list[tuple[str, int]]) -> tuple[str, str]:
-    """(frame, why) the payload frame when none is given, among (name, parent joint) pairs:
-    PAYLOAD_FRAMES, then the last frame named like TOOL_NAMES, else the last frame of the last
-    moving link."""
+def pick_frame(frames: list[tuple[str, int]], parents: list[int]) -> tuple[str, str]:
+    """(frame, why) the payload frame when none is given, among (name, parent joint) pairs
+    (``parents``: each joint's parent joint): PAYLOAD_FRAMES, then the last frame named like
+    TOOL_NAMES, else the last moving link's first frame, or, when that link is a finger, the
+    palm's: the nearest link up its chain from which HAND_FINGERS or more joints branch."""
     names = [n for n, parent in frames if parent > 0]
     for name in PAYLOAD_FRAMES:
         if name in names:
@@ -434,6 +438,21 @@ def pick_frame(frames: list[tuple[str, int]]) -> tuple[str, str]:
             return found[-1], (f"no {' or '.join(PAYLOAD_FRAMES)}; the last frame named like "
                                f"'*{part}*'; choose another with payload_frame or --frame")
     last = max(parent for _, parent in frames)
+    palm = _palm(last, parents)
+    if palm is not None:
+        name = next(n for n, parent in frames if parent == palm)
+        return name, (f"the palm: the link from which the fingers of the hand at the end of the "
+                      f"last moving link's chain branch (no {' or '.join(PAYLOAD_FRAMES)}); "
+                      "choose another with payload_frame or --frame")
     name = [n for n, parent in frames if parent == last][-1]
     return name, (f"the last frame of the last moving link (no {' or '.join(PAYLOAD_FRAMES)}); "
                   "choose another with payload_frame or --frame")
+
+
+def _palm(joint: int, parents: list[int]) -> int | None:
+    """The nearest joint at or above ``joint`` whose link HAND_FINGERS or more joints branch
+    from (a hand's palm), or None."""
+    children = Counter(parents[1:])
+    while joint > 0 and children[joint] < HAND_FINGERS:
+        joint = parents[joint]
+    return joint if joint > 0 else None

@@ -42,11 +42,11 @@ def describe(source, *, payload_frame: str | None = None, q=None, seed: int = 0,
     root = urdf_file.parse(text, path)
     options = {"inertia_check": "warn", **options}  # describe what no rigid body has, and say
     notes, options = _info_options(root, options)
-    frames = _frame_names(text, options)
+    frames, parents = _frames(text, options)
     if payload_frame:
         chosen, why = payload_frame, "given"
     else:
-        chosen, why = pick_frame(frames)
+        chosen, why = pick_frame(frames, parents)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         robot = load_robot(source, payload_frame=chosen, **options)
@@ -229,8 +229,9 @@ def json_list(names) -> str:
     return "[" + ", ".join(f'"{n}"' for n in names) + "]"
 
 
-def _frame_names(text: str, options: dict) -> list[tuple[str, int]]:
-    """(name, parent joint) of every frame of the model the options would build."""
+def _frames(text: str, options: dict) -> tuple[list[tuple[str, int]], list[int]]:
+    """(name, parent joint) of every frame of the model the options would build, and each
+    joint's parent joint."""
     root = urdf_file.parse(text, None)
     if options.get("locked_joints"):
         urdf_file.lock(root, options["locked_joints"])
@@ -238,7 +239,7 @@ def _frame_names(text: str, options: dict) -> list[tuple[str, int]]:
     parser: list[str] = []
     with urdf_file.captured_stderr(parser):
         model = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"))
-    return [(f.name, int(f.parentJoint)) for f in model.frames]
+    return [(f.name, int(f.parentJoint)) for f in model.frames], list(model.parents)
 
 
 def _pose(robot: Robot, q: np.ndarray) -> str:
