@@ -9,6 +9,7 @@ ends a run like Ctrl-C: the work folder of an unfinished result is removed.
 from __future__ import annotations
 
 import argparse
+import re
 import signal
 import sys
 import time
@@ -49,7 +50,13 @@ def _warning(message, category, filename, lineno, file=None, line=None):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with its errors as the one line every other failure gets (exit 2)."""
+    """argparse with its errors as the one line every other failure gets (exit 2), and a value
+    that starts with a minus and a digit (``--range -0.1:0.1``, ``--q -1.57,0``) read as a value,
+    not an option, as Python 3.13's argparse does."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"-\.?\d")
 
     def error(self, message):
         where = self.prog.removeprefix("dlcc").strip()
@@ -481,7 +488,7 @@ def _optimize(args) -> int:
 
     result, folder = optimize_case(args.case, args.out, args.force, args.intervals, args.samples,
                                    args.tol, args.max_iter, args.duration, args.reserve,
-                                   _Progress())
+                                   _Progress(), args.figures)
     if args.json:
         _print_json(result.as_dict())
     else:

@@ -352,13 +352,13 @@ def compare(case: Case, intervals: int = 8, samples: int | None = None, tol: flo
 def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, intervals: int = 8,
                   samples: int | None = None, tol: float | None = None, max_iter: int = 300,
                   duration: float | None = None, reserve: float = 0.0,
-                  progress=None) -> tuple[Comparison, Path]:
+                  progress=None, figures: str = "basic") -> tuple[Comparison, Path]:
     """``dlcc optimize``: :func:`compare` on a case file (its motion's time ``duration`` s when
     given; ``reserve``: :func:`optimize_motion`), written atomically to ``out/<name>_optimized``:
     a collection of the result folders ``optimized/`` (the primary one, which ``dlcc plot`` and
     ``dlcc play`` show) and ``own/``, the optimized motion as the case file ``optimized.toml``,
-    the record ``optimize.json`` and ``figures/`` (joint paths, torque use). The output folder
-    is checked before anything runs.
+    the record ``optimize.json`` and ``figures/`` (joint paths, torque use; ``figures =
+    "none"``: no figures). The output folder is checked before anything runs.
 
     Returns (the comparison, the result folder).
     """
@@ -395,10 +395,11 @@ def optimize_case(case_path: str | Path, out: str | Path, force: bool = False, i
                              ("own", result.own, result.own_dlcc)):
             def fill(f, c=c, r=r):
                 results.write_run(f, c.robot, r, c.delta)
-                if r.at_dlcc is not None and r.at_dlcc.result is not None:
-                    draw(f / "figures", results.read(f, writing=True))
+                if figures != "none" and r.at_dlcc is not None and r.at_dlcc.result is not None:
+                    draw(f / "figures", results.read(f, writing=True), figures)
             results.commit_member(folder, member, fill)
-        comparison_figures(result, folder / "figures")
+        if figures != "none":
+            comparison_figures(result, folder / "figures")
         results.write_text(folder / "optimize.json",
                            json.dumps(result.as_dict(), indent=2, default=jsonable))
         return result, writer.commit(primary="optimized")
