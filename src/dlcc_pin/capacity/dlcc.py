@@ -56,9 +56,15 @@ SensitivityMode = Literal["closed_form", "full", "off"]
 
 @dataclass(frozen=True)
 class SearchSettings:
-    """How far the DLCC search goes: final bracket width ``tol`` (kg), the largest payload it
-    tries ``max_mass`` (kg), a hard cap on closed-loop runs, and which sensitivities the record
-    gets (``sensitivities``: SensitivityMode)."""
+    """How far the DLCC search goes.
+
+    Attributes:
+        tol: the final bracket's width (kg).
+        max_mass: the largest payload it tries (kg).
+        max_simulations: a hard cap on its closed-loop runs.
+        sensitivities: which sensitivities the record gets: ``closed_form`` (free), ``full``
+            (4 more runs, 2 more per joint with ``saturate``) or ``off``.
+    """
 
     tol: float = 0.01
     max_mass: float = 1000.0

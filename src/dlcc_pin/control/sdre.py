@@ -77,6 +77,8 @@ class ControllerSpec:
             +20 % (only with ``knows_payload``).
         compensate_friction: the feedforward adds the joint friction at the desired speed.
         Q, R: weights; None gives Bryson's rule (:mod:`weights`) times ``q_scale``/``r_scale``.
+        q_scale, r_scale: factors on Bryson's Q (joint errors at delta) and R (torques at the
+            stall torque).
         order: series order.
         expansion: series about the desired trajectory (in the tracking error) or on the
             paper's split of A(x).

@@ -55,8 +55,14 @@ TASK_KEYS = {  # besides kind, timing and base: the keys each kind of task reads
 
 @dataclass(frozen=True)
 class BaseSection:
-    """``[task.base]``: the path of point F, its segment times (s), the distance L0 (m) from F
-    back to the driving-wheel axle, and the initial heading (rad)."""
+    """``[task.base]``: a prescribed wheeled base (see examples/cases/mobile_square.toml).
+
+    Attributes:
+        points: the path of the base's point F, [x, y] waypoints (m).
+        durations: the time of each segment between the points (s).
+        L0: the distance from F back to the driving-wheel axle (m, eq. 31).
+        theta0: the initial heading (rad).
+    """
 
     points: list[list[float]]
     durations: list[float]
@@ -66,10 +72,31 @@ class BaseSection:
 
 @dataclass(frozen=True)
 class TaskSection:
-    """``[task]``: what the payload frame does (see examples/cases/ur5_line.toml);
-    ``orientation_tolerance`` (rad) weighs the joint errors when the orientation is held;
-    ``relative``: ``points`` (or a square's ``upper_left``) are offsets (m) from the payload
-    frame's position at ``seed`` (which it then needs)."""
+    """``[task]``: what the payload frame does (see examples/cases/ur5_line.toml).
+
+    Attributes:
+        kind: ``line`` (start and end), ``polygon`` (its corners and back to the first, each
+            side rest to rest in a time proportional to its length), ``waypoints`` (a segment
+            time each), ``square`` (``upper_left``, ``side``, in the horizontal plane) or
+            ``joint`` (joint-space points).
+        points: the positions (m; a joint task: joint values, rad or m) the motion goes through.
+        duration: the total time of a line, polygon or square (s).
+        durations: the time of each segment of a waypoints or joint task (s).
+        timing: the time law along the path: ``quintic`` (rest to rest, smooth), ``trapezoid``,
+            or ``spline`` (joint tasks: one quintic spline through the points, at rest at both
+            ends).
+        orientation: ``hold`` keeps the start orientation; ``free`` tracks the position only.
+        seed: joint values near the first pose: they pick the inverse-kinematics branch.
+        upper_left: a square's upper-left corner [x, y] (m).
+        side: a square's side length (m).
+        clockwise: a square's direction.
+        min_singular_value: paths closer than this to a singularity (smallest singular value
+            of the task Jacobian) are refused; 0 turns the guard off.
+        base: a prescribed wheeled base (``[task.base]``).
+        orientation_tolerance: a held orientation's tolerance (rad) in Bryson's weights.
+        relative: ``points`` (or a square's ``upper_left``) are offsets (m) from the payload
+            frame's position at ``seed`` (which it then needs).
+    """
 
     kind: TaskKind
     points: list[list[float]] | None = None
@@ -89,8 +116,14 @@ class TaskSection:
 
 @dataclass(frozen=True)
 class ConstraintsSection:
-    """``[constraints]``: the allowed tracking error delta (m), the floor-contact frames and an
-    optional bound on the frame's orientation error ``delta_angle`` (rad)."""
+    """``[constraints]``: what the payload is carried within.
+
+    Attributes:
+        delta: the allowed tracking error of the payload frame's position (m, eq. 24).
+        contacts: floor-contact frames of a wheeled base: they add the ZMP constraint
+            (eqs. 25-27).
+        delta_angle: an optional bound on the frame's orientation error (rad).
+    """
 
     delta: float
     contacts: tuple[str, ...] = ()
@@ -99,18 +132,30 @@ class ConstraintsSection:
 
 @dataclass(frozen=True)
 class SearchSection(SearchSettings):
-    """``[search]``: the search settings; ``payload_com`` is the older spelling of
-    ``[payload] com``."""
+    """``[search]``: the search settings.
+
+    Attributes:
+        payload_com: the older spelling of ``[payload] com``.
+    """
 
     payload_com: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
 class PayloadSection:
-    """``[payload]``: its centre of mass in the payload frame (m), and its size: a ``shape``
-    (``box`` with ``size``, ``cylinder`` with ``radius`` and ``length`` along z, ``sphere`` with
-    ``radius``, uniform density) or an ``inertia`` about the centre of mass (3x3 or its 6 entries
-    ixx ixy ixz iyy iyz izz, kg m^2) at ``mass`` kg (it scales with the searched mass)."""
+    """``[payload]``: where the payload sits and its size (the search varies its mass).
+
+    Attributes:
+        mass: the mass (kg) at which ``inertia`` is given (it scales with the searched mass).
+        com: its centre of mass in the payload frame (m).
+        inertia: its inertia about the centre of mass (kg m^2): 3x3, or the 6 entries ixx ixy
+            ixz iyy iyz izz.
+        shape: ``point``, or a uniform solid: ``box`` (``size``), ``cylinder`` (``radius``,
+            ``length`` along z) or ``sphere`` (``radius``).
+        size: a box's edge lengths along x, y, z (m).
+        radius: a cylinder's or a sphere's radius (m).
+        length: a cylinder's length along the payload frame's z (m).
+    """
 
     mass: float | None = None
     com: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -123,8 +168,11 @@ class PayloadSection:
 
 @dataclass(frozen=True)
 class DutySection:
-    """``[duty]``: after the motion, ``dwell`` s at rest with zero torque, then again: the cycle
-    over which the thermal constraint takes the RMS torque."""
+    """``[duty]``: the cycle over which the thermal constraint takes the RMS torque.
+
+    Attributes:
+        dwell: the rest after the motion, at zero torque, before it repeats (s).
+    """
 
     dwell: float = 0.0
 

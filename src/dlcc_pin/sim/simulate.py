@@ -33,16 +33,28 @@ from ..task.ik import DesiredTrajectory
 
 @dataclass(frozen=True)
 class SimSettings:
-    """Integration step and control period (s); ``saturate`` clips torques to the envelope."""
+    """How a run is integrated and sampled, and when it is stopped or refused.
+
+    Attributes:
+        dt: the RK4 integration step (s).
+        control_period: the controller's sampling period (s), a whole number of ``dt``.
+        saturate: clip the commanded torques to the motors' envelopes.
+        max_joint_error: a joint error above this (rad) is divergence.
+        max_speed_factor: a joint faster than this times its no-load speed is runaway.
+        max_mode_period: refuse a closed loop whose fastest mode |lambda|_max times
+            ``control_period`` exceeds this.
+        check_every: control steps between the checks of a run that may stop early.
+        memory_budget_gib: refuse a run whose arrays would need more memory (GiB).
+    """
 
     dt: float = 1e-3
     control_period: float = 1e-3
     saturate: bool = False
-    max_joint_error: float = np.pi  # rad: larger is divergence
-    max_speed_factor: float = 10.0  # a joint faster than this times its no-load speed is runaway
-    max_mode_period: float = 1.0  # refuse |lambda|_max * control_period above this
-    check_every: int = 100  # control steps between the checks of a run that may stop early
-    memory_budget_gib: float = 4.0  # refuse a run whose arrays would need more (GiB)
+    max_joint_error: float = np.pi
+    max_speed_factor: float = 10.0
+    max_mode_period: float = 1.0
+    check_every: int = 100
+    memory_budget_gib: float = 4.0
 
     def __post_init__(self):
         check_types(self, TaskError)
