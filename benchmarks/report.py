@@ -1,7 +1,8 @@
 """Write the README's performance section from the benchmark JSON files (nothing typed by hand).
 
 Usage: python benchmarks/report.py   (after the other benchmark scripts; rewrites the part of
-README.md between the performance markers)
+README.md between the performance markers). The docs build puts :func:`section` into
+docs/performance.md.
 """
 
 from __future__ import annotations
@@ -109,7 +110,8 @@ def _threads(by_setting: dict) -> str:
     return ", ".join(f"{k} ({', '.join(v)})" for k, v in by_setting.items())
 
 
-def main():
+def section() -> str:
+    """The performance section: the machine, then every benchmark's tables and targets."""
     parts, machine, threads = [], None, {}
     for name, render in (("controllers", controllers), ("simulation", simulation),
                          ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study)):
@@ -125,12 +127,17 @@ def main():
             f"numpy {m['numpy']}, scipy {m['scipy']}, Pinocchio {m['pinocchio']}, BLAS threads: "
             f"{_threads(threads)} (a shared machine: compare the ratios, not the absolute times).",
             ""]
+    return "\n".join(head + parts)
+
+
+def main():
+    body = section()
     text = README.read_text()
     if START not in text or END not in text:
         raise SystemExit(f"README.md has no {START} ... {END} markers")
     before, rest = text.split(START)
     _, after = rest.split(END)
-    README.write_text(before + START + "\n" + "\n".join(head + parts) + END + after)
+    README.write_text(before + START + "\n" + body + END + after)
     print(f"rewrote the performance section of {README}")
 
 

@@ -1,7 +1,7 @@
 """Power-series solution of the SDRE (paper eqs. 6-20), multivariate and to any order.
 
 With A = A0 + sum_i f_i dA_i and G = G0 + sum_i f_i dG_i, write X = sum_k X_k with X_k homogeneous
-of degree k in f. Collecting degree k in  X A + A^T X - X G X + Q = 0  gives
+of degree k in f. Collecting degree k in  X A + A^T X - X G X + Q = 0  gives::
 
     X_0:  CARE(A0, G0, Q)                                             (eq. 9 / 18)
     Acl^T X_k + X_k Acl + X_{k-1} dA + dA^T X_{k-1}

@@ -1,0 +1,247 @@
+"""The documentation against the code: the case-file reference has a description for every key,
+and every command the README and docs/ show runs as written (at tiny sizes where a flag allows)."""
+
+import contextlib
+import io
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from dlcc_pin import cli
+from dlcc_pin.files import config, reference
+from dlcc_pin.model.urdf import example_robot_files
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+# ================================================================ the case-file reference
+
+
+def test_every_case_file_key_has_a_description():
+    missing = reference.undocumented()
+    assert not missing, (f"case-file keys without a description: {', '.join(missing)}; describe "
+                         "each in the Attributes: block of its settings' docstring (load_robot's "
+                         "Args: for [robot])")
+
+
+def test_the_reference_lists_every_key_with_its_default():
+    tables = {t.name: {k.name: k for k in t.keys} for t in reference.tables()}
+    for section in config.SECTIONS:
+        assert set(tables[section]) == set(config.keys_of(section)), section
+    for section, keys in config.REQUIRED.items():
+        assert all(tables[section][k].default == "required" for k in keys)
+    assert tables["simulation"]["dt"].default == "0.001"
+    assert tables["controller"]["feedforward"].default == '"gravity"'
+    assert tables["robot"]["payload_frame"].default == "not set"
+    assert "robot.motors.<joint>" in tables and "task.base" in tables
+    assert "[robot.motors.<joint>]" in tables["robot"]["motors"].kind
+
+
+def test_docstring_blocks_are_read_as_google_style():
+    doc = """Summary.
+
+    Attributes (N m):
+        a, b: shared text
+            that goes on.
+        c (rad): with its unit.
+        d: ``literal`` and :func:`role`.
+
+    Raises:
+        e: not an attribute.
+    """
+    notes = reference.docstring_entries(doc, "Attributes")
+    assert notes == {"a": "shared text that goes on.", "b": "shared text that goes on.",
+                     "c": "with its unit (rad).", "d": "`literal` and `role`."}
+    assert reference.block_note(doc, "Attributes") == "N m"
+    assert reference.docstring_entries(doc, "Args") == {}
+
+
+# ================================================================ negative values of options
+
+
+@pytest.mark.parametrize("argv, key, value", [
+    (["chart", "c.toml", "--range", "-0.1:0.1"], "range", "-0.1:0.1"),
+    (["chart", "c.toml", "--range", "-0.2:0,-0.1:0.1"], "range", "-0.2:0,-0.1:0.1"),
+    (["pareto", "c.toml", "--range", "-1:2:3"], "range", "-1:2:3"),
+    (["info", "ur5", "--q", "-1.57,0,0,0,0,0"], "q", "-1.57,0,0,0,0,0"),
+    (["info", "ur5", "--q", "-.5"], "q", "-.5")])
+def test_an_option_value_may_start_with_a_minus(argv, key, value):
+    assert getattr(cli._parser().parse_args(argv), key) == value
+
+
+def test_an_unknown_option_is_still_an_error(capsys):
+    with pytest.raises(SystemExit) as stop:
+        cli._parser().parse_args(["chart", "c.toml", "--rnage", "0:1"])
+    assert stop.value.code == cli.EXIT_INPUT and "--rnage" in capsys.readouterr().err
+
+
+# ================================================================ every documented command runs
+
+# Placeholders the docs write for the reader's own files, and what stands in for them here.
+PLACEHOLDERS = {"CASE.toml": "examples/cases/ur5_line.toml", "my_robot.urdf": None}
+# Tiny sizes: the case files' search tolerance and the UR5 line's duration, and flags appended
+# to a command (the last value of an option wins), each unless the command gives `unless`.
+CASE_EDITS = {"ur5_line.toml": {"task": {"duration": "0.5"}, "controller": {"kind": '"lqr"'}}}
+TOL = "0.5"
+TINY = {
+    "run": [("--figures", "none"), ("--tol", TOL)],
+    "compare": [("--figures", "none"), ("--tol", TOL)],
+    "robust": [("--figures", "none"), ("--tol", TOL), ("--samples", "0"), ("--workers", "1")],
+    "optimize": [("--figures", "none"), ("--tol", TOL), ("--intervals", "2"),
+                 ("--max-iter", "5")],
+    "chart": [("--grid", "2"), ("--workers", "1")],
+    "pareto": [("--scales", "1", "--range"), ("--tol-time", "0.1"), ("--workers", "1")],
+    "report": [("--fps", "5")],
+    "play": [("--fps", "5")],
+}
+# Commands not run here, with the reason (each is still parsed by `dlcc`'s own parser).
+NOT_RUN = {
+    "paper": "the weight fit and its curve take about 20 searches a case: the paper cases run "
+             "end to end in test_paper.py (reproduce_all) and, from a built wheel, in "
+             "test_packaging.py (`dlcc paper sixr`)",
+}
+# Not commands of this tool: the install steps (the tests run installed) and the test suite.
+NOT_COMMANDS = ("python3 -m venv", ". .venv/bin/activate", "source .venv/bin/activate",
+                "pip install", "python -m pytest")
+
+
+def _blocks(path: Path):
+    """(line number, language, line) of every line of the ```bash and ```python blocks."""
+    language = None
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        fence = re.match(r"^\s*```(\w*)", line)
+        if fence:
+            language = fence.group(1) if language is None else None
+        elif language in ("bash", "python"):
+            yield number, language, line
+
+
+@dataclass(frozen=True)
+class Documented:
+    """A documented command (or a page's Python blocks, run as one script), where it is shown,
+    and whether it runs: a dlcc command that repeats an earlier one with other values (the same
+    subcommand, file and flags) is only parsed."""
+
+    where: str
+    language: str
+    text: str
+    runs: bool = True
+
+
+def _documented() -> list[Documented]:
+    """Each distinct documented command once, in page order."""
+    seen, shapes, out = set(), set(), []
+    for page in PAGES:
+        python = []
+        for number, language, line in _blocks(page):
+            where = f"{page.relative_to(ROOT)}:{number}"
+            if language == "python":
+                python.append((where, line))
+                continue
+            for part in re.split(r"\s&&\s", line.split(" #")[0].strip()):
+                part = part.strip()
+                if not part or part.startswith(("#", *NOT_COMMANDS)) or part in seen:
+                    continue
+                seen.add(part)
+                argv = shlex.split(part)
+                shape = (*argv[1:3], frozenset(a for a in argv if a.startswith("--"))) \
+                    if argv[0] == "dlcc" else part
+                out.append(Documented(where, "bash", part, shape not in shapes))
+                shapes.add(shape)
+        if python:
+            out.append(Documented(python[0][0], "python", "\n".join(t for _, t in python)))
+    return out
+
+
+DOCUMENTED = _documented()
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory):
+    """A folder laid out like the repository (examples/, benchmarks/) at tiny sizes, with the
+    placeholders' stand-ins; the commands run in it one after the other."""
+    home = tmp_path_factory.mktemp("docs")
+    for folder in ("examples", "benchmarks"):
+        shutil.copytree(ROOT / folder, home / folder)
+    for case in (home / "examples" / "cases").glob("*.toml"):
+        case.write_text(_edited(case.read_text(), {"search": {"tol": TOL},
+                                                   **CASE_EDITS.get(case.name, {})}))
+    for name, source in PLACEHOLDERS.items():
+        if source is None:  # my_robot.urdf: the UR5's URDF
+            shutil.copy(example_robot_files("ur5")[0], home / name)
+        else:  # a case of the reader's own: another name than the example's
+            (home / name).write_text(re.sub(r'^name = "[^"]*"', 'name = "my_case"',
+                                            (home / source).read_text(), flags=re.M))
+    return home
+
+
+def _edited(text: str, values: dict) -> str:
+    """Case-file text with ``{section: {key: value}}`` set (replaced, or added to the section)."""
+    for section, keys in values.items():
+        header = re.search(rf"^\[{re.escape(section)}\][^\n]*\n", text, re.M)
+        if header is None:
+            text += f"\n[{section}]\n" + "".join(f"{k} = {v}\n" for k, v in keys.items())
+            continue
+        end = re.search(r"^\[", text[header.end():], re.M)
+        body_end = header.end() + (end.start() if end else len(text) - header.end())
+        body = text[header.end():body_end]
+        for key, value in keys.items():
+            line = re.compile(rf"^{re.escape(key)}\s*=.*$", re.M)
+            body = line.sub(f"{key} = {value}", body) if line.search(body) else (
+                f"{key} = {value}\n" + body)
+        text = text[:header.end()] + body + text[body_end:]
+    return text
+
+
+def _tiny(argv: list[str]) -> list[str]:
+    extra = []
+    for flag, value, *unless in TINY.get(argv[0], []):
+        if not any(u in argv for u in unless):
+            extra += [flag, value]
+    return argv + extra
+
+
+def _dlcc(argv: list[str]) -> tuple[int, str]:
+    """``dlcc argv`` in this process, with the warnings a user's terminal shows."""
+    out, err = io.StringIO(), io.StringIO()
+    with warnings.catch_warnings(), contextlib.redirect_stdout(out), \
+            contextlib.redirect_stderr(err):
+        warnings.simplefilter("default")
+        try:
+            code = cli.main(argv)
+        except SystemExit as stop:  # argparse's errors
+            code = stop.code
+    return code, err.getvalue()[-2000:]
+
+
+@pytest.mark.parametrize("doc", DOCUMENTED, ids=[
+    f"{d.where} {'python blocks' if d.language == 'python' else d.text}" for d in DOCUMENTED])
+def test_a_documented_command_runs(doc, workspace, monkeypatch):
+    monkeypatch.chdir(workspace)
+    if doc.language == "python":  # the page's Python blocks, in this process, as one script
+        exec(compile(doc.text, doc.where, "exec"), {"__name__": "__main__"})
+        return
+    argv = shlex.split(doc.text)
+    if argv[0] == "dlcc":
+        if argv[1] in NOT_RUN or not doc.runs:
+            cli._parser().parse_args(argv[1:])  # its flags are still checked
+            if argv[1] in NOT_RUN:
+                pytest.skip(NOT_RUN[argv[1]])
+            return
+        code, err = _dlcc(_tiny(argv[1:]))
+        assert code == 0, f"exit {code}: {err}"
+    elif argv[0] == "python" and not any(op in doc.text for op in ("|", ">", "<", ";")):
+        done = subprocess.run([sys.executable, *argv[1:]], capture_output=True, text=True,
+                              timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+    else:  # a shell line (sed ... > file)
+        done = subprocess.run(["bash", "-c", doc.text], capture_output=True, text=True,
+                              timeout=60)
+        assert done.returncode == 0, done.stderr[-2000:]
