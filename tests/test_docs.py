@@ -86,8 +86,9 @@ def test_an_unknown_option_is_still_an_error(capsys):
 
 # Placeholders the docs write for the reader's own files, and what stands in for them here.
 PLACEHOLDERS = {"CASE.toml": "examples/cases/ur5_line.toml", "my_robot.urdf": None}
-# Tiny sizes: the case files' search tolerance and the UR5 line's duration, and flags appended
-# to a command (the last value of an option wins), each unless the command gives `unless`.
+# Tiny sizes: the case files' search tolerance and the UR5 line's duration and controller, and
+# flags appended to a command (the last value of an option wins), each unless the command
+# gives one of the flags after it.
 CASE_EDITS = {"ur5_line.toml": {"task": {"duration": "0.5"}, "controller": {"kind": '"lqr"'}}}
 TOL = "0.5"
 TINY = {
@@ -107,67 +108,96 @@ NOT_RUN = {
              "end to end in test_paper.py (reproduce_all) and, from a built wheel, in "
              "test_packaging.py (`dlcc paper sixr`)",
 }
-# Not commands of this tool: the install steps (the tests run installed) and the test suite.
+# Not commands of this tool: the install steps (the tests run installed), the test suite, and
+# the docs build (its own step in .ci/run).
 NOT_COMMANDS = ("python3 -m venv", ". .venv/bin/activate", "source .venv/bin/activate",
-                "pip install", "python -m pytest")
+                "pip install", "python -m pytest", "sphinx-build")
 
 
 def _blocks(path: Path):
-    """(line number, language, line) of every line of the ```bash and ```python blocks."""
-    language = None
+    """(line number of its first line, language, lines) of every fenced block of a page."""
+    block = None
     for number, line in enumerate(path.read_text().splitlines(), 1):
         fence = re.match(r"^\s*```(\w*)", line)
-        if fence:
-            language = fence.group(1) if language is None else None
-        elif language in ("bash", "python"):
-            yield number, language, line
+        if fence and block is None:
+            block = (number + 1, fence.group(1), [])
+        elif fence:
+            yield block
+            block = None
+        elif block is not None:
+            block[2].append(line)
 
 
 @dataclass(frozen=True)
 class Documented:
-    """A documented command (or a page's Python blocks, run as one script), where it is shown,
-    and whether it runs: a dlcc command that repeats an earlier one with other values (the same
-    subcommand, file and flags) is only parsed."""
+    """One step of a page, in the page's order: a command (``bash``: it must exit ``code``),
+    the page's Python blocks run as one script (``python``), or a file a ``toml`` block names
+    in its first line (``file``: ``text`` is its contents). A dlcc command that repeats an
+    earlier one of its page with other values (the same subcommand, file and flags) is only
+    parsed (``runs`` False)."""
 
+    page: str
     where: str
-    language: str
+    kind: str
     text: str
     runs: bool = True
+    code: int = 0
+    name: str = ""
 
 
-def _documented() -> list[Documented]:
-    """Each distinct documented command once, in page order."""
-    seen, shapes, out = set(), set(), []
-    for page in PAGES:
-        python = []
-        for number, language, line in _blocks(page):
-            where = f"{page.relative_to(ROOT)}:{number}"
-            if language == "python":
-                python.append((where, line))
-                continue
-            for part in re.split(r"\s&&\s", line.split(" #")[0].strip()):
-                part = part.strip()
-                if not part or part.startswith(("#", *NOT_COMMANDS)) or part in seen:
-                    continue
-                seen.add(part)
-                argv = shlex.split(part)
-                shape = (*argv[1:3], frozenset(a for a in argv if a.startswith("--"))) \
-                    if argv[0] == "dlcc" else part
-                out.append(Documented(where, "bash", part, shape not in shapes))
-                shapes.add(shape)
-        if python:
-            out.append(Documented(python[0][0], "python", "\n".join(t for _, t in python)))
-    return out
+def _steps(page: Path) -> list[Documented]:
+    rel = str(page.relative_to(ROOT))
+    seen, shapes, steps, python = set(), set(), [], []
+    for number, language, lines in _blocks(page):
+        where = f"{rel}:{number}"
+        named = re.match(r"^#\s*(\S+\.toml)\s*$", lines[0]) if lines else None
+        if language == "toml" and named:
+            steps.append(Documented(rel, where, "file", "\n".join(lines[1:]) + "\n",
+                                    name=named.group(1)))
+        elif language == "python":
+            if not python:
+                steps.append(None)  # the page's Python runs where its first block is
+            python.append("\n".join(lines))
+        elif language == "bash":
+            for offset, line in enumerate(lines):
+                code = re.search(r"#.*\bexit (\d+)", line)
+                for part in re.split(r"\s&&\s", line.split(" #")[0].strip()):
+                    part = part.strip()
+                    if not part or part.startswith(("#", *NOT_COMMANDS)) or part in seen:
+                        continue
+                    seen.add(part)
+                    argv = shlex.split(part)
+                    shape = (*argv[1:3], frozenset(a for a in argv if a.startswith("--"))) \
+                        if argv[0] == "dlcc" else part
+                    steps.append(Documented(rel, f"{rel}:{number + offset}", "bash", part,
+                                            shape not in shapes,
+                                            int(code.group(1)) if code else 0))
+                    shapes.add(shape)
+    if python:
+        at = steps.index(None)
+        steps[at] = Documented(rel, f"{rel}:python", "python", "\n\n".join(python))
+    return steps
 
 
-DOCUMENTED = _documented()
+STEPS = [step for page in PAGES for step in _steps(page)]
 
 
 @pytest.fixture(scope="module")
-def workspace(tmp_path_factory):
-    """A folder laid out like the repository (examples/, benchmarks/) at tiny sizes, with the
-    placeholders' stand-ins; the commands run in it one after the other."""
-    home = tmp_path_factory.mktemp("docs")
+def workspaces(tmp_path_factory):
+    """A folder per page, laid out like the repository (examples/, benchmarks/) at tiny sizes,
+    with the placeholders' stand-ins and the page's named files; a page's steps run in it one
+    after the other, as a reader would."""
+    made = {}
+
+    def home(page: str) -> Path:
+        if page not in made:
+            made[page] = _workspace(tmp_path_factory.mktemp("docs"), page)
+        return made[page]
+
+    return home
+
+
+def _workspace(home: Path, page: str) -> Path:
     for folder in ("examples", "benchmarks"):
         shutil.copytree(ROOT / folder, home / folder)
     for case in (home / "examples" / "cases").glob("*.toml"):
@@ -179,6 +209,9 @@ def workspace(tmp_path_factory):
         else:  # a case of the reader's own: another name than the example's
             (home / name).write_text(re.sub(r'^name = "[^"]*"', 'name = "my_case"',
                                             (home / source).read_text(), flags=re.M))
+    for step in STEPS:
+        if step.page == page and step.kind == "file":
+            (home / step.name).write_text(_edited(step.text, {"search": {"tol": TOL}}))
     return home
 
 
@@ -221,27 +254,47 @@ def _dlcc(argv: list[str]) -> tuple[int, str]:
     return code, err.getvalue()[-2000:]
 
 
-@pytest.mark.parametrize("doc", DOCUMENTED, ids=[
-    f"{d.where} {'python blocks' if d.language == 'python' else d.text}" for d in DOCUMENTED])
-def test_a_documented_command_runs(doc, workspace, monkeypatch):
-    monkeypatch.chdir(workspace)
-    if doc.language == "python":  # the page's Python blocks, in this process, as one script
-        exec(compile(doc.text, doc.where, "exec"), {"__name__": "__main__"})
+RUN = [step for step in STEPS if step.kind != "file"]
+
+
+@pytest.mark.parametrize("step", RUN, ids=[
+    s.where if s.kind == "python" else f"{s.where} {s.text}" for s in RUN])
+def test_a_documented_command_runs(step, workspaces, monkeypatch):
+    monkeypatch.chdir(workspaces(step.page))
+    if step.kind == "python":  # the page's Python blocks, in this process, as one script
+        exec(compile(step.text, step.where, "exec"), {"__name__": "__main__"})
         return
-    argv = shlex.split(doc.text)
+    argv = shlex.split(step.text)
     if argv[0] == "dlcc":
-        if argv[1] in NOT_RUN or not doc.runs:
+        if argv[1] in NOT_RUN or not step.runs:
             cli._parser().parse_args(argv[1:])  # its flags are still checked
             if argv[1] in NOT_RUN:
                 pytest.skip(NOT_RUN[argv[1]])
             return
         code, err = _dlcc(_tiny(argv[1:]))
-        assert code == 0, f"exit {code}: {err}"
-    elif argv[0] == "python" and not any(op in doc.text for op in ("|", ">", "<", ";")):
+    elif argv[0] == "python" and not any(op in step.text for op in ("|", ">", "<", ";")):
         done = subprocess.run([sys.executable, *argv[1:]], capture_output=True, text=True,
                               timeout=600)
-        assert done.returncode == 0, done.stderr[-2000:]
+        code, err = done.returncode, done.stderr[-2000:]
     else:  # a shell line (sed ... > file)
-        done = subprocess.run(["bash", "-c", doc.text], capture_output=True, text=True,
+        done = subprocess.run(["bash", "-c", step.text], capture_output=True, text=True,
                               timeout=60)
-        assert done.returncode == 0, done.stderr[-2000:]
+        code, err = done.returncode, done.stderr[-2000:]
+    assert code == step.code, f"exit {code} (the page says {step.code}): {err}"
+
+
+# ================================================================ the docs' figures
+
+
+def test_every_figure_a_page_shows_is_made_by_the_figures_script():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("docs_figures", ROOT / "docs" / "figures.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    made = {name for _, figures in script.COMMANDS for name in figures.values()}
+    shown = {Path(m).name for page in PAGES
+             for m in re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", page.read_text())}
+    assert shown <= made, f"figures no command of docs/figures.py makes: {sorted(shown - made)}"
+    missing = sorted(n for n in shown if not (script.FIGURES / n).is_file())
+    assert not missing, f"run python docs/figures.py: {missing} are not in docs/figures/"

@@ -42,7 +42,10 @@ def commands() -> str:
     parser = cli._parser()
     sub = next(a for a in parser._actions if a.choices and hasattr(a, "_choices_actions"))
     helps = {a.dest: a.help for a in sub._choices_actions}
-    parts = ["## `dlcc`", "", "```text", parser.format_help().rstrip(), "```", ""]
+    parts = ["| command | what it answers |", "|---|---|"]
+    parts += [f"| [`dlcc {name}`](#dlcc-{name}) | {_sentence(helps.get(name, ''))} |"
+              for name in sub.choices]
+    parts += ["", "## `dlcc`", "", "```text", parser.format_help().rstrip(), "```", ""]
     for name, command in sub.choices.items():
         parts += [f"## `dlcc {name}`", "", f"{_sentence(helps.get(name, ''))}", "", "```text",
                   command.format_help().rstrip(), "```", ""]
@@ -54,7 +57,7 @@ def api() -> str:
     for package, what in LAYERS:
         parts += [f"## `{package}`: {what}", ""]
         for name in _modules(package):
-            parts += ["```{eval-rst}", f".. automodule:: {name}", "```", ""]
+            parts += [f"### `{name}`", "", "```{eval-rst}", f".. automodule:: {name}", "```", ""]
     return "\n".join(parts)
 
 

@@ -18,6 +18,7 @@ import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from ..capacity.dlcc import Case
 from ..model.robot import load_robot
 from ..options import describe, fields_of
 from . import config
@@ -51,8 +52,8 @@ class Table:
 def tables() -> list[Table]:
     """Every table of a case file, sections first, each followed by the tables nested in it."""
     out = [Table("", "The file's own keys, outside any table.",
-                 (Key("name", describe(str), "\"case\"", "names the output folder and the "
-                      "records."),))]
+                 (Key("name", describe(str), _toml(Case.name), "names the output folder and "
+                      "the records."),))]
     for section in config.SECTIONS:
         out += _section(section)
     return out
