@@ -86,10 +86,11 @@ def test_an_unknown_option_is_still_an_error(capsys):
 
 # Placeholders the docs write for the reader's own files, and what stands in for them here.
 PLACEHOLDERS = {"CASE.toml": "examples/cases/ur5_line.toml", "my_robot.urdf": None}
-# Tiny sizes: the case files' search tolerance and the UR5 line's duration and controller, and
+# Tiny sizes: the case files' search tolerance, the UR5 line's duration, hold and controller, and
 # flags appended to a command (the last value of an option wins), each unless the command
 # gives one of the flags after it.
-CASE_EDITS = {"ur5_line.toml": {"task": {"duration": "0.5"}, "controller": {"kind": '"lqr"'}}}
+CASE_EDITS = {"ur5_line.toml": {"task": {"duration": "0.4", "hold": "0.0"},
+                                 "controller": {"kind": '"lqr"'}}}
 TOL = "0.5"
 TINY = {
     "run": [("--figures", "none"), ("--tol", TOL)],
