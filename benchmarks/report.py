@@ -95,15 +95,55 @@ def cli(data) -> list[str]:
 
 
 def study(data) -> list[str]:
-    lines = ["Studies with and without reusing what their points share, one worker, in the same "
-             "run (`benchmarks/study.py`):", "",
-             "| study | mode | points | simulations per point | wall (s) | outside simulations | "
-             "speed-up |", "|---|---|---|---|---|---|---|"]
-    for r in data["rows"]:
-        lines.append(f"| {r['study']} | {r['mode']} | {r['points']} | "
-                     f"{r['simulations_per_point']:.2f} | {r['wall_s']:.1f} | "
-                     f"{r['outside_simulations']:.0%} | {r['speedup']:.2f}x |")
-    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+    lines = ["Studies at scale (`benchmarks/study.py`). The coordinator with instant points (a "
+             "row made at once in place of a search: what is left is its own work), in this "
+             "process and on a Dask LocalCluster; *client* is the coordinating thread's CPU, "
+             "*process* all of that process's (a LocalCluster's scheduler runs in it):", "",
+             "| run | points | points/s | client (ms/point) | client share of the wall time | "
+             "process (ms/point) |", "|---|---|---|---|---|---|"]
+    for r in data["scale"]:
+        lines.append(f"| {r['run']} | {r['points']} | {r['points_per_s']:.0f} | "
+                     f"{r['client_ms_per_point']:.2f} | {r['client_share']:.0%} | "
+                     f"{r['process_ms_per_point']:.2f} |")
+    lines += ["", "The 7 x 7 UR5 load chart of `examples/cases/ur5_line.toml` in one process, its "
+              "points sharing what they can (desired motions, open-loop terms, controllers whose "
+              "model carries no trial payload, first-wave hints) or each a lone search, against "
+              "lone `dlcc run --figures none` runs of the same case (fresh interpreters):", "",
+              "| chart | mode | simulations per point | CPU per point (s) | of a lone run | "
+              "lone run CPU (s) | largest DLCC change (kg) |", "|---|---|---|---|---|---|---|"]
+    for r in data["charts"]:
+        lines.append(f"| {r['chart']} | {r['mode']} | {r['simulations_per_point']:.2f} | "
+                     f"{r['cpu_s_per_point']:.2f} | {r['of_lone_run']:.2f}x | "
+                     f"{r['lone_run_cpu_s']:.2f} | {r['gap_kg']:.4f} |")
+    lines += ["", *projection(data), ""]
+    return lines + [f"- {t}" for t in data.get("targets", [])] + [""]
+
+
+def projection(data, points: int = 10_000) -> list[str]:
+    """How long ``points`` UR5 chart points take on N cores: the points' CPU shared out, or the
+    coordinating process's own cost per point on Dask, whichever is longer."""
+    cpu = next(r for r in data["charts"] if r["mode"] == "points share what they can")
+    dask = max((r for r in data["scale"] if r["run"].startswith("Dask")),
+               key=lambda r: r["process_ms_per_point"])
+    client = points * dask["process_ms_per_point"] / 1e3
+    lines = [f"From these: {points:,} points of that chart on N cores take about {points:,} x "
+             f"{cpu['cpu_s_per_point']:.2f} s / N of computing, and the coordinating process "
+             f"needs at least {client:.0f} s of its own ({dask['process_ms_per_point']:.1f} ms per "
+             "point with a LocalCluster's scheduler beside it, the slower Dask row above), "
+             "whichever is longer:", "",
+             "| cores | 10,000 points | bound by |", "|---|---|---|"]
+    for cores in (2, 8, 64, 256, 1024):
+        compute = points * cpu["cpu_s_per_point"] / cores
+        took = max(compute, client)
+        lines.append(f"| {cores}{' (this machine)' if cores == 2 else ''} | {_duration(took)} | "
+                     f"{'the points' if compute >= client else 'the coordinator'} |")
+    return lines
+
+
+def _duration(seconds: float) -> str:
+    if seconds >= 3600:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
 
 
 def sizing(data) -> list[str]:
@@ -131,9 +171,42 @@ def paper(data) -> list[str]:
 
 
 def optimize(data) -> list[str]:
-    """The optimize benchmark's own targets (its script says what it measures)."""
-    return (["`dlcc optimize` at its defaults (`benchmarks/optimize.py`):", ""]
-            + [f"- {t}" for t in data.get("targets", [])] + [""])
+    lines = ["`dlcc optimize CASE` at its defaults, this tree against "
+             f"{data['baseline']} (its base on main) one right after the other; the written "
+             "motion (optimized.toml) rerun with `dlcc run` (`benchmarks/optimize.py`):", "",
+             "| case | before (s) | after (s) | speed-up | own motion (kg) | written before (kg) | "
+             "written after (kg) | rerun (kg) | written |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['case']} | {r['before_s']:.0f} | {r['after_s']:.0f} | "
+                     f"{r['speed_up']:.2f}x | {r['own_kg']:.3f} | {r['before_written_kg']:.3f} | "
+                     f"{r['after_written_kg']:.3f} | {r['after_rerun_kg']:.3f} | "
+                     f"{r['after_chosen']} |")
+    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+
+
+def topp(data) -> list[str]:
+    lines = ["The time-optimal timing along the UR5 line with 10 kg: this project's TOPP-RA "
+             "against the toppra package on the same 401 gridpoints; each law's own shortest "
+             "duration with perfect tracking on the case's 1 ms grid checks it "
+             "(`benchmarks/topp.py`):", "",
+             "| envelope | solver | TOPP time (s) | its law on the time grid (s) | wall (s) |",
+             "|---|---|---|---|---|"]
+    for r in data["toppra"]:
+        if "topp_s" in r:
+            lines.append(f"| {r['envelope']} | {r['solver']} | {r['topp_s']:.4f} | "
+                         f"{r['law_on_grid_s']:.4f} | {r['wall_s']:.3f} |")
+    lines += ["", "`dlcc pareto CASE --payload M --timing optimal`, then `dlcc run` of the written "
+              "shortest.toml and of the same timing 3 % faster:", "",
+              "| case | M (kg) | TOPP-RA open loop (s) | closed loop (s) | fails at (s) | uniform "
+              "scaling, closed loop (s) | time-optimal / uniform | share of the open-loop speed "
+              "kept | dlcc run at it (kg) | 3 % faster (kg) |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in data["closed_loop"]:
+        lines.append(f"| {r['case']} | {r['payload_kg']:g} | {r['topp_open_loop_s']:.3f} | "
+                     f"{r['closed_loop_s']:.3f} | {r['fails_below_s']:.3f} | "
+                     f"{r['uniform_s']:.3f} | {r['ratio']:.3f} | {r['kept']:.0%} | "
+                     f"{r['run_at_kg']:.3f} | {r['run_3pct_faster_kg']:.3f} |")
+    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
 
 
 def _threads(by_setting: dict) -> str:
@@ -148,7 +221,8 @@ def section() -> str:
     parts, machine, threads = [], None, {}
     for name, render in (("controllers", controllers), ("simulation", simulation),
                          ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study),
-                         ("sizing", sizing), ("paper", paper), ("optimize", optimize)):
+                         ("sizing", sizing), ("paper", paper), ("optimize", optimize),
+                         ("topp", topp)):
         data = load(name)
         if data:
             machine = machine or data["machine"]

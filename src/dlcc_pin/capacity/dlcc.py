@@ -13,26 +13,23 @@ torque, to delta and to the task's duration, and the ranking of the joints to up
 
 from __future__ import annotations
 
-import json
 import math
+import threading
+import warnings
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
+from .. import records
 from ..binding import Binding, Violation
 from ..control.sdc import SDCModel
 from ..control.sdre import ControllerSpec, build_controller
 from ..control.weights import ORIENTATION_TOLERANCE, Design, bryson, design, holds_orientation
-from ..errors import (
-    FrameNotFound,
-    ResultFolderError,
-    SampledLoopError,
-    SearchError,
-    SimulationDiverged,
-)
+from ..errors import FrameNotFound, RecordError, SampledLoopError, SearchError, SimulationDiverged
+from ..model.motors import MotorSpec
 from ..model.payload import Payload
 from ..model.robot import Robot
 from ..model.survey import limit_warnings
@@ -45,6 +42,7 @@ from .bounds import (
     HOLD_BOUNDS,
     Bound,
     OpenLoop,
+    StoredBound,
     cached_payload_torques,
     rest_bound,
     static_bound,
@@ -293,10 +291,7 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
         believed = mass * (1 + spec.payload_error)
         exact = spec.payload_error == 0 and case.plant is None
         model_robot = plant if exact else case.robot.with_payload(case.payload(believed))
-    friction = case.robot.friction_smoothing(case.sim.dt) if spec.compensate_friction else None
-    model = SDCModel(model_robot, spec.feedforward, spec.nodes, friction)
-    Q, R = case.weights()
-    controller = build_controller(spec, model, case.desired, Q, R, diagnose=diagnose)
+    model, controller = _controller(case, model_robot, diagnose)
     constraints = case.constraints()
 
     def monitor(rows: SimResult) -> str | None:
@@ -312,7 +307,113 @@ def run(case: Case, mass: float, diagnose: bool = False, first_violation: bool =
     return Trial(mass, check(result, constraints, result.status == "completed"), result)
 
 
+CONTROLLERS: dict = {}  # the last few controllers whose model carries no trial payload
+CONTROLLERS_KEPT = 4
+
+
+def _controller(case: Case, model_robot: Robot, diagnose: bool):
+    """The SDC model and the controller of a run on ``model_robot``. One that does not model the
+    trial's payload (``model_robot`` is the case's robot) is kept, and reused by the next runs
+    in this thread that would build it alike: the other masses of a search, the other points of
+    a study (a series controller's anchors cost about as much as a run)."""
+    spec = case.controller
+    friction = case.robot.friction_smoothing(case.sim.dt) if spec.compensate_friction else None
+    Q, R = case.weights()
+    key = None if diagnose or model_robot is not case.robot else (
+        threading.get_ident(), id(model_robot.model), id(case.desired), repr(spec), Q.tobytes(),
+        R.tobytes(), None if friction is None else friction.tobytes())
+    found = CONTROLLERS.get(key)
+    if found is None:
+        model = SDCModel(model_robot, spec.feedforward, spec.nodes, friction)
+        found = (model, build_controller(spec, model, case.desired, Q, R, diagnose=diagnose),
+                 model_robot, case.desired)  # the objects keep their identities valid
+        if key is not None:
+            CONTROLLERS[key] = found
+            while len(CONTROLLERS) > CONTROLLERS_KEPT:
+                CONTROLLERS.pop(next(iter(CONTROLLERS)))
+    return found[:2]
+
+
 # ======================================================================================= search
+
+
+@dataclass(frozen=True)
+class _StoredRun:
+    """One run of the search as the record keeps it (:meth:`Trial.as_dict`)."""
+
+    mass: float
+    feasible: bool
+    margin: float
+    binding: str
+    status: str
+
+
+@dataclass(frozen=True)
+class _StoredProvenance:
+    """:func:`provenance.provenance` as the record keeps it."""
+
+    robot: str
+    urdf_sha256: str
+    urdf_path: str | None = None
+    payload: Payload | None = None
+    versions: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class _StoredRedundancy:
+    """How a redundant arm chose its self-motion, as the record keeps it (task/ik.py)."""
+
+    rule: str
+    description: str
+    largest_null_space_drift: float
+    drift_joint: str
+    drift_time_s: float
+
+
+@dataclass(frozen=True)
+class _StoredMotion:
+    """The motion's own length, its hold at the end and its redundancy rule (:meth:`describe`)."""
+
+    motion_s: float | None = None
+    hold_s: float | None = None
+    redundancy: _StoredRedundancy | None = None
+
+
+@dataclass(frozen=True)
+class _StoredWeights:
+    """What the record's notes read of the weights' design (:meth:`weights.Design.as_dict`)."""
+
+    note: str | None = None
+
+
+@dataclass(frozen=True)
+class _StoredRecord:
+    """What ``dlcc.json`` holds (:meth:`DLCCResult.as_dict`): the types :meth:`DLCCResult.load`
+    holds it against (keys it does not know, as a newer writer's, are kept unchecked)."""
+
+    dlcc_kg: float
+    tol_kg: float
+    binding: Binding
+    margins_at_dlcc: dict[str, float]
+    fails_above_with: list[Violation]
+    bounds: dict[str, StoredBound]
+    simulations: int
+    history: list[_StoredRun]
+    case: str
+    delta_m: float
+    controller: ControllerSpec
+    sim: SimSettings
+    payload_com: tuple[float, float, float]
+    dwell_s: float
+    motors: dict[str, MotorSpec]
+    provenance: _StoredProvenance
+    orientation_tolerance_rad: float = ORIENTATION_TOLERANCE
+    delta_angle_rad: float | None = None
+    plant: str | None = None
+    sensitivities: dict[str, Any] | None = None
+    weights: _StoredWeights | None = None
+    motion: _StoredMotion = _StoredMotion()
+    limit_warnings: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -383,20 +484,27 @@ class DLCCResult:
 
     @classmethod
     def load(cls, path: str | Path) -> DLCCResult:
-        """A result saved by :meth:`save` (without its run: load that with SimResult.load)."""
-        try:
-            d = json.loads(Path(path).read_text())
-            case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com",
-                                      "dwell_s", "motors")}
-            case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad", "plant",
-                                       "weights", "motion", "limit_warnings") if k in d}
-            return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
-                       [Violation(**v) for v in d["fails_above_with"]],
-                       {k: Bound.from_dict(b) for k, b in d["bounds"].items()},
-                       d["simulations"], d["history"], None, case, d["provenance"],
-                       d.get("sensitivities"))
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ResultFolderError(f"{path} is not a DLCC record of this version ({exc!r})") from None
+        """A result saved by :meth:`save` (without its run: load that with SimResult.load), every
+        value checked (:mod:`records`: a damaged file is a RecordError naming it and the key)."""
+        d = records.read(path, _StoredRecord)
+        records.within(d, "dlcc_kg", 0.0, MAX_PAYLOAD, path)
+        records.within(d, "tol_kg", 1e-300, MAX_PAYLOAD, path)
+        records.within(d, "delta_m", 1e-300, 1e3, path)
+        records.within(d, "dwell_s", 0.0, math.inf, path)
+        records.within(d, "simulations", 0, 10**9, path)
+        for i, row in enumerate(d["history"]):
+            records.within(row, "mass", 0.0, MAX_PAYLOAD, f"{path}: history[{i}]")
+        if "hold_s" in d.get("motion", {}) and "motion_s" not in d["motion"]:
+            raise RecordError(f"{path}: 'motion' has hold_s without motion_s; {records.RERUN}")
+        case = {k: d[k] for k in ("case", "delta_m", "controller", "sim", "payload_com",
+                                  "dwell_s", "motors")}
+        case |= {k: d[k] for k in ("orientation_tolerance_rad", "delta_angle_rad", "plant",
+                                   "weights", "motion", "limit_warnings") if k in d}
+        return cls(d["dlcc_kg"], d["tol_kg"], Binding(**d["binding"]), d["margins_at_dlcc"],
+                   [Violation(**v) for v in d["fails_above_with"]],
+                   {k: Bound.from_dict(b) for k, b in d["bounds"].items()},
+                   d["simulations"], d["history"], None, case, d["provenance"],
+                   d.get("sensitivities"))
 
     def notes(self) -> list[str]:
         """What the reader of this DLCC should know besides it: placeholder motor limits, a DLCC
@@ -491,8 +599,11 @@ class _Search:
         self.case, self.settings, self.progress = case, settings, progress
         self.trials: list[Trial] = []
         truth = case.truth  # perfect tracking of the robot as built
-        self.open_loop = OpenLoop(truth, truth.constraints())
-        self.bounds = self.open_loop.bounds() | {"static": static_bound(truth),
+        if truth.robot.motors.has_friction:
+            warn_smoothing(truth)
+        report = getattr(progress, "work", None)
+        self.open_loop = OpenLoop(truth, truth.constraints(), report)
+        self.bounds = self.open_loop.bounds() | {"static": static_bound(truth, report),
                                                  "rest": rest_bound(truth)}
 
     def evaluate(self, mass: float, closing: bool = False) -> Trial:
@@ -565,7 +676,7 @@ class _Search:
 
     def record(self, lo: Trial, hi: Trial) -> DLCCResult:
         feasible = lo.feasible
-        where = lo.check.binding
+        where = _binding(lo, hi)
         reason = "" if feasible else "; ".join(str(v) for v in lo.check.violations)
         return DLCCResult(
             dlcc=lo.mass if feasible else 0.0, tol=self.settings.tol,
@@ -575,6 +686,35 @@ class _Search:
             bounds=self.bounds, simulations=sum(t.simulated for t in self.trials),
             history=[t.as_dict() for t in self.trials], at_dlcc=lo, case=self.case.describe(),
             provenance=provenance(self.case.robot))
+
+
+def warn_smoothing(case: Case) -> None:
+    """Warn when the friction's smoothing is not small against the task's joint speeds
+    (:meth:`motors.Motors.smoothing_note`): the answer would depend on the step."""
+    robot = case.robot
+    peak = np.abs(case.desired.v[:, robot.ic]).max(axis=0)
+    note = robot.motors.smoothing_note(robot.friction_smoothing(case.sim.dt), peak, case.sim.dt)
+    if note:
+        warnings.warn(note, FrictionSmoothingWarning, stacklevel=3)
+
+
+class FrictionSmoothingWarning(UserWarning):
+    """The friction's smoothing speed is not small against the task's joint speeds."""
+
+
+def _binding(lo: Trial, hi: Trial) -> Binding:
+    """Where the DLCC binds: the tightest constraint of the feasible run ``lo``, unless it is
+    not one of those that fail at ``hi`` just above (a DLCC of 0 whose smallest margin is a
+    position limit while the torque is what fails with a payload): then the one of those with
+    the smallest margin at ``hi``, where it is tightest in ``lo``. A closed-form ``hold`` failure
+    (:func:`held_at_rest`) is the torque's."""
+    where = lo.check.binding
+    failing = {"torque" if v.constraint == "hold" else v.constraint
+               for v in hi.check.violations} & set(lo.check.where)
+    if hi is lo or not lo.feasible or not failing or where.constraint in failing:
+        return where
+    margins = {"torque": hi.check.margins.get("hold", -math.inf), **hi.check.margins}
+    return lo.check.where[min(failing, key=lambda c: margins.get(c, -math.inf))]
 
 
 def _aim(root: float, lo: float, hi: float, tol: float) -> float:

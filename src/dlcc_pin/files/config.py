@@ -27,13 +27,15 @@ except ModuleNotFoundError:  # Python 3.10
 from ..capacity.dlcc import Case, SearchSettings
 from ..control.sdre import ControllerSpec
 from ..control.weights import ORIENTATION_TOLERANCE
-from ..errors import CaseFileError, DlccError
+from ..errors import CaseFileError, DlccError, brief
 from ..model.payload import Payload, Shape
 from ..model.robot import load_robot
 from ..options import Mismatch, UnknownKey, conform, fields_of, parameters_of
+from ..records import MAX_DEPTH, nesting
 from ..sim.simulate import SimSettings, check_memory
 from ..task.base import base_motion
 from ..task.ik import Redundancy, Task, desired_trajectory
+from ..task.profile import SpeedProfile
 from ..task.trajectory import (
     SplinePath,
     TimingName,
@@ -105,6 +107,9 @@ class TaskSection:
             ``posture`` (minimum-norm joint acceleration for the task plus a null-space pull back
             to the first pose) or ``least_acceleration`` (the null-space motion only damped; the
             posture may drift); task.ik.REDUNDANCY_RULES.
+        profile: with ``timing = "profile"``, [path fraction, speed] pairs, constant path
+            acceleration between (any speed unit: the law is scaled to ``duration``;
+            :class:`profile.SpeedProfile`).
     """
 
     kind: TaskKind
@@ -123,6 +128,7 @@ class TaskSection:
     relative: bool = False
     hold: float = DEFAULT_HOLD
     redundancy: Redundancy = "posture"
+    profile: list[list[float]] | None = None
 
 
 @dataclass(frozen=True)
@@ -147,9 +153,17 @@ class SearchSection(SearchSettings):
 
     Attributes:
         payload_com: the older spelling of ``[payload] com``.
+        long: run a search past the work budget (:data:`WORK_BUDGET`: steps of one run x
+            ``max_simulations``); ``dlcc run --long`` sets it.
     """
 
     payload_com: tuple[float, float, float] | None = None
+    long: bool = False
+
+
+# Integration steps a search may take (steps of one run x search.max_simulations) unless
+# search.long (``--long``) says the work is meant: 1e7 is about 1.5 h at 0.5 ms a step.
+WORK_BUDGET = 1e7
 
 
 @dataclass(frozen=True)
@@ -224,42 +238,111 @@ def load_toml(path: str | Path) -> dict:
     return checked(read_toml(path, "case file"), path)
 
 
+MAX_TOML_BYTES = 16 * 2**20  # a case file is kilobytes (a URDF given inline: some more)
+
+
 def read_toml(path: Path, what: str) -> dict:
-    """A TOML file's contents; a missing, unreadable or invalid file is a CaseFileError."""
+    """A TOML file's contents; a missing, unreadable, invalid, too large or too deeply nested
+    file is a CaseFileError."""
+    path = Path(path)
     if not path.exists():
         raise CaseFileError(f"{what} '{path}' not found")
     if not path.is_file():
-        raise CaseFileError(f"{what} '{path}' is a folder, not a file")
+        raise CaseFileError(f"{what} '{path}' is " + ("a folder, not a file" if path.is_dir()
+                                                      else "not a regular file"))
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a BOM is not TOML
+        if path.stat().st_size > MAX_TOML_BYTES:
+            raise CaseFileError(f"{what} '{path}' is {path.stat().st_size / 2**20:.0f} MiB, more "
+                                f"than any {what} ({MAX_TOML_BYTES / 2**20:g} MiB); give the "
+                                "right file")
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a BOM is not TOML
     except (OSError, UnicodeDecodeError) as exc:
         raise CaseFileError(f"cannot read the {what} '{path}': {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseFileError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        data = None
+    if data is None or nesting(data) > MAX_DEPTH:
+        raise CaseFileError(f"{path}: its arrays or tables nest more than {MAX_DEPTH} levels "
+                            f"deep; no key of a {what} nests more than a few")
+    return data
 
 
-def read(path: str | Path, overrides: dict | None = None) -> CaseFile:
-    """Read a case file; ``overrides`` (same layout) win over the file."""
+def read(path: str | Path, overrides: dict | None = None, flags: dict | None = None) -> CaseFile:
+    """Read a case file; ``overrides`` (same layout) win over the file. ``flags``: the
+    command-line flag that gave each overridden "section.key", named in its errors."""
     path = Path(path)
     data = read_toml(path, "case file")
+    flags = flags or {}
     for section, values in (overrides or {}).items():
+        for key, value in values.items():
+            where = f"{section}.{key}"
+            if where in flags:  # its type, before the file's keys: the flag is to blame
+                _conform(value, keys_of(section)[key], where, flags[where])
         data.setdefault(section, {}).update(values)
-    return build(checked(data, path), path.parent, path)
+    try:
+        return build(checked(data, path), path.parent, path)
+    except CaseFileError as exc:
+        given = [f"{flag} {brief(_value(overrides, key))}" for key, flag in flags.items()
+                 if f"[{key.split('.')[0]}]" in str(exc) or f"'{key}'" in str(exc)]
+        if not given:
+            raise
+        raise CaseFileError(f"{exc} (given on the command line: {', '.join(given)})") from None
 
 
-def checked(data: dict, source) -> dict:
-    """``data`` with every key known, every required key given and every value of its type."""
+def _value(overrides: dict, key: str):
+    section, name = key.split(".")
+    return overrides[section][name]
+
+
+# Controller keys only some controllers read: the key, when it is read, and what reads it.
+READ_BY = {
+    "order": (lambda c: c.kind == "series", "the series controller (kind = \"series\")"),
+    "expansion": (lambda c: c.kind == "series", "the series controller (kind = \"series\")"),
+    "spacing": (lambda c: c.kind == "series" and c.expansion == "trajectory",
+                "the series about the trajectory (kind = \"series\", expansion = \"trajectory\")"),
+    **dict.fromkeys(("split", "anchors", "max_residual"), (
+        lambda c: c.kind == "series" and c.expansion == "split",
+        "the split series (kind = \"series\", expansion = \"split\")")),
+    "split_tol": (lambda c: c.kind == "series" and c.expansion == "split" and
+                  c.split == "compact", "the compact split (expansion = \"split\", split = "
+                                        "\"compact\")"),
+}
+
+
+def refuse_unread_controller_keys(case_file: CaseFile, source, flags: dict | None = None) -> None:
+    """A controller key (or its flag) set away from its default where the case's own controller
+    does not read it is an error: it would do nothing (a key at its default, as
+    examples/cases/ur5_line.toml lists them, changes nothing either way; the analyses that swap
+    controllers, ``dlcc compare``, read them)."""
+    spec, given = case_file.case.controller, case_file.source.get("controller", {})
+    defaults = ControllerSpec()
+    for key, (reads, who) in READ_BY.items():
+        if key in given and given[key] != getattr(defaults, key) and not reads(spec):
+            flag = (flags or {}).get(f"controller.{key}")
+            what = f"{flag} {brief(given[key])}" if flag else f"{source}: controller.{key}"
+            raise CaseFileError(f"{what} is read only by {who}; this case runs kind = "
+                                f"\"{spec.kind}\", which would ignore it: remove it or change "
+                                "the controller")
+
+
+def checked(data: dict, source, only=None) -> dict:
+    """``data`` with every key known, every required key given and every value of its type.
+    ``only``: the sections to check (the others are known to be checked: a study point's
+    sections that its axes leave as they are in the base case)."""
     out = {}
     for section, values in data.items():
-        if section == "name":
+        if only is not None and section not in only:
+            out[section] = values
+        elif section == "name":
             out["name"] = _conform(values, str, "name", source)
-            continue
-        if section not in SECTIONS:
+        elif section not in SECTIONS:
             raise CaseFileError(f"{source}: unknown key '{section}'; valid keys here: name, "
                                 f"{', '.join(SECTIONS)}")
-        if not isinstance(values, dict):
+        elif not isinstance(values, dict):
             raise CaseFileError(f"{source}: '{section}' must be a table ([{section}])")
-        out[section] = _section(values, keys_of(section), section, source)
+        else:
+            out[section] = _section(values, keys_of(section), section, source)
     for section, keys in REQUIRED.items():
         for key in keys:
             if key not in out.get(section, {}):
@@ -289,8 +372,8 @@ def _conform(value, hint, key: str, source):
         if isinstance(exc, UnknownKey):
             raise CaseFileError(f"{source}: unknown key '{at}'; valid keys here: "
                                 f"{exc.expected}") from None
-        raise CaseFileError(f"{source}: '{at}' must be {exc.expected}, got {exc.value!r}; fix "
-                            "that value") from None
+        raise CaseFileError(f"{source}: '{at}' must be {exc.expected}, got {brief(exc.value)}; "
+                            "fix that value") from None
 
 
 class _Where:
@@ -319,10 +402,31 @@ def urdf_file(urdf: str, folder: Path) -> Path | None:
     return candidate if named_file or candidate.is_file() else None
 
 
+def files_read(case_path: str | Path) -> list[Path]:
+    """What running the case file reads, besides itself: its URDF, the mesh folders
+    (``robot.package_dirs``) and the meshes its URDF names (what ``--force`` may not delete).
+    An unreadable case or URDF reads nothing more (its error comes when it is run)."""
+    from ..model import urdf as urdf_text
+
+    case_path = Path(case_path)
+    try:
+        robot = checked(read_toml(case_path, "case file"), case_path).get("robot", {})
+        dirs = [case_path.parent / d for d in robot.get("package_dirs", ())]
+        path = urdf_file(str(robot["urdf"]), case_path.parent)
+        text, path, dirs = urdf_text.read_source(path or robot["urdf"], dirs)
+        meshes = urdf_text.mesh_files(urdf_text.parse(text, path), path, dirs)
+    except (DlccError, KeyError):
+        return []
+    return [*([path] if path is not None else []), *dirs, *meshes]
+
+
 def robot_from(data: dict, folder: Path, source=None):
     """The robot of checked case-file data (file paths relative to ``folder``)."""
     r = dict(data["robot"])
     urdf = r.pop("urdf")
+    if not urdf.strip():
+        raise CaseFileError(f"{source or folder}: robot.urdf is empty; give a URDF path, a URDF "
+                            "string, a models/urdf name or an example-robot-data name")
     path = urdf_file(urdf, folder)
     if path is not None:
         urdf = str(path)
@@ -356,7 +460,26 @@ def motion(data: dict, folder: Path, source=None):
 
 
 def _motion(data: dict, folder: Path, source):
-    robot = robot_from(data, folder, source)
+    robot, sim, spec_data, base_data, task = _task_parts(data, folder, source)
+    with _Where(source, "task"):
+        desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
+        base = _base(base_data, task.duration, sim.dt / 2, task.hold) if task.base else None
+    return robot, sim, spec_data, desired, base
+
+
+def task_of(data: dict, folder: Path, source=None):
+    """(robot, :class:`ik.Task`) of checked case-file data: the path with its timing law, as
+    :func:`build` solves it."""
+    source = source or folder
+    robot = motion(data, folder, source)[0]
+    return robot, _task_parts(data, folder, source, robot)[4]
+
+
+def _task_parts(data: dict, folder: Path, source, robot=None):
+    """(robot, simulation settings, task section, base section, task) of checked data: all
+    that the desired motion is solved from."""
+    if robot is None:
+        robot = robot_from(data, folder, source)
     with _Where(source, "simulation"):
         sim = SimSettings(**data.get("simulation", {}))
     spec_data = TaskSection(**{**data["task"], "base": None})
@@ -368,24 +491,46 @@ def _motion(data: dict, folder: Path, source):
         path = _path(spec_data, source)
         _unused_keys(spec_data, source)
         check_memory(robot, path.duration + spec_data.hold, sim)
+        check_work(path.duration + spec_data.hold, sim, data.get("search", {}), source)
         task = _task(spec_data, base_data, path, robot, sim, source)
-        desired = desired_trajectory(robot, task, time_grid(task.duration, sim.control_period))
-        base = _base(base_data, task.duration, sim.dt / 2, task.hold) if task.base else None
-    return robot, sim, spec_data, desired, base
+    return robot, sim, spec_data, base_data, task
+
+
+def check(data: dict, folder: Path, source=None, memo: dict | None = None) -> None:
+    """Everything :func:`build` checks short of solving the desired motion (the pose solves and
+    the bounds and runs that follow): a study checks every point with it before its first
+    simulation. ``memo``: a dict kept across calls, so that each group of sections is checked,
+    and each robot loaded, once per distinct content."""
+    source = source or folder
+
+    def once(sections: tuple, make):
+        if memo is None:
+            return make()
+        key = (sections, *(json_text(data.get(s), memo) for s in sections))
+        if key not in memo:
+            memo[key] = make()
+        return memo[key]
+
+    robot = once(("robot",), lambda: robot_from(data, folder, source))
+    once(("robot", "task", "simulation"), lambda: _task_parts(data, folder, source, robot)[1:])
+    refuse_idle_settings(data, _settings(data, source, once)[0], robot, source)
+
+
+def json_text(value, memo: dict) -> str:
+    """``value`` as sorted JSON, made once per object while ``memo`` holds it (the sections a
+    study's points share are the same objects)."""
+    found = memo.get(id(value))
+    if found is None or found[0] is not value:
+        found = memo[id(value)] = (value, json.dumps(value, sort_keys=True, default=str))
+    return found[1]
 
 
 def build(data: dict, folder: Path, source=None) -> CaseFile:
     """Turn checked case-file data into a :class:`Case` (paths relative to ``folder``)."""
     source = source or folder
     robot, sim, spec_data, desired, base = motion(data, folder, source)
-    with _Where(source, "controller"):
-        spec = ControllerSpec(**data.get("controller", {}))
-    with _Where(source, "search"):
-        search = SearchSection(**data.get("search", {}))
-    with _Where(source, "payload"):
-        payload = _payload(data.get("payload", {}), search.payload_com, source)
-    constraints = ConstraintsSection(**data["constraints"])
-    duty = DutySection(**data.get("duty", {}))
+    spec, search, payload, constraints, duty = _settings(data, source)
+    refuse_idle_settings(data, spec, robot, source)
     with _Where(source, "constraints"):
         case = Case(robot, desired, constraints.delta, spec, sim, base, constraints.contacts,
                     payload, data.get("name", "case"), duty.dwell,
@@ -394,6 +539,43 @@ def build(data: dict, folder: Path, source=None) -> CaseFile:
     return CaseFile(case, SearchSettings(search.tol, search.max_mass, search.max_simulations,
                                          search.sensitivities),
                     data)
+
+
+def refuse_idle_settings(data: dict, spec: ControllerSpec, robot, source) -> None:
+    """A payload error the controller does not know of, or a dwell where no motor has a rated
+    torque, is an error: either would do nothing."""
+    if data.get("controller", {}).get("payload_error", 0.0) and not spec.knows_payload:
+        raise CaseFileError(f"{source}: controller.payload_error is the error of the payload "
+                            "the controller knows; with knows_payload = false it does nothing: "
+                            "remove one of them")
+    if data.get("duty", {}).get("dwell", 0.0) > 0 and not np.isfinite(
+            robot.motors.rated_torque).any():
+        raise CaseFileError(f"{source}: [duty] dwell is the rest in the duty cycle of the thermal "
+                            "constraint, which only joints with a rated_torque have; no motor "
+                            "has one, so it does nothing: give [robot.motors.<joint>] "
+                            "rated_torque, or remove dwell")
+
+
+def _settings(data: dict, source, once=lambda sections, make: make()):
+    """The controller, search, payload, constraints and duty sections of checked data, built
+    (``once(sections, make)``: how each group is made, e.g. remembered by :func:`check`)."""
+
+    def controller():
+        with _Where(source, "controller"):
+            return ControllerSpec(**data.get("controller", {}))
+
+    def search():
+        with _Where(source, "search"):
+            return SearchSection(**data.get("search", {}))
+
+    def payload():
+        with _Where(source, "payload"):
+            return _payload(data.get("payload", {}), settings.payload_com, source)
+
+    settings = once(("search",), search)
+    return (once(("controller",), controller), settings, once(("search", "payload"), payload),
+            once(("constraints",), lambda: ConstraintsSection(**data["constraints"])),
+            once(("duty",), lambda: DutySection(**data.get("duty", {}))))
 
 
 def _payload(table: dict, old_com, source) -> Payload:
@@ -405,8 +587,27 @@ def _payload(table: dict, old_com, source) -> Payload:
     if p.inertia is not None and p.mass is None:
         raise CaseFileError(f"{source}: [payload] inertia needs the mass it belongs to "
                             "([payload] mass, kg): it scales with the searched mass")
+    if p.mass is not None and p.inertia is None:
+        raise CaseFileError(f"{source}: [payload] mass says at which mass the given inertia "
+                            "holds; without an inertia it does nothing (the search finds the "
+                            "mass): remove it, or give [payload] inertia")
     return Payload(p.mass if p.mass is not None else 1.0, old_com or p.com, p.inertia, p.shape,
                    p.size, p.radius, p.length)
+
+
+def check_work(duration: float, sim: SimSettings, search: dict, source) -> None:
+    """A search of a ``duration`` s task takes at most the steps of a run times
+    ``search.max_simulations``; past :data:`WORK_BUDGET` it needs ``search.long`` (``--long``)."""
+    steps = duration / sim.dt
+    runs = search.get("max_simulations", SearchSettings.max_simulations)
+    if steps * runs > WORK_BUDGET and not search.get("long", False):
+        raise CaseFileError(f"{source}: a {duration:g} s task at dt = {sim.dt * 1e3:g} ms is "
+                            f"{steps:.3g} steps a run; a search of up to {runs} runs "
+                            f"(search.max_simulations) is {steps * runs:.3g} steps, past the "
+                            f"budget of {WORK_BUDGET:g} "
+                            "(about 1.5 h at 0.5 ms a step): shorten the task, lengthen dt, "
+                            "lower search.max_simulations, or set search.long = true (dlcc run: "
+                            "--long) if the work is meant")
 
 
 def _path(t: TaskSection, source):
@@ -420,7 +621,12 @@ def _path(t: TaskSection, source):
     if t.timing == "spline" and t.kind != "joint":
         raise CaseFileError(f"{source}: task.timing = 'spline' is for joint tasks (kind = "
                             f"'joint'), not '{t.kind}'; use quintic or trapezoid")
-    law = None if t.timing == "spline" else timing_law(t.timing)
+    if (t.timing == "profile") != (t.profile is not None):
+        raise CaseFileError(f"{source}: task.timing = 'profile' and task.profile go together "
+                            "(the profile lists [path fraction, speed] pairs); give both or "
+                            "neither")
+    law = None if t.timing == "spline" else (
+        SpeedProfile.of(t.profile) if t.timing == "profile" else timing_law(t.timing))
     if t.kind == "square":
         need("upper_left", "duration")
         return square(t.upper_left, t.side, t.duration, t.clockwise, law)
@@ -487,7 +693,8 @@ def _unused_keys(t: TaskSection, source) -> None:
     """A task key its kind does not read is an error (it would be silently ignored)."""
     for f in dataclasses.fields(t):
         if getattr(t, f.name) != f.default and f.name not in (*TASK_KEYS[t.kind], "kind",
-                                                               "timing", "hold", "base"):
+                                                               "timing", "hold", "base",
+                                                               "profile"):
             raise CaseFileError(f"{source}: task.{f.name} does not apply to a '{t.kind}' task "
                                 f"(it reads {', '.join(TASK_KEYS[t.kind])}); remove it")
 
@@ -511,3 +718,54 @@ def _base(b: BaseSection, duration: float, step: float, hold: float):
     ``duration`` s (its path, then ``hold`` s at rest)."""
     return base_motion(waypoints(b.points, b.durations), time_grid(duration, step), b.L0, b.theta0,
                        hold)
+
+
+# ============================================================================ writing a case
+
+
+def case_text(data: dict, folder: Path, name: str, head: str) -> str:
+    """The TOML text of case-file ``data`` (as read, relative paths from ``folder``) named
+    ``name``, its robot's files made absolute (so it runs from a result folder), under the
+    comment ``head`` (lines)."""
+    data = json.loads(json.dumps(data))  # a deep copy
+    robot = data["robot"]
+    urdf = robot["urdf"]
+    if urdf.endswith(".urdf") and not Path(urdf).is_absolute():
+        robot["urdf"] = str((Path(folder) / urdf).resolve())
+    if "package_dirs" in robot:
+        robot["package_dirs"] = [str((Path(folder) / p).resolve()) for p in robot["package_dirs"]]
+    data["name"] = name
+    return "".join(f"# {line}\n" for line in head.splitlines()) + toml_text(data)
+
+
+def toml_text(data: dict) -> str:
+    """A TOML document of ``data`` (tables of strings, numbers, booleans, arrays and tables)."""
+    lines: list[str] = []
+    _table(data, [], lines)
+    return "\n".join(lines).strip() + "\n"
+
+
+def _table(table: dict, where: list[str], lines: list[str]) -> None:
+    plain = {k: v for k, v in table.items() if not (isinstance(v, dict) and v)}
+    nested = {k: v for k, v in table.items() if isinstance(v, dict) and v}
+    if where and (plain or not nested):
+        lines += ["", f"[{'.'.join(_key(k) for k in where)}]"]
+    lines += [f"{_key(k)} = {_value(v)}" for k, v in plain.items()]
+    for key, value in nested.items():
+        _table(value, [*where, key], lines)
+
+
+def _key(key: str) -> str:
+    return key if key.replace("_", "").replace("-", "").isalnum() else json.dumps(key)
+
+
+def _value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_value(v)}" for k, v in value.items()) + "}"
+    return "[" + ", ".join(_value(v) for v in value) + "]"

@@ -16,12 +16,12 @@ sample plus the ones a mark points at (a peak, the worst error), so no mark fall
 from __future__ import annotations
 
 import base64
-import json
 from pathlib import Path
 
 import numpy as np
 
 from ..files import results
+from ..provenance import script_json
 from . import signals
 
 MAX_POINTS = 2000
@@ -376,5 +376,5 @@ def script() -> str:
 
 def data_block(figs: list[dict]) -> str:
     """The figures' data as a JSON block the renderer reads."""
-    text = json.dumps(figs, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    text = script_json(figs, separators=(",", ":"), allow_nan=False)
     return f'<script type="application/json" id="dlcc-charts">{text}</script>'

@@ -13,7 +13,6 @@ from __future__ import annotations
 import base64
 import contextlib
 import io
-import json
 import warnings
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..model.robot import Robot
+from ..provenance import script_json
 from ..sim.simulate import SimResult
 
 STEEL = 7850.0  # kg/m^3: a point payload is drawn as a steel sphere of its mass
@@ -489,7 +489,7 @@ def playback_html(robot: Robot, result: SimResult, fps: int = 25, headline: str 
     dt = float(result.t[1] - result.t[0]) if len(result.t) > 1 else 1.0
     info = {"scale": step * dt * fps, "duration": float(result.t[-1]),
             "text": headline or (f"payload {robot.payload.mass:.3f} kg" if robot.payload else "")}
-    return window.get_scene(HUD.format(info=json.dumps(info).replace("</", "<\\/")))
+    return window.get_scene(HUD.format(info=script_json(info)))
 
 
 def embed(page: str, height: int = 480) -> str:
