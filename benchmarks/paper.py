@@ -1,4 +1,4 @@
-"""`dlcc paper all` (the README's main job) on one process and on the default workers, in one run.
+"""`dlcc paper all` (the README's first command) on one process and on the default workers, in one run.
 
 Usage: python benchmarks/paper.py   (writes benchmarks/results/paper.json)
 

@@ -1,8 +1,8 @@
-"""Write the README's performance section from the benchmark JSON files (nothing typed by hand).
+"""The performance tables from the benchmark JSON files (nothing typed by hand).
 
-Usage: python benchmarks/report.py   (after the other benchmark scripts; rewrites the part of
-README.md between the performance markers). The docs build puts :func:`section` into
-docs/performance.md.
+Usage: python benchmarks/report.py   (after the other benchmark scripts; prints the tables as
+Markdown). The docs build puts :func:`section` into docs/performance.md, so the page is always
+the tables of the JSON files in benchmarks/results/.
 """
 
 from __future__ import annotations
@@ -11,8 +11,6 @@ import json
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
-README = Path(__file__).resolve().parents[1] / "README.md"
-START, END = "<!-- performance:start -->", "<!-- performance:end -->"
 
 
 def load(name):
@@ -239,14 +237,7 @@ def section() -> str:
 
 
 def main():
-    body = section()
-    text = README.read_text()
-    if START not in text or END not in text:
-        raise SystemExit(f"README.md has no {START} ... {END} markers")
-    before, rest = text.split(START)
-    _, after = rest.split(END)
-    README.write_text(before + START + "\n" + body + END + after)
-    print(f"rewrote the performance section of {README}")
+    print(section())
 
 
 if __name__ == "__main__":

@@ -29,9 +29,10 @@ COMMANDS = [
     (["dlcc", "pareto", "examples/cases/ur5_line.toml", "--out", "{work}", "--workers", "2",
       "--payload", "10"],
      {"ur5_line_pareto/figures/pareto.png": "ur5_line_pareto.png"}),
-    (["dlcc", "optimize", "examples/cases/ur5_line.toml", "--out", "{work}", "--duration", "0.6"],
-     {"ur5_line_optimized/figures/torque_use.png": "optimize_ur5_0.6s_torque_use.png",
-      "ur5_line_optimized/figures/joint_paths.png": "optimize_ur5_0.6s_joint_paths.png"}),
+    (["dlcc", "pareto", "examples/cases/ur5_line.toml", "--out", "{work}", "--payload", "10",
+      "--timing", "optimal", "--scales", "1"],
+     {"ur5_line_pareto/figures/timing_speed.png": "ur5_line_timing_speed.png",
+      "ur5_line_pareto/figures/timing_torque.png": "ur5_line_timing_torque.png"}),
 ]
 
 

@@ -28,7 +28,8 @@ SIXR_P0, SIXR_PF, SIXR_DURATION, SIXR_DELTA = (0.55, -0.1, 0.5), (0.1, -0.3, 0.2
 # Elbow-up seed with the wrist in the arm's plane (theta_5 = -90 deg, theta_6 = 0).
 SIXR_SEED = np.array([-0.2, -0.5, 1.0, 0.0, -np.pi / 2, 0.0])
 MOBILE_DURATION, MOBILE_DELTA, MOBILE_SIDE = 12.0, 0.02, 1.0
-# Upper-left corner of the square (m): puts the arm's relative path 0.5 m from F (see README).
+# Upper-left corner of the square (m): puts the arm's relative path 0.5 m from F
+# (see models/urdf/README.md).
 MOBILE_UPPER_LEFT = (0.5 - 0.5 / np.sqrt(2), 0.5 + 0.5 / np.sqrt(2))
 MOBILE_BASE_POINTS = ((0, 0), (1, 0), (2, 0), (1, 0), (0, 0))  # F at the square's corner times
 MOBILE_SEED = np.array([0.5, 1.0])  # elbow on the positive side
@@ -158,7 +159,7 @@ def case(name: str, dt: float = 1e-3, control_period: float = 1e-3,
 
 
 # Warm start of the weight fit: the scale fitted last with the defaults (1 ms, exact SDRE, tol
-# 0.01 kg; README "The paper's results next to ours"). Only a starting point: the fit still
+# 0.01 kg; docs/paper.md, "The paper's results next to ours"). Only a starting point: the fit still
 # brackets the crossing and reports its own scale, so a stale value costs searches, not
 # correctness.
 FITTED_SCALE = {"sixr": 1.845, "mobile": 4.64}
