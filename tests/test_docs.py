@@ -2,6 +2,7 @@
 and every command the README and docs/ show runs as written (at tiny sizes where a flag allows)."""
 
 import contextlib
+import dataclasses
 import io
 import re
 import shlex
@@ -89,8 +90,13 @@ PLACEHOLDERS = {"CASE.toml": "examples/cases/ur5_line.toml", "my_robot.urdf": No
 # Tiny sizes: the case files' search tolerance, the UR5 line's duration, hold and controller, and
 # flags appended to a command (the last value of an option wins), each unless the command
 # gives one of the flags after it.
-CASE_EDITS = {"ur5_line.toml": {"task": {"duration": "0.4", "hold": "0.0"},
-                                 "controller": {"kind": '"lqr"'}}}
+TINY_LINE = {"task": {"duration": "0.4", "hold": "0.0"}, "controller": {"kind": '"lqr"'}}
+CASE_EDITS = {"ur5_line.toml": TINY_LINE}
+# A page's own case files (a toml block naming its file) at the same tiny size, and the example
+# studies over two values of each axis.
+FILE_EDITS = TINY_LINE
+STUDY_EDITS = {"ur5_workspace.toml": {"axes": {'"task.offset_x"': "[-0.1, 0.0]",
+                                               '"task.offset_y"': "[0.0, 0.2]"}}}
 TOL = "0.5"
 TINY = {
     "run": [("--figures", "none"), ("--tol", TOL)],
@@ -102,6 +108,7 @@ TINY = {
     "pareto": [("--scales", "1", "--range"), ("--tol-time", "0.1"), ("--workers", "1")],
     "report": [("--fps", "5")],
     "play": [("--fps", "5")],
+    "study": [("--workers", "1")],
 }
 # Commands not run here, with the reason (each is still parsed by `dlcc`'s own parser).
 NOT_RUN = {
@@ -180,7 +187,31 @@ def _steps(page: Path) -> list[Documented]:
     return steps
 
 
-STEPS = [step for page in PAGES for step in _steps(page)]
+# Pages that sum up the others: a command there is only parsed when another page runs the same
+# subcommand with at least its flags (the README's three commands are getting started's first).
+SUMMARIES = ("README.md", "docs/index.md", "docs/commands.md")
+
+
+def _shape(step: Documented) -> tuple[str, frozenset[str]] | None:
+    argv = shlex.split(step.text) if step.kind == "bash" else []
+    if argv[:1] != ["dlcc"] or len(argv) < 2:
+        return None
+    return argv[1], frozenset(a for a in argv if a.startswith("--"))
+
+
+def _summed_up(steps: list[Documented]) -> list[Documented]:
+    ran = [_shape(s) for s in steps if s.page not in SUMMARIES and s.runs and _shape(s)]
+
+    def elsewhere(step):
+        shape = _shape(step)
+        return shape is not None and any(shape[0] == command and shape[1] <= flags
+                                         for command, flags in ran)
+
+    return [dataclasses.replace(s, runs=False) if s.page in SUMMARIES and s.runs and elsewhere(s)
+            else s for s in steps]
+
+
+STEPS = _summed_up([step for page in PAGES for step in _steps(page)])
 
 
 @pytest.fixture(scope="module")
@@ -204,6 +235,9 @@ def _workspace(home: Path, page: str) -> Path:
     for case in (home / "examples" / "cases").glob("*.toml"):
         case.write_text(_edited(case.read_text(), {"search": {"tol": TOL},
                                                    **CASE_EDITS.get(case.name, {})}))
+    for study, edits in STUDY_EDITS.items():
+        path = home / "examples" / "studies" / study
+        path.write_text(_edited(path.read_text(), edits))
     for name, source in PLACEHOLDERS.items():
         if source is None:  # my_robot.urdf: the UR5's URDF
             shutil.copy(example_robot_files("ur5")[0], home / name)
@@ -212,7 +246,8 @@ def _workspace(home: Path, page: str) -> Path:
                                             (home / source).read_text(), flags=re.M))
     for step in STEPS:
         if step.page == page and step.kind == "file":
-            (home / step.name).write_text(_edited(step.text, {"search": {"tol": TOL}}))
+            (home / step.name).write_text(_edited(step.text, {"search": {"tol": TOL},
+                                                              **FILE_EDITS}))
     return home
 
 
