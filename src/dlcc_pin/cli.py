@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import signal
 import sys
 import time
@@ -54,7 +55,13 @@ def _warning(message, category, filename, lineno, file=None, line=None):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with its errors as the one line every other failure gets (exit 2)."""
+    """argparse with its errors as the one line every other failure gets (exit 2), and a value
+    that starts with a minus and a digit (``--range -0.1:0.1``, ``--q -1.57,0``) read as a value,
+    not an option, as Python 3.13's argparse does."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"-\.?\d")
 
     def error(self, message):
         where = self.prog.removeprefix("dlcc").strip()

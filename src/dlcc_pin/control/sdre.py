@@ -78,6 +78,8 @@ class ControllerSpec:
             +20 % (only with ``knows_payload``).
         compensate_friction: the feedforward adds the joint friction at the desired speed.
         Q, R: weights; None gives Bryson's rule (:mod:`weights`) times ``q_scale``/``r_scale``.
+        q_scale, r_scale: factors on Bryson's Q (joint errors at delta) and R (torques at the
+            stall torque).
         soften: ``rate`` softens Bryson's R on the joints whose modes the zero-order hold at the
             control period cannot follow, the least that makes the sampled loop hold
             (:func:`weights.design`); ``none`` keeps Bryson's R and refuses such a loop, saying
