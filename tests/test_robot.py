@@ -314,3 +314,6 @@ def test_the_picked_payload_frame_is_the_palm_when_the_last_link_is_a_finger():
     assert pick_frame(arm + fingers, [0, 0, 1, 2, 2, 2])[0] == "j2"
     assert pick_frame(arm + fingers[:3], [0, 0, 1, 2, 2])[0] == "f2"  # two branches: a gripper
     assert pick_frame(arm, [0, 0, 1])[0] == "palm"
+    torso = [("universe", 0), ("spine", 1), ("torso", 1), ("neck", 2), ("l_arm", 3), ("r1", 4),
+             ("r2", 5), ("r3", 6), ("r4", 7), ("hand", 7)]  # three limbs from the torso
+    assert pick_frame(torso, [0, 0, 1, 1, 1, 4, 5, 6])[0] == "hand"

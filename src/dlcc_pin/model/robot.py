@@ -421,13 +421,15 @@ def _set_limits(model: pin.Model, name: str, limits) -> None:
 PAYLOAD_FRAMES = ("tool0", "ee")  # tried in this order when no payload frame is given
 TOOL_NAMES = ("tcp", "end_effector", "flange", "tool")  # then frames named like these
 HAND_FINGERS = 3  # joints branching from one link that make it a hand's palm
+FINGER_JOINTS = 3  # the most joints of one finger
 
 
 def pick_frame(frames: list[tuple[str, int]], parents: list[int]) -> tuple[str, str]:
     """(frame, why) the payload frame when none is given, among (name, parent joint) pairs
     (``parents``: each joint's parent joint): PAYLOAD_FRAMES, then the last frame named like
     TOOL_NAMES, else the last moving link's first frame, or, when that link is a finger, the
-    palm's: the nearest link up its chain from which HAND_FINGERS or more joints branch."""
+    palm's: the link up its chain, within a finger's FINGER_JOINTS, from which
+    HAND_FINGERS or more joints branch."""
     names = [n for n, parent in frames if parent > 0]
     for name in PAYLOAD_FRAMES:
         if name in names:
@@ -450,9 +452,11 @@ def pick_frame(frames: list[tuple[str, int]], parents: list[int]) -> tuple[str, 
 
 
 def _palm(joint: int, parents: list[int]) -> int | None:
-    """The nearest joint at or above ``joint`` whose link HAND_FINGERS or more joints branch
-    from (a hand's palm), or None."""
+    """The joint at most FINGER_JOINTS above ``joint`` whose link HAND_FINGERS or more joints
+    branch from (a hand's palm; farther up, such a link is a torso), or None."""
     children = Counter(parents[1:])
-    while joint > 0 and children[joint] < HAND_FINGERS:
+    for _ in range(FINGER_JOINTS):
+        if joint <= 0 or children[joint] >= HAND_FINGERS:
+            break
         joint = parents[joint]
-    return joint if joint > 0 else None
+    return joint if joint > 0 and children[joint] >= HAND_FINGERS else None
