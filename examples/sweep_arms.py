@@ -6,7 +6,7 @@ softened weights), the wall time, or why a robot is not an arm.
     python examples/sweep_arms.py out/sweep ur5 z1 panda  # some
 
 Writes OUT/<robot>.toml (the case init wrote), OUT/<robot>/ (the result folder), OUT/sweep.json
-and OUT/sweep.md (the table the README shows).
+and OUT/sweep.md (the table docs/arms.md shows).
 """
 
 from __future__ import annotations
@@ -54,12 +54,15 @@ def sweep_one(name: str, out: Path) -> dict:
         "seconds": _since(start)}
 
 
+LOCKED_SHOWN = 4  # locked joints named in a row of the table (sweep.json has them all)
+
+
 def _since(start: float) -> float:
     return round(time.perf_counter() - start, 1)
 
 
 def table(rows: list[dict]) -> str:
-    """The rows as the README's markdown table."""
+    """The rows as the markdown table of docs/arms.md."""
     lines = ["| robot | DLCC (kg) | binding | what init and the run chose | time (s) |",
              "|---|---|---|---|---|"]
     for r in rows:
@@ -72,7 +75,9 @@ def table(rows: list[dict]) -> str:
             f", orientation {r['orientation']}" if r["kind"] == "line" else "")
             + f", {r['duration_s']:g} s"]
         if r["locked"]:
-            chose.append(f"locked {', '.join(r['locked'])}")
+            shown = ", ".join(r["locked"][:LOCKED_SHOWN])
+            more = len(r["locked"]) - LOCKED_SHOWN
+            chose.append(f"locked {shown}" + (f" and {more} more" if more > 0 else ""))
         if r["dt_s"] != 1e-3:
             chose.append(f"dt {r['dt_s'] * 1e3:g} ms (friction)")
         if r["softened"]:
