@@ -135,10 +135,11 @@ def need_chromium() -> str:
     return browser
 
 
-def browse(page, profile, *what, size="1280,900", timeout=90, tries=3) -> str:
+def browse(page, profile, *what, size="1280,900", timeout=30, tries=3) -> str:
     """Load ``page`` in headless Chromium with ``what`` (``--dump-dom``, ``--screenshot=F``);
     its stdout. A browser that hangs (it sometimes does on a loaded machine, before the page's
-    scripts run) is killed with its child processes and started again with a fresh profile."""
+    scripts run; a page loads in under 10 s even there) is killed with its child processes
+    and started again with a fresh profile."""
     for attempt in range(tries):
         flags = [need_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
                  "--no-first-run", "--disable-background-networking", "--disable-sync",

@@ -19,14 +19,20 @@ TOL = 0.05
 VARIANTS = {"sixr": False, "mobile": True}  # the 6R's run in test_packaging (`dlcc paper sixr`)
 
 
+REPRODUCED: dict = {}  # by case, for the session: a pytest-xdist worker whose queue runs dry
+# tears module fixtures down, and this one costs minutes
+
+
 @pytest.fixture(scope="module", params=["sixr", "mobile"])
 def reproduced(request, tmp_path_factory):
     name = request.param
-    out = tmp_path_factory.mktemp("paper")
-    dt, period = SETTINGS[name]
-    summary = paper.reproduce_all([name], out, ("lqr",), dt=dt, control_period=period,
-                                  tol=TOL, variants=VARIANTS[name])[name]
-    return name, out / name, summary
+    if name not in REPRODUCED:
+        out = tmp_path_factory.mktemp("paper")
+        dt, period = SETTINGS[name]
+        summary = paper.reproduce_all([name], out, ("lqr",), dt=dt, control_period=period,
+                                      tol=TOL, variants=VARIANTS[name])[name]
+        REPRODUCED[name] = name, out / name, summary
+    return REPRODUCED[name]
 
 
 def test_the_fitted_scale_meets_the_paper_and_the_dlcc_is_a_boundary(reproduced, request):
