@@ -16,13 +16,17 @@ from dlcc_pin.task.trajectory import time_grid
 matplotlib.use("Agg")
 
 
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist's own, which reads the groups
 def pytest_collection_modifyitems(items):
-    """Tests run on ``-n auto`` workers (pyproject's addopts) a module at a time, so that a
-    module's fixtures are built once; the paper's two cases, the longest fixtures, apart."""
+    """Tests run on ``-n auto`` workers (pyproject's addopts), each where a worker is free, but
+    those of a module that share a module-scoped fixture on one worker, so that it is built
+    once (the paper's two cases, the longest fixtures, apart)."""
     for item in items:
-        case = getattr(item, "callspec", None) and item.callspec.params.get("reproduced")
-        group = item.module.__name__ + (f"[{case}]" if case else "")
-        item.add_marker(pytest.mark.xdist_group(group))
+        defs = item._fixtureinfo.name2fixturedefs.values()
+        if any(d[-1].scope == "module" for d in defs):
+            case = getattr(item, "callspec", None) and item.callspec.params.get("reproduced")
+            group = item.module.__name__ + (f"-{case}" if case else "")
+            item.add_marker(pytest.mark.xdist_group(group))
 
 ONE_LINK = """<?xml version="1.0"?>
 <robot name="one_link">

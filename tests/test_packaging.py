@@ -27,9 +27,9 @@ def test_a_wheel_install_loads_the_paper_robots_and_runs_dlcc_paper(tmp_path):
     assert module.startswith(str(site)) and urdf.startswith(str(site))
     assert float(mass) > 100
     run = subprocess.run([sys.executable, "-m", "dlcc_pin.cli", "paper", "sixr", "--controller",
-                          "lqr", "--tol", "0.5", "--out", str(tmp_path / "out")], cwd=tmp_path,
-                         env=env, capture_output=True, text=True, timeout=300)
+                          "lqr", "--tol", "0.5", "--no-variants", "--figures", "none", "--out",
+                          str(tmp_path / "out")], cwd=tmp_path, env=env, capture_output=True,
+                         text=True, timeout=300)  # the variants and figures: test_paper.py
     assert run.returncode == 0, run.stderr
     assert "sixr: paper reports DLCC = 1.0 kg" in run.stdout and "as written" in run.stdout
-    for member in ("as_written_lqr", "gravity_ff", "inverse_dynamics_ff"):
-        assert (tmp_path / "out" / "sixr" / member / "run.npz").exists()
+    assert (tmp_path / "out" / "sixr" / "as_written_lqr" / "run.npz").exists()
