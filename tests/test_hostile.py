@@ -1451,11 +1451,14 @@ def _old_result_whole(ctx, code):
 
 
 def _figures_whole(ctx, code):
-    """The old figures whole, no half-drawn folder (an old one whose removal the signal cut is
-    hidden and goes at the next redraw)."""
+    """The old figures whole; a hidden half-drawn folder (when the signal lands as the new one
+    is removed, as a kill -9 would leave it) goes at the next redraw."""
     figures = sorted(p.name for p in (ctx.res / "figures").glob("*.png"))
-    if len(figures) < 5 or list(ctx.res.glob(".figures.tmp-*")):
+    if len(figures) < 5:
         return f"figures now {figures}"
+    if list(ctx.res.glob(".figures.tmp-*")) and (main(["plot", str(ctx.res)]) != 0 or list(
+            ctx.res.glob(".figures.*"))):
+        return "a half-drawn folder the next redraw did not remove"
     return None
 
 
