@@ -50,7 +50,7 @@ def simulation(data) -> list[str]:
                      f"{r['pinocchio_frac']:.0%} | {r['controller_frac']:.0%} | "
                      f"{r['integrator_frac']:.0%} | {r['other_frac']:.0%} | "
                      f"{r['step_vs_pinocchio']:.2f}x |")
-    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+    return lines + targets(data)
 
 
 def dlcc(data) -> list[str]:
@@ -61,7 +61,7 @@ def dlcc(data) -> list[str]:
     for r in data["rows"]:
         lines.append(f"| {r['case']} | {r['search']} | {r['dlcc_kg']:.3f} | {r['simulations']} | "
                      f"{r['wall_s']:.1f} | {r['speedup_vs_straightforward']:.1f}x |")
-    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+    return lines + targets(data)
 
 
 def scaling(data) -> list[str]:
@@ -89,7 +89,7 @@ def cli(data) -> list[str]:
                      f"{r['simulations']} | {r['robot_s']:.2f} | {r['desired motion_s']:.2f} | "
                      f"{r['bounds_s']:.2f} | {r['figures_s']:.2f} | {r['writing_s']:.2f} | "
                      f"{r['imports_and_other_s']:.2f} | {r['target_s']:.2f} |")
-    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+    return lines + targets(data)
 
 
 def study(data) -> list[str]:
@@ -154,7 +154,7 @@ def sizing(data) -> list[str]:
         lines.append(f"| {r['case']} | {r['mode']} | {r['scale']:.4f} | {r['runs']} | "
                      f"{r['first_s']:.2f} | {r['largest_later_s']:.2f} | {r['ratio']:.2f}x | "
                      f"{r['wall_s']:.1f} |")
-    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+    return lines + targets(data)
 
 
 def paper(data) -> list[str]:
@@ -165,7 +165,7 @@ def paper(data) -> list[str]:
     for r in data["rows"]:
         lines.append(f"| {r['mode']} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | "
                      f"{r['cores_used']:.2f} | {r['sixr_kg']:.3f} | {r['mobile_kg']:.3f} |")
-    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+    return lines + targets(data)
 
 
 def optimize(data) -> list[str]:
@@ -179,7 +179,7 @@ def optimize(data) -> list[str]:
                      f"{r['speed_up']:.2f}x | {r['own_kg']:.3f} | {r['before_written_kg']:.3f} | "
                      f"{r['after_written_kg']:.3f} | {r['after_rerun_kg']:.3f} | "
                      f"{r['after_chosen']} |")
-    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+    return lines + targets(data)
 
 
 def topp(data) -> list[str]:
@@ -204,7 +204,12 @@ def topp(data) -> list[str]:
                      f"{r['closed_loop_s']:.3f} | {r['fails_below_s']:.3f} | "
                      f"{r['uniform_s']:.3f} | {r['ratio']:.3f} | {r['kept']:.0%} | "
                      f"{r['run_at_kg']:.3f} | {r['run_3pct_faster_kg']:.3f} |")
-    return lines + [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
+    return lines + targets(data)
+
+
+def targets(data) -> list[str]:
+    """A benchmark's met / not met lines, as a list after its table."""
+    return [""] + [f"- {t}" for t in data.get("targets", [])] + [""]
 
 
 def _threads(by_setting: dict) -> str:
