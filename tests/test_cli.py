@@ -239,3 +239,20 @@ def test_the_library_logs_nowhere_until_debug_shows_it(tmp_path, capsys):
     assert f"dlcc: dlcc_pin.jobs.folder: committed {tmp_path / 'out' / 'z1'}" in \
         capsys.readouterr().err
     assert log.handlers == before
+
+
+def test_paper_without_tol_takes_the_reproductions_default(monkeypatch, tmp_path):
+    """`dlcc paper all` as the README runs it (no --tol) must not hand the search tol = None."""
+    from dlcc_pin.paper import reproduce
+
+    seen = {}
+
+    def reproduce_all(*args, **kwargs):
+        seen.update(kwargs)
+        return {}
+
+    monkeypatch.setattr(reproduce, "reproduce_all", reproduce_all)
+    assert main(["paper", "all", "--out", str(tmp_path / "out")]) == 0
+    assert seen.get("tol", "the default") is not None
+    assert main(["paper", "all", "--out", str(tmp_path / "out"), "--tol", "0.02"]) == 0
+    assert seen["tol"] == 0.02

@@ -35,10 +35,11 @@ def paper(args) -> int:
     if not kinds or unknown:
         raise DlccError(f"--controller {args.controller!r}: give one or more of exact, series, "
                         "lqr, separated by commas")
+    tol = {} if args.tol is None else {"tol": args.tol}  # else reproduce_all's default
     summaries = reproduce_all(cases, args.out, kinds, args.force, dt=args.dt,
-                              control_period=args.dt, tol=args.tol, progress=Printed(),
+                              control_period=args.dt, progress=Printed(),
                               variants=not args.no_variants, figures=args.figures,
-                              workers=args.workers)
+                              workers=args.workers, **tol)
     if args.json:
         _print_json(summaries)
     else:
