@@ -53,6 +53,16 @@ def simulation(data) -> list[str]:
     return lines + targets(data)
 
 
+def blas(data) -> list[str]:
+    lines = ["Two 6R simulations in two processes at once on the 2 cores, with OpenBLAS at its "
+             "default threads and at the one thread `dlcc` sets (`benchmarks/threads.py`):", "",
+             "| setting | best pair (s) | mean pair (s) | mean vs default |", "|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['setting']} | {r['best_s']:.2f} | {r['mean_s']:.2f} | "
+                     f"{r['mean_vs_default']:.2f}x |")
+    return lines + [""]
+
+
 def dlcc(data) -> list[str]:
     lines = ["A whole DLCC search to 0.01 kg against the straightforward one (scipy's CARE every "
              "step, plain bisection over 0-20 kg), measured in the same run (`benchmarks/dlcc.py`):",
@@ -223,7 +233,7 @@ def section() -> str:
     """The performance section: the machine, then every benchmark's tables and targets."""
     parts, machine, threads = [], None, {}
     for name, render in (("controllers", controllers), ("simulation", simulation),
-                         ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study),
+                         ("threads", blas), ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study),
                          ("sizing", sizing), ("paper", paper), ("optimize", optimize),
                          ("topp", topp)):
         data = load(name)

@@ -1,5 +1,9 @@
 """Shared fixtures: the paper robots and their desired motions at test-sized steps."""
 
+from dlcc_pin.threads import limit_blas
+
+limit_blas()  # as dlcc does, before numpy loads (the imports below load it)
+
 import os
 import shutil
 import signal

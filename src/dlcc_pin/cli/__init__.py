@@ -21,12 +21,14 @@ import sys
 import warnings
 
 from ..errors import DlccError, ResultExists
+from ..threads import limit_blas
 from .commands import EXIT_EXISTS, EXIT_INPUT, EXIT_INTERRUPTED
 from .parser import build
 from .progress import HEARTBEAT
 
 
 def main(argv: list[str] | None = None) -> int:
+    limit_blas()  # numpy is not loaded yet: the commands import it
     streams = sys.stdout, sys.stderr
     sys.stdout, sys.stderr = Guarded(sys.stdout), Guarded(sys.stderr)
     backend = os.environ.get("MPLBACKEND")
