@@ -233,7 +233,8 @@ def section() -> str:
     """The performance section: the machine, then every benchmark's tables and targets."""
     parts, machine, threads = [], None, {}
     for name, render in (("controllers", controllers), ("simulation", simulation),
-                         ("threads", blas), ("dlcc", dlcc), ("scaling", scaling), ("cli", cli), ("study", study),
+                         ("threads", blas), ("dlcc", dlcc), ("scaling", scaling), ("cli", cli),
+                         ("study", study),
                          ("sizing", sizing), ("paper", paper), ("optimize", optimize),
                          ("topp", topp)):
         data = load(name)
