@@ -45,6 +45,19 @@ def test_lyapunov_sign_and_transpose(rng):
     assert np.allclose(X, sla.solve_continuous_lyapunov(Acl.T, -C), atol=1e-10)
 
 
+@pytest.mark.parametrize("n", [6, 18])  # the dense operator, and one Schur form per loop
+def test_lyapunov_stack_solves_each_equation(rng, n):
+    from dlcc_pin.control.riccati import lyapunov_stack
+
+    Acl = rng.normal(size=(3, n, n)) - n * np.eye(n)
+    C = rng.normal(size=(3, 4, n, n))
+    C = C + C.transpose(0, 1, 3, 2)
+    D = lyapunov_stack(Acl, C)
+    for a, cs, ds in zip(Acl, C, D):
+        for c, d in zip(cs, ds):
+            assert np.allclose(d, sla.solve_continuous_lyapunov(a.T, -c), rtol=1e-9, atol=1e-12)
+
+
 @pytest.mark.parametrize("dense", [True, False])
 def test_warm_start_matches_robust_solve_along_a_drift(rng, dense):
     A, B, Q, R = random_system(rng, 12, 6)

@@ -101,7 +101,7 @@ def test_too_many_terms_is_refused(rng):
 def test_first_order_gain_is_the_derivative_of_the_exact_gain(rng):
     """K1_i = dK/df_i at f = 0, against central differences of scipy's CARE (B varies too)."""
     from dlcc_pin.control.sdre import exact_riccati
-    from dlcc_pin.control.series import first_order_gain
+    from dlcc_pin.control.series import first_order_gains
 
     n, m = 4, 2
     A0, B0 = rng.normal(size=(n, n)), rng.normal(size=(n, m))
@@ -113,7 +113,8 @@ def test_first_order_gain_is_the_derivative_of_the_exact_gain(rng):
         A, B = A0 + np.tensordot(f, dA, 1), B0 + np.tensordot(f, dB, 1)
         return Rinv @ B.T @ exact_riccati(A, B, Q, R)
 
-    K0, K1 = first_order_gain(exact_riccati(A0, B0, Q, R), A0, B0, dA, dB, Rinv)
+    K0, K1 = (k[0] for k in first_order_gains(exact_riccati(A0, B0, Q, R)[None], A0[None],
+                                               B0[None], dA[None], dB[None], Rinv))
     assert np.allclose(K0, gain(np.zeros(3)), atol=1e-10)
     h = 1e-5
     for i in range(3):

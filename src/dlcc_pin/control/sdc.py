@@ -18,6 +18,7 @@ payload; the acceleration terms for ``gravity``; everything for ``none``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Literal, get_args
 
 import numpy as np
@@ -104,6 +105,57 @@ class SDCModel:
         B = self.B_zero.copy()
         B[nc:] = solved[:, 2 * nc:]
         return A, B
+
+
+def stacked_matrices(models: Sequence[SDCModel], q, v, q_d, v_d, a_d) -> tuple[np.ndarray,
+                                                                              np.ndarray]:
+    """:meth:`SDCModel.matrices` of N states at once: A (N, n, n) and B (N, n, nc), state i on
+    ``models[i]`` (models of one robot: the same joints, any payloads).
+
+    q, v are (N, nq), (N, nv); q_d, v_d, a_d the same or one desired state for all. The
+    Pinocchio calls are each state's own; the rest (the mean-value sum, the solve with M_cc)
+    is done on the stack (numpy's LU of the symmetric M_cc, where :meth:`SDCModel.matrices`
+    uses Cholesky: the two agree to rounding).
+    """
+    first = models[0]
+    count, nv, nc = len(q), first.model.nv, first.nc
+    q_d, v_d, a_d = (np.broadcast_to(x, (count, np.shape(x)[-1])) for x in (q_d, v_d, a_d))
+    dq = np.array([pin.difference(m.model, d, x) for m, d, x in zip(models, q_d, q)])
+    dq[:, first.others] = 0.0  # the base follows its path exactly
+    dv = v - v_d
+    derivatives = np.empty((len(first.nodes), 2, count, nv, nv))
+    for j, s in enumerate(first.nodes):
+        q_s, v_s = s * dq, v_d + s * dv
+        for i, m in enumerate(models):
+            derivatives[j, 0, i], derivatives[j, 1, i], _ = pin.computeRNEADerivatives(
+                m.model, m.data, pin.integrate(m.model, q_d[i], q_s[i]), v_s[i], a_d[i])
+    M = np.empty((count, nv, nv))
+    for i, m in enumerate(models):
+        M[i] = pin.crba(m.model, m.data, q[i])  # the upper triangle is M's
+    mean = first.weights[0] * derivatives[0]
+    for w, d in zip(first.weights[1:], derivatives[1:]):
+        mean += w * d
+    K = mean[(slice(None), slice(None), *first.block)]
+    M = M[(slice(None), *first.block)]
+    M = np.triu(M) + np.triu(M, 1).transpose(0, 2, 1)
+    rhs = np.concatenate([K[0], K[1], np.broadcast_to(np.eye(nc), M.shape)], axis=2)
+    try:
+        solved = np.linalg.solve(M, rhs)
+    except np.linalg.LinAlgError:  # name the state (spd_solve's error)
+        solved = np.array([spd_solve(m, r) for m, r in zip(M, rhs)])
+    A = np.zeros((count, first.n, first.n))
+    A[:, :nc, nc:] = np.eye(nc)
+    A[:, nc:] = -solved[:, :, : 2 * nc]
+    B = np.zeros((count, first.n, nc))
+    B[:, nc:] = solved[:, :, 2 * nc:]
+    return A, B
+
+
+def perturbed_states(model: SDCModel, q_d, v_d, E) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`SDCModel.perturbed` of N errors E (N, n) about the desired states (N, nq | nv)."""
+    dq, dv = np.zeros((len(E), model.model.nv)), np.zeros((len(E), model.model.nv))
+    dq[:, model.ic], dv[:, model.ic] = E[:, : model.nc], E[:, model.nc:]
+    return np.array([pin.integrate(model.model, d, x) for d, x in zip(q_d, dq)]), v_d + dv
 
 
 def drift(model: SDCModel, q, v, q_d, v_d, a_d) -> np.ndarray:

@@ -53,8 +53,8 @@ from ..options import IN_FILES, check_types
 from ..task.ik import DesiredTrajectory
 from .discrete import WarmDare, dare, sampled_problem
 from .riccati import WarmCare, care, care_g, check_weights, residual
-from .sdc import Feedforward, SDCModel
-from .series import SeriesSolution, first_order_gain
+from .sdc import Feedforward, SDCModel, perturbed_states, stacked_matrices
+from .series import SeriesSolution, first_order_gains
 from .split import Split, compact_split, exact_split, recentred
 
 Kind = Literal["exact", "series", "lqr", "computed_torque", "pd_gravity"]
@@ -556,22 +556,20 @@ class PDGravity(_ClassicalLaw):
 
 
 def _anchor_gains(model: SDCModel, desired: DesiredTrajectory, Q, Rinv, anchors, step):
-    """K0 (a, m, n) and K1 (a, m, n, n) at the anchor samples, by central differences in e."""
+    """K0 (a, m, n) and K1 (a, m, n, n) at the anchor samples, by central differences in e (the
+    SDC matrices of every anchor's 1 + 2 n states at once: :func:`sdc.stacked_matrices`)."""
+    n = model.n
+    errors = np.concatenate([np.zeros((1, n)), np.eye(n) * step, -np.eye(n) * step])
+    rows = np.repeat(anchors, len(errors))
+    qd, vd, ad = desired.q[rows], desired.v[rows], desired.a[rows]
+    q, v = perturbed_states(model, qd, vd, np.tile(errors, (len(anchors), 1)))
+    A, B = stacked_matrices([model] * len(rows), q, v, qd, vd, ad)
+    A, B = A.reshape(len(anchors), len(errors), n, n), B.reshape(len(anchors), len(errors), n, -1)
+    dA = (A[:, 1: n + 1] - A[:, n + 1:]) / (2 * step)
+    dB = (B[:, 1: n + 1] - B[:, n + 1:]) / (2 * step)
     warm = WarmCare(Q)
-    K0s, K1s = [], []
-    eye = np.eye(model.n) * step
-    for k in anchors:
-        qd, vd, ad = desired.q[k], desired.v[k], desired.a[k]
-        A0, B0 = model.matrices(qd, vd, qd, vd, ad)
-        X0 = warm(A0, B0 @ Rinv @ B0.T)
-        plus = [model.matrices(*model.perturbed(qd, vd, h), qd, vd, ad) for h in eye]
-        minus = [model.matrices(*model.perturbed(qd, vd, -h), qd, vd, ad) for h in eye]
-        dA = np.array([(p[0] - m[0]) / (2 * step) for p, m in zip(plus, minus)])
-        dB = np.array([(p[1] - m[1]) / (2 * step) for p, m in zip(plus, minus)])
-        K0, K1 = first_order_gain(X0, A0, B0, dA, dB, Rinv)
-        K0s.append(K0)
-        K1s.append(K1)
-    return np.array(K0s), np.array(K1s)
+    X0 = np.array([warm(A0, B0 @ Rinv @ B0.T) for A0, B0 in zip(A[:, 0], B[:, 0])])
+    return first_order_gains(X0, A[:, 0], B[:, 0], dA, dB, Rinv)
 
 
 def _interpolate(values: np.ndarray, at: np.ndarray, count: int) -> np.ndarray:

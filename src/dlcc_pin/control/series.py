@@ -20,7 +20,7 @@ from math import comb
 import numpy as np
 
 from ..errors import ControllerError
-from .riccati import SchurLyapunov, care_g
+from .riccati import SchurLyapunov, care_g, lyapunov_stack
 from .split import Split
 
 MAX_TERMS = 20000
@@ -106,21 +106,23 @@ def _degree_rhs(terms: list[dict], split: Split, k: int) -> dict:
 
 
 
-def first_order_gain(X0: np.ndarray, A0: np.ndarray, B0: np.ndarray, dA: np.ndarray,
-                     dB: np.ndarray, Rinv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Gain K = R^-1 B^T X to first order in f for A = A0 + sum_i f_i dA_i, B = B0 + sum_i f_i dB_i.
+def first_order_gains(X0: np.ndarray, A0: np.ndarray, B0: np.ndarray, dA: np.ndarray,
+                      dB: np.ndarray, Rinv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gains K = R^-1 B^T X to first order in f for A = A0 + sum_i f_i dA_i, B = B0 + sum_i f_i dB_i,
+    at a stack of expansion points (leading axis a: X0, A0 (a, n, n), B0 (a, n, m), dA (a, j, n, n),
+    dB (a, j, n, m)).
 
     X0 solves the CARE at (A0, B0); each L1_i solves the degree-1 equation above (eq. 10) with
-    dG_i = dB_i R^-1 B0^T + B0 R^-1 dB_i^T, and K1_i = R^-1 (dB_i^T X0 + B0^T L1_i).
+    dG_i = dB_i R^-1 B0^T + B0 R^-1 dB_i^T, and K1_i = R^-1 (dB_i^T X0 + B0^T L1_i): the j
+    Lyapunov equations of each closed loop at once (:func:`riccati.lyapunov_stack`).
 
-    Returns K0 (m x n) and K1 (m x n x j) with K(f) = K0 + K1 @ f.
+    Returns K0 (a, m, n) and K1 (a, m, n, j) with K(f) = K0 + K1 @ f.
     """
-    G0 = B0 @ Rinv @ B0.T
-    lyap = SchurLyapunov(A0 - G0 @ X0)
-    K1 = []
-    for dA_i, dB_i in zip(dA, dB):
-        dG = dB_i @ Rinv @ B0.T
-        XdA = X0 @ dA_i
-        L1 = lyap.solve(XdA + XdA.T - X0 @ (dG + dG.T) @ X0)
-        K1.append(Rinv @ (dB_i.T @ X0 + B0.T @ L1))
-    return Rinv @ B0.T @ X0, np.stack(K1, axis=-1)
+    Bt = B0.transpose(0, 2, 1)
+    G0 = B0 @ Rinv @ Bt
+    dG = dB @ (Rinv @ Bt)[:, None]
+    XdA = X0[:, None] @ dA
+    C = XdA + XdA.transpose(0, 1, 3, 2) - X0[:, None] @ (dG + dG.transpose(0, 1, 3, 2)) @ X0[:, None]
+    L1 = lyapunov_stack(A0 - G0 @ X0, C)
+    K1 = Rinv @ (dB.transpose(0, 1, 3, 2) @ X0[:, None] + Bt[:, None] @ L1)
+    return Rinv @ Bt @ X0, K1.transpose(0, 2, 3, 1)
