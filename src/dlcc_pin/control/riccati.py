@@ -286,6 +286,25 @@ def lyapunov(Acl: np.ndarray, C: np.ndarray) -> np.ndarray:
     return SchurLyapunov(Acl).solve(C)
 
 
+def lyapunov_stack(Acl: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """D (a, j, n, n) with Acl^T D + D Acl + C = 0 for j symmetric C (a, j, n, n) per closed loop
+    Acl (a, n, n): by the dense Lyapunov operator of each loop (:class:`_DenseInverse`, one
+    stacked LU solve for all) for n <= ``DENSE_MAX``, else one Schur form per loop."""
+    count, j, n = C.shape[0], C.shape[1], Acl.shape[-1]
+    if n > DENSE_MAX:
+        return np.array([[SchurLyapunov(a).solve(c) for c in cs] for a, cs in zip(Acl, C)])
+    operator = _DenseInverse(n)
+    size = operator.size
+    L = np.zeros((count, size * size))
+    entries = Acl.reshape(count, n * n)
+    for positions, taken in operator.terms:
+        L[:, positions] += entries[:, taken]
+    first, second = np.triu_indices(n)
+    c = C.reshape(count, j, n * n)[:, :, first * n + second].transpose(0, 2, 1)
+    d = np.linalg.solve(L.reshape(count, size, size), -c)  # (a, size, j)
+    return d[:, operator.sym].transpose(0, 2, 1).reshape(count, j, n, n)
+
+
 def _fortran(M: np.ndarray) -> tuple[np.ndarray, int]:
     """(F-contiguous array, transpose flag) giving M to BLAS without a copy when M is contiguous."""
     return (M.T, 1) if M.flags.c_contiguous else (M, 0)
@@ -481,7 +500,7 @@ class WarmCare:
             # stalled: the last correction did not even halve the residual; when rounding may
             # explain that residual, better cannot be expected
             if res <= tol or (used and res > 0.5 * previous and res <= MAX_ALLOWED
-                              and self._rounding(X, A, G, GX, XGX, res * scale)):
+                              and rounding_allows(X, A, G, GX, XGX, res * scale, Q_norm)):
                 # Stabilizing? X > 0 and W = -(Acl^T X + X Acl) > 0 (Lyapunov), else eigenvalues.
                 W = Q_full + XGX
                 W -= Res  # the upper triangles, as dpotrf reads
@@ -507,16 +526,6 @@ class WarmCare:
             X = X + solve(Res)
             self.steps += 1
         return None
-
-    def _rounding(self, X, A, G, GX, XGX, res_norm) -> bool:
-        """Is the residual (of norm res_norm) within what rounding alone may leave, i.e.
-        :func:`check_solution`'s allowance n eps kappa (at most ``MAX_ALLOWED``) for
-        :func:`residual`? (For ill-conditioned problems such as long chains, whose residual
-        cannot reach ``tol``.)"""
-        norms = 2 * _norm(X @ A) + _norm(XGX) + self.Q_norm
-        kappa = conditioning(X, A, G, A - GX, self.Q_norm, norms)
-        eps = np.finfo(float).eps
-        return res_norm / norms <= min(self.n * eps * kappa, MAX_ALLOWED)
 
     def _track(self, used: int, A, GX) -> None:
         """Refresh the stored closed loop once it costs one correction per call more than at first.
@@ -554,6 +563,16 @@ class WarmCare:
             self.sums, self.depth = new_sums, depth
         self.X, self.last_residual = X, res
         return X
+
+
+def rounding_allows(X, A, G, GX, XGX, res_norm: float, Q_norm: float) -> bool:
+    """Is a CARE residual of norm ``res_norm`` within what rounding alone may leave, i.e.
+    :func:`check_solution`'s allowance n eps kappa (at most ``MAX_ALLOWED``) for
+    :func:`residual`? (For ill-conditioned problems such as long chains, whose residual cannot
+    reach a warm solve's tolerance; GX = G X, XGX = X G X.)"""
+    norms = 2 * _norm(X @ A) + _norm(XGX) + Q_norm
+    kappa = conditioning(X, A, G, A - GX, Q_norm, norms)
+    return res_norm / norms <= min(len(X) * np.finfo(float).eps * kappa, MAX_ALLOWED)
 
 
 def _relative(X, A, G, Q, Q_norm) -> float:
