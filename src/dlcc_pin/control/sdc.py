@@ -62,6 +62,7 @@ class SDCModel:
         self.B_zero = np.zeros((self.n, self.nc))
         s, w = np.polynomial.legendre.leggauss(nodes)
         self.nodes, self.weights = (s + 1) / 2, w / 2
+        self.quadrature = list(zip(self.nodes.tolist(), self.weights.tolist()))
 
     def error(self, q, v, q_d, v_d) -> np.ndarray:
         """Tracking error [dq_c; dv_c] in the tangent space (rad, rad/s or m, m/s)."""
@@ -88,18 +89,19 @@ class SDCModel:
 
     def matrices(self, q, v, q_d, v_d, a_d) -> tuple[np.ndarray, np.ndarray]:
         """A(x) (n x n) and B(x) (n x nc) at the actual state (q, v) on the desired (q_d, v_d, a_d)."""
-        nc, model, data = self.nc, self.model, self.data
+        nc, model, data, block = self.nc, self.model, self.data, self.block
         dq = pin.difference(model, q_d, q)
-        dq[self.others] = 0.0  # the base follows its path exactly
+        if self.others.size:
+            dq[self.others] = 0.0  # the base follows its path exactly
         dv = v - v_d
         K = self.K_identity.copy()  # [K_q, K_v, I]: one solve with M gives A's rows and B's
         K_q, K_v = K[:, :nc], K[:, nc: 2 * nc]
-        for s, w in zip(self.nodes, self.weights):
-            q_s = pin.integrate(model, q_d, s * dq)
-            pin.computeRNEADerivatives(model, data, q_s, v_d + s * dv, a_d)
-            K_q += w * data.dtau_dq[self.block]
-            K_v += w * data.dtau_dv[self.block]
-        solved = spd_solve(pin.crba(model, data, q)[self.block], K)
+        for s, w in self.quadrature:
+            dtau_dq, dtau_dv, _ = pin.computeRNEADerivatives(
+                model, data, pin.integrate(model, q_d, s * dq), v_d + s * dv, a_d)
+            K_q += w * dtau_dq[block]
+            K_v += w * dtau_dv[block]
+        solved = spd_solve(pin.crba(model, data, q)[block], K)
         A = self.A_kinematic.copy()
         np.negative(solved[:, : 2 * nc], out=A[nc:])
         B = self.B_zero.copy()
