@@ -161,16 +161,36 @@ def floor(counts: Counter, bare: dict, per: float = 1.0) -> float:
 
 
 def mid_motion(s: dict) -> dict:
-    """A plain run's states, and the calls a run makes per step with their arguments mid-motion."""
-    result = run(s)
-    steps, half = len(result.t) - 1, s["case"].desired.t[-1] / 2
+    """A run's states, and the calls a run makes per step with their arguments mid-motion."""
+    half = s["case"].desired.t[-1] / 2
 
     def monitor(rows):
         calls.keep = calls.keep or rows.t[-1] >= half
 
     with Calls() as calls:
-        run(s, monitor=monitor)
-    return {"result": result, "steps": steps, "calls": calls}
+        result = run(s, monitor=monitor)
+    return {"result": result, "steps": len(result.t) - 1, "calls": calls}
+
+
+class Probe:
+    """The short form of :func:`measure`, for benchmarks/before_after.py: each call, one run's
+    wall and CPU time per step and the Pinocchio floor (its calls, counted once, timed bare)."""
+
+    def __init__(self):
+        self.s = setup()
+        base = mid_motion(self.s)
+        self.args = {k: v for k, v in base["calls"].args.items() if k[0] == "pinocchio"}
+        self.counts = Counter({k: base["calls"].counts[k] for k in self.args})
+        self.steps = base["steps"]
+
+    def __call__(self) -> dict:
+        bare = interleaved_times(bare_fns(self.args), range(LOOP), repeat=1)
+        start, cpu = time.perf_counter(), time.process_time()
+        result = run(self.s)
+        cpu, wall = time.process_time() - cpu, time.perf_counter() - start
+        steps = len(result.t) - 1
+        return {"step_us": _us(wall / steps), "step_cpu_us": _us(cpu / steps),
+                "pinocchio_floor_us": _us(floor(self.counts, bare, self.steps))}
 
 
 def sequence(s: dict, result) -> list:
@@ -329,7 +349,7 @@ def report(s, base, best, fb_counts, corrections, part_counts, extra) -> dict:
                  "floor_us": np.nan, "whole_over_floor": np.nan, "share": best["warm"] / step})
     used += best["feedback"]
     kinematics = [k for k in counts if k[1] in ("forwardKinematics", "updateFramePlacement")]
-    kin = sum(best[k] for k in kinematics)
+    kin = sum(counts[k] * best[k] for k in kinematics) / steps
     rows.append({"part": "kinematics (bare calls)", "per_step": 1.0, "whole_us": _us(kin),
                  "floor_us": _us(kin), "whole_over_floor": 1.0, "share": kin / step})
     used += kin
