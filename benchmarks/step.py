@@ -18,9 +18,14 @@ step (us):
   (e, A, B), reset first, so that its warm start meets what it meets in a run; its floor: the
   LAPACK/BLAS calls of that replay, one product with the dense Lyapunov inverse per correction,
   and the four products of the gain and the control), ``WarmCare`` alone on the same (A, G), the
-  plant's acceleration, the RK4 step (``Plant.step``), the recorded kinematics, and the
-  sampled-loop check a run makes once before its first step (over the run's steps);
-- the rest: the whole step less the parts (Python between them: the loop, the checks, records).
+  plant's acceleration, the RK4 step (``Plant.step``), the recorded kinematics, the loop's
+  divergence check and records (a step's store, a chunk of rows every ``check_every`` steps),
+  and the sampled-loop check a run makes once before its first step (timed in the run, over
+  its steps; it runs before the controller is reset, so its warm CARE starts where the last run
+  left it: also shown for a new controller's first run, the case's first, as a share of that
+  run);
+- the rest: the whole step less the parts (Python between them, and what a tight loop does
+  not see: a part's data out of cache in a run, whose steps do everything in turn).
 
 ``ROUNDS`` interleaved rounds (this machine is shared and noisy); the best of each measurement.
 A tight loop's time includes one Python call (about 0.1 us). Only APIs on main at issue 39 are
@@ -54,6 +59,7 @@ except ImportError:
 ROUNDS = 3
 PAYLOAD = 2.0  # kg
 LOOP = 1000  # calls per tight loop
+PASSES = 5  # tight-loop passes per round (a pass is about a millisecond: one preemption spoils it)
 LIBRARIES = {pinocchio: "pinocchio", lapack: "lapack", blas: "blas"}
 
 
@@ -73,11 +79,28 @@ def run(s: dict, **kwargs):
     return simulate(s["plant"], s["controller"], s["model"], c.desired, c.sim, **kwargs)
 
 
-def whole_step(s: dict) -> float:
-    """Wall time (s) of one run over its control steps."""
-    start = time.perf_counter()
-    result = run(s)
-    return (time.perf_counter() - start) / (len(result.t) - 1)
+def whole_step(s: dict) -> tuple[float, float]:
+    """Wall time (s) of one run over its control steps, and of the sampled-loop check the run
+    makes once before its first step over the same steps (NaN where this commit has none)."""
+    check, spent = getattr(sim_module, "_check_rate", None), [np.nan]
+
+    def timed(*args):
+        start = time.perf_counter()
+        out = check(*args)
+        spent[0] = time.perf_counter() - start
+        return out
+
+    if check is not None:
+        sim_module._check_rate = timed
+    try:
+        start = time.perf_counter()
+        result = run(s)
+        wall = time.perf_counter() - start
+    finally:
+        if check is not None:
+            sim_module._check_rate = check
+    steps = len(result.t) - 1
+    return wall / steps, spent[0] / steps
 
 
 def _copy(value):
@@ -184,7 +207,7 @@ class Probe:
         self.steps = base["steps"]
 
     def __call__(self) -> dict:
-        bare = interleaved_times(bare_fns(self.args), range(LOOP), repeat=1)
+        bare = interleaved_times(bare_fns(self.args), range(LOOP), repeat=PASSES)
         start, cpu = time.perf_counter(), time.process_time()
         result = run(self.s)
         cpu, wall = time.process_time() - cpu, time.perf_counter() - start
@@ -198,18 +221,6 @@ def sequence(s: dict, result) -> list:
     model, d = s["model"], s["case"].desired
     return [(model.error(q, v, qd, vd), *model.matrices(q, v, qd, vd, ad))
             for q, v, qd, vd, ad in zip(result.q, result.v, d.q, d.v, d.a)]
-
-
-def loop_check(s: dict) -> float:
-    """Seconds of the sampled-loop check a run makes once before its first step (NaN where
-    this commit has none)."""
-    check = getattr(sim_module, "_check_rate", None)
-    if check is None:
-        return np.nan
-    c = s["case"]
-    start = time.perf_counter()
-    check(s["controller"], s["model"], c.desired, c.sim)
-    return time.perf_counter() - start
 
 
 def replay(controller, seq) -> float:
@@ -266,57 +277,81 @@ def bare_fns(args: dict) -> dict:
 
 
 def parts(s: dict, result) -> dict:
-    """{part: (fn(_) for a tight loop, the call it makes once)} at a mid-motion state; parts
-    whose API this commit lacks are left out."""
-    model, plant_robot, d = s["model"], s["plant"], s["case"].desired
+    """{part: (fn() for a tight loop, its calls per control step)} at a mid-motion state;
+    parts whose API this commit lacks are left out (said)."""
+    model, plant_robot, c = s["model"], s["plant"], s["case"]
+    d, settings = c.desired, c.sim
     k = len(result.t) // 2
     q, v, tau = result.q[k], result.v[k], result.tau[k]
     qd, vd, ad = d.q[k], d.v[k], d.a[k]
-    out = {"tracking error": lambda: model.error(q, v, qd, vd),
-           "SDCModel.matrices": lambda: model.matrices(q, v, qd, vd, ad),
-           "feedforward": lambda: model.feedforward(qd, vd, ad)}
-    Plant = getattr(sim_module, "Plant", None)
+    out = {"tracking error": (lambda: model.error(q, v, qd, vd), 1),
+           "SDCModel.matrices": (lambda: model.matrices(q, v, qd, vd, ad), 1),
+           "feedforward": (lambda: model.feedforward(qd, vd, ad), 1)}
     try:
-        plant = Plant(plant_robot, s["case"].sim.dt)
+        plant = sim_module.Plant(plant_robot, settings.dt)
         a1 = plant.acceleration(q, v, tau, 2 * k)
-        out["plant acceleration"] = lambda: plant.acceleration(q, v, tau, 2 * k)
-        out["RK4 step (Plant.step)"] = lambda: plant.step(q, v, tau, 2 * k, a1)
+        out["plant acceleration"] = (lambda: plant.acceleration(q, v, tau, 2 * k),
+                                     settings.substeps)
+        out["RK4 step (Plant.step)"] = (lambda: plant.step(q, v, tau, 2 * k, a1),
+                                        settings.substeps)
     except (TypeError, AttributeError) as error:
         print(f"plant parts n/a at this commit: {error}")
+    try:  # the loop's own checks and records (private: their form may change)
+        motors, ic, nc = plant_robot.motors, model.ic, model.nc
+        peak = np.abs(d.v[:, ic]).max(axis=0)
+        limit = (settings.max_speed_factor * np.maximum(motors.speed_scale, peak)).tolist()
+        e = model.error(q, v, qd, vd)
+        out["divergence check"] = (lambda: sim_module._check_divergence(
+            e, v[ic], nc, motors, limit, settings, d.t[k]), 1)
+        rec = sim_module._Records(plant_robot, d, ())
+        for i, row in enumerate(zip(result.q, result.v, result.a, result.tau)):
+            rec.q[i], rec.v[i], rec.a[i], rec.tau[i] = row
+        rec.x[:], rec.rotation[:] = result.x, np.eye(3)
+        pose = pinocchio.SE3.Identity()
+        every = settings.check_every
+        out["records: store"] = (lambda: rec.store(k, q, v, a1, pose, tau), 1)
+        out["records: a chunk"] = (lambda: (setattr(rec, "checked", k), rec.chunk(k + every),
+                                            rec.chunks.clear()), 1 / every)
+    except (TypeError, AttributeError, NameError) as error:
+        print(f"the loop's checks and records n/a at this commit: {error}")
     return out
 
 
 def measure(rounds: int = ROUNDS) -> dict:
     s = setup()
+    first = whole_step(s)  # a new controller's first run: its check starts the CARE cold
     base = mid_motion(s)
     seq = sequence(s, base["result"])
     controller = s["controller"]
     pairs = [(A, B @ controller.Rinv @ B.T) for _, A, B in seq]
     fb_counts, fb_args, corrections = feedback_calls(controller, seq)
     part_fns = parts(s, base["result"])
-    part_calls = {name: counted(fn) for name, fn in part_fns.items()}
+    part_calls = {name: counted(fn) for name, (fn, _) in part_fns.items()}
     part_counts = {name: calls.counts for name, calls in part_calls.items()}
     extra = products(controller, seq, getattr(controller, "warm", None))
     args = {}
     for found in (fb_args, *(calls.args for calls in part_calls.values()), base["calls"].args):
         args |= found  # the run's own (mid-motion) arguments win
-    tight = {**bare_fns(args), **{name: (lambda _, fn=fn: fn()) for name, fn in part_fns.items()},
+    tight = {**bare_fns(args),
+             **{name: (lambda _, fn=fn: fn()) for name, (fn, _) in part_fns.items()},
              **extra}
     best = dict.fromkeys(["step", "check", "feedback", "warm", *tight], np.inf)
     for _ in range(rounds):
-        got = {"step": whole_step(s), "check": loop_check(s) / base["steps"],
-               "feedback": replay(controller, seq),
+        step, check = whole_step(s)
+        got = {"step": step, "check": check, "feedback": replay(controller, seq),
                "warm": warm_replay(controller.Q, pairs),
-               **interleaved_times(tight, range(LOOP), repeat=1)}
+               **interleaved_times(tight, range(LOOP), repeat=PASSES)}
         best = {k: min(best[k], got[k]) for k in best}
-    return report(s, base, best, fb_counts, corrections, part_counts, extra)
+    per_step = {name: n for name, (_, n) in part_fns.items()}
+    best["first step"], best["first check"] = first
+    return report(base, best, fb_counts, corrections, part_counts, per_step, extra)
 
 
 def _us(seconds: float) -> float:
     return 1e6 * seconds
 
 
-def report(s, base, best, fb_counts, corrections, part_counts, extra) -> dict:
+def report(base, best, fb_counts, corrections, part_counts, per_step, extra) -> dict:
     steps, counts = base["steps"], base["calls"].counts
     names = Counter((lib, fn) for lib, fn, _ in counts)
     calls = [{"library": lib, "call": fn if names[lib, fn] == 1 else f"{fn} {shapes}",
@@ -327,9 +362,6 @@ def report(s, base, best, fb_counts, corrections, part_counts, extra) -> dict:
     pin_floor = floor(Counter({k: n for k, n in counts.items() if k[0] == "pinocchio"}), best,
                       steps)
     all_floor = floor(counts, best, steps)
-    nsub = s["case"].sim.substeps
-    per_step = {"tracking error": 1, "SDCModel.matrices": 1, "feedforward": 1,
-                "plant acceleration": 1 + (nsub - 1), "RK4 step (Plant.step)": nsub}
     rows = [{"part": "whole control step", "per_step": 1.0, "whole_us": _us(step),
              "floor_us": _us(all_floor), "whole_over_floor": step / all_floor, "share": 1.0}]
     used = 0.0
@@ -358,6 +390,9 @@ def report(s, base, best, fb_counts, corrections, part_counts, extra) -> dict:
                      "whole_us": _us(best["check"]), "floor_us": np.nan,
                      "whole_over_floor": np.nan, "share": best["check"] / step})
         used += best["check"]
+        rows.append({"part": "  the same, a new controller's first run", "per_step": 1 / steps,
+                     "whole_us": _us(best["first check"]), "floor_us": np.nan,
+                     "whole_over_floor": np.nan, "share": best["first check"] / best["first step"]})
     rows.append({"part": "the rest (step less the parts)", "per_step": 1.0,
                  "whole_us": _us(step - used), "floor_us": 0.0, "whole_over_floor": np.nan,
                  "share": (step - used) / step})
@@ -367,7 +402,9 @@ def report(s, base, best, fb_counts, corrections, part_counts, extra) -> dict:
                "step_less_check_us": _us(stepping), "less_check_over_pinocchio": stepping / pin_floor,
                "library_floor_us": _us(all_floor), "step_over_pinocchio": ratio,
                "step_over_libraries": step / all_floor, "corrections_per_step": corrections,
-               "steps": steps, "bare_products_us": {k: _us(best[k]) for k in extra}}
+               "steps": steps, "first_run_step_us": _us(best["first step"]),
+               "first_run_check_us": _us(best["first check"]),
+               "bare_products_us": {k: _us(best[k]) for k in extra}}
     return {"calls": calls, "parts": rows, "summary": summary}
 
 
