@@ -26,7 +26,7 @@ Rows (default step,simulation,search):
 CPU s is user + system of the command and its worker processes (getrusage of the children),
 or of the measuring process (in-process rows): on a loaded machine it moves less than the wall.
 A row with DLCCs says whether every DLCC of the new version is within the search tolerance of
-the base's (the case's tol_kg where the result says it, else 0.01 kg).
+the base's (the case's search tolerance where it says one, else 0.01 kg).
 """
 
 from __future__ import annotations
@@ -40,6 +40,11 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 
 from common import table, write
 from paper import dlccs as paper_dlccs  # benchmarks/paper.py: the DLCCs of a paper folder
@@ -170,6 +175,17 @@ def search(tree: Path, out: Path) -> dict:
 def chart(tree: Path, out: Path, grid: int) -> dict:
     wall, cpu, _ = timed(dlcc("chart", CASE, "--grid", str(grid), "--out", str(out),
                               "--workers", "1"), tree)
+    return chart_result(out, wall, cpu) | {"tol_kg": case_tol(tree)}
+
+
+def case_tol(tree: Path) -> float:
+    """The search tolerance (kg) of the tree's example case ([search] tol), else the default."""
+    data = tomllib.loads((tree / CASE).read_text())
+    return float(data.get("search", {}).get("tol", TOLERANCE))
+
+
+def chart_result(out: Path, wall: float, cpu: float) -> dict:
+    """The chart row of a `dlcc chart` output folder."""
     found = json.loads(next(out.rglob("chart.json")).read_text())
     values = [x for row in found["dlcc_kg"] for x in (row if isinstance(row, list) else [row])]
     points = len(values)
