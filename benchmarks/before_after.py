@@ -24,7 +24,11 @@ Rows (default step,simulation,search):
 - paper: `dlcc paper all --figures none` (wall and CPU s, its DLCCs; minutes: only when asked);
 - suite: `python -m pytest -q -x` (wall s; the whole suite: only when asked).
 CPU s is user + system of the command and its worker processes (getrusage of the children),
-or of the measuring process (in-process rows): on a loaded machine it moves less than the wall.
+or of the measuring process (in-process rows): on a loaded machine it moves less than the wall,
+but it counts OpenBLAS's helper threads too (they spin when idle; a CPU above the wall is theirs:
+read the wall then). Cost here (5 rounds): step about 40 s, simulation 60 s, search 35 s, chart
+about 6 min at --grid 3 (a 3 x 3 chart is about 35 s a run), paper and suite many minutes a run
+(use --rounds 1 or 2).
 A row with DLCCs says whether every DLCC of the new version is within the search tolerance of
 the base's (the case's search tolerance where it says one, else 0.01 kg).
 """
