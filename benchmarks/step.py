@@ -30,7 +30,8 @@ step (us):
 ``ROUNDS`` interleaved rounds (this machine is shared and noisy); the best of each measurement.
 A tight loop's time includes one Python call (about 0.1 us). Only APIs on main at issue 39 are
 used; a part whose API a commit lacks is reported as n/a, so the script runs on older commits
-(benchmarks/before_after.py).
+(benchmarks/before_after.py): tried back to the restructure's merge 6abbc6a (before it,
+dlcc_pin.paper was one module, without ``cases``).
 """
 
 from __future__ import annotations
