@@ -21,7 +21,7 @@ Rows (default step,simulation,search):
 - chart: `dlcc chart examples/cases/ur5_line.toml --grid G --workers 1` (wall and CPU s,
   simulations and CPU s per point), its DLCCs; G = 3 by default (a 3 x 3 chart takes about
   35 s here on a loaded machine, a 7 x 7 about 3 minutes: --grid 7 for issue 39's row);
-- paper: `dlcc paper all --figures none` (wall and CPU s, its DLCCs; minutes: only when asked);
+- paper: `dlcc paper all --figures none --tol 0.01` (wall and CPU s, its DLCCs; minutes: only when asked);
 - suite: `python -m pytest -q -x` (wall s; the whole suite: only when asked).
 CPU s is user + system of the command and its worker processes (getrusage of the children),
 or of the measuring process (in-process rows): on a loaded machine it moves less than the wall,
@@ -199,8 +199,9 @@ def chart_result(out: Path, wall: float, cpu: float) -> dict:
 
 
 def paper(tree: Path, out: Path) -> dict:
+    # --tol: the reproduction's default, given (before df3e2e8 `dlcc paper` without it crashed)
     wall, cpu, _ = timed(dlcc("paper", "all", "--out", str(out), "--force", "--figures",
-                              "none"), tree)
+                              "none", "--tol", "0.01"), tree)
     found = {k: v for k, v in paper_dlccs(out).items() if "weight scale" not in k}
     return {"wall_s": wall, "cpu_s": cpu, "dlccs": found}
 
