@@ -53,6 +53,31 @@ def simulation(data) -> list[str]:
     return lines + targets(data)
 
 
+def step(data) -> list[str]:
+    lines = ["Where a 6R exact-SDRE control step goes, part by part: each part whole beside its "
+             "floor, the Pinocchio and LAPACK/BLAS calls it makes timed bare at the same arguments "
+             "(`benchmarks/step.py`):", "",
+             "| part | per step | whole (us) | floor (us) | whole / floor | share |",
+             "|---|---|---|---|---|---|"]
+    for r in data["parts"]:
+        known = r["floor_us"] > 0  # False for NaN: a part with no bare floor
+        floor = f"{r['floor_us']:.2f}" if known else "-"
+        ratio = f"{r['whole_over_floor']:.2f}x" if known else "-"
+        lines.append(f"| {r['part']} | {r['per_step']:g} | {r['whole_us']:.2f} | {floor} | "
+                     f"{ratio} | {r['share']:.0%} |")
+    return lines + ["", f"- {data['target']}", ""]
+
+
+def before_after(data) -> list[str]:
+    lines = [f"This round's code against {data['base']} ({data['base_commit'][:7]}), in turns, "
+             f"the best of {data['rounds']} rounds each (`benchmarks/before_after.py`):", "",
+             "| row | measure | before | after | after / before |", "|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['row']} | {r['measure']} | {r['base']:.4g} | {r['new']:.4g} | "
+                     f"{r['new_over_base']:.2f} |")
+    return lines + targets(data)
+
+
 def blas(data) -> list[str]:
     lines = ["Two 6R simulations in two processes at once on the 2 cores, with OpenBLAS at its "
              "default threads and at the one thread `dlcc` sets (`benchmarks/threads.py`):", "",
@@ -232,7 +257,8 @@ def _threads(by_setting: dict) -> str:
 def section() -> str:
     """The performance section: the machine, then every benchmark's tables and targets."""
     parts, machine, threads = [], None, {}
-    for name, render in (("controllers", controllers), ("simulation", simulation),
+    for name, render in (("before_after", before_after), ("step", step),
+                         ("controllers", controllers), ("simulation", simulation),
                          ("threads", blas), ("dlcc", dlcc), ("scaling", scaling), ("cli", cli),
                          ("study", study),
                          ("sizing", sizing), ("paper", paper), ("optimize", optimize),
