@@ -122,6 +122,29 @@ def test_first_order_gain_is_the_derivative_of_the_exact_gain(rng):
         assert np.allclose(K1[..., i], (gain(step) - gain(-step)) / (2 * h), rtol=1e-5, atol=1e-6)
 
 
+def test_anchor_terms_are_affine_in_the_payload_mass(sixr, sixr_desired_2ms):
+    """The anchors' Pinocchio terms of a mass from those kept at 0 and 1 kg equal its own, and
+    a new payload shape is not taken for the kept one."""
+    from dlcc_pin.control import sdre
+    from dlcc_pin.control.sdc import SDCModel, perturbed_states, stacked_terms
+    from dlcc_pin.model.payload import Payload
+
+    anchors, n = np.array([0, 40, 120]), 12
+    errors = np.concatenate([np.zeros((1, n)), np.eye(n) * 1e-5, -np.eye(n) * 1e-5])
+    d = sixr_desired_2ms
+    rows = np.repeat(anchors, len(errors))
+    for payload in (Payload(3.7, com=(0.0, 0.0, 0.05)), Payload(2.5, shape="sphere", radius=0.1)):
+        model = SDCModel(sixr.with_payload(payload))
+        sdre.ANCHOR_TERMS.clear()
+        sdre._anchor_terms(SDCModel(sixr.with_payload(payload.with_mass(1.2))), d, anchors, errors)
+        kept = sdre._anchor_terms(model, d, anchors, errors)  # from the terms kept at 0 and 1 kg
+        q, v = perturbed_states(model, d.q[rows], d.v[rows], np.tile(errors, (len(anchors), 1)))
+        own = stacked_terms([model] * len(rows), q, v, d.q[rows], d.v[rows], d.a[rows])
+        for a, b in zip(kept, own):
+            assert np.allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+        assert len(sdre.ANCHOR_TERMS) == 1
+
+
 @pytest.fixture(scope="module")
 def sixr_series(sixr, sixr_desired_2ms):
     from dlcc_pin.control.sdc import SDCModel

@@ -115,12 +115,19 @@ def stacked_matrices(models: Sequence[SDCModel], q, v, q_d, v_d, a_d) -> tuple[n
     ``models[i]`` (models of one robot: the same joints, any payloads).
 
     q, v are (N, nq), (N, nv); q_d, v_d, a_d the same or one desired state for all. The
-    Pinocchio calls are each state's own; the rest (the mean-value sum, the solve with M_cc)
-    is done on the stack (numpy's LU of the symmetric M_cc, where :meth:`SDCModel.matrices`
-    uses Cholesky: the two agree to rounding).
+    Pinocchio calls are each state's own (:func:`stacked_terms`); the rest (the mean-value sum,
+    the solve with M_cc) is done on the stack (:func:`matrices_from`).
     """
+    return matrices_from(models[0], stacked_terms(models, q, v, q_d, v_d, a_d))
+
+
+def stacked_terms(models: Sequence[SDCModel], q, v, q_d, v_d, a_d) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """What Pinocchio gives :func:`stacked_matrices`: the RNEA derivatives at each mean-value
+    node (nodes, 2, N, nv, nv: d tau / dq, d tau / dv) and M (N, nv, nv, its upper triangle).
+    Both are linear in the links' inertias, so affine in a payload's mass."""
     first = models[0]
-    count, nv, nc = len(q), first.model.nv, first.nc
+    count, nv = len(q), first.model.nv
     q_d, v_d, a_d = (np.broadcast_to(x, (count, np.shape(x)[-1])) for x in (q_d, v_d, a_d))
     dq = np.array([pin.difference(m.model, d, x) for m, d, x in zip(models, q_d, q)])
     dq[:, first.others] = 0.0  # the base follows its path exactly
@@ -133,22 +140,31 @@ def stacked_matrices(models: Sequence[SDCModel], q, v, q_d, v_d, a_d) -> tuple[n
                 m.model, m.data, pin.integrate(m.model, q_d[i], q_s[i]), v_s[i], a_d[i])
     M = np.empty((count, nv, nv))
     for i, m in enumerate(models):
-        M[i] = pin.crba(m.model, m.data, q[i])  # the upper triangle is M's
-    mean = first.weights[0] * derivatives[0]
-    for w, d in zip(first.weights[1:], derivatives[1:]):
+        M[i] = pin.crba(m.model, m.data, q[i])
+    return derivatives, M
+
+
+def matrices_from(model: SDCModel, terms: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray,
+                                                                                  np.ndarray]:
+    """A (N, n, n) and B (N, n, nc) from :func:`stacked_terms` (numpy's LU of the symmetric
+    M_cc, where :meth:`SDCModel.matrices` uses Cholesky: the two agree to rounding)."""
+    derivatives, M = terms
+    count, nc = len(M), model.nc
+    mean = model.weights[0] * derivatives[0]
+    for w, d in zip(model.weights[1:], derivatives[1:]):
         mean += w * d
-    K = mean[(slice(None), slice(None), *first.block)]
-    M = M[(slice(None), *first.block)]
+    K = mean[(slice(None), slice(None), *model.block)]
+    M = M[(slice(None), *model.block)]
     M = np.triu(M) + np.triu(M, 1).transpose(0, 2, 1)
     rhs = np.concatenate([K[0], K[1], np.broadcast_to(np.eye(nc), M.shape)], axis=2)
     try:
         solved = np.linalg.solve(M, rhs)
     except np.linalg.LinAlgError:  # name the state (spd_solve's error)
         solved = np.array([spd_solve(m, r) for m, r in zip(M, rhs)])
-    A = np.zeros((count, first.n, first.n))
+    A = np.zeros((count, model.n, model.n))
     A[:, :nc, nc:] = np.eye(nc)
     A[:, nc:] = -solved[:, :, : 2 * nc]
-    B = np.zeros((count, first.n, nc))
+    B = np.zeros((count, model.n, nc))
     B[:, nc:] = solved[:, :, 2 * nc:]
     return A, B
 

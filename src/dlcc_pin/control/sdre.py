@@ -53,7 +53,7 @@ from ..options import IN_FILES, check_types
 from ..task.ik import DesiredTrajectory
 from .discrete import WarmDare, dare, sampled_problem
 from .riccati import WarmCare, care, care_g, check_weights, residual
-from .sdc import Feedforward, SDCModel, perturbed_states, stacked_matrices
+from .sdc import Feedforward, SDCModel, matrices_from, perturbed_states, stacked_terms
 from .series import SeriesSolution, first_order_gains
 from .split import Split, compact_split, exact_split, recentred
 
@@ -557,19 +557,50 @@ class PDGravity(_ClassicalLaw):
 
 def _anchor_gains(model: SDCModel, desired: DesiredTrajectory, Q, Rinv, anchors, step):
     """K0 (a, m, n) and K1 (a, m, n, n) at the anchor samples, by central differences in e (the
-    SDC matrices of every anchor's 1 + 2 n states at once: :func:`sdc.stacked_matrices`)."""
+    SDC matrices of every anchor's 1 + 2 n states at once, from :func:`_anchor_terms`)."""
     n = model.n
     errors = np.concatenate([np.zeros((1, n)), np.eye(n) * step, -np.eye(n) * step])
-    rows = np.repeat(anchors, len(errors))
-    qd, vd, ad = desired.q[rows], desired.v[rows], desired.a[rows]
-    q, v = perturbed_states(model, qd, vd, np.tile(errors, (len(anchors), 1)))
-    A, B = stacked_matrices([model] * len(rows), q, v, qd, vd, ad)
+    A, B = matrices_from(model, _anchor_terms(model, desired, anchors, errors))
     A, B = A.reshape(len(anchors), len(errors), n, n), B.reshape(len(anchors), len(errors), n, -1)
     dA = (A[:, 1: n + 1] - A[:, n + 1:]) / (2 * step)
     dB = (B[:, 1: n + 1] - B[:, n + 1:]) / (2 * step)
     warm = WarmCare(Q)
     X0 = np.array([warm(A0, B0 @ Rinv @ B0.T) for A0, B0 in zip(A[:, 0], B[:, 0])])
     return first_order_gains(X0, A[:, 0], B[:, 0], dA, dB, Rinv)
+
+
+ANCHOR_TERMS: dict = {}  # the last anchors' Pinocchio terms at 0 kg and per kg of payload
+
+
+def _anchor_terms(model: SDCModel, desired: DesiredTrajectory, anchors, errors):
+    """:func:`sdc.stacked_terms` at each anchor's states (the errors about its desired state).
+
+    They are affine in the payload's mass (its shape, centre of mass and frame kept): those at
+    0 kg and per kg are kept for the last anchors and payload shape, so that the series of the
+    other masses of a search or a curve cost no Pinocchio call (the terms of a mass m are
+    T(0) + m (T(1) - T(0)), equal to its own to rounding)."""
+    rows = np.repeat(anchors, len(errors))
+    qd, vd, ad = desired.q[rows], desired.v[rows], desired.a[rows]
+    q, v = perturbed_states(model, qd, vd, np.tile(errors, (len(anchors), 1)))
+    robot, payload = model.robot, model.robot.payload
+
+    def terms(m: SDCModel):
+        return stacked_terms([m] * len(rows), q, v, qd, vd, ad)
+
+    if payload is None or (payload.inertia is not None and not payload.mass > 0):
+        return terms(model)
+    key = (id(robot.unloaded_model), robot.frame_id, repr(payload.with_mass(1.0)), id(desired),
+           anchors.tobytes(), errors.tobytes(), model.nodes.tobytes())
+    found = ANCHOR_TERMS.get(key)
+    if found is None:
+        at = [terms(SDCModel(robot.with_payload(payload.with_mass(mass)), nodes=len(model.nodes)))
+              for mass in (0.0, 1.0)]
+        slopes = tuple(one - zero for zero, one in zip(*at))
+        found = (at[0], slopes, robot.unloaded_model, desired)  # the objects keep the key's ids
+        ANCHOR_TERMS.clear()
+        ANCHOR_TERMS[key] = found
+    zero, slopes = found[:2]
+    return tuple(z + payload.mass * s for z, s in zip(zero, slopes))
 
 
 def _interpolate(values: np.ndarray, at: np.ndarray, count: int) -> np.ndarray:
