@@ -2239,7 +2239,6 @@ PENDING = {
     (BARE, "no inertial anywhere"): "init's lock message names missing motor data, not inertia",
     (BARE, "masses of zero"): "init's lock message names missing motor data, not the masses",
     (BARE, "the one-link arm without its inertial"): "as 'no inertial anywhere'",
-    (BARE, "continuous joints"): "init's joint-task fallback on continuous joints",
     (BARE, "init --duration 1e-300"): "init: --duration checked against the control period",
     ("xacro files and args", "an include of /etc/passwd"):
         "model/xacros.py: name the included file that is not XML",

@@ -390,12 +390,21 @@ def test_mobile_perimeter_task_stays_in_reach(mobile):
         cases.mobile_path("zigzag")
 
 
-def test_a_joint_path_on_continuous_joints_names_them_and_a_fix():
-    """The Kinova's continuous joints (nq = 9, nv = 6) take no joint-space path: the message
-    names them (it once said '6 columns needed' when 6 were given)."""
+def test_a_joint_path_on_continuous_joints_gives_each_angle_as_cos_and_sin():
+    """The Kinova's continuous joints (nq = 9, nv = 6): a joint path's q holds each continuous
+    joint's angle as (cos, sin) and the revolute ones as they are (it was once refused), so the
+    angles read back and the frame is where Robot.configuration puts it."""
     from dlcc_pin import load_robot
 
     kinova = load_robot("kinova", payload_frame="j2s6s200_end_effector")
-    task = Task(waypoints([[0.0] * 6, [0.1] * 6], [1.0]), joint_space=True)
-    with pytest.raises(TaskError, match=r"continuous joints \(.*j2s6s200_joint_1.*nq = 9, nv = 6"):
-        desired_trajectory(kinova, task, time_grid(1.0, 1e-2))
+    task = Task(waypoints([[0.0, 3.0, 3.0, 0.0, 3.0, 0.0], [0.1, 3.2, 2.7, -0.4, 3.5, 2.0]], [1.0]),
+                joint_space=True)
+    traj = desired_trajectory(kinova, task, time_grid(1.0, 1e-2))
+    assert traj.q.shape == (101, 9) and traj.v.shape == (101, 6)
+    angles = task.path(traj.t)[0]
+    for k in (0, 50, 100):
+        assert np.allclose(traj.q[k], kinova.configuration(angles[k]), atol=1e-12)
+        assert np.allclose(traj.x_task[k], kinova.frame_pose(kinova.configuration(
+            angles[k])).translation, atol=1e-12)
+    one = kinova.model.idx_qs[kinova.model.getJointId("j2s6s200_joint_1")]
+    assert traj.q[-1, one:one + 2] == pytest.approx([np.cos(0.1), np.sin(0.1)], abs=1e-12)

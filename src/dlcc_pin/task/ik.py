@@ -583,13 +583,6 @@ def _check_limits(robot: Robot, t: np.ndarray, Q: np.ndarray) -> None:
 
 
 def _joint_space(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
-    if robot.model.nq != robot.model.nv:
-        rolling = [n for n in robot.controlled
-                   if robot.model.nqs[robot.model.getJointId(n)] == 2]
-        raise TaskError(f"a joint path is not supported on a robot with continuous joints "
-                        f"({', '.join(rolling)}: nq = {robot.model.nq}, nv = {robot.model.nv}); "
-                        "give a Cartesian task (line, polygon, waypoints), or make those joints "
-                        "revolute with limits in the URDF")
     if task.path.points.shape[1] != len(robot.ic):
         raise TaskError(f"a joint path needs {len(robot.ic)} columns, one per controlled joint "
                         f"({', '.join(robot.controlled)}); got {task.path.points.shape[1]}")
@@ -599,6 +592,9 @@ def _joint_space(robot: Robot, task: Task, t: np.ndarray) -> DesiredTrajectory:
     Q[:, robot.ic], V[:, robot.ic], A[:, robot.ic] = qc, vc, ac
     if task.base is not None:
         Q[:, robot.ip], V[:, robot.ip], A[:, robot.ip] = task.base.q, task.base.v, task.base.a
+    if robot.model.nq != nv:  # continuous joints' angles as (cos, sin): the inverse of _angles
+        neutral = robot.neutral()
+        Q = np.array([pin.integrate(robot.model, neutral, q) for q in Q])
     _check_limits(robot, t, Q)
     data = robot.model.createData()
     poses = [robot.frame_pose(q, data=data) for q in Q]
