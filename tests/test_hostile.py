@@ -564,7 +564,8 @@ def test_rerun_with_other_axes_is_refused_and_failed_rows_are_retried(folder, ca
 # expectation says, nothing outside --out touched), weak (handled without a traceback, but the
 # line does not name it, or accepted silently: a setting that does nothing, a tampered value
 # shown) or bad (a traceback, a hang, a wrong answer a check catches, a write through a link,
-# data lost). `python
+# data lost). A FILL_IN row expects exit 4 (init wrote a case to fill in: its check reads the
+# case's text), no error line; any other exit is weak or, out of 0, 2, 3, 130, bad. `python
 # tests/hostile_audit.py` prints the counts per class; the test below holds every row good.
 
 
@@ -617,6 +618,7 @@ def warn(*fragments: str) -> tuple:
 
 
 OK, CLEAN = ("ok", 0, ()), ("clean", 0, ())
+FILL_IN = ("fill", 4, ())  # exit 4: `dlcc init` wrote a case to fill in (the check reads it)
 RUN = ("run", "{case}", "--out", "{out}", "--figures", "none")
 
 
@@ -2059,26 +2061,45 @@ def _written_reads_back(ctx):
     return _reads_back("init.toml")(ctx) if os.path.lexists(ctx.folder / "init.toml") else None
 
 
+def _to_fill_in(*fragments: str):
+    """A check: init.toml, a case to fill in, is a regular TOML file whose text names each of
+    ``fragments`` (the links, the fix), with no work file beside it."""
+    def check(ctx):
+        path = ctx.folder / "init.toml"
+        if path.is_symlink() or not path.is_file():
+            return "init.toml is not a regular file"
+        text = path.read_text()
+        tomllib.loads(text)
+        missing = [f for f in fragments if f not in text]
+        hidden = [p.name for p in ctx.folder.iterdir() if p.name.startswith(".init.toml")]
+        return (f"init.toml does not name {missing}" if missing else
+                f"work files left: {hidden}" if hidden else None)
+    return check
+
+
 INIT_CHAIN = _init("--out", "{folder}/init.toml", urdf="{folder}/chain.urdf")
 BARE = "init on descriptions without inertials"
 BARE_ROWS = [
     Row(BARE, "a chain of 3 (it has inertials)", INIT_CHAIN, OK, _chain_edit(3, str),
         _reads_back("init.toml")),
-    Row(BARE, "no inertial anywhere", INIT_CHAIN, refuse(2, "inertial"),
-        _chain_edit(3, _no_inertials)),
+    Row(BARE, "no inertial anywhere", INIT_CHAIN, FILL_IN, _chain_edit(3, _no_inertials),
+        _to_fill_in("no <inertial> (mass and inertia) on links l0, l1, l2", "kinematics only",
+                    "TO FILL IN: the robot file has no <inertial> on l0, l1, l2")),
     Row(BARE, "no inertial on the middle link", INIT_CHAIN, OK, _chain_edit(
         3, lambda t: re.sub(r'(<link name="l1">)<inertial>.*?</inertial>', r"\1", t)),
         _written_reads_back),
     Row(BARE, "an inertial with a mass and no inertia", INIT_CHAIN, OK, _chain_edit(
         3, lambda t: re.sub(r"<inertia [^>]*/>", "", t)), _reads_back("init.toml")),
-    Row(BARE, "masses of zero", INIT_CHAIN, refuse(2, "mass"), _chain_edit(
-        3, lambda t: t.replace('<mass value="1.0"/>', '<mass value="0"/>'))),
+    Row(BARE, "masses of zero", INIT_CHAIN, FILL_IN, _chain_edit(
+        3, lambda t: t.replace('<mass value="1.0"/>', '<mass value="0"/>')), _to_fill_in(
+            "a mass of 0 in the <inertial> of links l0, l1, l2", "gives l0, l1, l2 a mass of 0")),
     Row(BARE, "inertias of zero", INIT_CHAIN, OK, _chain_edit(
         3, lambda t: t.replace('ixx="0.01" iyy="0.01" izz="0.01"', 'ixx="0" iyy="0" izz="0"')),
         _reads_back("init.toml")),
     Row(BARE, "the one-link arm without its inertial", _init("--out", "{folder}/init.toml"),
-        refuse(2, "inertial"), lambda ctx: (ctx.folder / "one_link.urdf").write_text(
-            _no_inertials(one_link_urdf()))),
+        FILL_IN, lambda ctx: (ctx.folder / "one_link.urdf").write_text(
+            _no_inertials(one_link_urdf())), _to_fill_in("no <inertial> (mass and inertia) on "
+                                                         "link arm", "on arm; add")),
     Row(BARE, "only fixed joints", INIT_CHAIN, refuse(2, "no joint moves"), _chain_edit(
         3, lambda t: t.replace('type="revolute"', 'type="fixed"'))),
     Row(BARE, "every origin 0 0 0 (a chain of no length)", INIT_CHAIN, OK, _chain_edit(
@@ -2236,10 +2257,6 @@ AUDIT = [*CASE_ROWS, *FILE_ROWS, *URDF_ROWS, *TAMPER_ROWS, *LINK_ROWS, *FLAG_ROW
 # Rows not yet good whose fix is in a module another change owns: (kind, name) -> the fix.
 # Each is an expected failure that must fail (strict): fixed, it is taken off this list.
 PENDING = {
-    (BARE, "no inertial anywhere"): "init's lock message names missing motor data, not inertia",
-    (BARE, "masses of zero"): "init's lock message names missing motor data, not the masses",
-    (BARE, "the one-link arm without its inertial"): "as 'no inertial anywhere'",
-    (BARE, "init --duration 1e-300"): "init: --duration checked against the control period",
     ("xacro files and args", "an include of /etc/passwd"):
         "model/xacros.py: name the included file that is not XML",
     ("xacro files and args", "properties that double 26 times"):
@@ -2338,9 +2355,11 @@ def classify(expect: tuple, code: int, err: str, problem: str | None) -> tuple[s
         return all(f.lower() in line.lower() for f in fragments)
 
     if problem is not None or any("Traceback" in line for line in stray) or code not in (
-            0, 2, 3, 130):
+            0, 2, 3, 130, *([want] if kind == "fill" else [])):
         return "bad", problem or said
     clean = len(errors) == 1 and not stray
+    if kind == "fill":  # the case's text is judged by the row's check
+        return ("good" if code == want and not errors and not stray else "weak"), said
     if kind == "refuse":  # accepting it silently is weak (as issue 27 counted a rendered
         if code == want and clean and names(errors[0]):  # dlcc_kg = -5); losing data is bad
             return "good", said

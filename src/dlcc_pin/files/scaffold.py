@@ -135,9 +135,11 @@ class Scaffold:
     def fill_in(self) -> list[str]:
         """What the case needs before it runs (empty: it runs as written)."""
         out = []
-        if self.gaps.no_inertial:
-            out.append(f"add the <inertial> of {', '.join(self.gaps.no_inertial)} to the robot "
-                       "file")
+        if self.gaps.no_tag:
+            out.append(f"add the <inertial> of {', '.join(self.gaps.no_tag)} to the robot file")
+        if self.gaps.zero_mass:
+            out.append(f"give the <inertial> of {', '.join(self.gaps.zero_mass)} its mass "
+                       "(kg, above 0) in the robot file")
         if self.stand_ins:
             out.append(f"give [robot.motors.<joint>] for {', '.join(self.stand_ins)}")
         return out
@@ -185,11 +187,16 @@ class Scaffold:
         if self.xacro_args:
             robot.add("xacro_args", _inline({k: v for k, v in self.xacro_args.items()}))
         robot.add("payload_frame", _why(self.robot.payload_frame, self.frame_why))
-        if self.gaps.no_inertial:
+        if self.gaps.no_tag:
             robot.add(tomlkit.comment(_said(
-                "TO FILL IN: the robot file has no <inertial> on "
-                f"{', '.join(self.gaps.no_inertial)}; add each link's (mass in kg, centre of "
-                "mass, inertia in kg m^2, from the maker or the CAD model) to it")))
+                f"TO FILL IN: the robot file has no <inertial> on {', '.join(self.gaps.no_tag)}; "
+                "add each link's (mass in kg, centre of mass, inertia in kg m^2, from the maker "
+                "or the CAD model) to it")))
+        if self.gaps.zero_mass:
+            robot.add(tomlkit.comment(_said(
+                f"TO FILL IN: the robot file gives {', '.join(self.gaps.zero_mass)} a mass of 0; "
+                "give each link's <inertial> its mass (kg, above 0), centre of mass and inertia "
+                "(kg m^2) from the maker or the CAD model")))
         if self.inertia_check != "error":
             robot.add("inertia_check", _why(self.inertia_check, "the URDF has inertias no rigid "
                                             "body has (named in the warnings); kept"))
@@ -534,7 +541,10 @@ def _task(out: Scaffold, move, duration, orientation) -> None:
     robot = out.robot
     nc = len(robot.ic)
     if orientation not in (None, "hold", "free"):
-        raise TaskError(f"--orientation {orientation!r}: give hold or free")
+        raise TaskError(f"`orientation` {orientation!r}: give hold or free")
+    if duration is not None and not duration >= CONTROL_PERIOD:
+        raise TaskError(f"`duration` {duration:g} s is shorter than one control period "
+                        f"({CONTROL_PERIOD:g} s): give at least {CONTROL_PERIOD:g} s")
     if nc < 3:
         return _joint_task(out, duration, "an arm of fewer than three joints moves in joint space")
     out.orientation = orientation or ("hold" if nc >= 6 else "free")

@@ -24,7 +24,8 @@ class Lacks:
     ``no_inertial``: the child links of moving joints without ``<inertial>`` (or with zero
     mass), when no link fixed to them has one either (a ``tool0`` frame needs none), and they
     have a shape (``<visual>`` or ``<collision>``) or the joint moves no mass at all (the
-    virtual links of a planar base need none);
+    virtual links of a planar base need none); ``zero_mass``: those of them whose own
+    ``<inertial>`` is there with a mass of 0 (or none);
     ``zero_inertia``: links with a mass and an all-zero inertia tensor (a point mass);
     ``same_inertia``: every link with an ``<inertial>``, when all SAME_AT_LEAST or more of them
     share one mass and tensor (placeholders); ``no_effort`` / ``no_velocity``: moving joints
@@ -33,6 +34,7 @@ class Lacks:
     """
 
     no_inertial: tuple[str, ...] = ()
+    zero_mass: tuple[str, ...] = ()
     zero_inertia: tuple[str, ...] = ()
     same_inertia: tuple[str, ...] = ()
     no_effort: tuple[str, ...] = ()
@@ -43,6 +45,11 @@ class Lacks:
     def no_motor(self) -> tuple[str, ...]:
         """The joints without effort or velocity."""
         return tuple(dict.fromkeys(self.no_effort + self.no_velocity))
+
+    @property
+    def no_tag(self) -> tuple[str, ...]:
+        """The links of no_inertial without an <inertial> tag (not those of mass 0)."""
+        return tuple(n for n in self.no_inertial if n not in self.zero_mass)
 
     @property
     def no_dynamics(self) -> bool:
@@ -56,10 +63,14 @@ class Lacks:
         """One sentence for each thing lacking, naming the links or joints and the fix."""
         out = []
         if self.no_inertial:
-            out.append(f"no <inertial> (mass and inertia) on {_listed('link', self.no_inertial)}"
+            said = [f"no <inertial> (mass and inertia) on {_listed('link', self.no_tag)}"] * bool(
+                self.no_tag) + [f"a mass of 0 in the <inertial> of "
+                                f"{_listed('link', self.zero_mass)}"] * bool(self.zero_mass)
+            out.append("; ".join(said)
                        + (": the URDF gives kinematics only, no dynamics" if self.no_dynamics
-                          else "") + "; a DLCC needs each link's <inertial> (mass in kg, centre "
-                       "of mass, inertia tensor in kg m^2: from the maker or the CAD model)")
+                          else "")
+                       + "; a DLCC needs each link's <inertial> (mass in kg above 0, centre of "
+                       "mass, inertia tensor in kg m^2: from the maker or the CAD model)")
         if self.same_inertia:
             out.append(f"every link has the same <inertial> ({_listed('link', self.same_inertia)})"
                        ": placeholders, not the robot's; a DLCC on them reflects the URDF's "
@@ -100,7 +111,9 @@ def lacks(root: ET.Element) -> Lacks:
     same = tuple(given) if len(given) >= SAME_AT_LEAST and len(set(given.values())) == 1 else ()
     joints = [j for j in root.findall("joint")
               if j.get("type") not in ("fixed", None) and j.find("mimic") is None]
-    return Lacks(no_inertial=no_inertial, zero_inertia=() if same else zero, same_inertia=same,
+    return Lacks(no_inertial=no_inertial,
+                 zero_mass=tuple(n for n in no_inertial if values[n] is not None),
+                 zero_inertia=() if same else zero, same_inertia=same,
                  no_effort=tuple(j.get("name") for j in joints if not _limit(j, "effort") > 0),
                  no_velocity=tuple(j.get("name") for j in joints if not _limit(j, "velocity") > 0),
                  moving_links=moving)
