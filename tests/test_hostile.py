@@ -2023,8 +2023,8 @@ XACRO_ROWS = [
                    for i in range(26)).replace("${p0}${p0}", "xx") + '<link name="base" '
                    'type="${p26}"/>')),
     _process_row("xacro files and args", "10**10**10 in an expression", RUN, _exit(
-        2, "arm.urdf.xacro", written=False), prepare=_xacro(
-            old=ORIGIN, new='<origin xyz="${10**10**10} 0 0"/>'), case=XACRO_CASE, timeout=30),
+        2, "arm.urdf.xacro", "10 s of CPU time", written=False), prepare=_xacro(
+            old=ORIGIN, new='<origin xyz="${10**10**10} 0 0"/>'), case=XACRO_CASE, timeout=60),
     _xacro_row("a division by zero", refuse(2, "arm.urdf.xacro"),
                _xacro(old=ORIGIN, new='<origin xyz="${1/0} 0 0"/>')),
     _xacro_row("$(arg) of an argument it does not declare", refuse(2, "nope"),
@@ -2256,16 +2256,7 @@ AUDIT = [*CASE_ROWS, *FILE_ROWS, *URDF_ROWS, *TAMPER_ROWS, *LINK_ROWS, *FLAG_ROW
 
 # Rows not yet good whose fix is in a module another change owns: (kind, name) -> the fix.
 # Each is an expected failure that must fail (strict): fixed, it is taken off this list.
-PENDING = {
-    ("xacro files and args", "an include of /etc/passwd"):
-        "model/xacros.py: name the included file that is not XML",
-    ("xacro files and args", "properties that double 26 times"):
-        "model/xacros.py: a bound on the expanded text",
-    ("xacro files and args", "the old <property> tag"):
-        "model/xacros.py: the old tag is expanded silently",
-    ("xacro files and args", "10**10**10 in an expression"):
-        "model/xacros.py: a CPU bound on xacro's expression evaluation",
-}
+PENDING: dict = {}
 
 
 def _param(row: Row):

@@ -124,3 +124,56 @@ def test_info_describes_a_xacro():
     text = describe(str(XACRO), xacro_args={"length": 0.25})
     assert "payload frame 'tool0'" in text and "moving mass 3.000 kg" in text
     assert "reach from link1_joint's axis" in text and "0.5000 m long, a bound" in text
+
+
+def test_a_bounded_child_gives_its_value_or_names_the_bound_it_passed():
+    """bounded.run's child: its JSON value back; past its CPU time (a busy loop, 1 s), its wall
+    time (a sleep) or its memory (3 GiB asked, 1 GiB allowed) or failing, the reason."""
+    import time
+
+    from dlcc_pin.model import bounded
+
+    assert bounded.run(lambda: {"a": [1, 2.5, "x"]}, 5, 2**30, 30) == {"a": [1, 2.5, "x"]}
+    with pytest.raises(bounded.Unfinished, match="past 1 s of CPU time"):
+        bounded.run(lambda: [0 for _ in iter(int, 1)], 1, 2**30, 30)
+    start = time.monotonic()
+    with pytest.raises(bounded.Unfinished, match="past 0.3 s of wall time"):
+        bounded.run(lambda: time.sleep(30), 5, 2**30, 0.3)
+    assert time.monotonic() - start < 5  # killed, not waited for
+    with pytest.raises(bounded.Unfinished, match="more than 1 GiB of memory"):
+        bounded.run(lambda: len(bytearray(3 * 2**30)), 5, 2**30, 30)
+    with pytest.raises(bounded.Unfinished, match="ZeroDivisionError"):
+        bounded.run(lambda: 1 / 0, 5, 2**30, 30)
+
+
+def test_a_xacro_expanded_again_once_it_or_a_file_it_includes_changes(tmp_path):
+    """The expansions kept (a command reads its xacro more than once) are those of unchanged
+    files: an edit of the xacro or of the file it includes is read."""
+    from dlcc_pin.model import xacros
+
+    inner = tmp_path / "inner.xacro"
+    inner.write_text('<robot xmlns:xacro="http://www.ros.org/wiki/xacro"><link name="a"/></robot>')
+    top = tmp_path / "top.urdf.xacro"
+    top.write_text('<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro"><xacro:include '
+                   'filename="inner.xacro"/><link name="b"/></robot>')
+    assert 'name="a"' in xacros.expand(top, None, Packages(near=top))
+    inner.write_text('<robot xmlns:xacro="http://www.ros.org/wiki/xacro"><link name="c"/>'
+                     '</robot>')
+    assert 'name="c"' in xacros.expand(top, None, Packages(near=top))
+    top.write_text(top.read_text().replace('name="b"', 'name="bb"'))
+    text = xacros.expand(top, None, Packages(near=top))
+    assert 'name="bb"' in text and 'name="c"' in text
+    assert xacros.included(top, None, Packages(near=top)) == [inner.resolve()]
+
+
+def test_an_old_xacro_tag_is_refused_but_not_inside_gazebo(tmp_path):
+    from dlcc_pin.model import xacros
+
+    top = tmp_path / "old.urdf.xacro"
+    top.write_text('<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro"><link name="b"/>'
+                   '<gazebo><plugin name="p" filename="x.so"><arg>1</arg></plugin></gazebo>'
+                   '</robot>')
+    assert "<arg>1</arg>" in xacros.expand(top, None, Packages(near=top))
+    top.write_text(top.read_text().replace('<link name="b"/>', '<link name="b"/><macro name="m"/>'))
+    with pytest.raises(RobotFileError, match="<macro 'm'> is xacro's old tag.*<xacro:macro"):
+        xacros.expand(top, None, Packages(near=top))
