@@ -253,7 +253,7 @@ def _dask(scheduler: str) -> DaskPool:
     except (OSError, TimeoutError, ValueError) as exc:
         raise DlccError(f"no Dask scheduler answers at {scheduler} within "
                         f"{SCHEDULER_TIMEOUT:g} s ({type(exc).__name__}); start one or check "
-                        "--scheduler") from None
+                        "`scheduler`") from None
     return DaskPool(client)
 
 

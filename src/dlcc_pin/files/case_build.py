@@ -389,8 +389,8 @@ def check_work(duration: float, sim: SimSettings, search: dict, source) -> None:
                             f"(search.max_simulations) is {steps * runs:.3g} steps, past the "
                             f"budget of {WORK_BUDGET:g} "
                             "(about 1.5 h at 0.5 ms a step): shorten the task, lengthen dt, "
-                            "lower search.max_simulations, or set search.long = true (dlcc run: "
-                            "--long) if the work is meant")
+                            "lower search.max_simulations, or set search.long = true (`long`) if the "
+                            "work is meant")
 
 
 def check_times(t: TaskSection, b: BaseSection | None, sim: SimSettings, source) -> None:

@@ -124,31 +124,31 @@ class ResultWriter:
         if self.target.exists() or self.target.is_symlink():
             if self.target.is_symlink() or not self.target.is_dir():
                 raise ResultExists(f"{self.target} exists and is not a folder; move it or choose "
-                                   "another --out or name")
+                                   "another `out` or name")
             if not self.force:
-                raise ResultExists(f"{self.target} exists; use --force to replace it or --out "
+                raise ResultExists(f"{self.target} exists; use `force` to replace it or `out` "
                                    "elsewhere")
             try:
-                ours = marker(self.target, fix="--force only replaces a folder whose marker "
+                ours = marker(self.target, fix="`force` only replaces a folder whose marker "
                               "says it is this tool's result: move or remove it yourself, or "
-                              "choose another --out or name")
+                              "choose another `out` or name")
             except RecordError as exc:
                 raise ResultExists(str(exc)) from None
             if ours is None:
                 raise ResultExists(f"{self.target} exists but is not a result of this tool (no "
-                                   f"{MARKER}); --force only replaces results: move it or choose "
-                                   "another --out or name")
+                                   f"{MARKER}); `force` only replaces results: move it or choose "
+                                   "another `out` or name")
             target = self.target.resolve()
             held = [p for p in self.inputs if target == p.resolve() or target in p.resolve().parents]
             if held:
                 shown = held[0] if held[0].resolve() == held[0].absolute() else (
                     f"{held[0].resolve()} (as {held[0]})")
                 raise ResultExists(f"{self.target} holds {shown}, which this command reads; "
-                                   "--force would delete it: choose another --out or name")
+                                   "`force` would delete it: choose another `out` or name")
         try:
             self.folder = work_folder(self.out, f".{self.name}.tmp-")
         except OSError as exc:
-            raise OutputError(f"cannot write in --out {self.out}: {exc.strerror}") from None
+            raise OutputError(f"cannot write in `out` {self.out}: {exc.strerror}") from None
         self._write_marker(complete=False)
         return self
 
@@ -182,13 +182,13 @@ def check_out(out: Path) -> None:
     """``out`` is a writable folder (created if missing), or an OutputError saying why not."""
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise OutputError(f"--out {out} is a file, not a folder; give a folder")
+        raise OutputError(f"`out` {out} is a file, not a folder; give a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"cannot create --out {out}: {exc.strerror}") from None
+        raise OutputError(f"cannot create `out` {out}: {exc.strerror}") from None
     if not os.access(out, os.W_OK | os.X_OK):
-        raise OutputError(f"--out {out} is not writable; give a folder you can write to")
+        raise OutputError(f"`out` {out} is not writable; give a folder you can write to")
 
 
 def _clean_stale(out: Path, name: str) -> None:

@@ -553,8 +553,8 @@ def _task(out: Scaffold, move, duration, orientation) -> None:
         + ("the tool's orientation is held" if nc >= 6 else
            "too few to hold the tool's orientation as well as its position"))
     if out.orientation == "hold" and nc < 6:
-        raise TaskError(f"--orientation hold needs 6 or more controlled joints; {robot.name} has "
-                        f"{nc} ({', '.join(robot.controlled)}): use --orientation free")
+        raise TaskError(f"`orientation` hold needs 6 or more controlled joints; {robot.name} has "
+                        f"{nc} ({', '.join(robot.controlled)}): use `orientation` free")
     _, reach, length = chain_reach(robot)
     if not length > 0:
         _joint_task(out, duration, "the chain has no length (every joint origin is 0 0 0): no "
@@ -580,7 +580,7 @@ def _task(out: Scaffold, move, duration, orientation) -> None:
     if best is None and move is not None:
         raise TaskError(f"{robot.name}: the move {list(move)} m from the five best-conditioned "
                         "poses leaves the reach, a joint range or the singularity guard; give "
-                        "another --move (m)")
+                        "another `move` (m)")
     if best is None:  # e.g. joints in one plane: no straight line in space
         return _joint_task(out, duration, f"no straight {size:.3g} m move in any axis direction "
                            "stays in reach and away from singularities (are the joints' axes in "
@@ -758,17 +758,17 @@ def _replaceable(path: Path, force: bool, reads: list) -> None:
     if not os.path.lexists(path):
         return
     if not force:
-        raise ResultExists(f"--out {path} exists; give another --out, or --force to replace it")
+        raise ResultExists(f"`out` {path} exists; give another `out`, or `force` to replace it")
     what = kind_of(path)
     if what is not None:
-        raise ResultExists(f"--out {path} is {what}, not a case file: --force replaces only a "
-                           "file, never anything else; give another --out")
+        raise ResultExists(f"`out` {path} is {what}, not a case file: `force` replaces only a "
+                           "file, never anything else; give another `out`")
     here = os.lstat(path)
     for read in reads:
         there = os.stat(read)
         if (here.st_dev, here.st_ino) == (there.st_dev, there.st_ino):
-            raise ResultExists(f"--out {path} is {read}, which this command reads; --force never "
-                               "replaces it: give another --out")
+            raise ResultExists(f"`out` {path} is {read}, which this command reads; `force` never "
+                               "replaces it: give another `out`")
 
 
 def _folders(path: Path) -> list[Path]:
@@ -777,7 +777,7 @@ def _folders(path: Path) -> list[Path]:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"cannot create the folder of --out {path}: {exc.strerror}") from None
+        raise OutputError(f"cannot create the folder of `out` {path}: {exc.strerror}") from None
     return missing
 
 

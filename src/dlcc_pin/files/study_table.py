@@ -113,17 +113,17 @@ class Table:
     def _check_folder(self) -> None:
         if self.folder.is_symlink():
             raise ResultExists(f"{self.folder} is a link; a study table is written only in a "
-                               "folder of its own: move the link or choose another name or --out")
+                               "folder of its own: move the link or choose another name or `out`")
         for path in (self.path, self.csv, self.lock):
             if os.path.lexists(path) and not stat.S_ISREG(os.lstat(path).st_mode):
                 what = "a link" if path.is_symlink() else "not a file"
                 raise ResultExists(f"{path} is {what}; the study writes it only as a file of its "
                                    "own and never through a link: remove it, or choose another "
-                                   "name or --out")
+                                   "name or `out`")
         if self.folder.exists() and not self.path.exists() and (
                 not self.folder.is_dir() or any(p.name != LOCK for p in self.folder.iterdir())):
             raise ResultExists(f"{self.folder} exists and is not a study table of this tool (no "
-                               "rows.jsonl); move it or choose another study name or --out")
+                               "rows.jsonl); move it or choose another study name or `out`")
 
     # --------------------------------------------------------------------------- one writer
 
@@ -144,7 +144,7 @@ class Table:
                 f.write(record)
             return
         raise ResultExists(f"another dlcc took {self.lock} at the same moment; wait for it to "
-                           "finish or choose another --out")
+                           "finish or choose another `out`")
 
     def _take_over(self) -> None:
         holder = _lock_holder(self.lock)
@@ -156,7 +156,7 @@ class Table:
                                f"({self.lock}); if that process has ended, delete the lock file")
         if holder.get("young") or pid == os.getpid() or alive(pid, holder.get("started")):
             raise ResultExists(f"another dlcc (pid {pid}) is writing the study table "
-                               f"{self.folder}; wait for it to finish or choose another --out")
+                               f"{self.folder}; wait for it to finish or choose another `out`")
         writer = f"pid {pid}, which is no longer running" if pid else "a writer that left it unreadable"
         warnings.warn(f"{self.lock}: taken over from {writer} (a study that was killed); its "
                       "finished rows are kept", stacklevel=4)
@@ -220,7 +220,7 @@ class Table:
         if header.get("axes") != self.axes:
             raise StudyError(f"{self.folder} holds a study over the axes {header.get('axes')}, "
                              f"not {self.axes}: its columns would not match; give the study "
-                             "another name or --out")
+                             "another name or `out`")
 
     def _append(self, record: dict) -> None:
         """One whole line, flushed to the operating system (synced every SYNC_EVERY s)."""
