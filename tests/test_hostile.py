@@ -3,6 +3,7 @@ output that exists) and one line naming the key, the file or the path; nothing o
 touched; an interrupted write leaves the old result or none."""
 
 import contextlib
+import csv
 import functools
 import hashlib
 import io
@@ -2426,3 +2427,29 @@ def test_work_past_the_budget_asks_for_long(folder, capsys, monkeypatch):
     assert main(args) == 2
     assert "past the budget of 1000" in capsys.readouterr().err
     assert main([*args, "--long"]) == 0
+
+
+def test_a_study_chart_or_pareto_past_the_study_budget_starts_only_with_long(folder, capsys,
+                                                                             monkeypatch):
+    """Past STUDY_BUDGET (here 30000 steps: two points of CASE are 2 x 22500) study, chart and
+    pareto are refused before any point runs, naming --long; with --long the study runs."""
+    from dlcc_pin.files import study_table
+
+    monkeypatch.setattr(study_table, "STUDY_BUDGET", 30000)
+    (folder / "case.toml").write_text(CASE)
+    (folder / "study.toml").write_text(STUDY)
+    out = folder / "out"
+    commands = {"study": ["study", str(folder / "study.toml"), "--out", str(out), "--workers",
+                          "1"],
+                "chart": [a.format(case=folder / "case.toml", out=out) for a in CHART],
+                "pareto": ["pareto", str(folder / "case.toml"), "--out", str(out), "--workers",
+                           "1", "--scales", "1,1.2"]}
+    for name, args in commands.items():
+        assert main(args) == 2, name
+        err = capsys.readouterr().err.strip()
+        assert "past the budget of 30000 for a study" in err and "--long (search.long" in err, err
+        assert all(p.read_text().count("\n") == 1 for p in out.glob("*/rows.jsonl")), name
+        # rows.jsonl holds its header only: no point ran
+    assert main([*commands["study"], "--long"]) == 0
+    with open(out / "grid" / "results.csv") as f:
+        assert [r["status"] for r in csv.DictReader(f)] == ["ok", "ok"]

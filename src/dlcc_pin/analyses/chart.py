@@ -222,14 +222,15 @@ def binding_label(row: dict) -> str:
 
 def chart(spec: CaseSpec, table: str | Path, axes: tuple[str, str], values: tuple[list, list],
           pool=None, keep_failed: bool = False, progress: Progress = SILENT,
-          sizing: dict | None = None) -> ChartResult:
+          sizing: dict | None = None, long: bool = False) -> ChartResult:
     """The load chart of the case ``spec`` over the payload-frame ``axes`` (up, across) at
-    ``values`` (m), its study table in ``table`` (``progress``: the study's work events)."""
+    ``values`` (m), its study table in ``table`` (``progress``: the study's work events;
+    ``long``: past the study's work budget is meant)."""
     began = time.perf_counter()
     keys = [axis_key(a) for a in axes]
     study = ComStudy(spec, {keys[0]: list(values[0]), keys[1]: list(values[1])},
                      name=f"{spec.name}_chart")
-    rows = run_study(study, table, pool, keep_failed=keep_failed, progress=progress)
+    rows = run_study(study, table, pool, keep_failed=keep_failed, progress=progress, long=long)
     case = spec.build().case
     sims = sum(int(r["simulations"]) for r in rows if str(r.get("simulations", "")).isdigit())
     start = case.desired.rotation[0]

@@ -130,7 +130,7 @@ TIMINGS = ("uniform", "optimal")
 def pareto(spec: CaseSpec, table: str | Path, durations: list[float],
            payload: float | None = None, tol_time: float | None = None, pool=None,
            keep_failed: bool = False, progress: Progress = SILENT,
-           timing: str = "uniform") -> ParetoResult:
+           timing: str = "uniform", long: bool = False) -> ParetoResult:
     """Payload against duration for the case ``spec``: the DLCC at each of ``durations`` (s;
     snapped to the control period) through a study whose table lives in ``table``, the
     closed-form open-loop curve, and with ``payload`` the shortest duration that carries it
@@ -138,7 +138,7 @@ def pareto(spec: CaseSpec, table: str | Path, durations: list[float],
     law; ``optimal`` also finds the time-optimal law's shortest closed-loop time
     (:func:`timing.optimal_timing`, default tolerance 1 % of its open-loop time). ``progress``:
     the study's work events over the durations and the stages of
-    :func:`shortest.shortest_duration`."""
+    :func:`shortest.shortest_duration`; ``long``: past the study's work budget is meant."""
     began = time.perf_counter()
     case = spec.build().case
     case_build.check_moves(case, spec.source or spec.folder)
@@ -160,7 +160,7 @@ def pareto(spec: CaseSpec, table: str | Path, durations: list[float],
     # each duration's search starts from its own open-loop bound: along this axis the DLCC of a
     # neighbouring duration is a worse first guess than that (the study engine's reuse hint)
     rows = run_study(study, table, pool, keep_failed=keep_failed, progress=progress,
-                     reuse=False)
+                     reuse=False, long=long)
     out = []
     for T, row in zip(values, rows):
         bound = scaling.mass_bound(T)

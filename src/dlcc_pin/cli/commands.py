@@ -68,7 +68,7 @@ def study(args) -> int:
     from ..jobs.study import study  # here: start-up time
 
     rows, folder = study(args.study, args.out, args.workers, args.scheduler, args.keep_failed,
-                         Printed())
+                         Printed(), args.long)
     failed = [r for r in rows if r["status"] != "ok"]
     print(f"{folder.name}: {len(rows)} cases in {folder / 'results.csv'}" + (
         f", {len(failed)} failed (see the status column)" if failed else ""))
@@ -80,7 +80,7 @@ def chart(args) -> int:
 
     axes, ranges = values.parse_axes(args.axes), values.parse_ranges(args.range)
     result, folder = chart_case(args.case, args.out, axes, args.grid, ranges, args.workers,
-                                args.scheduler, args.keep_failed, Printed())
+                                args.scheduler, args.keep_failed, Printed(), args.long)
     print(f"{result.summary()} -> {folder}")
     return EXIT_OK
 
@@ -91,7 +91,7 @@ def pareto(args) -> int:
     scales = values.parse_scales(args.scales, args.range)
     result, folder = pareto_case(args.case, args.out, scales, args.payload, args.tol_time,
                                  args.workers, args.scheduler, args.keep_failed, Printed(),
-                                 timing=args.timing)
+                                 timing=args.timing, long=args.long)
     print(f"{result.summary()}\n-> {folder}")
     return EXIT_OK
 

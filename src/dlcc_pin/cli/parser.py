@@ -146,11 +146,13 @@ def _scheduler(example: bool = False) -> argparse.ArgumentParser:
 
 
 def _pool(what: str = "points", example: bool = False) -> argparse.ArgumentParser:
-    """--workers, --scheduler, --keep-failed: a command that runs a study (``what``: its
+    """--workers, --scheduler, --keep-failed, --long: a command that runs a study (``what``: its
     points)."""
     group = argparse.ArgumentParser(add_help=False, parents=[_workers(), _scheduler(example)])
     group.add_argument("--keep-failed", action="store_true",
                        help=f"do not retry the {what} that failed before")
+    group.add_argument("--long", action="store_true", help=f"run {what} past the study's work "
+                       "budget (their steps x simulations; search.long = true in the case)")
     return group
 
 

@@ -68,7 +68,7 @@ def run_point(spec: CaseSpec, start: float | None = None, weights=None) -> dict:
 
 def run_study(study: Study, folder: str | Path, pool: Pool | None = None,
               keep_failed: bool = False, progress: Progress = SILENT, reuse: bool = True,
-              compute: Callable = run_point) -> list[dict]:
+              compute: Callable = run_point, long: bool = False) -> list[dict]:
     """Compute every grid point missing from the table in ``folder``, writing rows as they
     finish (``progress``: a work event per point, labelled with the study's name). Returns the
     rows of the grid, in grid order (flat, as in results.csv).
@@ -76,7 +76,8 @@ def run_study(study: Study, folder: str | Path, pool: Pool | None = None,
     With ``reuse`` the second wave of a checkerboard starts its searches from first-wave
     neighbours where the open-loop bounds cannot aim (module docstring); a worker keeps the
     motions and open-loop terms its points share either way. ``compute(spec, start, weights)``:
-    the row of one point (default :func:`run_point`).
+    the row of one point (default :func:`run_point`); ``long``: the work past the study's
+    budget is meant (:func:`study_table.check_study_work`).
     """
     points = prepare(study)
     labels = {a: study.label(a) for a in study.axes}
@@ -84,7 +85,7 @@ def run_study(study: Study, folder: str | Path, pool: Pool | None = None,
     own = pool is None
     with Table(folder, list(study.axes)) as table:
         todo = _missing(points, table, keep_failed)
-        check_study_work([p.spec.data for p in todo], study.what)
+        check_study_work([p.spec.data for p in todo], study.what, long)
         waves = [todo] if not reuse else [[p for p in todo if sum(p.index) % 2 == w]
                                           for w in (0, 1)]
         by_index = {p.index: p for p in points}

@@ -66,8 +66,8 @@ def check_study_work(points: list[dict], what: str, long: bool = False) -> float
                            f"steps each (the steps of a run x search.max_simulations) are "
                            f"{work:.3g} steps, past the budget of {STUDY_BUDGET:g} for a study "
                            "(about 14 h at 0.5 ms a step): fewer points, a shorter task, a "
-                           "longer dt, a lower search.max_simulations, or search.long = true "
-                           "in the base case if the work is meant")
+                           "longer dt, a lower search.max_simulations, or `long` (search.long = "
+                           "true in the base case) if the work is meant")
     return work
 
 

@@ -24,13 +24,14 @@ from .folder import study_folder
 def chart_case(case_path: str | Path, out: str | Path, axes: tuple[str, str] = ("z", "x"),
                grid: int | None = None, ranges: list[tuple[float, float]] | None = None,
                workers: int | None = None, scheduler: str | None = None,
-               keep_failed: bool = False,
-               progress: Progress = SILENT) -> tuple[ChartResult, Path]:
+               keep_failed: bool = False, progress: Progress = SILENT,
+               long: bool = False) -> tuple[ChartResult, Path]:
     """A case file's load chart in ``out/<name>_chart`` (the study table results.csv and
     rows.jsonl, chart.json, figures/chart.png). ``axes``: the payload-frame axes drawn up and
     across (x, y, z); ``grid``: points per axis; ``ranges``: (lo, hi) in m per axis (up,
     across; one pair for both), default from the robot's reach (:mod:`analyses.chart`);
-    ``progress``: the study's work events over the points. Returns (the chart, its folder)."""
+    ``progress``: the study's work events over the points; ``long``: past the study's work
+    budget is meant. Returns (the chart, its folder)."""
     job, folder = study_folder(case_path, out, "_chart")
     spec = job.spec
     length = reach(case_build.robot_from(spec.data, spec.folder, spec.source))
@@ -46,6 +47,6 @@ def chart_case(case_path: str | Path, out: str | Path, axes: tuple[str, str] = (
                         f"{len(ranges)}")
     values = tuple(grid_values(lo, hi, grid or GRID) for lo, hi in ranges)
     with executor(workers, scheduler) as pool:
-        result = chart(spec, folder, axes, values, pool, keep_failed, progress, sizing)
+        result = chart(spec, folder, axes, values, pool, keep_failed, progress, sizing, long)
     result.save(folder)
     return result, folder

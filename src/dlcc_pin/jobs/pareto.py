@@ -17,13 +17,14 @@ def pareto_case(case_path: str | Path, out: str | Path, scales: list[float] | No
                 payload: float | None = None, tol_time: float | None = None,
                 workers: int | None = None, scheduler: str | None = None,
                 keep_failed: bool = False, progress: Progress = SILENT,
-                timing: str = "uniform") -> tuple[ParetoResult, Path]:
+                timing: str = "uniform", long: bool = False) -> tuple[ParetoResult, Path]:
     """A case file's payload against duration in ``out/<name>_pareto`` (the study table
     results.csv, pareto.json, figures/pareto.png; with ``timing="optimal"`` also timing.json,
     figures/timing_*.png and shortest.toml). ``scales``: factors on the case's duration
     (default: from the closed form, :func:`pareto.default_durations`); ``payload``: also find
     its shortest duration (kg; tolerance ``tol_time`` s); ``progress``: the study's work events
-    over the durations and the searches' stages. Returns (the result, its folder)."""
+    over the durations and the searches' stages; ``long``: past the study's work budget is
+    meant. Returns (the result, its folder)."""
     job, folder = study_folder(case_path, out, "_pareto")
     if scales is not None:
         bad = [s for s in scales if not (math.isfinite(s) and s > 0)]
@@ -35,6 +36,6 @@ def pareto_case(case_path: str | Path, out: str | Path, scales: list[float] | No
         durations = default_durations(TimeScaling(case), case.sim.control_period)
     with executor(workers, scheduler) as pool:
         result = pareto(job.spec, folder, durations, payload, tol_time, pool, keep_failed,
-                        progress, timing)
+                        progress, timing, long)
     result.save(folder)
     return result, folder
