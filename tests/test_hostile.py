@@ -2250,10 +2250,138 @@ STILL = edit(CASE, "points = [[0.0], [-0.01]]", "points = [[0.0], [0.0]]")
 RANGE_ROWS.append(Row(RANGE, "pareto of a path that does not move", _on_case(
     "pareto", "--workers", "1", "--scales", "1,1.2"), refuse(2, "does not move"), case=STILL))
 
+
+# ------------------------------------------------ a sixth audit: dlcc rating, init on xacros and
+# bare descriptions, the catalogue, --basis, --workers and --long (issue 38's fourth round). A
+# rating that runs is CLEAN, not OK: its parts' headers (static rating, load diagram, test cycle
+# n) are progress lines on stderr as a paper or compare run prints them; its check reads the
+# record.
+RATING = "dlcc rating"
+RATE = ("rating", "{folder}/one_link.urdf", "--out", "{out}", "--samples", "10")
+RATE_CASE = ("rating", "{case}", "--out", "{out}", "--samples", "10")
+
+
+def _rated(name: str):
+    """A check: ``out/<name>_rating`` holds the rating's record."""
+    def check(ctx):
+        folder = ctx.out / f"{name}_rating"
+        return None if folder.is_dir() and any(folder.iterdir()) else f"no {folder}"
+    return check
+
+
+def _rate_first(ctx):
+    assert main(list(a.format(case=ctx.case, out=ctx.out) for a in RATE_CASE)) == 0
+
+
+def _mixed_chain(text: str) -> str:
+    """The chain with l1's <inertial> gone and l2's mass 0."""
+    text = re.sub(r'(<link name="l1">)<inertial>.*?</inertial>', r"\1", text)
+    return text.replace('<link name="l2"><inertial><mass value="1.0"/>',
+                        '<link name="l2"><inertial><mass value="0"/>')
+
+
+def _rate_chain(*flags: str) -> tuple:
+    return ("rating", "{folder}/chain.urdf", "--out", "{out}", "--samples", "10", *flags)
+
+
+SIXTH_ROWS = [
+    Row(RATING, "rating --samples 0", (*RATE[:-1], "0"), refuse(2, "--samples")),
+    Row(RATING, "rating --samples 10**9", (*RATE[:-1], "1000000000"), refuse(2, "--samples")),
+    Row(RATING, "rating --samples x", (*RATE[:-1], "x"), refuse(2, "--samples")),
+    Row(RATING, "rating --basis continuous without rated_torque", (*RATE, "--basis",
+                                                                    "continuous"),
+        refuse(2, "rated_torque")),
+    Row(RATING, "rating --basis rated", (*RATE, "--basis", "rated"), refuse(2, "--basis")),
+    Row(RATING, "rating --frame of no frame", (*RATE, "--frame", "nope"), refuse(2, "nope")),
+    Row(RATING, "rating --frame the world's", (*RATE, "--frame", "base"), refuse(2, "base")),
+    Row(RATING, "rating of a file not there", ("rating", "{folder}/nothere.urdf", "--out",
+                                               "{out}"), refuse(2, "nothere.urdf")),
+    Row(RATING, "rating of only fixed joints", _rate_chain(), refuse(2, "no joint moves"),
+        _chain_edit(3, lambda t: t.replace('type="revolute"', 'type="fixed"'))),
+    Row(RATING, "rating --out a file", ("rating", "{folder}/one_link.urdf", "--out",
+                                        "{case}"), refuse(2, "--out")),
+    Row(RATING, "rating of a chain without inertials", _rate_chain(), refuse(
+        2, "inertial", "l0"), _chain_edit(3, _no_inertials)),
+    Row(RATING, "rating of a case file", RATE_CASE, CLEAN, check=_rated("one_link")),
+    Row(RATING, "rating of a case twice without --force", RATE_CASE, refuse(3, "--force"),
+        _rate_first),
+    Row(RATING, "rating of continuous joints", _rate_chain(), CLEAN, _chain_edit(
+        3, lambda t: t.replace('type="revolute"', 'type="continuous"')), _rated("chain")),
+    Row(RATING, "rating of a xacro", ("rating", "{folder}/arm.urdf.xacro", "--out", "{out}",
+                                      "--samples", "10"), CLEAN, _xacro(), _rated("one_link")),
+    Row(RATING, "rating of a case whose URDF is gone", RATE_CASE, refuse(2, "gone.urdf"),
+        case=edit(CASE, '"one_link.urdf"', '"gone.urdf"')),
+    Row(RATING, "rating of a study file", ("rating", "{folder}/study.toml", "--out", "{out}"),
+        refuse(2, "study.toml"), _write_file("study.toml", STUDY)),
+    Row(RATING, "rating --json", (*RATE_CASE, "--json"), CLEAN, check=_rated("one_link")),
+    Row(BARE, "init of a xacro with --xacro-arg", (*_init("--out", "{folder}/init.toml",
+                                                          urdf="{folder}/arm.urdf.xacro"),
+                                                   "--xacro-arg", "length:=0.3"), OK,
+        _xacro(), _reads_back("init.toml")),
+    Row(BARE, "init --xacro-arg it does not declare", (*_init(
+        "--out", "{folder}/init.toml", urdf="{folder}/arm.urdf.xacro"), "--xacro-arg",
+        "size:=0.3"), refuse(2, "'size'"), _xacro()),
+    Row(BARE, "init --xacro-arg name=value", (*_init(
+        "--out", "{folder}/init.toml", urdf="{folder}/arm.urdf.xacro"), "--xacro-arg",
+        "length=0.3"), refuse(2, "--xacro-arg"), _xacro()),
+    Row(BARE, "init of a xacro computing for ever", _init(
+        "--out", "{folder}/init.toml", urdf="{folder}/arm.urdf.xacro"), refuse(2, "CPU time"),
+        _xacro(old=ORIGIN, new='<origin xyz="${9**9**9**9} 0 0"/>')),
+    Row(BARE, "init of a xacro with the old <macro> tag", _init(
+        "--out", "{folder}/init.toml", urdf="{folder}/arm.urdf.xacro"), refuse(2, "macro"),
+        _xacro(old='<link name="base"/>', new='<macro name="m"/><link name="base"/>')),
+    Row(BARE, "init of a xacro without inertials", _init(
+        "--out", "{folder}/init.toml", urdf="{folder}/arm.urdf.xacro"), FILL_IN,
+        _xacro(_no_inertials(ARM_XACRO)), _to_fill_in("no <inertial> on arm")),
+    Row(BARE, "a link without inertial and one of mass 0", INIT_CHAIN, FILL_IN,
+        _chain_edit(3, _mixed_chain), _to_fill_in("no <inertial> on l1",
+                                                  "gives l2 a mass of 0")),
+    Row(BARE, "init --datasheet it does not have", (*INIT_CHAIN, "--datasheet", "nope"),
+        refuse(2, "--datasheet", "nope"), _chain_edit(3, str)),
+    Row(BARE, "init --datasheet empty", (*INIT_CHAIN, "--datasheet", ""),
+        refuse(2, "--datasheet"), _chain_edit(3, str)),
+    Row(BARE, "init --datasheet of another robot's joints", (*INIT_CHAIN, "--datasheet", "ur5"),
+        refuse(2, "ur5", "j0"), _chain_edit(3, str)),
+    Row(BARE, "init ur5 --datasheet ur3", _init("--out", "{folder}/init.toml", urdf="ur5")
+        + ("--datasheet", "ur3"), warn("ur5", "ur3")),
+    Row(BARE, "info --datasheet of another robot's joints", ("info", "{folder}/one_link.urdf",
+                                                             "--datasheet", "ur5"),
+        refuse(2, "ur5", "shoulder")),
+    Row(BARE, "init of a chain without inertials --duration 5e-4", (
+        *INIT_CHAIN, "--duration", "5e-4"), refuse(2, "--duration"),
+        _chain_edit(3, _no_inertials)),
+    Row(BARE, "init --orientation hold on three joints", (*INIT_CHAIN, "--orientation",
+                                                          "hold"), refuse(2, "--orientation"),
+        _chain_edit(3, lambda t: t.replace('<axis xyz="0 1 0"/><limit lower="-3" upper="3" '
+                                           'effort="100" velocity="10"/></joint>\n<link '
+                                           'name="l1">', '<axis xyz="0 0 1"/><limit lower="-3" '
+                                           'upper="3" effort="100" velocity="10"/></joint>\n'
+                                           '<link name="l1">', 1))),
+    _catalogue_row("a robot name in capitals", _sheet_of("UR5"), "UR5"),
+    _catalogue_row("a robot twice", _parse(_sheet() + '[robot.x]\nmaker = "m"\n'), "TOML"),
+    _catalogue_row("a joint named twice", _parse(_sheet().replace('["a", "b"]', '["a", "a"]')),
+                   "'a'"),
+    _catalogue_row("an example-robot-data name of a number", _parse(_sheet(
+        example_robot_data="[3]")), "example_robot_data"),
+    _catalogue_row("a continuous torque above the peak", _parse(_sheet(
+        peak_torque_nm=f"{{ value = [10.0, 10.0], {SRC} }}",
+        continuous_torque_nm=f"{{ value = [50.0, 50.0], {SRC} }}")), "continuous_torque_nm"),
+    Row(WORKERS, "study --workers 0", (*STUDY_WORKERS, "0"), refuse(2, "--workers"),
+        _write_file("study.toml", STUDY)),
+    Row(WORKERS, "pareto --workers 0", _on_case("pareto", "--workers", "0"),
+        refuse(2, "--workers")),
+    Row(WORKERS, "study --long on 2 points", (*STUDY_WORKERS, "1", "--long"), OK,
+        _write_file("study.toml", STUDY)),
+    Row(WORKERS, "study --workers and --scheduler", (*STUDY_WORKERS, "2", "--scheduler",
+                                                     "tcp://127.0.0.1:9"),
+        refuse(2, "127.0.0.1:9"), _write_file("study.toml", STUDY)),
+]
+
+
 AUDIT = [*CASE_ROWS, *FILE_ROWS, *URDF_ROWS, *TAMPER_ROWS, *LINK_ROWS, *FLAG_ROWS, *NOTHING_ROWS,
          *BEHAVIOUR_ROWS, *SIGNAL_ROWS, *INIT_ROWS, *STALE_ROWS, *STUDY_ROWS, *RECORD_ROWS,
          *RANGE_ROWS, *ENV_ROWS, *XACRO_ROWS, *BARE_ROWS, *DESIGN_ROWS, *CATALOGUE_ROWS,
-         *WORKER_ROWS]
+         *WORKER_ROWS, *SIXTH_ROWS]
 
 # Rows not yet good whose fix is in a module another change owns: (kind, name) -> the fix.
 # Each is an expected failure that must fail (strict): fixed, it is taken off this list.

@@ -230,6 +230,8 @@ def rate(spec: CaseSpec, *, basis: rating.Basis = "peak", samples: int = rating.
     task only for its hold and timing)."""
     case_file = spec.build()
     robot, payload = case_file.case.robot, case_file.case.payload(1.0)
+    rating.check_samples(samples)  # both refused before any part starts
+    rating.torque_limits(robot, basis)
     progress.stage("static rating")
     static = rating.static_rating(robot, payload, basis=basis, samples=samples)
     progress.stage("load diagram")

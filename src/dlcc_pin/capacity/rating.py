@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 from scipy.optimize import minimize
 
-from ..errors import MotorDataError
+from ..errors import MotorDataError, WorkTooLarge
 from ..model.payload import Payload
 from ..model.robot import Robot
 from .bounds import payload_parameters, payload_regressor
@@ -29,6 +29,7 @@ from .bounds import payload_parameters, payload_regressor
 Basis = Literal["peak", "continuous"]
 BASES = ("peak", "continuous")
 SAMPLES = 4000  # poses sampled uniformly within the joint limits
+MAX_SAMPLES = 10**6  # a million poses: about 10 s of gravity terms and 50 MB of angles
 REFINED = 8  # the worst samples refined locally
 REBINDS = 4  # refinements of one start while the binding joint changes
 FREE_RANGE = (-np.pi, np.pi)  # rad: the range sampled for a joint without position limits
@@ -117,9 +118,18 @@ def joint_ranges(robot: Robot) -> np.ndarray:
     return np.array([limited.get(name, FREE_RANGE) for name in robot.controlled], float)
 
 
+def check_samples(count: int) -> None:
+    """Refuse more than MAX_SAMPLES poses."""
+    if count > MAX_SAMPLES:
+        raise WorkTooLarge(f"`samples` {count} poses is more than {MAX_SAMPLES:,}: the rating's "
+                           "worst pose is found by refining the worst samples, not by more of "
+                           f"them; give at most {MAX_SAMPLES:,}")
+
+
 def sample_angles(robot: Robot, count: int, seed: int = 0) -> np.ndarray:
     """(count, nc) controlled-joint values: the neutral pose (for most arms stretched out or
-    upright), then uniform within the joint ranges."""
+    upright), then uniform within the joint ranges (:func:`check_samples`)."""
+    check_samples(count)
     ranges = joint_ranges(robot)
     rng = np.random.default_rng(seed)
     drawn = rng.uniform(ranges[:, 0], ranges[:, 1], size=(max(count - 1, 0), len(ranges)))

@@ -17,6 +17,7 @@ import matplotlib
 from .. import atomic
 from ..analyses.rating import CYCLE_POSES, Rated, rate
 from ..capacity.rating import SAMPLES, Basis
+from ..errors import RobotFileError
 from ..files import case_read, case_schema, results, scaffold
 from ..files.spec import CaseSpec
 from ..model.catalogue import recognized
@@ -46,6 +47,9 @@ def rate_source(source: str | Path, out: str | Path, basis: Basis = "peak", *,
         name, inputs, text = data.get("name", "case"), case_read.inputs(path), None
     else:
         plan = scaffold.scaffold(str(source), frame=frame)
+        if plan.fill_in:
+            raise RobotFileError(f"{source} lacks what a rating needs: {'; '.join(plan.fill_in)}"
+                                 f" (`dlcc init {source}` writes a case to fill in)")
         name, inputs, path = plan.name, plan.reads, None
     with results.ResultWriter(out, f"{name}_rating", force, kind="rating",
                               inputs=inputs) as writer:

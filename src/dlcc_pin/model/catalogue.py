@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib.resources
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
@@ -209,16 +210,33 @@ def _robot(key: str, raw: dict) -> RobotSheet:
                              f"{', '.join((*LOADING, *ROBOT_FACTS))}")
     facts = {name: _fact(f"{where} {name}", raw[name], limits)
              for name, limits in ROBOT_FACTS.items() if name in raw}
-    joints = tuple(raw.get("joints", ()))
+    joints = _names(where, raw, "joints")
     for name in PER_JOINT:
         if name in facts and len(facts[name].value) != len(joints):
             raise DatasheetError(f"{where} {name}: {len(facts[name].value)} values for "
                                  f"{len(joints)} joints ({', '.join(joints) or 'none listed'})")
+    peak, rated = facts.get("peak_torque_nm"), facts.get("continuous_torque_nm")
+    if peak is not None and rated is not None and any(
+            c > p for c, p in zip(rated.value, peak.value)):
+        raise DatasheetError(f"{where} continuous_torque_nm {list(rated.value)} is above "
+                             f"peak_torque_nm {list(peak.value)} on a joint; no drive holds more "
+                             "than its peak: check the datasheet's columns")
     others = tuple(Rating(float(r["kg"]), r["condition"], r["source"])
                    for r in raw.get("other_ratings", ()))
-    return RobotSheet(key, raw["maker"], raw["model"], tuple(raw.get("example_robot_data", ())),
+    return RobotSheet(key, raw["maker"], raw["model"], _names(where, raw, "example_robot_data"),
                       raw.get("payload_frame"), dict(raw.get("locked_joints", {})), joints,
                       other_ratings=others, **facts)
+
+
+def _names(where: str, raw: dict, key: str) -> tuple[str, ...]:
+    """``raw[key]``: a list of distinct names (strings), or a DatasheetError."""
+    names = raw.get(key, [])
+    if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names):
+        raise DatasheetError(f"{where} {key} must be a list of names (strings), got {names!r}")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise DatasheetError(f"{where} {key}: {twice[0]!r} is listed twice")
+    return tuple(names)
 
 
 def _servo(key: str, raw: dict) -> ServoSheet:
@@ -260,15 +278,20 @@ def datasheet(name: str) -> RobotSheet:
 
 
 def recognized(source, key: str | None = None) -> RobotSheet | None:
-    """The catalogued robot a robot file is: the one ``key`` names (``--datasheet``), else the
-    one whose example-robot-data names include ``source`` (None: not catalogued)."""
-    if key is not None:
-        if key not in catalogue().names():
-            raise DatasheetError(f"`datasheet` {key!r} is not in the catalogue; it has "
-                                 f"{', '.join(catalogue().names())}")
-        return datasheet(key)
-    return next((r for r in catalogue().robots.values() if str(source) in r.example_robot_data),
-                None)
+    """The catalogued robot a robot file is: the one ``key`` names (``--datasheet``; said when
+    ``source`` is by name another one), else the one whose example-robot-data names include
+    ``source`` (None: not catalogued)."""
+    named = next((r for r in catalogue().robots.values() if str(source) in r.example_robot_data),
+                 None)
+    if key is None:
+        return named
+    if key not in catalogue().names():
+        raise DatasheetError(f"`datasheet` {key!r} is not in the catalogue; it has "
+                             f"{', '.join(catalogue().names())}")
+    if named is not None and named.key != key:
+        warnings.warn(f"{source} is the catalogue's {named.key} ({named.maker} {named.model}); "
+                      f"the datasheet given, {key}, is used", stacklevel=2)
+    return datasheet(key)
 
 
 def fitted(sheet: RobotSheet, joints) -> RobotSheet:
