@@ -207,7 +207,9 @@ def test_init_writes_a_catalogued_robots_motors_with_their_source(tmp_path, caps
     assert "--datasheet panda (Franka Robotics (Franka Emika) Panda (FER)) is for joints " \
            "panda_joint1" in err and "its joints are shoulder_pan_joint, shoulder_lift_joint" in err
     assert not (tmp_path / "p.toml").exists()
-    plan = scaffold("ur5", datasheet="ur10")  # another robot with the same joints: its numbers
+    with pytest.warns(UserWarning, match=r"ur5 is the catalogue's ur5 .*; the datasheet given, "
+                      "ur10, is used"):  # another robot with the same joints: its numbers, said
+        plan = scaffold("ur5", datasheet="ur10")
     assert plan.motors["shoulder_pan_joint"][0] == {"effort": 330.0, "velocity": 2.0944}
 
 
