@@ -3,6 +3,7 @@ output that exists) and one line naming the key, the file or the path; nothing o
 touched; an interrupted write leaves the old result or none."""
 
 import contextlib
+import csv
 import functools
 import hashlib
 import io
@@ -564,7 +565,8 @@ def test_rerun_with_other_axes_is_refused_and_failed_rows_are_retried(folder, ca
 # expectation says, nothing outside --out touched), weak (handled without a traceback, but the
 # line does not name it, or accepted silently: a setting that does nothing, a tampered value
 # shown) or bad (a traceback, a hang, a wrong answer a check catches, a write through a link,
-# data lost). `python
+# data lost). A FILL_IN row expects exit 4 (init wrote a case to fill in: its check reads the
+# case's text), no error line; any other exit is weak or, out of 0, 2, 3, 130, bad. `python
 # tests/hostile_audit.py` prints the counts per class; the test below holds every row good.
 
 
@@ -617,6 +619,7 @@ def warn(*fragments: str) -> tuple:
 
 
 OK, CLEAN = ("ok", 0, ()), ("clean", 0, ())
+FILL_IN = ("fill", 4, ())  # exit 4: `dlcc init` wrote a case to fill in (the check reads it)
 RUN = ("run", "{case}", "--out", "{out}", "--figures", "none")
 
 
@@ -2021,8 +2024,8 @@ XACRO_ROWS = [
                    for i in range(26)).replace("${p0}${p0}", "xx") + '<link name="base" '
                    'type="${p26}"/>')),
     _process_row("xacro files and args", "10**10**10 in an expression", RUN, _exit(
-        2, "arm.urdf.xacro", written=False), prepare=_xacro(
-            old=ORIGIN, new='<origin xyz="${10**10**10} 0 0"/>'), case=XACRO_CASE, timeout=30),
+        2, "arm.urdf.xacro", "10 s of CPU time", written=False), prepare=_xacro(
+            old=ORIGIN, new='<origin xyz="${10**10**10} 0 0"/>'), case=XACRO_CASE, timeout=60),
     _xacro_row("a division by zero", refuse(2, "arm.urdf.xacro"),
                _xacro(old=ORIGIN, new='<origin xyz="${1/0} 0 0"/>')),
     _xacro_row("$(arg) of an argument it does not declare", refuse(2, "nope"),
@@ -2059,26 +2062,45 @@ def _written_reads_back(ctx):
     return _reads_back("init.toml")(ctx) if os.path.lexists(ctx.folder / "init.toml") else None
 
 
+def _to_fill_in(*fragments: str):
+    """A check: init.toml, a case to fill in, is a regular TOML file whose text names each of
+    ``fragments`` (the links, the fix), with no work file beside it."""
+    def check(ctx):
+        path = ctx.folder / "init.toml"
+        if path.is_symlink() or not path.is_file():
+            return "init.toml is not a regular file"
+        text = path.read_text()
+        tomllib.loads(text)
+        missing = [f for f in fragments if f not in text]
+        hidden = [p.name for p in ctx.folder.iterdir() if p.name.startswith(".init.toml")]
+        return (f"init.toml does not name {missing}" if missing else
+                f"work files left: {hidden}" if hidden else None)
+    return check
+
+
 INIT_CHAIN = _init("--out", "{folder}/init.toml", urdf="{folder}/chain.urdf")
 BARE = "init on descriptions without inertials"
 BARE_ROWS = [
     Row(BARE, "a chain of 3 (it has inertials)", INIT_CHAIN, OK, _chain_edit(3, str),
         _reads_back("init.toml")),
-    Row(BARE, "no inertial anywhere", INIT_CHAIN, refuse(2, "inertial"),
-        _chain_edit(3, _no_inertials)),
+    Row(BARE, "no inertial anywhere", INIT_CHAIN, FILL_IN, _chain_edit(3, _no_inertials),
+        _to_fill_in("no <inertial> (mass and inertia) on links l0, l1, l2", "kinematics only",
+                    "TO FILL IN: the robot file has no <inertial> on l0, l1, l2")),
     Row(BARE, "no inertial on the middle link", INIT_CHAIN, OK, _chain_edit(
         3, lambda t: re.sub(r'(<link name="l1">)<inertial>.*?</inertial>', r"\1", t)),
         _written_reads_back),
     Row(BARE, "an inertial with a mass and no inertia", INIT_CHAIN, OK, _chain_edit(
         3, lambda t: re.sub(r"<inertia [^>]*/>", "", t)), _reads_back("init.toml")),
-    Row(BARE, "masses of zero", INIT_CHAIN, refuse(2, "mass"), _chain_edit(
-        3, lambda t: t.replace('<mass value="1.0"/>', '<mass value="0"/>'))),
+    Row(BARE, "masses of zero", INIT_CHAIN, FILL_IN, _chain_edit(
+        3, lambda t: t.replace('<mass value="1.0"/>', '<mass value="0"/>')), _to_fill_in(
+            "a mass of 0 in the <inertial> of links l0, l1, l2", "gives l0, l1, l2 a mass of 0")),
     Row(BARE, "inertias of zero", INIT_CHAIN, OK, _chain_edit(
         3, lambda t: t.replace('ixx="0.01" iyy="0.01" izz="0.01"', 'ixx="0" iyy="0" izz="0"')),
         _reads_back("init.toml")),
     Row(BARE, "the one-link arm without its inertial", _init("--out", "{folder}/init.toml"),
-        refuse(2, "inertial"), lambda ctx: (ctx.folder / "one_link.urdf").write_text(
-            _no_inertials(one_link_urdf()))),
+        FILL_IN, lambda ctx: (ctx.folder / "one_link.urdf").write_text(
+            _no_inertials(one_link_urdf())), _to_fill_in("no <inertial> (mass and inertia) on "
+                                                         "link arm", "on arm; add")),
     Row(BARE, "only fixed joints", INIT_CHAIN, refuse(2, "no joint moves"), _chain_edit(
         3, lambda t: t.replace('type="revolute"', 'type="fixed"'))),
     Row(BARE, "every origin 0 0 0 (a chain of no length)", INIT_CHAIN, OK, _chain_edit(
@@ -2228,28 +2250,142 @@ STILL = edit(CASE, "points = [[0.0], [-0.01]]", "points = [[0.0], [0.0]]")
 RANGE_ROWS.append(Row(RANGE, "pareto of a path that does not move", _on_case(
     "pareto", "--workers", "1", "--scales", "1,1.2"), refuse(2, "does not move"), case=STILL))
 
+
+# ------------------------------------------------ a sixth audit: dlcc rating, init on xacros and
+# bare descriptions, the catalogue, --basis, --workers and --long (issue 38's fourth round). A
+# rating that runs is CLEAN, not OK: its parts' headers (static rating, load diagram, test cycle
+# n) are progress lines on stderr as a paper or compare run prints them; its check reads the
+# record.
+RATING = "dlcc rating"
+RATE = ("rating", "{folder}/one_link.urdf", "--out", "{out}", "--samples", "10")
+RATE_CASE = ("rating", "{case}", "--out", "{out}", "--samples", "10")
+
+
+def _rated(name: str):
+    """A check: ``out/<name>_rating`` holds the rating's record."""
+    def check(ctx):
+        folder = ctx.out / f"{name}_rating"
+        return None if folder.is_dir() and any(folder.iterdir()) else f"no {folder}"
+    return check
+
+
+def _rate_first(ctx):
+    assert main(list(a.format(case=ctx.case, out=ctx.out) for a in RATE_CASE)) == 0
+
+
+def _mixed_chain(text: str) -> str:
+    """The chain with l1's <inertial> gone and l2's mass 0."""
+    text = re.sub(r'(<link name="l1">)<inertial>.*?</inertial>', r"\1", text)
+    return text.replace('<link name="l2"><inertial><mass value="1.0"/>',
+                        '<link name="l2"><inertial><mass value="0"/>')
+
+
+def _rate_chain(*flags: str) -> tuple:
+    return ("rating", "{folder}/chain.urdf", "--out", "{out}", "--samples", "10", *flags)
+
+
+SIXTH_ROWS = [
+    Row(RATING, "rating --samples 0", (*RATE[:-1], "0"), refuse(2, "--samples")),
+    Row(RATING, "rating --samples 10**9", (*RATE[:-1], "1000000000"), refuse(2, "--samples")),
+    Row(RATING, "rating --samples x", (*RATE[:-1], "x"), refuse(2, "--samples")),
+    Row(RATING, "rating --basis continuous without rated_torque", (*RATE, "--basis",
+                                                                    "continuous"),
+        refuse(2, "rated_torque")),
+    Row(RATING, "rating --basis rated", (*RATE, "--basis", "rated"), refuse(2, "--basis")),
+    Row(RATING, "rating --frame of no frame", (*RATE, "--frame", "nope"), refuse(2, "nope")),
+    Row(RATING, "rating --frame the world's", (*RATE, "--frame", "base"), refuse(2, "base")),
+    Row(RATING, "rating of a file not there", ("rating", "{folder}/nothere.urdf", "--out",
+                                               "{out}"), refuse(2, "nothere.urdf")),
+    Row(RATING, "rating of only fixed joints", _rate_chain(), refuse(2, "no joint moves"),
+        _chain_edit(3, lambda t: t.replace('type="revolute"', 'type="fixed"'))),
+    Row(RATING, "rating --out a file", ("rating", "{folder}/one_link.urdf", "--out",
+                                        "{case}"), refuse(2, "--out")),
+    Row(RATING, "rating of a chain without inertials", _rate_chain(), refuse(
+        2, "inertial", "l0"), _chain_edit(3, _no_inertials)),
+    Row(RATING, "rating of a case file", RATE_CASE, CLEAN, check=_rated("one_link")),
+    Row(RATING, "rating of a case twice without --force", RATE_CASE, refuse(3, "--force"),
+        _rate_first),
+    Row(RATING, "rating of continuous joints", _rate_chain(), CLEAN, _chain_edit(
+        3, lambda t: t.replace('type="revolute"', 'type="continuous"')), _rated("chain")),
+    Row(RATING, "rating of a xacro", ("rating", "{folder}/arm.urdf.xacro", "--out", "{out}",
+                                      "--samples", "10"), CLEAN, _xacro(), _rated("one_link")),
+    Row(RATING, "rating of a case whose URDF is gone", RATE_CASE, refuse(2, "gone.urdf"),
+        case=edit(CASE, '"one_link.urdf"', '"gone.urdf"')),
+    Row(RATING, "rating of a study file", ("rating", "{folder}/study.toml", "--out", "{out}"),
+        refuse(2, "study.toml"), _write_file("study.toml", STUDY)),
+    Row(RATING, "rating --json", (*RATE_CASE, "--json"), CLEAN, check=_rated("one_link")),
+    Row(BARE, "init of a xacro with --xacro-arg", (*_init("--out", "{folder}/init.toml",
+                                                          urdf="{folder}/arm.urdf.xacro"),
+                                                   "--xacro-arg", "length:=0.3"), OK,
+        _xacro(), _reads_back("init.toml")),
+    Row(BARE, "init --xacro-arg it does not declare", (*_init(
+        "--out", "{folder}/init.toml", urdf="{folder}/arm.urdf.xacro"), "--xacro-arg",
+        "size:=0.3"), refuse(2, "'size'"), _xacro()),
+    Row(BARE, "init --xacro-arg name=value", (*_init(
+        "--out", "{folder}/init.toml", urdf="{folder}/arm.urdf.xacro"), "--xacro-arg",
+        "length=0.3"), refuse(2, "--xacro-arg"), _xacro()),
+    Row(BARE, "init of a xacro computing for ever", _init(
+        "--out", "{folder}/init.toml", urdf="{folder}/arm.urdf.xacro"), refuse(2, "CPU time"),
+        _xacro(old=ORIGIN, new='<origin xyz="${9**9**9**9} 0 0"/>')),
+    Row(BARE, "init of a xacro with the old <macro> tag", _init(
+        "--out", "{folder}/init.toml", urdf="{folder}/arm.urdf.xacro"), refuse(2, "macro"),
+        _xacro(old='<link name="base"/>', new='<macro name="m"/><link name="base"/>')),
+    Row(BARE, "init of a xacro without inertials", _init(
+        "--out", "{folder}/init.toml", urdf="{folder}/arm.urdf.xacro"), FILL_IN,
+        _xacro(_no_inertials(ARM_XACRO)), _to_fill_in("no <inertial> on arm")),
+    Row(BARE, "a link without inertial and one of mass 0", INIT_CHAIN, FILL_IN,
+        _chain_edit(3, _mixed_chain), _to_fill_in("no <inertial> on l1",
+                                                  "gives l2 a mass of 0")),
+    Row(BARE, "init --datasheet it does not have", (*INIT_CHAIN, "--datasheet", "nope"),
+        refuse(2, "--datasheet", "nope"), _chain_edit(3, str)),
+    Row(BARE, "init --datasheet empty", (*INIT_CHAIN, "--datasheet", ""),
+        refuse(2, "--datasheet"), _chain_edit(3, str)),
+    Row(BARE, "init --datasheet of another robot's joints", (*INIT_CHAIN, "--datasheet", "ur5"),
+        refuse(2, "ur5", "j0"), _chain_edit(3, str)),
+    Row(BARE, "init ur5 --datasheet ur3", _init("--out", "{folder}/init.toml", urdf="ur5")
+        + ("--datasheet", "ur3"), warn("ur5", "ur3")),
+    Row(BARE, "info --datasheet of another robot's joints", ("info", "{folder}/one_link.urdf",
+                                                             "--datasheet", "ur5"),
+        refuse(2, "ur5", "shoulder")),
+    Row(BARE, "init of a chain without inertials --duration 5e-4", (
+        *INIT_CHAIN, "--duration", "5e-4"), refuse(2, "--duration"),
+        _chain_edit(3, _no_inertials)),
+    Row(BARE, "init --orientation hold on three joints", (*INIT_CHAIN, "--orientation",
+                                                          "hold"), refuse(2, "--orientation"),
+        _chain_edit(3, lambda t: t.replace('<axis xyz="0 1 0"/><limit lower="-3" upper="3" '
+                                           'effort="100" velocity="10"/></joint>\n<link '
+                                           'name="l1">', '<axis xyz="0 0 1"/><limit lower="-3" '
+                                           'upper="3" effort="100" velocity="10"/></joint>\n'
+                                           '<link name="l1">', 1))),
+    _catalogue_row("a robot name in capitals", _sheet_of("UR5"), "UR5"),
+    _catalogue_row("a robot twice", _parse(_sheet() + '[robot.x]\nmaker = "m"\n'), "TOML"),
+    _catalogue_row("a joint named twice", _parse(_sheet().replace('["a", "b"]', '["a", "a"]')),
+                   "'a'"),
+    _catalogue_row("an example-robot-data name of a number", _parse(_sheet(
+        example_robot_data="[3]")), "example_robot_data"),
+    _catalogue_row("a continuous torque above the peak", _parse(_sheet(
+        peak_torque_nm=f"{{ value = [10.0, 10.0], {SRC} }}",
+        continuous_torque_nm=f"{{ value = [50.0, 50.0], {SRC} }}")), "continuous_torque_nm"),
+    Row(WORKERS, "study --workers 0", (*STUDY_WORKERS, "0"), refuse(2, "--workers"),
+        _write_file("study.toml", STUDY)),
+    Row(WORKERS, "pareto --workers 0", _on_case("pareto", "--workers", "0"),
+        refuse(2, "--workers")),
+    Row(WORKERS, "study --long on 2 points", (*STUDY_WORKERS, "1", "--long"), OK,
+        _write_file("study.toml", STUDY)),
+    Row(WORKERS, "study --workers and --scheduler", (*STUDY_WORKERS, "2", "--scheduler",
+                                                     "tcp://127.0.0.1:9"),
+        refuse(2, "127.0.0.1:9"), _write_file("study.toml", STUDY)),
+]
+
+
 AUDIT = [*CASE_ROWS, *FILE_ROWS, *URDF_ROWS, *TAMPER_ROWS, *LINK_ROWS, *FLAG_ROWS, *NOTHING_ROWS,
          *BEHAVIOUR_ROWS, *SIGNAL_ROWS, *INIT_ROWS, *STALE_ROWS, *STUDY_ROWS, *RECORD_ROWS,
          *RANGE_ROWS, *ENV_ROWS, *XACRO_ROWS, *BARE_ROWS, *DESIGN_ROWS, *CATALOGUE_ROWS,
-         *WORKER_ROWS]
+         *WORKER_ROWS, *SIXTH_ROWS]
 
 # Rows not yet good whose fix is in a module another change owns: (kind, name) -> the fix.
 # Each is an expected failure that must fail (strict): fixed, it is taken off this list.
-PENDING = {
-    (BARE, "no inertial anywhere"): "init's lock message names missing motor data, not inertia",
-    (BARE, "masses of zero"): "init's lock message names missing motor data, not the masses",
-    (BARE, "the one-link arm without its inertial"): "as 'no inertial anywhere'",
-    (BARE, "continuous joints"): "init's joint-task fallback on continuous joints",
-    (BARE, "init --duration 1e-300"): "init: --duration checked against the control period",
-    ("xacro files and args", "an include of /etc/passwd"):
-        "model/xacros.py: name the included file that is not XML",
-    ("xacro files and args", "properties that double 26 times"):
-        "model/xacros.py: a bound on the expanded text",
-    ("xacro files and args", "the old <property> tag"):
-        "model/xacros.py: the old tag is expanded silently",
-    ("xacro files and args", "10**10**10 in an expression"):
-        "model/xacros.py: a CPU bound on xacro's expression evaluation",
-}
+PENDING: dict = {}
 
 
 def _param(row: Row):
@@ -2339,9 +2475,11 @@ def classify(expect: tuple, code: int, err: str, problem: str | None) -> tuple[s
         return all(f.lower() in line.lower() for f in fragments)
 
     if problem is not None or any("Traceback" in line for line in stray) or code not in (
-            0, 2, 3, 130):
+            0, 2, 3, 130, *([want] if kind == "fill" else [])):
         return "bad", problem or said
     clean = len(errors) == 1 and not stray
+    if kind == "fill":  # the case's text is judged by the row's check
+        return ("good" if code == want and not errors and not stray else "weak"), said
     if kind == "refuse":  # accepting it silently is weak (as issue 27 counted a rendered
         if code == want and clean and names(errors[0]):  # dlcc_kg = -5); losing data is bad
             return "good", said
@@ -2417,3 +2555,29 @@ def test_work_past_the_budget_asks_for_long(folder, capsys, monkeypatch):
     assert main(args) == 2
     assert "past the budget of 1000" in capsys.readouterr().err
     assert main([*args, "--long"]) == 0
+
+
+def test_a_study_chart_or_pareto_past_the_study_budget_starts_only_with_long(folder, capsys,
+                                                                             monkeypatch):
+    """Past STUDY_BUDGET (here 30000 steps: two points of CASE are 2 x 22500) study, chart and
+    pareto are refused before any point runs, naming --long; with --long the study runs."""
+    from dlcc_pin.files import study_table
+
+    monkeypatch.setattr(study_table, "STUDY_BUDGET", 30000)
+    (folder / "case.toml").write_text(CASE)
+    (folder / "study.toml").write_text(STUDY)
+    out = folder / "out"
+    commands = {"study": ["study", str(folder / "study.toml"), "--out", str(out), "--workers",
+                          "1"],
+                "chart": [a.format(case=folder / "case.toml", out=out) for a in CHART],
+                "pareto": ["pareto", str(folder / "case.toml"), "--out", str(out), "--workers",
+                           "1", "--scales", "1,1.2"]}
+    for name, args in commands.items():
+        assert main(args) == 2, name
+        err = capsys.readouterr().err.strip()
+        assert "past the budget of 30000 for a study" in err and "--long (search.long" in err, err
+        assert all(p.read_text().count("\n") == 1 for p in out.glob("*/rows.jsonl")), name
+        # rows.jsonl holds its header only: no point ran
+    assert main([*commands["study"], "--long"]) == 0
+    with open(out / "grid" / "results.csv") as f:
+        assert [r["status"] for r in csv.DictReader(f)] == ["ok", "ok"]
