@@ -2,7 +2,7 @@
 the ratio after / before.
 
 Usage: python benchmarks/before_after.py --base REV [--rows step,simulation,search,chart,paper,suite]
-       [--rounds N] [--grid G]   (writes benchmarks/results/before_after.json)
+       [--rounds N] [--long-rounds N] [--grid G]   (writes benchmarks/results/before_after.json)
 
 "before" is the git revision REV, checked out in a temporary worktree (``git worktree add
 --detach``, removed at the end); "after" is this tree as it is (uncommitted edits included).
@@ -10,8 +10,10 @@ Every measurement runs in another interpreter with PYTHONPATH at that tree's src
 checked to be imported from there), in that tree's folder, with that tree's example case: the
 step and simulation rows in one worker process per version, kept running and asked for one
 measurement at a time (no start-up between turns); the command rows as the command itself.
-Base and new take turns for ``--rounds`` rounds (which goes first alternates), and the best
-(least) time of each counts: this machine is shared and the same run varies by 2x within minutes.
+Base and new take turns for ``--rounds`` rounds (``--long-rounds`` for the chart, paper and suite
+rows; which goes first alternates), and the best (least) time of each counts: this machine is
+shared and the same run varies by 2x within minutes. The targets of issue 39 are judged at the
+end (:func:`targets`).
 
 Rows (default step,simulation,search):
 - step: the 6R exact-SDRE control step (us, wall and CPU) and its Pinocchio calls timed bare
@@ -260,12 +262,36 @@ def worktree(rev: str, folder: Path) -> Path:
     return tree
 
 
+def targets(lines: list[dict]) -> list[str]:
+    """Issue 39's targets, from the rows measured: the step <= 2.0x its Pinocchio calls, `dlcc
+    paper all` <= half the base's wall, a chart point <= 0.25x a lone run's CPU (the search row:
+    `dlcc run` of the same case)."""
+    got = {(r["row"], r["measure"]): r for r in lines}
+    out = []
+    if ("step", "step_over_pinocchio") in got:
+        ratio = got["step", "step_over_pinocchio"]["new"]
+        out.append(f"step: {ratio:.2f}x its Pinocchio calls timed bare (target <= 2.0x): "
+                   f"{'met' if ratio <= 2.0 else 'not met'}")
+    if ("paper", "wall_s") in got:
+        ratio = got["paper", "wall_s"]["new_over_base"]
+        out.append(f"dlcc paper all: {ratio:.2f}x the base's wall (target <= 0.5): "
+                   f"{'met' if ratio <= 0.5 else 'not met'}")
+    if ("chart", "cpu_s_per_point") in got and ("search", "cpu_s") in got:
+        share = {v: got["chart", "cpu_s_per_point"][v] / got["search", "cpu_s"][v]
+                 for v in ("base", "new")}
+        out.append(f"chart point: {share['new']:.2f}x a lone run's CPU (base {share['base']:.2f}x; "
+                   f"target <= 0.25): {'met' if share['new'] <= 0.25 else 'not met'}")
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", required=True, help="the git revision to compare against")
     parser.add_argument("--rows", default="step,simulation,search",
                         help=f"comma-separated, of {','.join(ROWS)}")
     parser.add_argument("--rounds", type=int, default=ROUNDS)
+    parser.add_argument("--long-rounds", type=int, default=1,
+                        help="rounds of the chart, paper and suite rows (minutes each)")
     parser.add_argument("--grid", type=int, default=3, help="the chart row's points per axis")
     args = parser.parse_args()
     rows = args.rows.split(",")
@@ -285,7 +311,7 @@ def main():
                     runs = workers(row, trees, args.rounds, Path(folder))
                 else:
                     runs = {"base": [], "new": []}
-                    for r in range(args.rounds):
+                    for r in range(args.rounds if row == "search" else args.long_rounds):
                         for version in turns(r):
                             runs[version].append(measure(row, trees[version], args.grid))
                 walls[row], raw[row] = time.perf_counter() - start, runs
@@ -293,14 +319,16 @@ def main():
                 lines += got
                 verdicts += [verdict] if verdict else []
                 print(table(got, ["row", "measure", "base", "new", "new_over_base"]), flush=True)
-                print(verdict or "", f"({walls[row]:.0f} s for {args.rounds} rounds)", flush=True)
+                print(verdict or "", f"({walls[row]:.0f} s)", flush=True)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
                             str(base_tree)], check=False, capture_output=True)
     print(table(lines, ["row", "measure", "base", "new", "new_over_base"]))
-    print("\n".join(verdicts))
-    payload = {"base": args.base, "base_commit": commit, "rounds": args.rounds, "grid": args.grid,
-               "rows": lines, "dlccs": verdicts, "row_wall_s": walls, "runs": raw}
+    found = targets(lines) + verdicts
+    print("\n".join(found))
+    payload = {"base": args.base, "base_commit": commit, "rounds": args.rounds,
+               "long_rounds": args.long_rounds, "grid": args.grid, "rows": lines,
+               "targets": found, "row_wall_s": walls, "runs": raw}
     print(f"wrote {write('before_after', payload)}")
 
 
