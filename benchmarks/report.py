@@ -70,7 +70,8 @@ def step(data) -> list[str]:
 
 def before_after(data) -> list[str]:
     lines = [f"This round's code against {data['base']} ({data['base_commit'][:7]}), in turns, "
-             f"the best of {data['rounds']} rounds each (`benchmarks/before_after.py`):", "",
+             f"the best of {data['rounds']} rounds each (the chart, paper and suite rows: "
+             f"{data.get('long_rounds', data['rounds'])}; `benchmarks/before_after.py`):", "",
              "| row | measure | before | after | after / before |", "|---|---|---|---|---|"]
     for r in data["rows"]:
         lines.append(f"| {r['row']} | {r['measure']} | {r['base']:.4g} | {r['new']:.4g} | "
