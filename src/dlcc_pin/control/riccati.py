@@ -451,8 +451,8 @@ class WarmCare:
         """Forget the past solutions (the next call solves from scratch)."""
         self.X: np.ndarray | None = None
         # sums[k]: the backward differences of orders 1..k of X added up (sums[0] = 0), so that
-        # X + sums[k] extrapolates with order k (k < depth); depth: how many orders have a score.
-        self.sums = np.zeros((_PREDICTORS, self.n, self.n))
+        # X + sums[k] extrapolates with order k; depth: how many orders have a score.
+        self.sums = [np.zeros((self.n, self.n))]
         self.depth = 0
         self.scores = [0.0] * _PREDICTORS  # running mean of log ||prediction error||, per order
         self.ready = False  # an inverse operator of an earlier closed loop is stored
@@ -553,14 +553,14 @@ class WarmCare:
             sums, scores = self.sums, self.scores
             step = X - self.X
             floor = (self.tol * nrm2(X.ravel(order="K"))) ** 2 + 1e-300
-            errors = step - sums[:depth]  # order 0: step (sums[0] = 0)
-            logs = 0.5 * np.log(np.einsum("kij,kij->k", errors, errors) + floor)
-            for order, log in enumerate(logs.tolist()):
+            new_sums = [sums[0], step]
+            for order in range(depth):
+                error = step - sums[order] if order else step
+                if 0 < order < _PREDICTORS - 1:
+                    new_sums.append(new_sums[-1] + error)
+                log = 0.5 * math.log(nrm2(error.ravel(order="K")) ** 2 + floor)
                 scores[order] = 0.7 * scores[order] + 0.3 * log if order < known else log
-            sums[1] = step  # the next sums: step, then step plus the errors of orders 1 and 2
-            for order in range(2, min(depth, _PREDICTORS - 1) + 1):
-                np.add(sums[order - 1], errors[order - 1], out=sums[order])
-            self.depth = depth
+            self.sums, self.depth = new_sums, depth
         self.X, self.last_residual = X, res
         return X
 
