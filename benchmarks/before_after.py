@@ -24,7 +24,7 @@ Rows (default step,simulation,search):
   simulations and CPU s per point), its DLCCs; G = 3 by default (a 3 x 3 chart takes about
   35 s here on a loaded machine, a 7 x 7 about 3 minutes: --grid 7 for issue 39's row);
 - paper: `dlcc paper all --figures none --tol 0.01` (wall and CPU s, its DLCCs; minutes: only when asked);
-- suite: `python -m pytest -q -x` (wall s; the whole suite: only when asked).
+- suite: `python -m pytest -q` (wall and CPU s, passed / failed counts; only when asked).
 CPU s is user + system of the command and its worker processes (getrusage of the children),
 or of the measuring process (in-process rows): on a loaded machine it moves less than the wall,
 but it counts OpenBLAS's helper threads too (they spin when idle; a CPU above the wall is theirs:
@@ -40,6 +40,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import resource
 import subprocess
 import sys
@@ -111,15 +112,16 @@ def environment(tree: Path) -> dict:
     return {**os.environ, "PYTHONPATH": str(tree / "src")}
 
 
-def timed(command: list[str], tree: Path) -> tuple[float, float, str]:
-    """(wall s, CPU s of it and its children, stdout) of ``command`` run in ``tree``."""
+def timed(command: list[str], tree: Path, check: bool = True) -> tuple[float, float, str]:
+    """(wall s, CPU s of it and its children, stdout) of ``command`` run in ``tree``; a failed
+    command raises unless ``check`` is False."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(command, cwd=tree, env=environment(tree), capture_output=True,
                           text=True)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if done.returncode != 0:
+    if check and done.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} in {tree} failed ({done.returncode}):\n"
                            f"{done.stderr[-3000:]}")
     cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
@@ -209,9 +211,15 @@ def paper(tree: Path, out: Path) -> dict:
 
 
 def suite(tree: Path, out: Path) -> dict:
-    wall, cpu, _ = timed([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider"],
-                         tree)
-    return {"wall_s": wall, "cpu_s": cpu}
+    """The whole suite's wall and CPU s, and its counts (a failing test is counted, not fatal:
+    the time is still the suite's)."""
+    wall, cpu, text = timed([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"],
+                            tree, check=False)
+    counts = dict.fromkeys(("passed", "failed", "errors"), 0.0)
+    for number, word in re.findall(r"(\d+) (passed|failed|errors?)\b", text.splitlines()[-1]
+                                   if text.strip() else ""):
+        counts["errors" if word.startswith("error") else word] = float(number)
+    return {"wall_s": wall, "cpu_s": cpu, **counts}
 
 
 def measure(row: str, tree: Path, grid: int) -> dict:
