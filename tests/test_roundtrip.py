@@ -7,7 +7,7 @@ from pathlib import Path
 
 import tomllib
 from conftest import ONE_LINK_CASE, one_link_urdf
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from dlcc_pin.files import case_read
@@ -58,6 +58,8 @@ def test_every_float_reads_back_bit_for_bit(tmp_path_factory, value):
 @settings(max_examples=25, deadline=None, suppress_health_check=[
     HealthCheck.function_scoped_fixture])
 @given(robot_folder=FILE_NAMES, urdf_name=FILE_NAMES)
+@example(robot_folder="<", urdf_name="0")  # found by hypothesis: "</0" was read as URDF text
+@example(robot_folder="<robot>", urdf_name="arm.urdf")
 def test_a_written_case_finds_its_urdf_whatever_its_name(tmp_path_factory, robot_folder,
                                                          urdf_name):
     """The case as given (its URDF relative to it, any file name, any suffix or none), written

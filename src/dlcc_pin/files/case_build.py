@@ -18,6 +18,7 @@ from ..control.sdre import ControllerSpec
 from ..errors import CaseFileError, DlccError, WorkTooLarge, brief
 from ..model.payload import Payload
 from ..model.robot import load_robot
+from ..model.urdf import is_text as urdf_text
 from ..sim.simulate import SimSettings, check_memory, memory_estimate
 from ..sim.step import chosen_step
 from ..task.base import base_motion
@@ -99,7 +100,7 @@ class _Where:
 def urdf_file(urdf: str, folder: Path) -> Path | None:
     """The file a case's ``robot.urdf`` names, relative to the case file's ``folder`` (None for a
     shipped model's or an example-robot-data name, or a URDF string)."""
-    if urdf.lstrip().startswith("<"):
+    if urdf_text(urdf, folder):
         return None
     path = Path(urdf)
     named_file = path.suffix or len(path.parts) > 1 or path.is_absolute()

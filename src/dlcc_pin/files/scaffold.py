@@ -384,8 +384,7 @@ def _free_flyer(source: str) -> bool:
 def _is_name(source) -> bool:
     """A shipped or example-robot-data name (``ur5``), not a path or a URDF string."""
     text = str(source)
-    return not Path(text).suffix and len(Path(text).parts) == 1 and not text.lstrip().startswith(
-        "<")
+    return not Path(text).suffix and len(Path(text).parts) == 1 and not urdf_file.is_text(text)
 
 
 def _name(wanted: str) -> tuple[str, str]:

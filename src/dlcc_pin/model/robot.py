@@ -320,7 +320,7 @@ def load_robot(
     _check_moving_mass(model, urdf_file.child_links(root))
     urdf_file.check_position_limits(position_limits(model, controlled))
     source_info = {
-        "name": "<string>" if str(source).lstrip().startswith("<") else str(source),
+        "name": "<string>" if path is None else str(source),
         "path": str(path) if path else "<string>",
         "sha256": hashlib.sha256(original.encode()).hexdigest(),
         "package_dirs": [str(d) for d in dirs],

@@ -48,6 +48,18 @@ def models_dir() -> Path:
     return Path(str(importlib.resources.files("dlcc_pin.models")))
 
 
+def is_text(source, folder: Path | str = ".") -> bool:
+    """Is ``source`` a URDF given as text, not a path or a name: it starts with ``<`` (after
+    blanks) and names no file (relative to ``folder``): a folder named ``<`` holds files too."""
+    text = str(source)
+    if not text.lstrip().startswith("<"):
+        return False
+    try:
+        return len(text) > 4096 or not (Path(folder) / text).is_file()
+    except (OSError, ValueError):  # too long a name, a NUL: not a path
+        return True
+
+
 def read_source(source, package_dirs, xacro_args: Mapping[str, object] | None = None
                 ) -> tuple[str, Path | None, list[Path]]:
     """(URDF text, its path or None for a string, mesh folders) of a path, string or name; a
@@ -55,12 +67,11 @@ def read_source(source, package_dirs, xacro_args: Mapping[str, object] | None = 
     found as :mod:`packages` says."""
     dirs = [Path(d) for d in (package_dirs or [])]
     text = str(source)
-    if xacro_args and not (Path(text).suffix in xacros.SUFFIXES and not text.lstrip().startswith(
-            "<")):
+    if xacro_args and not (Path(text).suffix in xacros.SUFFIXES and not is_text(text)):
         raise RobotFileError(f"xacro arguments (`xacro_args`; robot.xacro_args in a case file) are "
                              f"given, but the robot is not a .xacro file "
                              f"({text[:60]!r}); remove them or give the xacro")
-    if text.lstrip().startswith("<"):
+    if is_text(text):
         if len(text) > MAX_URDF_BYTES:
             raise RobotFileError(f"the URDF string is {len(text) / 2**20:.0f} MiB, larger than "
                                  f"any URDF ({MAX_URDF_BYTES / 2**20:g} MiB)")
