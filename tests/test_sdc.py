@@ -21,22 +21,23 @@ def perturbed(robot, desired, k, rng, size):
 
 @pytest.mark.parametrize("name", ["sixr", "mobile"])
 def test_stacked_matrices_are_each_states_own(name, rng, request):
-    """stacked_matrices (the anchors' and the batched rollout's) against SDCModel.matrices, state
-    by state, on models with different payloads (row i on models[i])."""
-    from dlcc_pin.control.sdc import stacked_matrices
+    """matrices_from(stacked_terms) (the series anchors') against SDCModel.matrices, state by
+    state, on models with different payloads."""
+    from dlcc_pin.control.sdc import matrices_from, stacked_terms
 
     robot = request.getfixturevalue(name)
     desired = request.getfixturevalue(f"{name}_desired_2ms")
-    models = [SDCModel(robot.with_payload(m)) for m in (0.0, 1.5, 4.0)]
-    ks = rng.integers(0, len(desired.t), len(models))
-    states = [perturbed(robot, desired, k, rng, 0.05) for k in ks]
-    A, B = stacked_matrices(models, np.array([s[0] for s in states]),
-                            np.array([s[1] for s in states]), desired.q[ks], desired.v[ks],
-                            desired.a[ks])
-    for i, (model, (q, v), k) in enumerate(zip(models, states, ks)):
-        A_i, B_i = model.matrices(q, v, desired.q[k], desired.v[k], desired.a[k])
-        assert np.allclose(A[i], A_i, rtol=1e-12, atol=1e-12 * np.abs(A_i).max())
-        assert np.allclose(B[i], B_i, rtol=1e-12, atol=1e-12 * np.abs(B_i).max())
+    for mass in (0.0, 1.5, 4.0):
+        model = SDCModel(robot.with_payload(mass))
+        ks = rng.integers(0, len(desired.t), 3)
+        states = [perturbed(robot, desired, k, rng, 0.05) for k in ks]
+        A, B = matrices_from(model, stacked_terms(
+            model, np.array([s[0] for s in states]), np.array([s[1] for s in states]),
+            desired.q[ks], desired.v[ks], desired.a[ks]))
+        for i, ((q, v), k) in enumerate(zip(states, ks)):
+            A_i, B_i = model.matrices(q, v, desired.q[k], desired.v[k], desired.a[k])
+            assert np.allclose(A[i], A_i, rtol=1e-12, atol=1e-12 * np.abs(A_i).max())
+            assert np.allclose(B[i], B_i, rtol=1e-12, atol=1e-12 * np.abs(B_i).max())
 
 
 @pytest.mark.parametrize("name", ["sixr", "mobile"])

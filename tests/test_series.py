@@ -126,7 +126,7 @@ def test_anchor_terms_are_affine_in_the_payload_mass(sixr, sixr_desired_2ms):
     """The anchors' Pinocchio terms of a mass from those kept at 0 and 1 kg equal its own, and
     a new payload shape is not taken for the kept one."""
     from dlcc_pin.control import sdre
-    from dlcc_pin.control.sdc import SDCModel, perturbed_states, stacked_terms
+    from dlcc_pin.control.sdc import SDCModel, stacked_terms
     from dlcc_pin.model.payload import Payload
 
     anchors, n = np.array([0, 40, 120]), 12
@@ -138,8 +138,10 @@ def test_anchor_terms_are_affine_in_the_payload_mass(sixr, sixr_desired_2ms):
         sdre.ANCHOR_TERMS.clear()
         sdre._anchor_terms(SDCModel(sixr.with_payload(payload.with_mass(1.2))), d, anchors, errors)
         kept = sdre._anchor_terms(model, d, anchors, errors)  # from the terms kept at 0 and 1 kg
-        q, v = perturbed_states(model, d.q[rows], d.v[rows], np.tile(errors, (len(anchors), 1)))
-        own = stacked_terms([model] * len(rows), q, v, d.q[rows], d.v[rows], d.a[rows])
+        E = np.tile(errors, (len(anchors), 1))
+        q, v = (np.array(x) for x in zip(*[model.perturbed(d.q[k], d.v[k], e)
+                                           for k, e in zip(rows, E)]))
+        own = stacked_terms(model, q, v, d.q[rows], d.v[rows], d.a[rows])
         for a, b in zip(kept, own):
             assert np.allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
         assert len(sdre.ANCHOR_TERMS) == 1

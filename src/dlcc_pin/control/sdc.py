@@ -18,7 +18,6 @@ payload; the acceleration terms for ``gravity``; everything for ``none``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Literal, get_args
 
 import numpy as np
@@ -62,7 +61,6 @@ class SDCModel:
         self.B_zero = np.zeros((self.n, self.nc))
         s, w = np.polynomial.legendre.leggauss(nodes)
         self.nodes, self.weights = (s + 1) / 2, w / 2
-        self.quadrature = list(zip(self.nodes.tolist(), self.weights.tolist()))
 
     def error(self, q, v, q_d, v_d) -> np.ndarray:
         """Tracking error [dq_c; dv_c] in the tangent space (rad, rad/s or m, m/s)."""
@@ -91,12 +89,11 @@ class SDCModel:
         """A(x) (n x n) and B(x) (n x nc) at the actual state (q, v) on the desired (q_d, v_d, a_d)."""
         nc, model, data, block = self.nc, self.model, self.data, self.block
         dq = pin.difference(model, q_d, q)
-        if self.others.size:
-            dq[self.others] = 0.0  # the base follows its path exactly
+        dq[self.others] = 0.0  # the base follows its path exactly
         dv = v - v_d
         K = self.K_identity.copy()  # [K_q, K_v, I]: one solve with M gives A's rows and B's
         K_q, K_v = K[:, :nc], K[:, nc: 2 * nc]
-        for s, w in self.quadrature:
+        for s, w in zip(self.nodes, self.weights):
             dtau_dq, dtau_dv, _ = pin.computeRNEADerivatives(
                 model, data, pin.integrate(model, q_d, s * dq), v_d + s * dv, a_d)
             K_q += w * dtau_dq[block]
@@ -109,45 +106,32 @@ class SDCModel:
         return A, B
 
 
-def stacked_matrices(models: Sequence[SDCModel], q, v, q_d, v_d, a_d) -> tuple[np.ndarray,
-                                                                              np.ndarray]:
-    """:meth:`SDCModel.matrices` of N states at once: A (N, n, n) and B (N, n, nc), state i on
-    ``models[i]`` (models of one robot: the same joints, any payloads).
-
-    q, v are (N, nq), (N, nv); q_d, v_d, a_d the same or one desired state for all. The
-    Pinocchio calls are each state's own (:func:`stacked_terms`); the rest (the mean-value sum,
-    the solve with M_cc) is done on the stack (:func:`matrices_from`).
-    """
-    return matrices_from(models[0], stacked_terms(models, q, v, q_d, v_d, a_d))
-
-
-def stacked_terms(models: Sequence[SDCModel], q, v, q_d, v_d, a_d) -> tuple[np.ndarray,
-                                                                           np.ndarray]:
-    """What Pinocchio gives :func:`stacked_matrices`: the RNEA derivatives at each mean-value
-    node (nodes, 2, N, nv, nv: d tau / dq, d tau / dv) and M (N, nv, nv, its upper triangle).
-    Both are linear in the links' inertias, so affine in a payload's mass."""
-    first = models[0]
-    count, nv = len(q), first.model.nv
-    q_d, v_d, a_d = (np.broadcast_to(x, (count, np.shape(x)[-1])) for x in (q_d, v_d, a_d))
-    dq = np.array([pin.difference(m.model, d, x) for m, d, x in zip(models, q_d, q)])
-    dq[:, first.others] = 0.0  # the base follows its path exactly
+def stacked_terms(model: SDCModel, q, v, q_d, v_d, a_d) -> tuple[np.ndarray, np.ndarray]:
+    """What Pinocchio gives :meth:`SDCModel.matrices` at N states (q, v (N, nq | nv) about the
+    desired q_d, v_d, a_d, also (N, ...)): the RNEA derivatives at each mean-value node (nodes,
+    2, N, nv, nv: d tau / dq, d tau / dv) and M (N, nv, nv, its upper triangle). Both are linear
+    in the links' inertias, so affine in a payload's mass (:func:`matrices_from` makes A, B)."""
+    count, nv, pm = len(q), model.model.nv, model.model
+    dq = np.array([pin.difference(pm, d, x) for d, x in zip(q_d, q)])
+    dq[:, model.others] = 0.0  # the base follows its path exactly
     dv = v - v_d
-    derivatives = np.empty((len(first.nodes), 2, count, nv, nv))
-    for j, s in enumerate(first.nodes):
+    derivatives = np.empty((len(model.nodes), 2, count, nv, nv))
+    for j, s in enumerate(model.nodes):
         q_s, v_s = s * dq, v_d + s * dv
-        for i, m in enumerate(models):
+        for i in range(count):
             derivatives[j, 0, i], derivatives[j, 1, i], _ = pin.computeRNEADerivatives(
-                m.model, m.data, pin.integrate(m.model, q_d[i], q_s[i]), v_s[i], a_d[i])
+                pm, model.data, pin.integrate(pm, q_d[i], q_s[i]), v_s[i], a_d[i])
     M = np.empty((count, nv, nv))
-    for i, m in enumerate(models):
-        M[i] = pin.crba(m.model, m.data, q[i])
+    for i in range(count):
+        M[i] = pin.crba(pm, model.data, q[i])
     return derivatives, M
 
 
 def matrices_from(model: SDCModel, terms: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray,
                                                                                   np.ndarray]:
-    """A (N, n, n) and B (N, n, nc) from :func:`stacked_terms` (numpy's LU of the symmetric
-    M_cc, where :meth:`SDCModel.matrices` uses Cholesky: the two agree to rounding)."""
+    """A (N, n, n) and B (N, n, nc) of :meth:`SDCModel.matrices` from :func:`stacked_terms`
+    (the mean-value sum and the solve with M_cc on the stack: numpy's LU of the symmetric M_cc,
+    where :meth:`SDCModel.matrices` uses Cholesky; the two agree to rounding)."""
     derivatives, M = terms
     count, nc = len(M), model.nc
     mean = model.weights[0] * derivatives[0]
@@ -167,13 +151,6 @@ def matrices_from(model: SDCModel, terms: tuple[np.ndarray, np.ndarray]) -> tupl
     B = np.zeros((count, model.n, nc))
     B[:, nc:] = solved[:, :, 2 * nc:]
     return A, B
-
-
-def perturbed_states(model: SDCModel, q_d, v_d, E) -> tuple[np.ndarray, np.ndarray]:
-    """:meth:`SDCModel.perturbed` of N errors E (N, n) about the desired states (N, nq | nv)."""
-    dq, dv = np.zeros((len(E), model.model.nv)), np.zeros((len(E), model.model.nv))
-    dq[:, model.ic], dv[:, model.ic] = E[:, : model.nc], E[:, model.nc:]
-    return np.array([pin.integrate(model.model, d, x) for d, x in zip(q_d, dq)]), v_d + dv
 
 
 def drift(model: SDCModel, q, v, q_d, v_d, a_d) -> np.ndarray:

@@ -53,7 +53,7 @@ from ..options import IN_FILES, check_types
 from ..task.ik import DesiredTrajectory
 from .discrete import WarmDare, dare, sampled_problem
 from .riccati import WarmCare, care, care_g, check_weights, residual
-from .sdc import Feedforward, SDCModel, matrices_from, perturbed_states, stacked_terms
+from .sdc import Feedforward, SDCModel, matrices_from, stacked_terms
 from .series import SeriesSolution, first_order_gains
 from .split import Split, compact_split, exact_split, recentred
 
@@ -581,11 +581,12 @@ def _anchor_terms(model: SDCModel, desired: DesiredTrajectory, anchors, errors):
     T(0) + m (T(1) - T(0)), equal to its own to rounding)."""
     rows = np.repeat(anchors, len(errors))
     qd, vd, ad = desired.q[rows], desired.v[rows], desired.a[rows]
-    q, v = perturbed_states(model, qd, vd, np.tile(errors, (len(anchors), 1)))
+    E = np.tile(errors, (len(anchors), 1))
+    q, v = (np.array(x) for x in zip(*[model.perturbed(*d, e) for d, e in zip(zip(qd, vd), E)]))
     robot, payload = model.robot, model.robot.payload
 
     def terms(m: SDCModel):
-        return stacked_terms([m] * len(rows), q, v, qd, vd, ad)
+        return stacked_terms(m, q, v, qd, vd, ad)
 
     if payload is None or (payload.inertia is not None and not payload.mass > 0):
         return terms(model)
